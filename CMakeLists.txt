@@ -1,0 +1,50 @@
+cmake_minimum_required(VERSION 3.25)
+project(vtonshoes VERSION 0.1.0 LANGUAGES CXX)
+
+# VTONShoes: real-time virtual shoe try-on. Each module of DESIGN.md is one or more
+# targets, and each target links only what the module table allows, so a forbidden
+# dependency fails to build. The repository root is the only include root.
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+option(VTON_BUILD_TESTS "Build the tests" ON)
+option(VTON_BUILD_BENCH "Build the benchmarks" ON)
+option(VTON_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc calib3d imgcodecs dnn)
+find_package(absl CONFIG REQUIRED)
+find_package(spdlog CONFIG REQUIRED)
+find_package(Protobuf REQUIRED)
+find_package(gRPC CONFIG REQUIRED)
+
+# Warnings as errors for project code only: vton_add_flags() is called per target.
+add_library(vton_warnings INTERFACE)
+target_compile_options(vton_warnings INTERFACE -Wall -Wextra -Werror)
+if(VTON_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+# Where the tools and tests find shipped data (assets/) when not told otherwise.
+set(VTON_SOURCE_DIR "${PROJECT_SOURCE_DIR}")
+
+add_subdirectory(proto)
+add_subdirectory(core)
+add_subdirectory(tools)
+
+if(VTON_BUILD_TESTS)
+  find_package(GTest CONFIG REQUIRED)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(VTON_BUILD_BENCH)
+  find_package(benchmark REQUIRED)
+  add_subdirectory(bench)
+endif()

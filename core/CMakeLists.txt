@@ -1,0 +1,35 @@
+# core/: algorithms only. May use OpenCV, Eigen, spdlog and Abseil (statuses) -- no
+# gRPC, no GL. One folder, one namespace (vton::core::<folder>), one target.
+
+add_library(vton_core_geometry STATIC geometry/rigid3.cc geometry/camera.cc)
+target_include_directories(vton_core_geometry PUBLIC "${PROJECT_SOURCE_DIR}")
+target_link_libraries(vton_core_geometry
+  PUBLIC Eigen3::Eigen absl::status absl::statusor
+  PRIVATE absl::strings vton_warnings)
+
+add_library(vton_core_shoe STATIC
+  shoe/shoe_model.cc shoe/keypoint_selection.cc shoe/canonical_keypoints.cc)
+target_link_libraries(vton_core_shoe
+  PUBLIC vton_core_geometry
+  PRIVATE opencv_core absl::strings absl::str_format vton_warnings)
+
+add_library(vton_core_pose STATIC pose/solve_pnp.cc pose/gl_camera.cc)
+target_link_libraries(vton_core_pose
+  PUBLIC vton_core_geometry
+  PRIVATE opencv_core opencv_calib3d absl::strings vton_warnings)
+
+add_library(vton_core_temporal STATIC
+  temporal/box_smoother.cc temporal/side_filter.cc temporal/one_euro.cc temporal/tracker.cc)
+target_link_libraries(vton_core_temporal
+  PUBLIC vton_core_geometry vton_core_shoe
+  PRIVATE absl::strings vton_warnings)
+
+add_library(vton_core_metrics STATIC metrics/metrics.cc)
+target_link_libraries(vton_core_metrics
+  PUBLIC vton_core_geometry opencv_core
+  PRIVATE absl::strings vton_warnings)
+
+# Everything in core/, for tools and the server.
+add_library(vton_core INTERFACE)
+target_link_libraries(vton_core INTERFACE
+  vton_core_geometry vton_core_shoe vton_core_pose vton_core_temporal vton_core_metrics)

@@ -1,0 +1,364 @@
+#include "core/pose/solve_pnp.h"
+
+#include <Eigen/Dense>
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+#include <opencv2/calib3d.hpp>
+#include <opencv2/core/eigen.hpp>
+#include <random>
+
+#include "absl/strings/str_cat.h"
+
+namespace vton::core::pose {
+
+using geometry::Intrinsics;
+using geometry::Rigid3d;
+
+const char* PnpInitName(PnpInit init) {
+  switch (init) {
+    case PnpInit::kSqpnp: return "sqpnp";
+    case PnpInit::kEpnp: return "epnp";
+    case PnpInit::kDlt: return "dlt";
+  }
+  return "?";
+}
+
+absl::Status PnpOptions::Validate() const {
+  if (ransac_sample_size < 6) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("pnp.ransac_sample_size = ", ransac_sample_size, " (must be >= 6)"));
+  }
+  if (!(ransac_threshold_px > 0)) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("pnp.ransac_threshold_px = ", ransac_threshold_px, " (must be > 0)"));
+  }
+  if (!(ransac_confidence > 0 && ransac_confidence < 1)) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("pnp.ransac_confidence = ", ransac_confidence, " (must be in (0, 1))"));
+  }
+  if (ransac_max_iterations < 1 || lm_max_iterations < 0) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "pnp.ransac_max_iterations = ", ransac_max_iterations,
+        ", lm_max_iterations = ", lm_max_iterations, " (must be >= 1 and >= 0)"));
+  }
+  if (!(huber_px >= 0) || !(min_confidence >= 0 && min_confidence <= 1)) {
+    return absl::InvalidArgumentError(absl::StrCat("pnp.huber_px = ", huber_px,
+                                                   ", min_confidence = ", min_confidence,
+                                                   " (must be >= 0 and in [0, 1])"));
+  }
+  return absl::OkStatus();
+}
+
+namespace {
+
+struct Problem {
+  const std::vector<Eigen::Vector3d>& x;  // model points
+  const std::vector<Eigen::Vector2d>& u;  // pixels
+  std::vector<double> w;                  // confidences (0 = unused)
+  const Intrinsics& k;
+};
+
+Eigen::Vector2d ProjectPx(const Intrinsics& k, const Rigid3d& cam_from_model,
+                          const Eigen::Vector3d& p) {
+  const Eigen::Vector3d c = cam_from_model * p;
+  return {k.fx * c.x() / c.z() + k.cx, k.fy * c.y() / c.z() + k.cy};
+}
+
+double ReprojError(const Problem& pr, const Rigid3d& pose, int i) {
+  const Eigen::Vector3d c = pose * pr.x[i];
+  if (c.z() <= 1e-9) return std::numeric_limits<double>::infinity();
+  return (ProjectPx(pr.k, pose, pr.x[i]) - pr.u[i]).norm();
+}
+
+absl::StatusOr<Rigid3d> SolveOpenCv(const Problem& pr, const std::vector<int>& idx, PnpInit init) {
+  std::vector<cv::Point3d> obj;
+  std::vector<cv::Point2d> img;
+  for (int i : idx) {
+    obj.emplace_back(pr.x[i].x(), pr.x[i].y(), pr.x[i].z());
+    img.emplace_back(pr.u[i].x(), pr.u[i].y());
+  }
+  cv::Mat k_cv;
+  cv::eigen2cv(pr.k.K(), k_cv);
+  cv::Mat rvec, tvec;
+  try {
+    const int flag = init == PnpInit::kEpnp ? cv::SOLVEPNP_EPNP : cv::SOLVEPNP_SQPNP;
+    if (!cv::solvePnP(obj, img, k_cv, cv::noArray(), rvec, tvec, false, flag)) {
+      return absl::InvalidArgumentError(
+          absl::StrCat(PnpInitName(init), " found no pose for ", idx.size(), " points"));
+    }
+  } catch (const cv::Exception& e) {
+    return absl::InvalidArgumentError(absl::StrCat(PnpInitName(init), " failed: ", e.what()));
+  }
+  const Eigen::Vector3d aa(rvec.at<double>(0), rvec.at<double>(1), rvec.at<double>(2));
+  const Eigen::Vector3d t(tvec.at<double>(0), tvec.at<double>(1), tvec.at<double>(2));
+  if (!aa.allFinite() || !t.allFinite()) {
+    return absl::InvalidArgumentError(absl::StrCat(PnpInitName(init), " returned a non-finite pose"));
+  }
+  return Rigid3d(geometry::QuaternionFromAngleAxis(aa), t);
+}
+
+absl::StatusOr<Rigid3d> SolveDltIdx(const Problem& pr, const std::vector<int>& idx) {
+  const int n = static_cast<int>(idx.size());
+  if (n < 6) return absl::InvalidArgumentError(absl::StrCat("dlt needs >= 6 points, got ", n));
+  // Hartley normalization of the 3D points: centroid at 0, mean distance sqrt(3).
+  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+  for (int i : idx) mean += pr.x[i];
+  mean /= n;
+  double spread = 0;
+  for (int i : idx) spread += (pr.x[i] - mean).norm();
+  spread /= n;
+  if (spread <= 1e-12) return absl::InvalidArgumentError("dlt: the 3D points coincide");
+  const double s = std::sqrt(3.0) / spread;
+  // Normalized image points x = K^-1 u.
+  Eigen::MatrixXd a(2 * n, 12);
+  for (int r = 0; r < n; ++r) {
+    const int i = idx[r];
+    const Eigen::Vector3d xm = s * (pr.x[i] - mean);
+    const double xn = (pr.u[i].x() - pr.k.cx) / pr.k.fx;
+    const double yn = (pr.u[i].y() - pr.k.cy) / pr.k.fy;
+    const double sw = std::sqrt(std::max(pr.w[i], 1e-6));
+    Eigen::Matrix<double, 1, 4> xh(xm.x(), xm.y(), xm.z(), 1.0);
+    a.row(2 * r) << sw * xh, Eigen::Matrix<double, 1, 4>::Zero(), -sw * xn * xh;
+    a.row(2 * r + 1) << Eigen::Matrix<double, 1, 4>::Zero(), sw * xh, -sw * yn * xh;
+  }
+  Eigen::JacobiSVD<Eigen::MatrixXd> svd(a, Eigen::ComputeFullV);
+  const Eigen::VectorXd p = svd.matrixV().col(11);
+  Eigen::Matrix<double, 3, 4> pn;
+  pn << p.segment<4>(0).transpose(), p.segment<4>(4).transpose(), p.segment<4>(8).transpose();
+  // Undo the normalization: X_norm = s (X - mean)  =>  P = Pn * T.
+  Eigen::Matrix4d t_norm = Eigen::Matrix4d::Identity();
+  t_norm.topLeftCorner<3, 3>() *= s;
+  t_norm.topRightCorner<3, 1>() = -s * mean;
+  Eigen::Matrix<double, 3, 4> pm = pn * t_norm;
+  Eigen::Matrix3d m = pm.leftCols<3>();
+  if (m.determinant() < 0) {
+    pm = -pm;
+    m = -m;
+  }
+  Eigen::JacobiSVD<Eigen::Matrix3d> svd_m(m, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  const double scale = svd_m.singularValues().mean();
+  if (scale <= 1e-12) return absl::InvalidArgumentError("dlt: degenerate point configuration");
+  Eigen::Matrix3d r = svd_m.matrixU() * svd_m.matrixV().transpose();
+  if (r.determinant() < 0) return absl::InvalidArgumentError("dlt: reflection, points coplanar?");
+  const Eigen::Vector3d t = pm.col(3) / scale;
+  return Rigid3d::FromRotationMatrix(r, t);
+}
+
+absl::StatusOr<Rigid3d> InitialSolve(const Problem& pr, const std::vector<int>& idx, PnpInit init) {
+  if (init == PnpInit::kDlt) return SolveDltIdx(pr, idx);
+  return SolveOpenCv(pr, idx, init);
+}
+
+// Levenberg-Marquardt on sum_i w_i * rho(|pi(R X_i + t) - u_i|^2), rho Huber (IRLS).
+// Rotation updated on the left by exp([d omega]x), translation additively.
+Rigid3d Refine(const Problem& pr, const std::vector<int>& idx, Rigid3d pose, int max_iter,
+               double huber_px, int* iterations) {
+  auto cost_of = [&](const Rigid3d& p) {
+    double c = 0;
+    for (int i : idx) {
+      const Eigen::Vector3d cam = p * pr.x[i];
+      if (cam.z() <= 1e-9) return std::numeric_limits<double>::infinity();
+      const double e = (ProjectPx(pr.k, p, pr.x[i]) - pr.u[i]).norm();
+      const double rho =
+          (huber_px > 0 && e > huber_px) ? 2 * huber_px * e - huber_px * huber_px : e * e;
+      c += pr.w[i] * rho;
+    }
+    return c;
+  };
+  double lambda = 1e-3;
+  double cost = cost_of(pose);
+  int it = 0;
+  for (; it < max_iter; ++it) {
+    Eigen::Matrix<double, 6, 6> h = Eigen::Matrix<double, 6, 6>::Zero();
+    Eigen::Matrix<double, 6, 1> g = Eigen::Matrix<double, 6, 1>::Zero();
+    for (int i : idx) {
+      const Eigen::Vector3d rx = pose.rotation * pr.x[i];
+      const Eigen::Vector3d c = rx + pose.translation;
+      const double iz = 1.0 / c.z();
+      const Eigen::Vector2d r(pr.k.fx * c.x() * iz + pr.k.cx - pr.u[i].x(),
+                              pr.k.fy * c.y() * iz + pr.k.cy - pr.u[i].y());
+      Eigen::Matrix<double, 2, 3> dproj;
+      dproj << pr.k.fx * iz, 0, -pr.k.fx * c.x() * iz * iz, 0, pr.k.fy * iz,
+          -pr.k.fy * c.y() * iz * iz;
+      Eigen::Matrix3d skew;
+      skew << 0, -rx.z(), rx.y(), rx.z(), 0, -rx.x(), -rx.y(), rx.x(), 0;
+      Eigen::Matrix<double, 2, 6> j;
+      j.leftCols<3>() = -dproj * skew;
+      j.rightCols<3>() = dproj;
+      const double e = r.norm();
+      const double robust = (huber_px > 0 && e > huber_px) ? huber_px / e : 1.0;
+      const double wi = pr.w[i] * robust;
+      h += wi * j.transpose() * j;
+      g += wi * j.transpose() * r;
+    }
+    bool improved = false;
+    for (int tries = 0; tries < 8; ++tries) {
+      Eigen::Matrix<double, 6, 6> hd = h;
+      hd.diagonal() += lambda * (h.diagonal().array() + 1e-9).matrix();
+      const Eigen::Matrix<double, 6, 1> delta = -hd.ldlt().solve(g);
+      if (!delta.allFinite()) break;
+      Rigid3d next(geometry::QuaternionFromAngleAxis(delta.head<3>()) * pose.rotation,
+                   pose.translation + delta.tail<3>());
+      const double next_cost = cost_of(next);
+      if (next_cost < cost) {
+        const double rel = (cost - next_cost) / std::max(cost, 1e-30);
+        pose = next;
+        cost = next_cost;
+        lambda = std::max(lambda * 0.3, 1e-9);
+        improved = true;
+        if (rel < 1e-12 || delta.norm() < 1e-12) it = max_iter;
+        break;
+      }
+      lambda *= 10;
+    }
+    if (!improved) break;
+  }
+  *iterations = std::min(it, max_iter);
+  return pose;
+}
+
+double WeightedRms(const Problem& pr, const std::vector<int>& idx, const Rigid3d& pose) {
+  double num = 0, den = 0;
+  for (int i : idx) {
+    const double e = ReprojError(pr, pose, i);
+    num += pr.w[i] * e * e;
+    den += pr.w[i];
+  }
+  return den > 0 ? std::sqrt(num / den) : 0.0;
+}
+
+}  // namespace
+
+absl::StatusOr<Rigid3d> SolveDlt(const std::vector<Eigen::Vector3d>& points_model,
+                                 const std::vector<Eigen::Vector2d>& keypoints_px,
+                                 const std::vector<double>& weights,
+                                 const Intrinsics& intrinsics) {
+  PnpOptions options;
+  options.init = PnpInit::kDlt;
+  options.refine = false;
+  options.ransac = false;
+  options.min_confidence = 0;
+  absl::StatusOr<PnpResult> r =
+      SolvePnp(points_model, keypoints_px, weights, intrinsics, options);
+  if (!r.ok()) return r.status();
+  return r->cam_from_model;
+}
+
+absl::StatusOr<PnpResult> SolvePnp(const std::vector<Eigen::Vector3d>& points_model,
+                                   const std::vector<Eigen::Vector2d>& keypoints_px,
+                                   const std::vector<double>& confidences,
+                                   const Intrinsics& intrinsics, const PnpOptions& options) {
+  if (absl::Status s = options.Validate(); !s.ok()) return s;
+  if (absl::Status s = intrinsics.Validate(); !s.ok()) return s;
+  const size_t n = points_model.size();
+  if (keypoints_px.size() != n || (!confidences.empty() && confidences.size() != n)) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "pnp: ", n, " model points but ", keypoints_px.size(), " keypoints and ",
+        confidences.size(), " confidences"));
+  }
+  Problem pr{points_model, keypoints_px, std::vector<double>(n, 1.0), intrinsics};
+  std::vector<int> usable;
+  for (size_t i = 0; i < n; ++i) {
+    const double c = confidences.empty() ? 1.0 : confidences[i];
+    if (!std::isfinite(c) || c < 0 || c > 1) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("pnp: confidences[", i, "] = ", c, " (must be in [0, 1])"));
+    }
+    if (!points_model[i].allFinite() || !keypoints_px[i].allFinite()) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("pnp: keypoints_px[", i, "] or points_model[", i, "] is not finite"));
+    }
+    pr.w[i] = c;
+    if (c >= options.min_confidence && c > 0) usable.push_back(static_cast<int>(i));
+  }
+  if (usable.size() < 6) {
+    return absl::FailedPreconditionError(
+        absl::StrCat("pnp: only ", usable.size(), " keypoints with confidence >= ",
+                     options.min_confidence, " (need 6)"));
+  }
+
+  PnpResult result;
+  std::vector<int> inliers = usable;
+  if (options.ransac && usable.size() > static_cast<size_t>(options.ransac_sample_size)) {
+    std::mt19937 rng(options.ransac_seed);
+    std::vector<double> sample_w;
+    for (int i : usable) sample_w.push_back(pr.w[i]);
+    double total_w = std::accumulate(sample_w.begin(), sample_w.end(), 0.0);
+    double best_score = -1;
+    std::vector<int> best_inliers;
+    int max_iter = options.ransac_max_iterations;
+    const int s = options.ransac_sample_size;
+    int it = 0;
+    for (; it < max_iter; ++it) {
+      // Confidence-weighted sampling without replacement (high-confidence points first).
+      std::vector<double> w = sample_w;
+      std::vector<int> sample;
+      for (int k = 0; k < s; ++k) {
+        std::discrete_distribution<int> pick(w.begin(), w.end());
+        const int j = pick(rng);
+        sample.push_back(usable[j]);
+        w[j] = 0;
+      }
+      absl::StatusOr<Rigid3d> hyp = InitialSolve(pr, sample, options.init == PnpInit::kDlt
+                                                                 ? PnpInit::kDlt
+                                                                 : PnpInit::kEpnp);
+      if (!hyp.ok()) continue;
+      std::vector<int> in;
+      double score = 0;
+      for (int i : usable) {
+        if (ReprojError(pr, *hyp, i) < options.ransac_threshold_px) {
+          in.push_back(i);
+          score += pr.w[i];
+        }
+      }
+      if (score > best_score) {
+        best_score = score;
+        best_inliers = std::move(in);
+        const double ratio = best_score / total_w;
+        const double denom = std::log(std::max(1e-12, 1.0 - std::pow(ratio, s)));
+        if (denom < 0) {
+          const int needed =
+              static_cast<int>(std::ceil(std::log(1.0 - options.ransac_confidence) / denom));
+          max_iter = std::min(max_iter, std::max(needed, 1));
+        }
+      }
+    }
+    result.ransac_iterations = it;
+    if (best_inliers.size() >= 6) inliers = best_inliers;
+  }
+
+  absl::StatusOr<Rigid3d> pose = InitialSolve(pr, inliers, options.init);
+  if (!pose.ok()) return pose.status();
+  Rigid3d cam_from_model = *pose;
+  if (options.refine) {
+    int iters = 0;
+    cam_from_model =
+        Refine(pr, inliers, cam_from_model, options.lm_max_iterations, options.huber_px, &iters);
+    result.lm_iterations = iters;
+    if (options.ransac) {
+      // Points the refined pose explains join; those it does not leave; refine once more.
+      std::vector<int> again;
+      for (int i : usable) {
+        if (ReprojError(pr, cam_from_model, i) < options.ransac_threshold_px) again.push_back(i);
+      }
+      if (again.size() >= 6 && again != inliers) {
+        inliers = std::move(again);
+        cam_from_model = Refine(pr, inliers, cam_from_model, options.lm_max_iterations,
+                                options.huber_px, &iters);
+        result.lm_iterations += iters;
+      }
+    }
+  }
+  if (!cam_from_model.translation.allFinite() || !cam_from_model.rotation.coeffs().allFinite()) {
+    return absl::InternalError("pnp: the solution is not finite");
+  }
+  result.cam_from_model = cam_from_model;
+  result.inliers.assign(n, 0);
+  for (int i : inliers) result.inliers[i] = 1;
+  result.num_inliers = static_cast<int>(inliers.size());
+  result.rms_reprojection_px = WeightedRms(pr, inliers, cam_from_model);
+  return result;
+}
+
+}  // namespace vton::core::pose

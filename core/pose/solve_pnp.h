@@ -1,0 +1,65 @@
+#pragma once
+
+#include <Eigen/Core>
+#include <cstdint>
+#include <vector>
+
+#include "absl/status/statusor.h"
+#include "core/geometry/camera.h"
+#include "core/geometry/rigid3.h"
+
+namespace vton::core::pose {
+
+// How the first pose is found (on all points, or on each RANSAC sample and then on the
+// inliers).
+enum class PnpInit : uint8_t {
+  kSqpnp = 0,  // SQPnP (Terzakis & Lourakis 2020), globally optimal; OpenCV's
+  kEpnp = 1,   // EPnP (Lepetit et al. 2009); OpenCV's
+  kDlt = 2,    // the paper's Direct Linear Transform on normalized image points
+};
+const char* PnpInitName(PnpInit init);
+
+struct PnpOptions {
+  PnpInit init = PnpInit::kSqpnp;
+  // Levenberg-Marquardt on the confidence-weighted (and Huber-robust) reprojection
+  // error after the initial solve. The paper's method is {kDlt, refine=false, ransac=false}.
+  bool refine = true;
+  bool ransac = true;
+  double ransac_threshold_px = 6.0;   // inlier if reprojection error below this
+  int ransac_max_iterations = 100;
+  double ransac_confidence = 0.999;   // adaptive stop: P(one all-inlier sample)
+  int ransac_sample_size = 6;         // >= 6 (DLT needs 6)
+  uint32_t ransac_seed = 1;           // fixed seed: results are reproducible
+  int lm_max_iterations = 20;
+  double huber_px = 3.0;              // 0 = plain least squares
+  double min_confidence = 0.05;       // keypoints below are not used
+  absl::Status Validate() const;
+};
+
+struct PnpResult {
+  geometry::Rigid3d cam_from_model;
+  std::vector<uint8_t> inliers;       // per input keypoint: 1 if used in the final fit
+  int num_inliers = 0;
+  double rms_reprojection_px = 0;     // confidence-weighted RMS over the inliers
+  int ransac_iterations = 0;
+  int lm_iterations = 0;
+};
+
+// Recovers cam_from_model from 2D keypoints (frame pixels, OpenCV convention) of known
+// 3D model points (metres) with per-keypoint confidences in [0, 1] (empty = all 1).
+// Distortion-free pinhole. Needs >= 6 keypoints at or above min_confidence. Errors name
+// the bad input (sizes, non-finite values, too few points, degenerate configurations).
+absl::StatusOr<PnpResult> SolvePnp(const std::vector<Eigen::Vector3d>& points_model,
+                                   const std::vector<Eigen::Vector2d>& keypoints_px,
+                                   const std::vector<double>& confidences,
+                                   const geometry::Intrinsics& intrinsics,
+                                   const PnpOptions& options = {});
+
+// The calibrated DLT alone (paper §3.5): linear solve of [R | t] from >= 6 weighted
+// correspondences, then the closest rotation. Exposed for tests and benchmarks.
+absl::StatusOr<geometry::Rigid3d> SolveDlt(const std::vector<Eigen::Vector3d>& points_model,
+                                           const std::vector<Eigen::Vector2d>& keypoints_px,
+                                           const std::vector<double>& weights,
+                                           const geometry::Intrinsics& intrinsics);
+
+}  // namespace vton::core::pose

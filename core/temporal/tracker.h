@@ -1,0 +1,78 @@
+#pragma once
+
+#include <Eigen/Core>
+#include <cstdint>
+#include <memory>
+#include <optional>
+#include <vector>
+
+#include "absl/status/status.h"
+#include "core/geometry/box.h"
+#include "core/geometry/rigid3.h"
+#include "core/shoe/shoe_model.h"
+#include "core/temporal/box_smoother.h"
+#include "core/temporal/one_euro.h"
+#include "core/temporal/side_filter.h"
+
+namespace vton::core::temporal {
+
+// One shoe seen in one frame (detector / KeyPointLoc / PnP output), frame pixels.
+struct ShoeObservation {
+  geometry::Box2f box_px;
+  float score = 1;
+  std::optional<shoe::Side> side_raw;                   // classifier output
+  std::vector<Eigen::Vector2d> keypoints_px;            // empty or 40
+  std::vector<double> keypoint_confidences;             // same size as keypoints_px
+  std::optional<geometry::Rigid3d> cam_from_model;      // PnP output
+};
+
+// A tracked shoe after this frame's update, smoothed.
+struct TrackedShoe {
+  uint32_t track_id = 0;
+  bool observed = false;  // matched an observation this frame (else coasting)
+  int age = 0;            // frames since creation
+  int missed = 0;         // consecutive frames without an observation
+  float score = 0;
+  geometry::Box2f box_px;                       // paper eq. 1
+  SideEstimate side;                            // invariant-subarray filter
+  std::vector<Eigen::Vector2d> keypoints_px;    // 1€-filtered
+  std::vector<double> keypoint_confidences;
+  std::optional<geometry::Rigid3d> cam_from_model;  // 1€-filtered on SE(3)
+};
+
+struct TrackerOptions {
+  float match_iou = 0.3f;  // an observation continues a track when IoU >= this
+  int max_missed = 5;      // frames a track coasts unseen before it is retired
+  int max_tracks = 4;
+  bool smoothing = true;   // false: pass raw values through (for evaluation)
+  BoxSmootherOptions box;
+  SideFilterOptions side;
+  OneEuroOptions keypoints{1.5, 0.02, 1.0};  // beta in 1/(px/s)
+  PoseFilterOptions pose;
+  absl::Status Validate() const;
+};
+
+// Multi-shoe tracker of one session: matches this frame's observations to live tracks
+// by IoU (greedy, best pair first), keeps each track's temporal filters, creates tracks
+// for unmatched observations and retires tracks unseen for more than max_missed frames.
+// Not thread-safe: one session, one thread at a time.
+class ShoeTracker {
+ public:
+  explicit ShoeTracker(const TrackerOptions& options = {});
+  ~ShoeTracker();
+  ShoeTracker(ShoeTracker&&) noexcept;
+  ShoeTracker& operator=(ShoeTracker&&) noexcept;
+
+  // Returns every live track after the update (observed ones first, by track id).
+  std::vector<TrackedShoe> Update(const std::vector<ShoeObservation>& observations, double time_s);
+  int num_tracks() const;
+  void Reset();
+
+ private:
+  struct Track;
+  TrackerOptions options_;
+  std::vector<std::unique_ptr<Track>> tracks_;
+  uint32_t next_id_ = 1;
+};
+
+}  // namespace vton::core::temporal

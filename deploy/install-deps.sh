@@ -1,0 +1,47 @@
+#!/usr/bin/env bash
+# Installs, with apt only, every Debian 12 package VTONShoes needs to build, run,
+# train and test. Idempotent: packages already present are left alone, and the
+# script says what it installed.
+#
+# usage: deploy/install-deps.sh [--check]
+#   --check  only report what is missing (exit 1 if anything is)
+set -euo pipefail
+
+# Grouped by what needs them; keep this list the single source of truth.
+BUILD=(cmake ninja-build g++ pkg-config git clang-format)
+LIBS=(libopencv-dev libeigen3-dev libabsl-dev libspdlog-dev libfmt-dev
+      libgrpc++-dev libgrpc-dev protobuf-compiler protobuf-compiler-grpc libprotobuf-dev
+      libtinygltf-dev nlohmann-json3-dev libgtest-dev libgmock-dev libbenchmark-dev)
+RENDER=(libegl-dev libgles-dev libegl-mesa0 libgl1-mesa-dri libgbm1)
+TRAIN=(python3 python3-numpy python3-torch python3-onnx python3-opencv libopenblas0-pthread)
+PACKAGES=("${BUILD[@]}" "${LIBS[@]}" "${RENDER[@]}" "${TRAIN[@]}")
+
+missing=()
+for p in "${PACKAGES[@]}"; do
+  status=$(dpkg-query -W -f='${Status}' "$p" 2>/dev/null || true)
+  [[ "$status" == "install ok installed" ]] || missing+=("$p")
+done
+
+if [[ ${#missing[@]} -eq 0 ]]; then
+  echo "install-deps: all ${#PACKAGES[@]} packages already installed"
+  exit 0
+fi
+if [[ "${1:-}" == "--check" ]]; then
+  echo "install-deps: missing ${#missing[@]} packages: ${missing[*]}"
+  exit 1
+fi
+if [[ $(id -u) -ne 0 ]]; then
+  echo "install-deps: missing ${missing[*]}; run as root (or with sudo) to install them" >&2
+  exit 1
+fi
+
+echo "install-deps: installing ${#missing[@]} packages: ${missing[*]}"
+export DEBIAN_FRONTEND=noninteractive
+start=$(date +%s)
+apt-get update -qq
+apt-get install -y -qq --no-install-recommends "${missing[@]}" >/tmp/vton-install-deps.log 2>&1 || {
+  echo "install-deps: apt-get install failed; last lines of /tmp/vton-install-deps.log:" >&2
+  tail -n 30 /tmp/vton-install-deps.log >&2
+  exit 1
+}
+echo "install-deps: installed ${missing[*]} in $(( $(date +%s) - start )) s"

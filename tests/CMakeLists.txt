@@ -1,0 +1,26 @@
+include(GoogleTest)
+# vton_add_test(<module> <name> LIBS...): tests/<module>/<name>_test.cc registered with
+# CTest as <module>.<name>.
+function(vton_add_test module name)
+  set(target test_${module}_${name})
+  add_executable(${target} ${module}/${name}_test.cc)
+  target_link_libraries(${target} PRIVATE ${ARGN} GTest::gtest GTest::gtest_main vton_warnings)
+  target_compile_definitions(${target} PRIVATE VTON_SOURCE_DIR="${VTON_SOURCE_DIR}")
+  add_test(NAME ${module}.${name} COMMAND ${target})
+endfunction()
+
+vton_add_test(core geometry vton_core_geometry)
+vton_add_test(core shoe_model vton_core_shoe)
+vton_add_test(core keypoint_selection vton_core_shoe)
+vton_add_test(core solve_pnp vton_core_pose vton_core_shoe)
+vton_add_test(core gl_camera vton_core_pose vton_core_shoe opencv_calib3d)
+vton_add_test(core temporal vton_core_temporal)
+vton_add_test(core tracker vton_core_temporal)
+vton_add_test(core metrics vton_core_metrics)
+vton_add_test(proto round_trip vton_proto)
+
+# The module rule of DESIGN.md on #include lines, when the shared checker is present.
+set(VTON_LAYERING_TOOL "${PROJECT_SOURCE_DIR}/../shared/tools/check-layering")
+if(EXISTS "${VTON_LAYERING_TOOL}")
+  add_test(NAME layering.includes COMMAND bash "${VTON_LAYERING_TOOL}" "${PROJECT_SOURCE_DIR}")
+endif()

@@ -1,0 +1,8 @@
+# Command-line tools for people: thin mains over core/ (and later render/).
+add_executable(vton-keypoints keypoints_main.cc)
+target_link_libraries(vton-keypoints PRIVATE vton_core_shoe absl::str_format vton_warnings)
+
+add_executable(vton-geometry-demo geometry_demo_main.cc)
+target_link_libraries(vton-geometry-demo PRIVATE vton_core absl::str_format vton_warnings)
+target_compile_definitions(vton-geometry-demo PRIVATE VTON_SOURCE_DIR="${VTON_SOURCE_DIR}")
+target_compile_definitions(vton-keypoints PRIVATE VTON_SOURCE_DIR="${VTON_SOURCE_DIR}")
