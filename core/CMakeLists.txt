@@ -1,7 +1,7 @@
 # core/: algorithms only. May use OpenCV, Eigen, spdlog and Abseil (statuses) -- no
 # gRPC, no GL. One folder, one namespace (vton::core::<folder>), one target.
 
-add_library(vton_core_geometry STATIC geometry/rigid3.cc geometry/camera.cc)
+add_library(vton_core_geometry STATIC geometry/rigid3.cc geometry/camera.cc geometry/viewpoints.cc)
 target_include_directories(vton_core_geometry PUBLIC "${PROJECT_SOURCE_DIR}")
 target_link_libraries(vton_core_geometry
   PUBLIC Eigen3::Eigen absl::status absl::statusor

@@ -6,3 +6,7 @@ add_executable(vton-geometry-demo geometry_demo_main.cc)
 target_link_libraries(vton-geometry-demo PRIVATE vton_core absl::str_format vton_warnings)
 target_compile_definitions(vton-geometry-demo PRIVATE VTON_SOURCE_DIR="${VTON_SOURCE_DIR}")
 target_compile_definitions(vton-keypoints PRIVATE VTON_SOURCE_DIR="${VTON_SOURCE_DIR}")
+
+add_executable(vton-pnp-accuracy pnp_accuracy_main.cc)
+target_link_libraries(vton-pnp-accuracy PRIVATE vton_core absl::str_format vton_warnings)
+target_compile_definitions(vton-pnp-accuracy PRIVATE VTON_SOURCE_DIR="${VTON_SOURCE_DIR}")

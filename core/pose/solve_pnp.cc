@@ -302,7 +302,7 @@ absl::StatusOr<PnpResult> SolvePnp(const std::vector<Eigen::Vector3d>& points_mo
       }
       absl::StatusOr<Rigid3d> hyp = InitialSolve(pr, sample, options.init == PnpInit::kDlt
                                                                  ? PnpInit::kDlt
-                                                                 : PnpInit::kEpnp);
+                                                                 : PnpInit::kSqpnp);
       if (!hyp.ok()) continue;
       std::vector<int> in;
       double score = 0;
@@ -318,9 +318,9 @@ absl::StatusOr<PnpResult> SolvePnp(const std::vector<Eigen::Vector3d>& points_mo
         const double ratio = best_score / total_w;
         const double denom = std::log(std::max(1e-12, 1.0 - std::pow(ratio, s)));
         if (denom < 0) {
-          const int needed =
-              static_cast<int>(std::ceil(std::log(1.0 - options.ransac_confidence) / denom));
-          max_iter = std::min(max_iter, std::max(needed, 1));
+          // In double: for a poor first hypothesis the count is astronomically large.
+          const double needed = std::ceil(std::log(1.0 - options.ransac_confidence) / denom);
+          if (needed < max_iter) max_iter = std::max(1, static_cast<int>(needed));
         }
       }
     }

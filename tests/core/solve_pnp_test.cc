@@ -1,2 +1,156 @@
+#include "core/pose/solve_pnp.h"
+
 #include <gtest/gtest.h>
-TEST(Placeholder, Builds) {}
+
+#include <algorithm>
+#include <random>
+
+#include "core/shoe/canonical_keypoints.h"
+#include "tests/core/pnp_fixture.h"
+
+namespace vton::core::pose {
+namespace {
+
+using geometry::RotationErrorDeg;
+
+std::vector<Eigen::Vector3d> ModelPoints() {
+  auto kps = shoe::LoadCanonicalKeypoints(VTON_SOURCE_DIR "/assets/keypoints/canonical_shoe_40.json");
+  EXPECT_TRUE(kps.ok()) << kps.status();
+  return kps.ok() ? kps->positions : std::vector<Eigen::Vector3d>{};
+}
+
+double TranslationErrorRel(const geometry::Rigid3d& a, const geometry::Rigid3d& b) {
+  return (a.translation - b.translation).norm() / b.translation.norm();
+}
+
+struct Case {
+  const char* name;
+  PnpOptions options;
+};
+
+std::vector<Case> AllMethods() {
+  PnpOptions sq;
+  PnpOptions ep;
+  ep.init = PnpInit::kEpnp;
+  PnpOptions dlt_refined;
+  dlt_refined.init = PnpInit::kDlt;
+  PnpOptions dlt_paper;
+  dlt_paper.init = PnpInit::kDlt;
+  dlt_paper.refine = false;
+  dlt_paper.ransac = false;
+  return {{"sqpnp+ransac+lm", sq}, {"epnp+ransac+lm", ep}, {"dlt+ransac+lm", dlt_refined},
+          {"dlt (paper)", dlt_paper}};
+}
+
+TEST(SolvePnp, NoiseFreeWholeSphere) {
+  const auto model = ModelPoints();
+  const auto views = testing::SphereViews(model, 200, 7);
+  for (const Case& c : AllMethods()) {
+    double worst_rot = 0, worst_trans = 0;
+    for (const auto& v : views) {
+      auto r = SolvePnp(model, v.keypoints_px, {}, testing::PhoneCamera(), c.options);
+      ASSERT_TRUE(r.ok()) << c.name << ": " << r.status();
+      worst_rot = std::max(worst_rot, RotationErrorDeg(r->cam_from_model.rotation,
+                                                       v.cam_from_model.rotation));
+      worst_trans = std::max(worst_trans, TranslationErrorRel(r->cam_from_model, v.cam_from_model));
+    }
+    EXPECT_LT(worst_rot, 0.05) << c.name;
+    EXPECT_LT(worst_trans, 0.001) << c.name;
+  }
+}
+
+// Stated bound: with 2 px Gaussian noise on every keypoint and 20 % of the keypoints
+// replaced by uniform outliers anywhere in the frame, the refined solver (RANSAC + LM)
+// keeps the median rotation error under 1.5 deg and the 95th percentile under 4 deg,
+// with translation errors under 2 % / 5 %, over the whole sphere of views.
+TEST(SolvePnp, NoiseAndOutliersStayBounded) {
+  const auto model = ModelPoints();
+  const auto views = testing::SphereViews(model, 300, 11);
+  std::mt19937 rng(3);
+  std::normal_distribution<double> noise(0.0, 2.0);
+  std::uniform_real_distribution<double> u(0, 640), vv(0, 480);
+  std::vector<double> rot, trans;
+  for (const auto& view : views) {
+    std::vector<Eigen::Vector2d> px = view.keypoints_px;
+    std::vector<int> idx(px.size());
+    std::iota(idx.begin(), idx.end(), 0);
+    std::shuffle(idx.begin(), idx.end(), rng);
+    for (auto& p : px) p += Eigen::Vector2d(noise(rng), noise(rng));
+    for (size_t k = 0; k < px.size() / 5; ++k) px[idx[k]] = {u(rng), vv(rng)};
+    auto r = SolvePnp(model, px, {}, testing::PhoneCamera());
+    ASSERT_TRUE(r.ok()) << r.status();
+    rot.push_back(RotationErrorDeg(r->cam_from_model.rotation, view.cam_from_model.rotation));
+    trans.push_back(TranslationErrorRel(r->cam_from_model, view.cam_from_model));
+  }
+  auto pct = [](std::vector<double> v, double q) {
+    std::sort(v.begin(), v.end());
+    return v[static_cast<size_t>(q * (v.size() - 1))];
+  };
+  EXPECT_LT(pct(rot, 0.5), 1.5);
+  EXPECT_LT(pct(rot, 0.95), 4.0);
+  EXPECT_LT(pct(trans, 0.5), 0.02);
+  EXPECT_LT(pct(trans, 0.95), 0.05);
+  RecordProperty("median_rot_deg", std::to_string(pct(rot, 0.5)));
+}
+
+TEST(SolvePnp, ConfidencesDownweightBadPoints) {
+  const auto model = ModelPoints();
+  const auto views = testing::SphereViews(model, 20, 5);
+  PnpOptions no_ransac;
+  no_ransac.ransac = false;
+  no_ransac.huber_px = 0;
+  for (const auto& view : views) {
+    std::vector<Eigen::Vector2d> px = view.keypoints_px;
+    std::vector<double> conf(px.size(), 1.0);
+    for (int k = 0; k < 6; ++k) {  // 6 points shifted 25 px but flagged low-confidence
+      px[k] += Eigen::Vector2d(25, -25);
+      conf[k] = 0.001;
+    }
+    auto weighted = SolvePnp(model, px, conf, testing::PhoneCamera(), no_ransac);
+    auto unweighted = SolvePnp(model, px, {}, testing::PhoneCamera(), no_ransac);
+    ASSERT_TRUE(weighted.ok() && unweighted.ok());
+    EXPECT_LT(RotationErrorDeg(weighted->cam_from_model.rotation, view.cam_from_model.rotation),
+              RotationErrorDeg(unweighted->cam_from_model.rotation, view.cam_from_model.rotation));
+  }
+}
+
+TEST(SolvePnp, ReportsOutliers) {
+  const auto model = ModelPoints();
+  auto view = testing::SphereViews(model, 1, 2).front();
+  view.keypoints_px[3] += Eigen::Vector2d(80, 40);
+  auto r = SolvePnp(model, view.keypoints_px, {}, testing::PhoneCamera());
+  ASSERT_TRUE(r.ok());
+  EXPECT_EQ(r->inliers[3], 0);
+  EXPECT_EQ(r->num_inliers, 39);
+  EXPECT_LT(r->rms_reprojection_px, 1e-6);
+}
+
+TEST(SolvePnp, BadInputIsAClearError) {
+  const auto model = ModelPoints();
+  const auto view = testing::SphereViews(model, 1, 2).front();
+  auto k = testing::PhoneCamera();
+  // Sizes disagree.
+  auto r = SolvePnp(model, {view.keypoints_px.begin(), view.keypoints_px.begin() + 10}, {}, k);
+  EXPECT_EQ(r.status().code(), absl::StatusCode::kInvalidArgument);
+  // Too few confident keypoints.
+  std::vector<double> conf(model.size(), 0.0);
+  for (int i = 0; i < 5; ++i) conf[i] = 1.0;
+  r = SolvePnp(model, view.keypoints_px, conf, k);
+  EXPECT_EQ(r.status().code(), absl::StatusCode::kFailedPrecondition);
+  EXPECT_NE(r.status().message().find("only 5 keypoints"), std::string::npos) << r.status();
+  // NaN keypoint and bad confidence name the index.
+  auto px = view.keypoints_px;
+  px[7].x() = std::nan("");
+  EXPECT_NE(SolvePnp(model, px, {}, k).status().message().find("keypoints_px[7]"), std::string::npos);
+  conf.assign(model.size(), 1.0);
+  conf[2] = 1.5;
+  EXPECT_NE(SolvePnp(model, view.keypoints_px, conf, k).status().message().find("confidences[2] = 1.5"),
+            std::string::npos);
+  // Bad intrinsics name the field.
+  k.fy = -1;
+  EXPECT_NE(SolvePnp(model, view.keypoints_px, {}, k).status().message().find("intrinsics.fy"),
+            std::string::npos);
+}
+
+}  // namespace
+}  // namespace vton::core::pose
