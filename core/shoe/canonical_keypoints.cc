@@ -23,7 +23,8 @@ namespace {
 
 std::string NameFor(int index, const Eigen::Vector3f& p, const Eigen::Vector2f& uv) {
   const char* part = uv.y() <= 0.0f ? "sole_bottom" : (uv.y() < 0.1f ? "sole_edge" : "upper");
-  const char* side = std::abs(p.z()) < 0.012f ? "centre" : (p.z() > 0 ? "lateral" : "medial");
+  // Left shoe: lateral (outer) side at -z (see shoe_model.h).
+  const char* side = std::abs(p.z()) < 0.012f ? "centre" : (p.z() < 0 ? "lateral" : "medial");
   return absl::StrFormat("kp%02d_%s_%s_%02d", index, part, side,
                          static_cast<int>(std::lround(99 * uv.x())));
 }
@@ -109,7 +110,7 @@ absl::Status SaveCanonicalKeypoints(const CanonicalKeypoints& kps, const std::st
       << "  \"format\": \"vton-canonical-keypoints/1\",\n"
       << "  \"description\": \"The fixed keypoints of the canonical shoe (paper sec. 3.4). "
          "Model space of the LEFT shoe in metres: origin at the sole's centre, +x toe, +y up, "
-         "+z lateral. A right shoe uses the same points with z negated. Written by "
+         "+z the wearer's right (a left shoe's arch side). A right shoe uses the same points with z negated. Written by "
          "vton-keypoints --write; read by every stage in this order.\",\n"
       << "  \"side\": \"left\",\n"
       << "  \"units\": \"m\",\n"

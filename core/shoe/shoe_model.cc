@@ -15,6 +15,8 @@ double Smoothstep(double e0, double e1, double x) {
 }
 
 // The sole outline and profiles as functions of s = 0 (heel tip) .. 1 (toe tip).
+// Profile describes a RIGHT shoe: with +x toe and +y up, +z is the wearer's right, which
+// is a right shoe's lateral side. The left shoe is this one mirrored in z.
 struct Profile {
   const ShoeParams& p;
 
@@ -245,7 +247,7 @@ absl::StatusOr<Mesh> BuildShoeMesh(const ShoeParams& params, Side side) {
     }
   }
   clean.ComputeNormals();
-  if (side == Side::kRight) return MirrorZ(clean);
+  if (side == Side::kLeft) return MirrorZ(clean);
   return clean;
 }
 

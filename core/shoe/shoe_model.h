@@ -12,8 +12,13 @@ namespace vton::core::shoe {
 enum class Side : uint8_t { kLeft = 0, kRight = 1 };
 const char* SideName(Side side);  // "left" / "right"
 
-// Parameters of the procedural shoe, all in metres of model space (DESIGN.md: origin at
-// the sole's centre, +x toe, +y up, +z the lateral side of a left shoe).
+// Shoe model space (DESIGN.md): metres, origin at the sole's centre, +x toe, +y up; a
+// right shoe is the left one mirrored in z. Note: DESIGN.md puts a left shoe's lateral
+// side at +z, but with +x toe and +y up a right-handed frame has +z on the wearer's
+// right, the MEDIAL side of a left shoe. We keep the axes and the mirror rule and build
+// shoes as they are worn: a left shoe's lateral (outer) side is -z, its arch at +z.
+//
+// Parameters of the procedural shoe, all in metres.
 struct ShoeParams {
   double length = 0.280;           // heel tip to toe tip
   double ball_width = 0.102;       // widest, at the ball of the foot

@@ -35,11 +35,12 @@ TEST(ShoeModel, CanonicalShoeIsInModelSpace) {
 TEST(ShoeModel, LeftIsWiderOnTheLateralSideAtTheArch) {
   auto mesh = BuildShoeMesh(ShoeParams{}, Side::kLeft);
   ASSERT_TRUE(mesh.ok());
+  // A left shoe's lateral side is -z (the wearer's left; see shoe_model.h).
   float lateral = 0, medial = 0;  // extent in z near the arch (x ~ -0.02)
   for (const auto& v : mesh->vertices) {
     if (std::abs(v.x() + 0.02f) < 0.01f) {
-      lateral = std::max(lateral, v.z());
-      medial = std::max(medial, -v.z());
+      lateral = std::max(lateral, -v.z());
+      medial = std::max(medial, v.z());
     }
   }
   EXPECT_GT(lateral, medial + 0.005f);
