@@ -1,1 +1,159 @@
-int main(){}
+// Google Benchmarks of the per-frame geometry in core/: PnP on the 40 keypoints (each
+// method), the temporal filters and the tracker. Run:
+//   build/release/bench/vton-bench-core --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
+#include <benchmark/benchmark.h>
+
+#include <map>
+#include <random>
+
+#include "core/geometry/viewpoints.h"
+#include "core/pose/gl_camera.h"
+#include "core/pose/solve_pnp.h"
+#include "core/shoe/canonical_keypoints.h"
+#include "core/temporal/tracker.h"
+
+using namespace vton::core;
+
+namespace {
+
+const geometry::Intrinsics kCamera{520.0, 520.0, 319.5, 239.5, 640, 480};
+
+struct PnpInput {
+  std::vector<Eigen::Vector3d> model;
+  std::vector<std::vector<Eigen::Vector2d>> views;  // 64 views, 1 px noise, `outliers` replaced
+  std::vector<double> confidences;
+};
+
+const PnpInput& Input(double outliers) {
+  static std::map<double, PnpInput>* cache = new std::map<double, PnpInput>();
+  auto it = cache->find(outliers);
+  if (it != cache->end()) return it->second;
+  PnpInput in;
+  auto kps = shoe::LoadCanonicalKeypoints(VTON_SOURCE_DIR "/assets/keypoints/canonical_shoe_40.json");
+  if (!kps.ok()) std::abort();
+  in.model = kps->positions;
+  in.confidences.assign(in.model.size(), 0.9);
+  std::mt19937 rng(5);
+  std::normal_distribution<double> n(0, 1.0);
+  std::uniform_real_distribution<double> u(0, 640);
+  geometry::SphereViewpointOptions o;
+  o.count = 58;
+  for (const auto& cam_from_model : geometry::SphereViewpoints(o)) {
+    std::vector<Eigen::Vector2d> px;
+    for (size_t i = 0; i < in.model.size(); ++i) {
+      Eigen::Vector2d p = geometry::Project(kCamera, cam_from_model * in.model[i]);
+      p += Eigen::Vector2d(n(rng), n(rng));
+      if (i < outliers * in.model.size()) p = {u(rng), u(rng) * 0.75};
+      px.push_back(p);
+    }
+    in.views.push_back(px);
+  }
+  return cache->emplace(outliers, in).first->second;
+}
+
+void BM_SolvePnp(benchmark::State& state, pose::PnpOptions options, double outliers) {
+  const PnpInput& in = Input(outliers);
+  size_t v = 0;
+  for (auto _ : state) {
+    auto r = pose::SolvePnp(in.model, in.views[v++ % in.views.size()], in.confidences, kCamera, options);
+    benchmark::DoNotOptimize(r);
+  }
+}
+
+pose::PnpOptions Dlt() {
+  pose::PnpOptions o;
+  o.init = pose::PnpInit::kDlt;
+  o.refine = false;
+  o.ransac = false;
+  return o;
+}
+pose::PnpOptions NoRansac(pose::PnpInit init) {
+  pose::PnpOptions o;
+  o.init = init;
+  o.ransac = false;
+  return o;
+}
+pose::PnpOptions Full(pose::PnpInit init) {
+  pose::PnpOptions o;
+  o.init = init;
+  return o;
+}
+
+BENCHMARK_CAPTURE(BM_SolvePnp, dlt_paper, Dlt(), 0.0)->Unit(benchmark::kMicrosecond);
+BENCHMARK_CAPTURE(BM_SolvePnp, epnp_lm, NoRansac(pose::PnpInit::kEpnp), 0.0)->Unit(benchmark::kMicrosecond);
+BENCHMARK_CAPTURE(BM_SolvePnp, sqpnp_lm, NoRansac(pose::PnpInit::kSqpnp), 0.0)->Unit(benchmark::kMicrosecond);
+BENCHMARK_CAPTURE(BM_SolvePnp, sqpnp_ransac_lm_0pct_outliers, Full(pose::PnpInit::kSqpnp), 0.0)
+    ->Unit(benchmark::kMicrosecond);
+BENCHMARK_CAPTURE(BM_SolvePnp, sqpnp_ransac_lm_20pct_outliers, Full(pose::PnpInit::kSqpnp), 0.2)
+    ->Unit(benchmark::kMicrosecond);
+BENCHMARK_CAPTURE(BM_SolvePnp, dlt_ransac_lm_20pct_outliers, Full(pose::PnpInit::kDlt), 0.2)
+    ->Unit(benchmark::kMicrosecond);
+
+void BM_GlMatrices(benchmark::State& state) {
+  const geometry::Rigid3d pose(geometry::QuaternionFromAngleAxis({0.1, 0.2, 0.3}), {0, 0, 1});
+  for (auto _ : state) {
+    auto mv = pose::ColumnMajor(pose::GlModelview(pose));
+    auto pr = pose::ColumnMajor(pose::GlProjection(kCamera, {}));
+    benchmark::DoNotOptimize(mv);
+    benchmark::DoNotOptimize(pr);
+  }
+}
+BENCHMARK(BM_GlMatrices);
+
+void BM_BoxSmoother(benchmark::State& state) {
+  temporal::BoxSmoother s;
+  float x = 0;
+  for (auto _ : state) benchmark::DoNotOptimize(s.Update({x += 0.1f, 10, 100, 60}));
+}
+BENCHMARK(BM_BoxSmoother);
+
+void BM_SideFilter(benchmark::State& state) {
+  temporal::SideFilter f;
+  int i = 0;
+  for (auto _ : state) {
+    benchmark::DoNotOptimize(f.Update(++i % 10 == 0 ? shoe::Side::kRight : shoe::Side::kLeft));
+  }
+}
+BENCHMARK(BM_SideFilter);
+
+void BM_OneEuro40Keypoints(benchmark::State& state) {
+  temporal::OneEuroVectorFilter f(80, {1.5, 0.02, 1.0});
+  Eigen::VectorXd v = Eigen::VectorXd::Random(80);
+  double t = 0;
+  for (auto _ : state) benchmark::DoNotOptimize(f.Filter(v, t += 1.0 / 30));
+}
+BENCHMARK(BM_OneEuro40Keypoints);
+
+void BM_PoseFilter(benchmark::State& state) {
+  temporal::PoseFilter f;
+  double t = 0;
+  for (auto _ : state) {
+    t += 1.0 / 30;
+    const geometry::Rigid3d p(geometry::QuaternionFromAngleAxis({0.1 * std::sin(t), 0.2, 0}), {0, 0, 1});
+    benchmark::DoNotOptimize(f.Filter(p, t));
+  }
+}
+BENCHMARK(BM_PoseFilter);
+
+void BM_TrackerTwoShoes(benchmark::State& state) {
+  temporal::ShoeTracker tracker;
+  std::vector<temporal::ShoeObservation> obs(2);
+  for (int s = 0; s < 2; ++s) {
+    obs[s].box_px = {100.0f + 250 * s, 200, 120, 80};
+    obs[s].side_raw = s ? shoe::Side::kRight : shoe::Side::kLeft;
+    obs[s].keypoints_px.assign(40, Eigen::Vector2d(150 + 250 * s, 240));
+    obs[s].keypoint_confidences.assign(40, 0.9);
+    obs[s].cam_from_model = geometry::Rigid3d(Eigen::Quaterniond::Identity(), {0.1 * s, 0, 1});
+  }
+  double t = 0;
+  for (auto _ : state) {
+    t += 1.0 / 30;
+    for (auto& o : obs) o.box_px.x += 0.5f;
+    benchmark::DoNotOptimize(tracker.Update(obs, t));
+  }
+}
+BENCHMARK(BM_TrackerTwoShoes)->Unit(benchmark::kMicrosecond);
+
+}  // namespace
+
+BENCHMARK_MAIN();

@@ -24,3 +24,15 @@ set(VTON_LAYERING_TOOL "${PROJECT_SOURCE_DIR}/../shared/tools/check-layering")
 if(EXISTS "${VTON_LAYERING_TOOL}")
   add_test(NAME layering.includes COMMAND bash "${VTON_LAYERING_TOOL}" "${PROJECT_SOURCE_DIR}")
 endif()
+
+# The command-line tools run end to end and say what they must.
+add_test(NAME tools.geometry_demo COMMAND vton-geometry-demo --seconds 3)
+set_tests_properties(tools.geometry_demo PROPERTIES
+  PASS_REGULAR_EXPRESSION "Smoothing lowers Accel by [0-9.]+x .* and does not worsen the pose error")
+add_test(NAME tools.keypoints_table COMMAND vton-keypoints)
+set_tests_properties(tools.keypoints_table PROPERTIES
+  PASS_REGULAR_EXPRESSION "cube +8 +3\\.000 +8\\.485 +5\\.657 +2\\.828")
+if(TARGET vton-bench-core)
+  add_test(NAME bench.core_smoke COMMAND vton-bench-core --benchmark_min_time=0.001
+    --benchmark_filter=Filter|Smoother|Tracker|dlt_paper)
+endif()

@@ -302,7 +302,7 @@ absl::StatusOr<PnpResult> SolvePnp(const std::vector<Eigen::Vector3d>& points_mo
       }
       absl::StatusOr<Rigid3d> hyp = InitialSolve(pr, sample, options.init == PnpInit::kDlt
                                                                  ? PnpInit::kDlt
-                                                                 : PnpInit::kSqpnp);
+                                                                 : PnpInit::kEpnp);
       if (!hyp.ok()) continue;
       std::vector<int> in;
       double score = 0;

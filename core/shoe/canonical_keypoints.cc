@@ -19,6 +19,14 @@ std::vector<Eigen::Vector3d> CanonicalKeypoints::PositionsFor(Side side) const {
   return out;
 }
 
+std::vector<Eigen::Vector3d> CanonicalKeypoints::NormalsFor(Side side) const {
+  std::vector<Eigen::Vector3d> out = normals;
+  if (side == Side::kRight) {
+    for (auto& n : out) n.z() = -n.z();
+  }
+  return out;
+}
+
 namespace {
 
 std::string NameFor(int index, const Eigen::Vector3f& p, const Eigen::Vector2f& uv) {

@@ -21,6 +21,7 @@ struct CanonicalKeypoints {
   int size() const { return static_cast<int>(positions.size()); }
   // Positions for a shoe side: a right shoe is the left one mirrored in z.
   std::vector<Eigen::Vector3d> PositionsFor(Side side) const;
+  std::vector<Eigen::Vector3d> NormalsFor(Side side) const;
   Conditioning conditioning() const { return ComputeConditioning(positions); }
 };
 

@@ -50,8 +50,8 @@ class OneEuroVectorFilter {
 };
 
 struct PoseFilterOptions {
-  OneEuroOptions translation{1.0, 2.0, 1.0};  // beta in 1/(m/s)
-  OneEuroOptions rotation{1.0, 0.5, 1.0};     // beta in 1/(rad/s)
+  OneEuroOptions translation{1.5, 4.0, 1.0};  // beta in 1/(m/s)
+  OneEuroOptions rotation{1.5, 3.0, 1.0};     // beta in 1/(rad/s)
   absl::Status Validate() const;
 };
 
