@@ -1,3 +1,9 @@
 add_executable(vton-bench-core core_bench.cc)
 target_link_libraries(vton-bench-core PRIVATE vton_core benchmark::benchmark vton_warnings)
 target_compile_definitions(vton-bench-core PRIVATE VTON_SOURCE_DIR="${VTON_SOURCE_DIR}")
+
+# Smoke test: the benchmarks run (timings are reported by running it by hand, not tested).
+if(VTON_BUILD_TESTS)
+  add_test(NAME bench.core_smoke COMMAND vton-bench-core --benchmark_min_time=0.001
+    --benchmark_filter=Filter|Smoother|Tracker|dlt_paper)
+endif()

@@ -32,7 +32,3 @@ set_tests_properties(tools.geometry_demo PROPERTIES
 add_test(NAME tools.keypoints_table COMMAND vton-keypoints)
 set_tests_properties(tools.keypoints_table PROPERTIES
   PASS_REGULAR_EXPRESSION "cube +8 +3\\.000 +8\\.485 +5\\.657 +2\\.828")
-if(TARGET vton-bench-core)
-  add_test(NAME bench.core_smoke COMMAND vton-bench-core --benchmark_min_time=0.001
-    --benchmark_filter=Filter|Smoother|Tracker|dlt_paper)
-endif()
