@@ -84,13 +84,12 @@ int main(int argc, char** argv) {
     shoe_pts.push_back(mesh->vertices[i].cast<double>());
     shoe_nrm.push_back(mesh->normals[i].cast<double>());
   }
-  std::vector<Eigen::Vector3d> box_pts, box_nrm;
-  shoe::BoxSurfaceCandidates({6, 4, 2}, 1.0, &box_pts, &box_nrm);
+  const shoe::SurfaceCandidates box = shoe::BoxSurfaceCandidates({6, 4, 2}, 1.0);
 
   absl::PrintF("Keypoint selection (paper Table 2): singular values of the centred point set\n");
   absl::PrintF("canonical shoe: %zu mesh vertices as candidates, singular values in mm;\n",
                shoe_pts.size());
-  absl::PrintF("cube: the paper's centred 6x4x2 box, %zu surface grid points.\n", box_pts.size());
+  absl::PrintF("cube: the paper's centred 6x4x2 box, %zu surface grid points.\n", box.points.size());
   absl::PrintF("visible = points facing the camera, fewest / mean over %d views of the sphere\n\n",
                views);
   absl::PrintF("%-6s %4s %10s   %29s   %s\n", "model", "J", "cond", "singular values", "visible");
@@ -108,7 +107,7 @@ int main(int argc, char** argv) {
     for (int j : {8, 12, 16, 20, 40}) {
       options.count = j;
       auto sel = is_shoe ? shoe::SelectKeypoints(shoe_pts, shoe_nrm, options)
-                         : shoe::SelectKeypoints(box_pts, box_nrm, options);
+                         : shoe::SelectKeypoints(box.points, box.normals, options);
       if (!sel.ok()) {
         absl::FPrintF(stderr, "error: %s J=%d: %s\n", model, j, sel.status().ToString());
         return 1;

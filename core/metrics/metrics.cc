@@ -74,6 +74,7 @@ absl::StatusOr<double> AveragePrecision(const std::vector<ScoredBox>& detections
 }
 
 absl::StatusOr<double> MaskIoU(const cv::Mat& predicted, const cv::Mat& truth) {
+  if (predicted.empty() && truth.empty()) return 1.0;
   if (predicted.size() != truth.size() || predicted.channels() != 1 || truth.type() != CV_8UC1 ||
       (predicted.type() != CV_32FC1 && predicted.type() != CV_8UC1)) {
     return absl::InvalidArgumentError(absl::StrCat(

@@ -123,6 +123,11 @@ absl::StatusOr<Rigid3d> SolveDltIdx(const Problem& pr, const std::vector<int>& i
     a.row(2 * r + 1) << Eigen::Matrix<double, 1, 4>::Zero(), sw * xh, -sw * yn * xh;
   }
   Eigen::JacobiSVD<Eigen::MatrixXd> svd(a, Eigen::ComputeFullV);
+  // A second (near-)null vector means the 12 unknowns are not determined: coplanar or
+  // collinear points.
+  if (svd.singularValues()(10) < 1e-9 * svd.singularValues()(0)) {
+    return absl::InvalidArgumentError("dlt: degenerate point configuration (coplanar points?)");
+  }
   const Eigen::VectorXd p = svd.matrixV().col(11);
   Eigen::Matrix<double, 3, 4> pn;
   pn << p.segment<4>(0).transpose(), p.segment<4>(4).transpose(), p.segment<4>(8).transpose();
@@ -139,8 +144,7 @@ absl::StatusOr<Rigid3d> SolveDltIdx(const Problem& pr, const std::vector<int>& i
   Eigen::JacobiSVD<Eigen::Matrix3d> svd_m(m, Eigen::ComputeFullU | Eigen::ComputeFullV);
   const double scale = svd_m.singularValues().mean();
   if (scale <= 1e-12) return absl::InvalidArgumentError("dlt: degenerate point configuration");
-  Eigen::Matrix3d r = svd_m.matrixU() * svd_m.matrixV().transpose();
-  if (r.determinant() < 0) return absl::InvalidArgumentError("dlt: reflection, points coplanar?");
+  const Eigen::Matrix3d r = svd_m.matrixU() * svd_m.matrixV().transpose();  // det > 0: det(m) > 0
   const Eigen::Vector3d t = pm.col(3) / scale;
   return Rigid3d::FromRotationMatrix(r, t);
 }
@@ -152,8 +156,13 @@ absl::StatusOr<Rigid3d> InitialSolve(const Problem& pr, const std::vector<int>& 
 
 // Levenberg-Marquardt on sum_i w_i * rho(|pi(R X_i + t) - u_i|^2), rho Huber (IRLS).
 // Rotation updated on the left by exp([d omega]x), translation additively.
-Rigid3d Refine(const Problem& pr, const std::vector<int>& idx, Rigid3d pose, int max_iter,
-               double huber_px, int* iterations) {
+struct Refined {
+  Rigid3d cam_from_model;
+  int iterations = 0;
+};
+
+Refined Refine(const Problem& pr, const std::vector<int>& idx, Rigid3d pose, int max_iter,
+               double huber_px) {
   auto cost_of = [&](const Rigid3d& p) {
     double c = 0;
     for (int i : idx) {
@@ -169,12 +178,14 @@ Rigid3d Refine(const Problem& pr, const std::vector<int>& idx, Rigid3d pose, int
   double lambda = 1e-3;
   double cost = cost_of(pose);
   int it = 0;
-  for (; it < max_iter; ++it) {
+  bool converged = false;
+  for (; it < max_iter && !converged; ++it) {
     Eigen::Matrix<double, 6, 6> h = Eigen::Matrix<double, 6, 6>::Zero();
     Eigen::Matrix<double, 6, 1> g = Eigen::Matrix<double, 6, 1>::Zero();
     for (int i : idx) {
       const Eigen::Vector3d rx = pose.rotation * pr.x[i];
       const Eigen::Vector3d c = rx + pose.translation;
+      if (c.z() <= 1e-9) continue;  // behind the camera: no gradient (cost_of rejects such poses)
       const double iz = 1.0 / c.z();
       const Eigen::Vector2d r(pr.k.fx * c.x() * iz + pr.k.cx - pr.u[i].x(),
                               pr.k.fy * c.y() * iz + pr.k.cy - pr.u[i].y());
@@ -207,15 +218,14 @@ Rigid3d Refine(const Problem& pr, const std::vector<int>& idx, Rigid3d pose, int
         cost = next_cost;
         lambda = std::max(lambda * 0.3, 1e-9);
         improved = true;
-        if (rel < 1e-12 || delta.norm() < 1e-12) it = max_iter;
+        converged = rel < 1e-12 || delta.norm() < 1e-12;
         break;
       }
       lambda *= 10;
     }
     if (!improved) break;
   }
-  *iterations = std::min(it, max_iter);
-  return pose;
+  return {pose, it};
 }
 
 double WeightedRms(const Problem& pr, const std::vector<int>& idx, const Rigid3d& pose) {
@@ -325,17 +335,21 @@ absl::StatusOr<PnpResult> SolvePnp(const std::vector<Eigen::Vector3d>& points_mo
       }
     }
     result.ransac_iterations = it;
-    if (best_inliers.size() >= 6) inliers = best_inliers;
+    if (best_inliers.size() >= 6) {
+      inliers = best_inliers;
+    } else {
+      result.ransac_fell_back = true;  // no consensus of 6: fit all usable points
+    }
   }
 
   absl::StatusOr<Rigid3d> pose = InitialSolve(pr, inliers, options.init);
   if (!pose.ok()) return pose.status();
   Rigid3d cam_from_model = *pose;
   if (options.refine) {
-    int iters = 0;
-    cam_from_model =
-        Refine(pr, inliers, cam_from_model, options.lm_max_iterations, options.huber_px, &iters);
-    result.lm_iterations = iters;
+    Refined refined =
+        Refine(pr, inliers, cam_from_model, options.lm_max_iterations, options.huber_px);
+    cam_from_model = refined.cam_from_model;
+    result.lm_iterations = refined.iterations;
     if (options.ransac) {
       // Points the refined pose explains join; those it does not leave; refine once more.
       std::vector<int> again;
@@ -344,9 +358,9 @@ absl::StatusOr<PnpResult> SolvePnp(const std::vector<Eigen::Vector3d>& points_mo
       }
       if (again.size() >= 6 && again != inliers) {
         inliers = std::move(again);
-        cam_from_model = Refine(pr, inliers, cam_from_model, options.lm_max_iterations,
-                                options.huber_px, &iters);
-        result.lm_iterations += iters;
+        refined = Refine(pr, inliers, cam_from_model, options.lm_max_iterations, options.huber_px);
+        cam_from_model = refined.cam_from_model;
+        result.lm_iterations += refined.iterations;
       }
     }
   }

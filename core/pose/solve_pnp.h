@@ -42,6 +42,9 @@ struct PnpResult {
   int num_inliers = 0;
   double rms_reprojection_px = 0;     // confidence-weighted RMS over the inliers
   int ransac_iterations = 0;
+  // RANSAC found no hypothesis explaining 6 keypoints and fitted all usable ones: the
+  // pose is unreliable (check rms_reprojection_px).
+  bool ransac_fell_back = false;
   int lm_iterations = 0;
 };
 
@@ -56,7 +59,8 @@ absl::StatusOr<PnpResult> SolvePnp(const std::vector<Eigen::Vector3d>& points_mo
                                    const PnpOptions& options = {});
 
 // The calibrated DLT alone (paper §3.5): linear solve of [R | t] from >= 6 weighted
-// correspondences, then the closest rotation. Exposed for tests and benchmarks.
+// correspondences (weights in [0, 1], empty = all 1), then the closest rotation.
+// Exposed for tests and benchmarks.
 absl::StatusOr<geometry::Rigid3d> SolveDlt(const std::vector<Eigen::Vector3d>& points_model,
                                            const std::vector<Eigen::Vector2d>& keypoints_px,
                                            const std::vector<double>& weights,

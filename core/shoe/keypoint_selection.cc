@@ -12,7 +12,10 @@ namespace vton::core::shoe {
 
 Conditioning ComputeConditioning(const std::vector<Eigen::Vector3d>& points) {
   Conditioning c;
-  if (points.empty()) return c;
+  if (points.size() < 3) {  // fewer than 3 points span no volume
+    c.condition_number = std::numeric_limits<double>::infinity();
+    return c;
+  }
   Eigen::Vector3d mean = Eigen::Vector3d::Zero();
   for (const auto& p : points) mean += p;
   mean /= static_cast<double>(points.size());
@@ -175,11 +178,11 @@ absl::StatusOr<KeypointSelection> SelectKeypoints(const std::vector<Eigen::Vecto
   return out;
 }
 
-void BoxSurfaceCandidates(const Eigen::Vector3d& size, double step,
-                          std::vector<Eigen::Vector3d>* points,
-                          std::vector<Eigen::Vector3d>* normals) {
-  points->clear();
-  normals->clear();
+SurfaceCandidates BoxSurfaceCandidates(const Eigen::Vector3d& size, double step) {
+  SurfaceCandidates out;
+  if (!(step > 0) || !size.allFinite() || !(size.minCoeff() > 0) || size.maxCoeff() / step > 1e4) {
+    return out;  // nothing to sample
+  }
   const Eigen::Vector3d half = 0.5 * size;
   Eigen::Vector3i cells;
   for (int a = 0; a < 3; ++a) cells[a] = std::max(1, static_cast<int>(std::lround(size[a] / step)));
@@ -195,11 +198,12 @@ void BoxSurfaceCandidates(const Eigen::Vector3d& size, double step,
           if (idx[a] == cells[a]) nrm[a] = 1, on_surface = true;
         }
         if (!on_surface) continue;
-        points->push_back(p);
-        normals->push_back(nrm.normalized());
+        out.points.push_back(p);
+        out.normals.push_back(nrm.normalized());
       }
     }
   }
+  return out;
 }
 
 }  // namespace vton::core::shoe

@@ -51,10 +51,14 @@ absl::StatusOr<KeypointSelection> SelectKeypoints(const std::vector<Eigen::Vecto
                                                   const std::vector<Eigen::Vector3d>& normals,
                                                   const KeypointSelectionOptions& options);
 
-// Candidate points on the surface of a centred axis-aligned box of the given size
-// (the paper's "cube"), on a grid of `step`, with outward normals.
-void BoxSurfaceCandidates(const Eigen::Vector3d& size, double step,
-                          std::vector<Eigen::Vector3d>* points,
-                          std::vector<Eigen::Vector3d>* normals);
+// Candidate surface points with outward unit normals.
+struct SurfaceCandidates {
+  std::vector<Eigen::Vector3d> points;
+  std::vector<Eigen::Vector3d> normals;
+};
+
+// Points on the surface of a centred axis-aligned box of the given size (the paper's
+// "cube"), on a grid of `step`. Empty for a non-positive step or size.
+SurfaceCandidates BoxSurfaceCandidates(const Eigen::Vector3d& size, double step);
 
 }  // namespace vton::core::shoe

@@ -40,7 +40,8 @@ double OneEuroFilter::Filter(double value, double time_s) {
 }
 
 Eigen::VectorXd OneEuroVectorFilter::Filter(const Eigen::VectorXd& value, double time_s) {
-  Eigen::VectorXd out(value.size());
+  // Components beyond the filter's size pass through unfiltered.
+  Eigen::VectorXd out = value;
   for (int i = 0; i < value.size() && i < size(); ++i) out[i] = filters_[i].Filter(value[i], time_s);
   return out;
 }

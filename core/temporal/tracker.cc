@@ -90,11 +90,11 @@ std::vector<TrackedShoe> ShoeTracker::Update(const std::vector<ShoeObservation>&
     s.box_px = options_.smoothing ? tr.box_smoother.Update(ob.box_px) : ob.box_px;
     if (ob.side_raw) {
       const shoe::Side before = s.side.side;
-      const bool was_settled = s.side.settled;
       s.side = options_.smoothing ? tr.side_filter.Update(*ob.side_raw)
                                   : SideEstimate{*ob.side_raw, true, 1.0f};
-      // A different side means a different model: its pose history does not carry over.
-      if (was_settled && s.side.side != before) tr.pose_filter.Reset();
+      // A different side means a different (mirrored) model: its pose history does not
+      // carry over.
+      if (s.side.side != before) tr.pose_filter.Reset();
     }
     if (!ob.keypoints_px.empty()) {
       const int n = static_cast<int>(ob.keypoints_px.size());

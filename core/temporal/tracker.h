@@ -30,7 +30,7 @@ struct ShoeObservation {
 struct TrackedShoe {
   uint32_t track_id = 0;
   bool observed = false;  // matched an observation this frame (else coasting)
-  int age = 0;            // frames since creation
+  int age = 0;            // frames this track has existed, including the current one
   int missed = 0;         // consecutive frames without an observation
   float score = 0;
   geometry::Box2f box_px;                       // paper eq. 1

@@ -26,12 +26,16 @@ TEST(Conditioning, IsTranslationInvariant) {
   EXPECT_LT((ComputeConditioning(pts).singular_values - a.singular_values).norm(), 1e-9);
 }
 
+TEST(Conditioning, FewerThanThreePointsIsInfinitelyIllConditioned) {
+  EXPECT_TRUE(std::isinf(ComputeConditioning({{0, 0, 0}, {1, 0, 0}}).condition_number));
+  EXPECT_TRUE(BoxSurfaceCandidates({6, 4, 2}, 0.0).points.empty());
+}
+
 TEST(SelectKeypoints, BeatsTheBoxCornersAndSpreads) {
-  std::vector<Eigen::Vector3d> pts, nrm;
-  BoxSurfaceCandidates({6, 4, 2}, 1.0, &pts, &nrm);
+  const SurfaceCandidates box = BoxSurfaceCandidates({6, 4, 2}, 1.0);
   KeypointSelectionOptions o;
   o.count = 8;
-  auto sel = SelectKeypoints(pts, nrm, o);
+  auto sel = SelectKeypoints(box.points, box.normals, o);
   ASSERT_TRUE(sel.ok()) << sel.status();
   EXPECT_EQ(sel->points.size(), 8u);
   EXPECT_LT(sel->conditioning.condition_number, 3.0);  // better conditioned than the corners

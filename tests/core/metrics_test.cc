@@ -50,6 +50,7 @@ TEST(Metrics, MaskIoU) {
   EXPECT_NEAR(*MaskIoU(cv::Mat::zeros(4, 4, CV_8U), cv::Mat::zeros(4, 4, CV_8U)), 1.0, 1e-12);
   EXPECT_NEAR(*MeanIoU({pred, pred8}, {truth, truth}), 0.5, 1e-12);
   EXPECT_FALSE(MaskIoU(cv::Mat::zeros(3, 4, CV_32F), truth).ok());
+  EXPECT_NEAR(*MaskIoU(cv::Mat(), cv::Mat()), 1.0, 1e-12);  // no pixels at all
 }
 
 TEST(Metrics, Mpjpe) {

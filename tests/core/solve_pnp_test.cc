@@ -125,6 +125,19 @@ TEST(SolvePnp, ReportsOutliers) {
   EXPECT_LT(r->rms_reprojection_px, 1e-6);
 }
 
+TEST(SolvePnp, DltRejectsCoplanarPoints) {
+  std::vector<Eigen::Vector3d> plane;
+  std::vector<Eigen::Vector2d> px;
+  const auto k = testing::PhoneCamera();
+  for (int i = 0; i < 12; ++i) {
+    plane.emplace_back(0.03 * (i % 4), 0.0, 0.04 * (i / 4));
+    px.push_back(geometry::Project(k, plane.back() + Eigen::Vector3d(0, 0.02, 0.8)));
+  }
+  auto r = SolveDlt(plane, px, {}, k);
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.status().message().find("degenerate"), std::string::npos) << r.status();
+}
+
 TEST(SolvePnp, BadInputIsAClearError) {
   const auto model = ModelPoints();
   const auto view = testing::SphereViews(model, 1, 2).front();
