@@ -37,6 +37,7 @@ set(VTON_SOURCE_DIR "${PROJECT_SOURCE_DIR}")
 
 add_subdirectory(proto)
 add_subdirectory(core)
+add_subdirectory(render)
 add_subdirectory(tools)
 
 if(VTON_BUILD_TESTS)
