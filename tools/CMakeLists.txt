@@ -10,3 +10,11 @@ target_compile_definitions(vton-keypoints PRIVATE VTON_SOURCE_DIR="${VTON_SOURCE
 add_executable(vton-pnp-accuracy pnp_accuracy_main.cc)
 target_link_libraries(vton-pnp-accuracy PRIVATE vton_core absl::str_format vton_warnings)
 target_compile_definitions(vton-pnp-accuracy PRIVATE VTON_SOURCE_DIR="${VTON_SOURCE_DIR}")
+
+add_executable(vton-catalog catalog_main.cc)
+target_link_libraries(vton-catalog PRIVATE vton_render vton_core_shoe absl::str_format vton_warnings)
+target_compile_definitions(vton-catalog PRIVATE VTON_SOURCE_DIR="${VTON_SOURCE_DIR}")
+
+add_executable(vton-render-preview render_preview_main.cc)
+target_link_libraries(vton-render-preview PRIVATE vton_render opencv_imgcodecs opencv_imgproc absl::str_format vton_warnings)
+target_compile_definitions(vton-render-preview PRIVATE VTON_SOURCE_DIR="${VTON_SOURCE_DIR}")

@@ -1,0 +1,96 @@
+#pragma once
+
+#include <Eigen/Core>
+#include <map>
+#include <memory>
+#include <string>
+#include <opencv2/core/mat.hpp>
+#include <vector>
+
+#include "absl/status/statusor.h"
+#include "render/shoe_asset.h"
+
+namespace vton::render {
+
+// Light in the OpenGL camera frame (x right, y up, looking down -z).
+struct Lighting {
+  Eigen::Vector3f key_direction{-0.3f, 0.8f, 0.5f};   // toward the light (normalized on use)
+  Eigen::Vector3f key_rgb{1.0f, 0.97f, 0.92f};
+  Eigen::Vector3f sky_rgb{0.55f, 0.58f, 0.62f};       // hemisphere ambient from above
+  Eigen::Vector3f ground_rgb{0.22f, 0.20f, 0.18f};    // ... and from below
+  Eigen::Vector3f up{0.0f, 1.0f, 0.0f};               // world up in the camera frame
+  float exposure = 1.0f;
+};
+
+// A shoe asset uploaded to the GPU of the current context (VAOs, buffers, textures).
+class GpuShoe {
+ public:
+  ~GpuShoe();
+  GpuShoe(const GpuShoe&) = delete;
+  GpuShoe& operator=(const GpuShoe&) = delete;
+  const std::vector<std::string>& variants() const { return variants_; }
+
+ private:
+  friend class ShoeRenderer;
+  GpuShoe() = default;
+  struct Prim {
+    unsigned vao = 0, vbo = 0, ebo = 0;
+    int count = 0;
+    int material = 0;
+    std::map<int, int> variant_materials;
+  };
+  struct Mat {
+    unsigned base = 0, normal = 0, occlusion = 0, metal_rough = 0;
+    Eigen::Vector4f base_factor;
+    float metallic = 1, roughness = 1, normal_scale = 1, occlusion_strength = 1;
+    bool has_normal = false;
+    bool double_sided = false;
+  };
+  std::vector<Prim> prims_;
+  std::vector<Mat> mats_;
+  std::vector<unsigned> textures_;
+  std::vector<std::string> variants_;
+};
+
+// Draws try-on layers into the currently bound framebuffer of the current context:
+// the camera frame as background, soft contact shadows, and glTF shoes with
+// metallic-roughness shading (hemisphere ambient + one key light, normal and
+// occlusion maps), optionally hidden where a screen-space occlusion mask (the leg) is
+// set. Matrices are OpenGL modelview/projection (core/pose/gl_camera.h). Not
+// thread-safe: use on the render thread that owns the context.
+class ShoeRenderer {
+ public:
+  static absl::StatusOr<std::unique_ptr<ShoeRenderer>> Create();
+  ~ShoeRenderer();
+
+  absl::StatusOr<std::unique_ptr<GpuShoe>> Upload(const ShoeAssetData& asset);
+
+  // The frame (CV_8UC3 BGR, row 0 on top) fills the viewport; depth is cleared.
+  void DrawBackground(const cv::Mat& frame_bgr);
+  // Screen-space occluder in [0, 1] (CV_8U 0..255 or CV_32F), row 0 on top, any size
+  // (stretched to the viewport): shoe and shadow pixels are hidden by its value.
+  // Empty = nothing hides the shoe.
+  void SetOcclusionMask(const cv::Mat& mask);
+  // Soft elliptical shadow on the ground plane y = 0 of the model, under the sole.
+  void DrawContactShadow(const Eigen::Matrix4d& modelview, const Eigen::Matrix4d& projection,
+                         float length_m, float width_m, float strength = 0.55f);
+  // One shoe. `variant` indexes asset variants (-1 = default materials).
+  void DrawShoe(const GpuShoe& shoe, int variant, const Eigen::Matrix4d& modelview,
+                const Eigen::Matrix4d& projection, const Lighting& lighting);
+  // Flat colour (for id / mask passes): every fragment of the shoe gets `rgba`.
+  void DrawShoeFlat(const GpuShoe& shoe, const Eigen::Matrix4d& modelview,
+                    const Eigen::Matrix4d& projection, const Eigen::Vector4f& rgba);
+  // Raw triangles in model space with a flat colour (legs and other proxies).
+  void DrawTrianglesFlat(const std::vector<Eigen::Vector3f>& triangle_vertices,
+                         const Eigen::Matrix4d& modelview, const Eigen::Matrix4d& projection,
+                         const Eigen::Vector4f& rgba);
+
+ private:
+  ShoeRenderer() = default;
+  unsigned shoe_prog_ = 0, flat_prog_ = 0, bg_prog_ = 0, shadow_prog_ = 0;
+  unsigned quad_vao_ = 0, quad_vbo_ = 0, bg_tex_ = 0, occ_tex_ = 0, scratch_vao_ = 0, scratch_vbo_ = 0;
+  unsigned white_tex_ = 0, flat_normal_tex_ = 0;
+  bool has_occlusion_ = false;
+};
+
+}  // namespace vton::render
