@@ -19,6 +19,8 @@ vton_add_test(core tracker vton_core_temporal)
 vton_add_test(core metrics vton_core_metrics)
 vton_add_test(proto round_trip vton_proto)
 vton_add_test(render offscreen vton_render ${VTON_GLESV2})
+vton_add_test(render compositor vton_render ${VTON_GLESV2} opencv_imgcodecs opencv_imgproc)
+vton_add_test(render shoe_asset vton_render)
 
 # The module rule of DESIGN.md on #include lines, when the shared checker is present.
 set(VTON_LAYERING_TOOL "${PROJECT_SOURCE_DIR}/../shared/tools/check-layering")
