@@ -23,6 +23,7 @@ find_package(absl CONFIG REQUIRED)
 find_package(spdlog CONFIG REQUIRED)
 find_package(Protobuf REQUIRED)
 find_package(gRPC CONFIG REQUIRED)
+find_package(Threads REQUIRED)
 
 # Warnings as errors for project code only: vton_add_flags() is called per target.
 add_library(vton_warnings INTERFACE)

@@ -8,7 +8,7 @@ target_link_libraries(vton_core_geometry
   PRIVATE absl::strings vton_warnings)
 
 add_library(vton_core_shoe STATIC
-  shoe/shoe_model.cc shoe/keypoint_selection.cc shoe/canonical_keypoints.cc)
+  shoe/shoe_model.cc shoe/keypoint_selection.cc shoe/canonical_keypoints.cc shoe/foot_motion.cc)
 target_link_libraries(vton_core_shoe
   PUBLIC vton_core_geometry
   PRIVATE opencv_core absl::strings absl::str_format vton_warnings)
@@ -33,3 +33,9 @@ target_link_libraries(vton_core_metrics
 add_library(vton_core INTERFACE)
 target_link_libraries(vton_core INTERFACE
   vton_core_geometry vton_core_shoe vton_core_pose vton_core_temporal vton_core_metrics)
+
+add_library(vton_core_dataset STATIC dataset/dataset.cc)
+target_link_libraries(vton_core_dataset
+  PUBLIC vton_core_geometry vton_core_shoe
+  PRIVATE opencv_core absl::strings absl::str_format vton_warnings)
+target_link_libraries(vton_core INTERFACE vton_core_dataset)

@@ -29,6 +29,7 @@ struct PbrMaterial {
   cv::Mat occlusion;           // R channel used
   cv::Mat metallic_roughness;  // G roughness, B metalness
   bool double_sided = false;
+  bool repeat = false;  // textures wrap (tiled floors) instead of clamping
 };
 
 struct Primitive {

@@ -117,6 +117,28 @@ uniform vec4 u_color;
 out vec4 o;
 void main() { o = u_color; })";
 
+constexpr const char* kLabelVs = R"(#version 300 es
+layout(location = 0) in vec3 a_pos;
+uniform mat4 u_modelview;
+uniform mat4 u_projection;
+out float v_depth_mm;
+void main() {
+  vec4 p = u_modelview * vec4(a_pos, 1.0);
+  v_depth_mm = -p.z * 1000.0;
+  gl_Position = u_projection * p;
+})";
+
+constexpr const char* kLabelFs = R"(#version 300 es
+precision highp float;
+in float v_depth_mm;
+uniform float u_id;
+out vec4 o;
+void main() {
+  float d = clamp(floor(v_depth_mm + 0.5), 0.0, 65535.0);
+  float hi = floor(d / 256.0);
+  o = vec4(u_id / 255.0, hi / 255.0, (d - 256.0 * hi) / 255.0, 1.0);
+})";
+
 constexpr const char* kBgVs = R"(#version 300 es
 layout(location = 0) in vec2 a_ndc;
 out vec2 v_uv;
@@ -195,7 +217,7 @@ absl::StatusOr<unsigned> Link(const char* vs, const char* fs, const char* name) 
   return p;
 }
 
-unsigned UploadTexture(const cv::Mat& rgb, bool mipmap) {
+unsigned UploadTexture(const cv::Mat& rgb, bool mipmap, bool repeat = false) {
   GLuint t = 0;
   glGenTextures(1, &t);
   glBindTexture(GL_TEXTURE_2D, t);
@@ -206,8 +228,8 @@ unsigned UploadTexture(const cv::Mat& rgb, bool mipmap) {
   glTexImage2D(GL_TEXTURE_2D, 0, ifmt, c.cols, c.rows, 0, fmt, GL_UNSIGNED_BYTE, c.data);
   glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_LINEAR);
   glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, mipmap ? GL_LINEAR_MIPMAP_LINEAR : GL_LINEAR);
-  glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_S, GL_CLAMP_TO_EDGE);
-  glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_T, GL_CLAMP_TO_EDGE);
+  glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_S, repeat ? GL_REPEAT : GL_CLAMP_TO_EDGE);
+  glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_T, repeat ? GL_REPEAT : GL_CLAMP_TO_EDGE);
   if (mipmap) glGenerateMipmap(GL_TEXTURE_2D);
   return t;
 }
@@ -250,6 +272,9 @@ absl::StatusOr<std::unique_ptr<ShoeRenderer>> ShoeRenderer::Create() {
   if (!bg.ok()) return bg.status();
   auto shadow = Link(kShadowVs, kShadowFs, "shadow");
   if (!shadow.ok()) return shadow.status();
+  auto label = Link(kLabelVs, kLabelFs, "label");
+  if (!label.ok()) return label.status();
+  r->label_prog_ = *label;
   r->shoe_prog_ = *shoe;
   r->flat_prog_ = *flat;
   r->bg_prog_ = *bg;
@@ -280,7 +305,7 @@ absl::StatusOr<std::unique_ptr<ShoeRenderer>> ShoeRenderer::Create() {
 }
 
 ShoeRenderer::~ShoeRenderer() {
-  for (unsigned p : {shoe_prog_, flat_prog_, bg_prog_, shadow_prog_}) glDeleteProgram(p);
+  for (unsigned p : {shoe_prog_, flat_prog_, bg_prog_, shadow_prog_, label_prog_}) glDeleteProgram(p);
   glDeleteVertexArrays(1, &quad_vao_);
   glDeleteVertexArrays(1, &scratch_vao_);
   glDeleteBuffers(1, &quad_vbo_);
@@ -296,7 +321,7 @@ absl::StatusOr<std::unique_ptr<GpuShoe>> ShoeRenderer::Upload(const ShoeAssetDat
     GpuShoe::Mat gm;
     auto tex = [&](const cv::Mat& img, unsigned fallback) {
       if (img.empty()) return fallback;
-      const unsigned t = UploadTexture(img, true);
+      const unsigned t = UploadTexture(img, true, m.repeat);
       g->textures_.push_back(t);
       return t;
     };
@@ -405,7 +430,8 @@ void ShoeRenderer::DrawContactShadow(const Eigen::Matrix4d& modelview, const Eig
 }
 
 void ShoeRenderer::DrawShoe(const GpuShoe& shoe, int variant, const Eigen::Matrix4d& modelview,
-                            const Eigen::Matrix4d& projection, const Lighting& light) {
+                            const Eigen::Matrix4d& projection, const Lighting& light,
+                            const Eigen::Vector4f& tint) {
   glEnable(GL_DEPTH_TEST);
   glDepthFunc(GL_LEQUAL);
   glEnable(GL_BLEND);
@@ -438,8 +464,8 @@ void ShoeRenderer::DrawShoe(const GpuShoe& shoe, int variant, const Eigen::Matri
     BindTex(shoe_prog_, "u_normal", 1, m.normal);
     BindTex(shoe_prog_, "u_occl", 2, m.occlusion);
     BindTex(shoe_prog_, "u_mr", 3, m.metal_rough);
-    glUniform4f(glGetUniformLocation(shoe_prog_, "u_base_factor"), m.base_factor[0], m.base_factor[1],
-                m.base_factor[2], m.base_factor[3]);
+    const Eigen::Vector4f f = m.base_factor.cwiseProduct(tint);
+    glUniform4f(glGetUniformLocation(shoe_prog_, "u_base_factor"), f[0], f[1], f[2], f[3]);
     glUniform1f(glGetUniformLocation(shoe_prog_, "u_metallic"), m.metallic);
     glUniform1f(glGetUniformLocation(shoe_prog_, "u_roughness"), m.roughness);
     glUniform1f(glGetUniformLocation(shoe_prog_, "u_normal_scale"), m.normal_scale);
@@ -453,19 +479,31 @@ void ShoeRenderer::DrawShoe(const GpuShoe& shoe, int variant, const Eigen::Matri
   glFrontFace(GL_CCW);
 }
 
-void ShoeRenderer::DrawShoeFlat(const GpuShoe& shoe, const Eigen::Matrix4d& modelview,
-                                const Eigen::Matrix4d& projection, const Eigen::Vector4f& rgba) {
+void ShoeRenderer::DrawLabel(const GpuShoe& shoe, const Eigen::Matrix4d& modelview,
+                             const Eigen::Matrix4d& projection, int id) {
   glEnable(GL_DEPTH_TEST);
+  glDepthFunc(GL_LEQUAL);
   glDisable(GL_BLEND);
   glDisable(GL_CULL_FACE);
-  glUseProgram(flat_prog_);
-  SetMat4(flat_prog_, "u_mvp", projection * modelview);
-  glUniform4f(glGetUniformLocation(flat_prog_, "u_color"), rgba[0], rgba[1], rgba[2], rgba[3]);
+  glUseProgram(label_prog_);
+  SetMat4(label_prog_, "u_modelview", modelview);
+  SetMat4(label_prog_, "u_projection", projection);
+  glUniform1f(glGetUniformLocation(label_prog_, "u_id"), static_cast<float>(id));
   for (const auto& p : shoe.prims_) {
     glBindVertexArray(p.vao);
     glDrawElements(GL_TRIANGLES, p.count, GL_UNSIGNED_INT, nullptr);
   }
   glBindVertexArray(0);
+}
+
+void ShoeRenderer::DecodeLabel(const cv::Mat& label_bgr, cv::Mat* id, cv::Mat* depth_mm) {
+  std::vector<cv::Mat> ch;
+  cv::split(label_bgr, ch);  // B = depth low byte, G = depth high byte, R = id
+  *id = ch[2];
+  cv::Mat hi, lo;
+  ch[1].convertTo(hi, CV_16U, 256.0);
+  ch[0].convertTo(lo, CV_16U);
+  *depth_mm = hi + lo;
 }
 
 void ShoeRenderer::DrawTrianglesFlat(const std::vector<Eigen::Vector3f>& tris, const Eigen::Matrix4d& modelview,

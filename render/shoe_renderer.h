@@ -74,19 +74,27 @@ class ShoeRenderer {
   // Soft elliptical shadow on the ground plane y = 0 of the model, under the sole.
   void DrawContactShadow(const Eigen::Matrix4d& modelview, const Eigen::Matrix4d& projection,
                          float length_m, float width_m, float strength = 0.55f);
-  // One shoe. `variant` indexes asset variants (-1 = default materials).
+  // One shoe. `variant` indexes asset variants (-1 = default materials); `tint`
+  // multiplies the base colour (domain randomization; ones = as authored).
   void DrawShoe(const GpuShoe& shoe, int variant, const Eigen::Matrix4d& modelview,
-                const Eigen::Matrix4d& projection, const Lighting& lighting);
-  // Flat colour (for id / mask passes): every fragment of the shoe gets `rgba`.
-  void DrawShoeFlat(const GpuShoe& shoe, const Eigen::Matrix4d& modelview,
-                    const Eigen::Matrix4d& projection, const Eigen::Vector4f& rgba);
+                const Eigen::Matrix4d& projection, const Lighting& lighting,
+                const Eigen::Vector4f& tint = Eigen::Vector4f::Ones());
+  // Label pass: every fragment gets R = id / 255 and, in G (high byte) and B (low
+  // byte), its distance along the view axis in millimetres (0..65535). Decode with
+  // DecodeLabel(). Draw into a target without multisampling so labels are not blended.
+  void DrawLabel(const GpuShoe& shoe, const Eigen::Matrix4d& modelview,
+                 const Eigen::Matrix4d& projection, int id);
   // Raw triangles in model space with a flat colour (legs and other proxies).
   void DrawTrianglesFlat(const std::vector<Eigen::Vector3f>& triangle_vertices,
                          const Eigen::Matrix4d& modelview, const Eigen::Matrix4d& projection,
                          const Eigen::Vector4f& rgba);
 
+  // Label image (CV_8UC3 BGR from a label pass) -> id (CV_8U) and depth in mm (CV_16U).
+  static void DecodeLabel(const cv::Mat& label_bgr, cv::Mat* id, cv::Mat* depth_mm);
+
  private:
   ShoeRenderer() = default;
+  unsigned label_prog_ = 0;
   unsigned shoe_prog_ = 0, flat_prog_ = 0, bg_prog_ = 0, shadow_prog_ = 0;
   unsigned quad_vao_ = 0, quad_vbo_ = 0, bg_tex_ = 0, occ_tex_ = 0, scratch_vao_ = 0, scratch_vbo_ = 0;
   unsigned white_tex_ = 0, flat_normal_tex_ = 0;

@@ -21,6 +21,7 @@ vton_add_test(proto round_trip vton_proto)
 vton_add_test(render offscreen vton_render ${VTON_GLESV2})
 vton_add_test(render compositor vton_render ${VTON_GLESV2} opencv_imgcodecs opencv_imgproc)
 vton_add_test(render shoe_asset vton_render)
+vton_add_test(render synth vton_render vton_core_dataset opencv_imgproc)
 
 # The module rule of DESIGN.md on #include lines, when the shared checker is present.
 set(VTON_LAYERING_TOOL "${PROJECT_SOURCE_DIR}/../shared/tools/check-layering")
@@ -35,3 +36,13 @@ set_tests_properties(tools.geometry_demo PROPERTIES
 add_test(NAME tools.keypoints_table COMMAND vton-keypoints)
 set_tests_properties(tools.keypoints_table PROPERTIES
   PASS_REGULAR_EXPRESSION "cube +8 +3\\.000 +8\\.485 +5\\.657 +2\\.828")
+
+# vton-synth writes a small dataset (images, clip) and vton-annotate-view draws it.
+set(VTON_TEST_DS "${CMAKE_CURRENT_BINARY_DIR}/synth_small")
+add_test(NAME tools.synth_small COMMAND vton-synth --out "${VTON_TEST_DS}" --split test --count 12
+  --clips 1 --clip-frames 8 --width 320 --height 240 --seed 3)
+set_tests_properties(tools.synth_small PROPERTIES PASS_REGULAR_EXPRESSION "wrote 20 images with [0-9]+ annotated shoes")
+add_test(NAME tools.annotate_view COMMAND vton-annotate-view --index "${VTON_TEST_DS}/test/index.json"
+  --sheet "${VTON_TEST_DS}/sheet.png" --count 8)
+set_tests_properties(tools.annotate_view PROPERTIES DEPENDS tools.synth_small
+  PASS_REGULAR_EXPRESSION "wrote contact sheet .* \\(8 images\\)")

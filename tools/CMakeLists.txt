@@ -18,3 +18,12 @@ target_compile_definitions(vton-catalog PRIVATE VTON_SOURCE_DIR="${VTON_SOURCE_D
 add_executable(vton-render-preview render_preview_main.cc)
 target_link_libraries(vton-render-preview PRIVATE vton_render opencv_imgcodecs opencv_imgproc absl::str_format vton_warnings)
 target_compile_definitions(vton-render-preview PRIVATE VTON_SOURCE_DIR="${VTON_SOURCE_DIR}")
+
+add_executable(vton-synth synth_main.cc)
+target_link_libraries(vton-synth PRIVATE vton_render vton_core_dataset opencv_imgcodecs absl::str_format absl::strings
+  Threads::Threads vton_warnings)
+target_compile_definitions(vton-synth PRIVATE VTON_SOURCE_DIR="${VTON_SOURCE_DIR}")
+
+add_executable(vton-annotate-view annotate_view_main.cc)
+target_link_libraries(vton-annotate-view PRIVATE vton_core vton_core_dataset opencv_imgcodecs opencv_imgproc
+  absl::str_format vton_warnings)

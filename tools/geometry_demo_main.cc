@@ -26,6 +26,7 @@
 #include "core/pose/gl_camera.h"
 #include "core/pose/solve_pnp.h"
 #include "core/shoe/canonical_keypoints.h"
+#include "core/shoe/foot_motion.h"
 #include "core/temporal/tracker.h"
 
 using namespace vton::core;
@@ -41,32 +42,6 @@ struct Args {
   uint32_t seed = 7;
   std::string keypoints = VTON_SOURCE_DIR "/assets/keypoints/canonical_shoe_40.json";
 };
-
-double Smoothstep(double e0, double e1, double x) {
-  const double t = std::clamp((x - e0) / (e1 - e0), 0.0, 1.0);
-  return t * t * (3 - 2 * t);
-}
-
-// World: metres, y up, ground at y = 0. world_from_model of one foot at time t.
-// Stepping in place: heel-off (pitch about the toe), lift, land heel first.
-Rigid3d FootPose(shoe::Side side, double t, double body_yaw) {
-  const double period = 1.2;
-  const double phase = std::fmod(t / period + (side == shoe::Side::kLeft ? 0.0 : 0.5), 1.0);
-  const double heel_off = Smoothstep(0.05, 0.30, phase) * (1.0 - Smoothstep(0.45, 0.60, phase));
-  const double lift = 0.05 * std::sin(M_PI * std::clamp((phase - 0.25) / 0.35, 0.0, 1.0));
-  const double toe_up = 0.25 * std::sin(M_PI * std::clamp((phase - 0.55) / 0.2, 0.0, 1.0));
-  const double pitch = 0.45 * heel_off - toe_up;  // +: heel up (rotation about -z)
-  const double half_length = 0.14;
-  // Pitch about the toe (heel-off) -- rotate about the point (+half_length, 0, 0).
-  const Eigen::Quaterniond q_pitch(Eigen::AngleAxisd(-pitch, Eigen::Vector3d::UnitZ()));
-  const Eigen::Vector3d toe(half_length, 0, 0);
-  const Rigid3d foot_from_model(q_pitch, toe - q_pitch * toe + Eigen::Vector3d(0, lift, 0));
-  // Feet 0.2 m apart; the wearer's right is +z (right-handed, x forward, y up).
-  const double z = side == shoe::Side::kLeft ? -0.1 : 0.1;
-  const Eigen::Quaterniond q_body(Eigen::AngleAxisd(body_yaw, Eigen::Vector3d::UnitY()));
-  const Rigid3d world_from_foot(q_body, q_body * Eigen::Vector3d(0, 0, z));
-  return world_from_foot * foot_from_model;
-}
 
 struct Errors {
   std::vector<double> rot_deg, trans_mm, opa_deg;
@@ -145,6 +120,8 @@ int main(int argc, char** argv) {
   const pose::PnpOptions pnp;
 
   const int frames = static_cast<int>(std::lround(args.seconds * args.fps));
+  shoe::FootMotion motion;  // stepping in place, one full turn over the clip
+  motion.turn_rate_rad_s = 2 * M_PI / args.seconds;
   absl::PrintF("VTONShoes geometry demo: %d frames at %.0f fps, 640x480, hfov 65 deg, 2 shoes\n",
                frames, args.fps);
   absl::PrintF(
@@ -167,7 +144,7 @@ int main(int argc, char** argv) {
     std::map<int, shoe::Side> true_side_of_obs;
     std::map<shoe::Side, Rigid3d> truth;
     for (shoe::Side side : {shoe::Side::kLeft, shoe::Side::kRight}) {
-      const Rigid3d cam_from_model = cam_from_world * FootPose(side, t, body_yaw);
+      const Rigid3d cam_from_model = cam_from_world * shoe::WorldFromFoot(motion, side, t);
       truth[side] = cam_from_model;
       const auto model = kps->PositionsFor(side);
       const auto normals = kps->NormalsFor(side);

@@ -1,0 +1,71 @@
+#pragma once
+
+#include <Eigen/Core>
+#include <string>
+#include <vector>
+
+#include "absl/status/statusor.h"
+#include "core/geometry/box.h"
+#include "core/geometry/camera.h"
+#include "core/geometry/rigid3.h"
+#include "core/shoe/shoe_model.h"
+
+namespace vton::core::dataset {
+
+// The Diverse-Shoes-like dataset format of DESIGN.md: one JSON index per split plus
+// image and mask files (paths relative to the index's folder). Synthetic data from
+// vton-synth and real annotated data use the same format.
+//
+// index.json:
+// {"format": "vton-dataset/1", "split": "train", "fps": 0 (30 for a clip),
+//  "images": [{"file": "images/000000.jpg", "width": 640, "height": 480,
+//              "intrinsics": [fx, fy, cx, cy], "mask": "masks/000000.png",
+//              "shoes": [{"box": [x, y, w, h], "side": "left", "track": 0,
+//                         "asset": "canonical", "variant": "white",
+//                         "model": [16], "view": [16], "projection": [16],
+//                         "keypoints": [[u, v, visible], ... 40],
+//                         "hidden_by": "..........LL.S....." (per keypoint: '.' visible,
+//                                      'L' leg, 'S' the other shoe, 's' itself (faces
+//                                      away), 'o' outside the frame, 'x' off the rendered
+//                                      shoe, whose shape differs from the canonical one)
+//                        }]}]}
+// model/view/projection are OpenGL 4x4 matrices, column-major, as the paper's
+// annotation tool records them: view * model = gl_from_cv * cam_from_model and
+// projection = core/pose/gl_camera.h's GlProjection. The mask is the leg silhouette
+// (8-bit, 255 = leg) of the whole frame. Keypoints are in frame pixels (OpenCV).
+
+struct ShoeAnnotation {
+  geometry::Box2f box_px;
+  shoe::Side side = shoe::Side::kLeft;
+  int track = 0;             // identity across the frames of a clip
+  std::string asset, variant;
+  Eigen::Matrix4d model = Eigen::Matrix4d::Identity();       // world_from_model (GL)
+  Eigen::Matrix4d view = Eigen::Matrix4d::Identity();        // gl camera from world
+  Eigen::Matrix4d projection = Eigen::Matrix4d::Identity();
+  std::vector<Eigen::Vector2d> keypoints_px;
+  std::vector<uint8_t> visible;
+  std::string hidden_by;
+
+  // cam_from_model (OpenCV) recovered from view * model.
+  geometry::Rigid3d CamFromModel() const;
+};
+
+struct ImageAnnotation {
+  std::string file;   // relative to the index's folder
+  std::string mask;   // relative; may be empty
+  int width = 0, height = 0;
+  geometry::Intrinsics intrinsics;
+  std::vector<ShoeAnnotation> shoes;
+};
+
+struct Dataset {
+  std::string split;
+  double fps = 0;     // > 0 for a clip: images are consecutive frames
+  std::string root;   // folder of the index (absolute when loaded)
+  std::vector<ImageAnnotation> images;
+};
+
+absl::StatusOr<Dataset> LoadDataset(const std::string& index_path);
+absl::Status SaveDataset(const Dataset& dataset, const std::string& index_path);
+
+}  // namespace vton::core::dataset

@@ -1,0 +1,240 @@
+// vton-synth: the synthetic Diverse-Shoes dataset (DESIGN.md format): worn shoes with
+// legs on randomized floors under randomized light, seen by phone-like cameras, with
+// motion blur, sensor noise and JPEG compression. Deterministic for a seed, whatever
+// the number of workers.
+//
+//   vton-synth --out DIR [--split train] [--count 200] [--seed 1] [--width 640 --height 480]
+//              [--assets id,id] [--floors wood,tile,carpet,concrete,photo] [--photos DIR]
+//              [--clips K --clip-frames F --fps 30] [--workers N] [--samples 4]
+//
+// Writes DIR/<split>/index.json, images/NNNNNN.jpg and masks/NNNNNN.png; clips go to
+// DIR/<split>/clips/clip_NNN/ with the same layout and "fps" set.
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <condition_variable>
+#include <cstdlib>
+#include <deque>
+#include <filesystem>
+#include <fstream>
+#include <functional>
+#include <mutex>
+#include <opencv2/imgcodecs.hpp>
+#include <string>
+#include <thread>
+
+#include "absl/strings/str_format.h"
+#include "absl/strings/str_split.h"
+#include "core/dataset/dataset.h"
+#include "render/egl_context.h"
+#include "render/synth_scene.h"
+
+namespace fs = std::filesystem;
+using namespace vton;
+
+namespace {
+
+struct Args {
+  std::string out, split = "train", catalog = VTON_SOURCE_DIR "/assets/shoes/catalog.json";
+  std::string keypoints = VTON_SOURCE_DIR "/assets/keypoints/canonical_shoe_40.json";
+  std::string photos;
+  int count = 200, clips = 0, clip_frames = 60, workers = 0;
+  double fps = 30;
+  uint64_t seed = 1;
+  render::SynthOptions synth;
+};
+
+void Usage(const char* argv0) {
+  absl::FPrintF(stderr,
+                "usage: %s --out DIR [--split NAME] [--count N] [--seed S] [--width W --height H]\n"
+                "          [--assets id,id] [--floors wood,tile,carpet,concrete,photo] [--photos DIR]\n"
+                "          [--clips K --clip-frames F --fps FPS] [--workers N] [--samples MSAA]\n",
+                argv0);
+}
+
+bool Parse(int argc, char** argv, Args* a) {
+  for (int i = 1; i < argc; ++i) {
+    const std::string k = argv[i];
+    if (i + 1 >= argc) return false;
+    const std::string v = argv[++i];
+    if (k == "--out") a->out = v;
+    else if (k == "--split") a->split = v;
+    else if (k == "--count") a->count = std::atoi(v.c_str());
+    else if (k == "--seed") a->seed = std::strtoull(v.c_str(), nullptr, 10);
+    else if (k == "--width") a->synth.width = std::atoi(v.c_str());
+    else if (k == "--height") a->synth.height = std::atoi(v.c_str());
+    else if (k == "--samples") a->synth.samples = std::atoi(v.c_str());
+    else if (k == "--assets") a->synth.assets = absl::StrSplit(v, ',', absl::SkipEmpty());
+    else if (k == "--floors") a->synth.floor_families = absl::StrSplit(v, ',', absl::SkipEmpty());
+    else if (k == "--photos") a->photos = v;
+    else if (k == "--clips") a->clips = std::atoi(v.c_str());
+    else if (k == "--clip-frames") a->clip_frames = std::atoi(v.c_str());
+    else if (k == "--fps") a->fps = std::atof(v.c_str());
+    else if (k == "--workers") a->workers = std::atoi(v.c_str());
+    else if (k == "--catalog") a->catalog = v;
+    else if (k == "--keypoints") a->keypoints = v;
+    else return false;
+  }
+  return !a->out.empty() && a->count >= 0 && a->clips >= 0 && a->clip_frames > 0 && a->fps > 0;
+}
+
+void Progress(const char* what, int done, int total, double seconds) {
+  const int width = 30;
+  const int filled = total ? width * done / total : width;
+  const double rate = seconds > 0 ? done / seconds : 0;
+  absl::FPrintF(stderr, "\r%s [%s%s] %d/%d  %.1f img/s  ETA %.0f s   ", what, std::string(filled, '#'),
+                std::string(width - filled, '.'), done, total, rate, rate > 0 ? (total - done) / rate : 0.0);
+}
+
+// Renders `n` scenes on this thread (it owns the GL context) and hands each to worker
+// threads for annotation, post-processing and writing. Returns the annotations in order.
+absl::StatusOr<core::dataset::Dataset> Generate(render::SynthRenderer& synth, const std::string& dir, int n,
+                                                const std::function<render::SceneParams(int)>& scene_of,
+                                                int workers, const char* label, double fps, const std::string& split) {
+  fs::create_directories(dir + "/images");
+  fs::create_directories(dir + "/masks");
+  core::dataset::Dataset ds;
+  ds.split = split;
+  ds.fps = fps;
+  ds.images.resize(n);
+  std::mutex mu;
+  std::condition_variable cv_work, cv_space;
+  std::deque<std::pair<int, render::RawRender>> queue;
+  bool done_rendering = false;
+  std::atomic<int> finished{0};
+  std::string error;
+  std::vector<std::thread> pool;
+  for (int w = 0; w < workers; ++w) {
+    pool.emplace_back([&] {
+      for (;;) {
+        std::pair<int, render::RawRender> job;
+        {
+          std::unique_lock<std::mutex> lock(mu);
+          cv_work.wait(lock, [&] { return !queue.empty() || done_rendering; });
+          if (queue.empty()) return;
+          job = std::move(queue.front());
+          queue.pop_front();
+        }
+        cv_space.notify_one();
+        render::SynthSample sample = synth.Finish(job.second);
+        const std::string stem = absl::StrFormat("%06d", job.first);
+        sample.annotation.file = "images/" + stem + ".jpg";
+        sample.annotation.mask = "masks/" + stem + ".png";
+        std::ofstream(dir + "/" + sample.annotation.file, std::ios::binary)
+            .write(reinterpret_cast<const char*>(sample.jpeg.data()), static_cast<std::streamsize>(sample.jpeg.size()));
+        if (!cv::imwrite(dir + "/" + sample.annotation.mask, sample.leg_mask)) {
+          std::lock_guard<std::mutex> lock(mu);
+          error = "cannot write " + dir + "/" + sample.annotation.mask;
+        }
+        ds.images[job.first] = std::move(sample.annotation);
+        ++finished;
+      }
+    });
+  }
+  const auto start = std::chrono::steady_clock::now();
+  absl::Status status = absl::OkStatus();
+  for (int i = 0; i < n && status.ok(); ++i) {
+    auto raw = synth.Render(scene_of(i));
+    if (!raw.ok()) {
+      status = raw.status();
+      break;
+    }
+    {
+      std::unique_lock<std::mutex> lock(mu);
+      cv_space.wait(lock, [&] { return queue.size() < static_cast<size_t>(2 * workers); });
+      queue.emplace_back(i, std::move(*raw));
+    }
+    cv_work.notify_one();
+    if (i % 10 == 0) {
+      Progress(label, finished, n, std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
+    }
+  }
+  {
+    std::lock_guard<std::mutex> lock(mu);
+    done_rendering = true;
+  }
+  cv_work.notify_all();
+  for (auto& t : pool) t.join();
+  const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  Progress(label, finished, n, secs);
+  absl::FPrintF(stderr, "\n");
+  if (!status.ok()) return status;
+  if (!error.empty()) return absl::DataLossError(error);
+  if (auto s = core::dataset::SaveDataset(ds, dir + "/index.json"); !s.ok()) return s;
+  return ds;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  Args args;
+  if (!Parse(argc, argv, &args)) {
+    Usage(argv[0]);
+    return 2;
+  }
+  if (!args.photos.empty()) {
+    for (const auto& e : fs::recursive_directory_iterator(args.photos)) {
+      const std::string ext = e.path().extension().string();
+      if (ext == ".jpg" || ext == ".jpeg" || ext == ".png") args.synth.photo_paths.push_back(e.path().string());
+    }
+    std::sort(args.synth.photo_paths.begin(), args.synth.photo_paths.end());
+  }
+  auto ctx = render::EglContext::Create();
+  if (!ctx.ok()) {
+    absl::FPrintF(stderr, "error: %s\n", ctx.status().ToString());
+    return 1;
+  }
+  auto catalog = render::LoadShoeCatalog(args.catalog);
+  auto kps = core::shoe::LoadCanonicalKeypoints(args.keypoints);
+  if (!catalog.ok() || !kps.ok()) {
+    absl::FPrintF(stderr, "error: %s\n", (!catalog.ok() ? catalog.status() : kps.status()).ToString());
+    return 1;
+  }
+  auto synth = render::SynthRenderer::Create(*catalog, *kps, args.synth);
+  if (!synth.ok()) {
+    absl::FPrintF(stderr, "error: %s\n", synth.status().ToString());
+    return 1;
+  }
+  const int workers = args.workers > 0 ? args.workers : std::max(1u, std::thread::hardware_concurrency());
+  const std::string root = args.out + "/" + args.split;
+  absl::FPrintF(stderr, "vton-synth: %d images + %d clips x %d frames, %dx%d, seed %d, %zu shoes, %zu floors, %zu photos\n",
+                args.count, args.clips, args.clip_frames, args.synth.width, args.synth.height, args.seed,
+                (*catalog).size(), (*synth)->floor_names().size(), args.synth.photo_paths.size());
+  const auto start = std::chrono::steady_clock::now();
+  int images = 0, shoes = 0, visible = 0, keypoints = 0;
+  auto tally = [&](const core::dataset::Dataset& d) {
+    for (const auto& im : d.images) {
+      ++images;
+      for (const auto& s : im.shoes) {
+        ++shoes;
+        for (uint8_t v : s.visible) visible += v, ++keypoints;
+      }
+    }
+  };
+  if (args.count > 0) {
+    auto ds = Generate(**synth, root, args.count, [&](int i) { return (*synth)->SampleScene(args.seed, i); },
+                       workers, "images", 0, args.split);
+    if (!ds.ok()) {
+      absl::FPrintF(stderr, "error: %s\n", ds.status().ToString());
+      return 1;
+    }
+    tally(*ds);
+  }
+  for (int c = 0; c < args.clips; ++c) {
+    const std::string dir = absl::StrFormat("%s/clips/clip_%03d", root, c);
+    auto ds = Generate(**synth, dir, args.clip_frames,
+                       [&](int f) { return (*synth)->SampleClipFrame(args.seed, c, f, args.fps); }, workers,
+                       absl::StrFormat("clip %d/%d", c + 1, args.clips).c_str(), args.fps, args.split);
+    if (!ds.ok()) {
+      absl::FPrintF(stderr, "error: %s\n", ds.status().ToString());
+      return 1;
+    }
+    tally(*ds);
+  }
+  const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  absl::PrintF("vton-synth: wrote %d images with %d annotated shoes to %s in %.1f s (%.1f images/s, %d workers)\n",
+               images, shoes, root, secs, images / std::max(secs, 1e-9), workers);
+  absl::PrintF("            %.1f %% of keypoints visible; index: %s/index.json\n",
+               keypoints ? 100.0 * visible / keypoints : 0.0, root);
+  return 0;
+}
