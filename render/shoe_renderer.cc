@@ -312,6 +312,9 @@ ShoeRenderer::~ShoeRenderer() {
   glDeleteBuffers(1, &scratch_vbo_);
   const unsigned tex[] = {bg_tex_, occ_tex_, white_tex_, flat_normal_tex_};
   glDeleteTextures(4, tex);
+  if (!background_textures_.empty()) {
+    glDeleteTextures(static_cast<GLsizei>(background_textures_.size()), background_textures_.data());
+  }
 }
 
 absl::StatusOr<std::unique_ptr<GpuShoe>> ShoeRenderer::Upload(const ShoeAssetData& asset) {
@@ -376,6 +379,22 @@ absl::StatusOr<std::unique_ptr<GpuShoe>> ShoeRenderer::Upload(const ShoeAssetDat
   return g;
 }
 
+unsigned ShoeRenderer::UploadBackground(const cv::Mat& image_bgr) {
+  const unsigned t = UploadTexture(image_bgr, false);  // BGR bytes; the shader swizzles
+  background_textures_.push_back(t);
+  return t;
+}
+
+void ShoeRenderer::DrawBackground(unsigned texture) {
+  glClear(GL_DEPTH_BUFFER_BIT);
+  glDisable(GL_DEPTH_TEST);
+  glDisable(GL_BLEND);
+  glUseProgram(bg_prog_);
+  BindTex(bg_prog_, "u_tex", 0, texture);
+  glBindVertexArray(quad_vao_);
+  glDrawArrays(GL_TRIANGLES, 0, 6);
+}
+
 void ShoeRenderer::DrawBackground(const cv::Mat& frame_bgr) {
   glBindTexture(GL_TEXTURE_2D, bg_tex_);
   glPixelStorei(GL_UNPACK_ALIGNMENT, 1);
@@ -385,13 +404,7 @@ void ShoeRenderer::DrawBackground(const cv::Mat& frame_bgr) {
   glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_LINEAR);
   glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_S, GL_CLAMP_TO_EDGE);
   glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_T, GL_CLAMP_TO_EDGE);
-  glClear(GL_DEPTH_BUFFER_BIT);
-  glDisable(GL_DEPTH_TEST);
-  glDisable(GL_BLEND);
-  glUseProgram(bg_prog_);
-  BindTex(bg_prog_, "u_tex", 0, bg_tex_);
-  glBindVertexArray(quad_vao_);
-  glDrawArrays(GL_TRIANGLES, 0, 6);
+  DrawBackground(bg_tex_);
 }
 
 void ShoeRenderer::SetOcclusionMask(const cv::Mat& mask) {

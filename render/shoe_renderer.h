@@ -67,6 +67,10 @@ class ShoeRenderer {
 
   // The frame (CV_8UC3 BGR, row 0 on top) fills the viewport; depth is cleared.
   void DrawBackground(const cv::Mat& frame_bgr);
+  // The same for an image uploaded once with UploadBackground (a texture the renderer
+  // owns until it is destroyed): for backgrounds drawn many times.
+  unsigned UploadBackground(const cv::Mat& image_bgr);
+  void DrawBackground(unsigned texture);
   // Screen-space occluder in [0, 1] (CV_8U 0..255 or CV_32F), row 0 on top, any size
   // (stretched to the viewport): shoe and shadow pixels are hidden by its value.
   // Empty = nothing hides the shoe.
@@ -99,6 +103,7 @@ class ShoeRenderer {
   unsigned quad_vao_ = 0, quad_vbo_ = 0, bg_tex_ = 0, occ_tex_ = 0, scratch_vao_ = 0, scratch_vbo_ = 0;
   unsigned white_tex_ = 0, flat_normal_tex_ = 0;
   bool has_occlusion_ = false;
+  std::vector<unsigned> background_textures_;
 };
 
 }  // namespace vton::render

@@ -264,6 +264,11 @@ absl::StatusOr<std::unique_ptr<SynthRenderer>> SynthRenderer::Create(std::vector
     }
   }
   if (r->floors_.empty()) return absl::InvalidArgumentError("synth: no floor family left (photo needs --photos)");
+  for (const cv::Mat& p : r->photos_) {  // full-frame backgrounds, resized once
+    cv::Mat bg;
+    cv::resize(p, bg, {options.width, options.height}, 0, 0, cv::INTER_AREA);
+    r->background_textures_.push_back(r->renderer_->UploadBackground(bg));
+  }
   auto cone = r->renderer_->Upload(LegCone());
   if (!cone.ok()) return cone.status();
   r->leg_cone_ = std::move(*cone);
@@ -319,6 +324,7 @@ void SynthRenderer::SampleCommon(std::mt19937_64& rng, SceneParams* s) const {
     }
   }
   // Sensor and compression.
+  s->lens_sigma_px = U(rng, 0.45, Chance(rng, 0.2) ? 2.0 : 0.9);
   s->blur_px = Chance(rng, 0.3) ? U(rng, 2, 9) : 0;
   s->blur_angle_rad = U(rng, 0, M_PI);
   s->noise_sigma = Chance(rng, 0.7) ? U(rng, 1, 7) : 0;
@@ -451,7 +457,7 @@ absl::StatusOr<RawRender> SynthRenderer::Render(const SceneParams& s) {
   const Eigen::Matrix4d floor_model =
       Affine(centre, Eigen::AngleAxisd(s.floor_rotation_rad, Eigen::Vector3d::UnitY()).toRotationMatrix(),
              Eigen::Vector3d::Constant(s.floor_scale));
-  auto shoe_model = [&](const ShoeInScene& shoe) {
+  auto shoe_model = [&](const ShoeInScene& shoe) -> Eigen::Matrix4d {  // not auto: Eigen expressions dangle
     return shoe.world_from_model.ToMatrix4() *
            TryOnCompositor::ModelMatrix(catalog_[shoe.asset], shoe.side, /*cover_scale=*/1.0);
   };
@@ -460,11 +466,7 @@ absl::StatusOr<RawRender> SynthRenderer::Render(const SceneParams& s) {
   color_target_->Bind();
   glClearColor(s.clear_rgb.x(), s.clear_rgb.y(), s.clear_rgb.z(), 1);
   glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
-  if (s.photo >= 0) {
-    cv::Mat bg;
-    cv::resize(photos_[s.photo], bg, {options_.width, options_.height}, 0, 0, cv::INTER_AREA);
-    renderer_->DrawBackground(bg);
-  }
+  if (s.photo >= 0) renderer_->DrawBackground(background_textures_[s.photo]);
   renderer_->SetOcclusionMask({});
   renderer_->DrawShoe(*floors_[s.floor], -1, view * floor_model, proj, light, s.floor_tint);
   for (const auto& shoe : s.shoes) {
@@ -483,11 +485,11 @@ absl::StatusOr<RawRender> SynthRenderer::Render(const SceneParams& s) {
   if (!color.ok()) return color.status();
   raw.color_bgr = std::move(*color);
 
-  // Label pass: floor 1, shoe i 10 + i, leg of shoe i 20 + i; depth in mm.
+  // Label pass: shoe i 10 + i, leg of shoe i 20 + i; depth in mm. The floor is left
+  // out: nothing that is labelled lies below it.
   label_target_->Bind();
   glClearColor(0, 0, 0, 1);
   glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
-  renderer_->DrawLabel(*floors_[s.floor], view * floor_model, proj, 1);
   for (size_t i = 0; i < s.shoes.size(); ++i) {
     renderer_->DrawLabel(*shoes_[s.shoes[i].asset], view * shoe_model(s.shoes[i]), proj, 10 + static_cast<int>(i));
     for (const LegSegment& seg : LegSegments(s.shoes[i])) {
@@ -563,7 +565,8 @@ SynthSample SynthRenderer::Finish(const RawRender& raw) const {
   }
 
   // Post-processing: motion blur, exposure, sensor noise, JPEG.
-  cv::Mat img = raw.color_bgr;
+  cv::Mat img;
+  cv::GaussianBlur(raw.color_bgr, img, cv::Size(), s.lens_sigma_px);
   if (s.blur_px > 1) {
     const int k = static_cast<int>(std::ceil(s.blur_px)) | 1;
     cv::Mat kernel = cv::Mat::zeros(k, k, CV_32F);

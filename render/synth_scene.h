@@ -28,7 +28,9 @@ namespace vton::render {
 struct SynthOptions {
   int width = 640;
   int height = 480;
-  int samples = 2;                       // MSAA of the colour pass (2x keeps >= 30 images/s on 2 cores)
+  // MSAA of the colour pass. 0 by default: on llvmpipe 2x MSAA costs ~15 ms per
+  // 640x480 image; edges are softened instead by the lens blur of the post-processing.
+  int samples = 0;
   std::vector<std::string> assets;       // catalog ids to draw from (empty = all)
   std::vector<std::string> floor_families;  // "wood", "tile", "carpet", "concrete", "photo" (empty = all)
   std::vector<std::string> photo_paths;  // background photographs (JPEG/PNG), may be empty
@@ -69,6 +71,7 @@ struct SceneParams {
   Eigen::Vector3f clear_rgb{0.5f, 0.5f, 0.5f};
   Lighting lighting;                  // key direction in world coordinates here
   // Post-processing, applied on the CPU.
+  double lens_sigma_px = 0.6;  // defocus / anti-aliasing: Gaussian blur of the frame
   double blur_px = 0, blur_angle_rad = 0, noise_sigma = 0, gain = 1, bias = 0;
   int jpeg_quality = 90;
 };
@@ -120,7 +123,8 @@ class SynthRenderer {
   std::vector<std::unique_ptr<GpuShoe>> shoes_;   // per catalog entry (nullptr if unused)
   std::vector<std::unique_ptr<GpuShoe>> floors_;
   std::vector<std::string> floor_names_;
-  std::vector<cv::Mat> photos_;
+  std::vector<cv::Mat> photos_;       // decoded, at most 1024 px
+  std::vector<unsigned> background_textures_;  // photos at the output size, on the GPU
   std::unique_ptr<GpuShoe> leg_cone_;
 };
 

@@ -4,7 +4,7 @@
 // the number of workers.
 //
 //   vton-synth --out DIR [--split train] [--count 200] [--seed 1] [--width 640 --height 480]
-//              [--assets id,id] [--floors wood,tile,carpet,concrete,photo] [--photos DIR]
+//              [--assets id,id] [--floors wood,tile,carpet,concrete,photo] [--photos DIR|none]
 //              [--clips K --clip-frames F --fps 30] [--workers N] [--samples 4]
 //
 // Writes DIR/<split>/index.json, images/NNNNNN.jpg and masks/NNNNNN.png; clips go to
@@ -37,7 +37,7 @@ namespace {
 struct Args {
   std::string out, split = "train", catalog = VTON_SOURCE_DIR "/assets/shoes/catalog.json";
   std::string keypoints = VTON_SOURCE_DIR "/assets/keypoints/canonical_shoe_40.json";
-  std::string photos;
+  std::string photos = "/usr/share/backgrounds/gnome";  // gnome-backgrounds; "none" = no photos
   int count = 200, clips = 0, clip_frames = 60, workers = 0;
   double fps = 30;
   uint64_t seed = 1;
@@ -47,7 +47,8 @@ struct Args {
 void Usage(const char* argv0) {
   absl::FPrintF(stderr,
                 "usage: %s --out DIR [--split NAME] [--count N] [--seed S] [--width W --height H]\n"
-                "          [--assets id,id] [--floors wood,tile,carpet,concrete,photo] [--photos DIR]\n"
+                "          [--assets id,id] [--floors wood,tile,carpet,concrete,photo] [--photos DIR|none]\n"
+                "          (photos default: /usr/share/backgrounds/gnome from gnome-backgrounds)\n"
                 "          [--clips K --clip-frames F --fps FPS] [--workers N] [--samples MSAA]\n",
                 argv0);
 }
@@ -133,8 +134,11 @@ absl::StatusOr<core::dataset::Dataset> Generate(render::SynthRenderer& synth, co
   }
   const auto start = std::chrono::steady_clock::now();
   absl::Status status = absl::OkStatus();
+  double render_s = 0;
   for (int i = 0; i < n && status.ok(); ++i) {
+    const auto t0 = std::chrono::steady_clock::now();
     auto raw = synth.Render(scene_of(i));
+    render_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     if (!raw.ok()) {
       status = raw.status();
       break;
@@ -157,7 +161,8 @@ absl::StatusOr<core::dataset::Dataset> Generate(render::SynthRenderer& synth, co
   for (auto& t : pool) t.join();
   const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   Progress(label, finished, n, secs);
-  absl::FPrintF(stderr, "\n");
+  absl::FPrintF(stderr, "\n%s: rendering (GL) %.1f ms per image, the rest (annotation, noise, JPEG, files) on %d workers\n",
+                label, 1000 * render_s / std::max(n, 1), workers);
   if (!status.ok()) return status;
   if (!error.empty()) return absl::DataLossError(error);
   if (auto s = core::dataset::SaveDataset(ds, dir + "/index.json"); !s.ok()) return s;
@@ -172,10 +177,12 @@ int main(int argc, char** argv) {
     Usage(argv[0]);
     return 2;
   }
-  if (!args.photos.empty()) {
+  if (!args.photos.empty() && args.photos != "none" && fs::is_directory(args.photos)) {
     for (const auto& e : fs::recursive_directory_iterator(args.photos)) {
       const std::string ext = e.path().extension().string();
-      if (ext == ".jpg" || ext == ".jpeg" || ext == ".png") args.synth.photo_paths.push_back(e.path().string());
+      if (ext == ".jpg" || ext == ".jpeg" || ext == ".png" || ext == ".webp") {
+        args.synth.photo_paths.push_back(e.path().string());
+      }
     }
     std::sort(args.synth.photo_paths.begin(), args.synth.photo_paths.end());
   }
