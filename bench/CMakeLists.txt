@@ -7,3 +7,7 @@ if(VTON_BUILD_TESTS)
   add_test(NAME bench.core_smoke COMMAND vton-bench-core --benchmark_min_time=0.001
     --benchmark_filter=Filter|Smoother|Tracker|dlt_paper)
 endif()
+
+add_executable(vton-bench-render render_bench.cc)
+target_link_libraries(vton-bench-render PRIVATE vton_render opencv_imgproc benchmark::benchmark vton_warnings)
+target_compile_definitions(vton-bench-render PRIVATE VTON_SOURCE_DIR="${VTON_SOURCE_DIR}")

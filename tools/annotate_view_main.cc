@@ -4,7 +4,8 @@
 // (filled: visible; ring: hidden, coloured by what hides it) -- and a contact sheet.
 //
 //   vton-annotate-view --index DIR/index.json [--out OUTDIR] [--sheet FILE.png]
-//                      [--count N] [--cols C] [--tile-width PX]
+//                      [--count N] [--cols C] [--tile-width PX] [--plain]
+//   --plain: the images alone (to see what the networks see)
 #include <algorithm>
 #include <cstdlib>
 #include <filesystem>
@@ -33,9 +34,10 @@ bool ProjectGl(const dataset::ShoeAnnotation& s, int w, int h, const Eigen::Vect
 }
 
 cv::Mat Draw(const dataset::Dataset& ds, const dataset::ImageAnnotation& im, const shoe::Mesh& left,
-             const shoe::Mesh& right) {
+             const shoe::Mesh& right, bool plain) {
   cv::Mat img = cv::imread(ds.root + "/" + im.file, cv::IMREAD_COLOR);
   if (img.empty()) img = cv::Mat(im.height, im.width, CV_8UC3, cv::Scalar(40, 40, 40));
+  if (plain) return img;
   if (!im.mask.empty()) {
     const cv::Mat mask = cv::imread(ds.root + "/" + im.mask, cv::IMREAD_GRAYSCALE);
     if (mask.size() == img.size()) {
@@ -77,8 +79,19 @@ cv::Mat Draw(const dataset::Dataset& ds, const dataset::ImageAnnotation& im, con
 int main(int argc, char** argv) {
   std::string index, out_dir, sheet;
   int count = 16, cols = 4, tile_width = 320;
-  for (int i = 1; i + 1 < argc; i += 2) {
-    const std::string k = argv[i], v = argv[i + 1];
+  bool plain = false;
+  for (int i = 1; i < argc; i += 2) {
+    const std::string k = argv[i];
+    if (k == "--plain") {
+      plain = true;
+      --i;
+      continue;
+    }
+    if (i + 1 >= argc) {
+      absl::FPrintF(stderr, "%s needs a value\n", k);
+      return 2;
+    }
+    const std::string v = argv[i + 1];
     if (k == "--index") index = v;
     else if (k == "--out") out_dir = v;
     else if (k == "--sheet") sheet = v;
@@ -109,7 +122,7 @@ int main(int argc, char** argv) {
   std::vector<cv::Mat> tiles;
   const int n = std::min<int>(count, static_cast<int>(ds->images.size()));
   for (int i = 0; i < static_cast<int>(ds->images.size()) && (i < n || !out_dir.empty()); ++i) {
-    cv::Mat img = Draw(*ds, ds->images[i], left, right);
+    cv::Mat img = Draw(*ds, ds->images[i], left, right, plain);
     if (!out_dir.empty()) cv::imwrite(absl::StrFormat("%s/%06d.png", out_dir, i), img);
     if (i < n) {
       cv::Mat tile;
