@@ -444,7 +444,7 @@ void ShoeRenderer::DrawContactShadow(const Eigen::Matrix4d& modelview, const Eig
 
 void ShoeRenderer::DrawShoe(const GpuShoe& shoe, int variant, const Eigen::Matrix4d& modelview,
                             const Eigen::Matrix4d& projection, const Lighting& light,
-                            const Eigen::Vector4f& tint) {
+                            const Eigen::Vector4f& tint, unsigned base_texture_override) {
   glEnable(GL_DEPTH_TEST);
   glDepthFunc(GL_LEQUAL);
   glEnable(GL_BLEND);
@@ -473,7 +473,7 @@ void ShoeRenderer::DrawShoe(const GpuShoe& shoe, int variant, const Eigen::Matri
     const GpuShoe::Mat& m = shoe.mats_.at(mi);
     if (m.double_sided) glDisable(GL_CULL_FACE);
     else glEnable(GL_CULL_FACE);
-    BindTex(shoe_prog_, "u_base", 0, m.base);
+    BindTex(shoe_prog_, "u_base", 0, base_texture_override ? base_texture_override : m.base);
     BindTex(shoe_prog_, "u_normal", 1, m.normal);
     BindTex(shoe_prog_, "u_occl", 2, m.occlusion);
     BindTex(shoe_prog_, "u_mr", 3, m.metal_rough);

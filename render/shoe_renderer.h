@@ -29,6 +29,8 @@ class GpuShoe {
   GpuShoe(const GpuShoe&) = delete;
   GpuShoe& operator=(const GpuShoe&) = delete;
   const std::vector<std::string>& variants() const { return variants_; }
+  // GL name of the base-colour texture of the first material (0 if none).
+  unsigned base_texture() const { return mats_.empty() ? 0 : mats_[0].base; }
 
  private:
   friend class ShoeRenderer;
@@ -79,10 +81,11 @@ class ShoeRenderer {
   void DrawContactShadow(const Eigen::Matrix4d& modelview, const Eigen::Matrix4d& projection,
                          float length_m, float width_m, float strength = 0.55f);
   // One shoe. `variant` indexes asset variants (-1 = default materials); `tint`
-  // multiplies the base colour (domain randomization; ones = as authored).
+  // multiplies the base colour and `base_texture_override`, when not 0, replaces every
+  // base-colour texture (domain randomization; defaults = as authored).
   void DrawShoe(const GpuShoe& shoe, int variant, const Eigen::Matrix4d& modelview,
                 const Eigen::Matrix4d& projection, const Lighting& lighting,
-                const Eigen::Vector4f& tint = Eigen::Vector4f::Ones());
+                const Eigen::Vector4f& tint = Eigen::Vector4f::Ones(), unsigned base_texture_override = 0);
   // Label pass: every fragment gets R = id / 255 and, in G (high byte) and B (low
   // byte), its distance along the view axis in millimetres (0..65535). Decode with
   // DecodeLabel(). Draw into a target without multisampling so labels are not blended.

@@ -300,6 +300,9 @@ void SynthRenderer::SampleCommon(std::mt19937_64& rng, SceneParams* s) const {
     if (Chance(rng, 0.4)) {
       shoe.tint = Eigen::Vector4f(float(U(rng, 0.45, 1.15)), float(U(rng, 0.45, 1.15)), float(U(rng, 0.45, 1.15)), 1);
     }
+    // Texture changes: now and then the shoe wears a random procedural pattern, so the
+    // networks cannot rely on the catalog's surfaces.
+    if (Chance(rng, 0.2)) shoe.pattern = static_cast<int>(rng() % floors_.size());
   }
   // Legs: both in the same socks and trousers.
   LegParams leg;
@@ -475,7 +478,8 @@ absl::StatusOr<RawRender> SynthRenderer::Render(const SceneParams& s) {
     renderer_->DrawContactShadow(view * ground.ToMatrix4(), proj, 0.36f, 0.14f, strength);
   }
   for (const auto& shoe : s.shoes) {
-    renderer_->DrawShoe(*shoes_[shoe.asset], shoe.variant, view * shoe_model(shoe), proj, light, shoe.tint);
+    renderer_->DrawShoe(*shoes_[shoe.asset], shoe.variant, view * shoe_model(shoe), proj, light, shoe.tint,
+                        shoe.pattern >= 0 ? floors_[shoe.pattern]->base_texture() : 0);
     for (const LegSegment& seg : LegSegments(shoe)) {
       renderer_->DrawShoe(*leg_cone_, -1, view * seg.world_from_segment, proj, light,
                           Eigen::Vector4f(seg.rgb.x(), seg.rgb.y(), seg.rgb.z(), 1));

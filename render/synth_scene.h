@@ -55,6 +55,7 @@ struct ShoeInScene {
   int asset = 0;        // index into the catalog used
   int variant = 0;
   Eigen::Vector4f tint = Eigen::Vector4f::Ones();
+  int pattern = -1;     // >= 0: the shoe's textures replaced by this floor's pattern
   core::geometry::Rigid3d world_from_model;
   LegParams leg;
 };
