@@ -95,6 +95,10 @@ absl::StatusOr<std::vector<float>> ReadFloats(const tinygltf::Model& m, int inde
 }
 
 absl::StatusOr<std::vector<uint32_t>> ReadIndices(const tinygltf::Model& m, int index) {
+  if (index < 0 || index >= static_cast<int>(m.accessors.size()) || m.accessors[index].bufferView < 0 ||
+      m.accessors[index].bufferView >= static_cast<int>(m.bufferViews.size())) {
+    return absl::InvalidArgumentError(absl::StrCat("indices accessor ", index, " has no buffer view"));
+  }
   const tinygltf::Accessor& a = m.accessors.at(index);
   const tinygltf::BufferView& bv = m.bufferViews.at(a.bufferView);
   const tinygltf::Buffer& buf = m.buffers.at(bv.buffer);
@@ -166,8 +170,9 @@ absl::StatusOr<ShoeAssetData> LoadGltfShoe(const std::string& path) {
   }
   if (out.materials.empty()) out.materials.emplace_back();  // glTF default material
 
-  const int scene = model.defaultScene >= 0 ? model.defaultScene : 0;
   if (model.scenes.empty()) return absl::InvalidArgumentError(absl::StrCat("glTF '", path, "': no scene"));
+  const int scene =
+      model.defaultScene >= 0 && model.defaultScene < static_cast<int>(model.scenes.size()) ? model.defaultScene : 0;
   absl::Status status = absl::OkStatus();
   std::function<void(int, const Eigen::Matrix4d&)> visit = [&](int node, const Eigen::Matrix4d& parent) {
     if (!status.ok() || node < 0 || node >= static_cast<int>(model.nodes.size())) return;
@@ -212,6 +217,9 @@ absl::StatusOr<ShoeAssetData> LoadGltfShoe(const std::string& path) {
         for (uint32_t i : prim.indices) {
           if (i >= nv) { status = absl::InvalidArgumentError(absl::StrCat("index ", i, " >= vertex count ", nv)); return; }
         }
+        if (world.topLeftCorner<3, 3>().determinant() < 0) {  // a mirroring node flips the winding
+          for (size_t t = 0; t + 2 < prim.indices.size(); t += 3) std::swap(prim.indices[t + 1], prim.indices[t + 2]);
+        }
         if (prim.normals.size() != nv) {  // flat-ish normals from the faces
           prim.normals.assign(nv, Eigen::Vector3f::Zero());
           for (size_t t = 0; t + 2 < prim.indices.size(); t += 3) {
@@ -241,8 +249,12 @@ absl::StatusOr<ShoeAssetData> LoadGltfShoe(const std::string& path) {
   if (out.primitives.empty()) {
     return absl::InvalidArgumentError(absl::StrCat("glTF '", path, "': no triangle primitives"));
   }
+  const int n_materials = static_cast<int>(out.materials.size());
   for (auto& p : out.primitives) {
-    if (p.material >= static_cast<int>(out.materials.size())) p.material = 0;
+    if (p.material >= n_materials) p.material = 0;
+    for (auto it = p.variant_materials.begin(); it != p.variant_materials.end();) {
+      it = (it->second < 0 || it->second >= n_materials) ? p.variant_materials.erase(it) : std::next(it);
+    }
   }
   return out;
 }
@@ -261,15 +273,11 @@ cv::Scalar Rgb(const Eigen::Vector3f& c, float k = 1.0f) {
 cv::Mat UpperTexture(const ProceduralLook& look, uint32_t seed) {
   const int w = 256, h = 256;
   cv::Mat tex(h, w, CV_8UC3, Rgb(look.upper_rgb));
-  std::mt19937 rng(seed);
-  cv::Mat noise(h, w, CV_8UC3);
-  cv::randn(noise, cv::Scalar::all(0), cv::Scalar::all(6));
-  cv::Mat signed_noise;
-  noise.convertTo(signed_noise, CV_16SC3);
+  cv::Mat noise(h, w, CV_16SC3);  // fabric: zero-mean, seeded
+  cv::RNG(seed).fill(noise, cv::RNG::NORMAL, 0, 6);
   cv::Mat base;
   tex.convertTo(base, CV_16SC3);
-  cv::Mat fabric;
-  cv::add(base, signed_noise, fabric);
+  cv::Mat fabric = base + noise;
   fabric.convertTo(tex, CV_8UC3);
   auto px = [&](double u, double v) { return cv::Point(static_cast<int>(u * (w - 1)), static_cast<int>(v * (h - 1))); };
   // Toe cap and heel counter, a shade darker.
@@ -391,6 +399,7 @@ absl::Status WriteProceduralGlb(const core::shoe::Mesh& mesh, const std::vector<
       if (mesh.triangle_parts[t] != part) continue;
       for (int k = 0; k < 3; ++k) idx.push_back(static_cast<uint32_t>(mesh.triangles[t][k]));
     }
+    if (idx.empty()) continue;  // a shape without this part
     tinygltf::Primitive p;
     p.attributes["POSITION"] = pos;
     p.attributes["NORMAL"] = nrm;

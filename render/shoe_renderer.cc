@@ -58,8 +58,9 @@ uniform vec3 u_up;
 uniform float u_exposure;
 out vec4 o;
 void main() {
-  vec4 base = texture(u_base, v_uv) * u_base_factor;
-  vec3 albedo = pow(base.rgb, vec3(2.2));
+  vec4 tex = texture(u_base, v_uv);
+  vec3 albedo = pow(tex.rgb, vec3(2.2)) * u_base_factor.rgb;  // the glTF factor is linear
+  float base_alpha = tex.a * u_base_factor.a;
   vec3 n = normalize(v_nrm);
   if (!gl_FrontFacing) n = -n;
   if (u_has_normal) {
@@ -72,6 +73,7 @@ void main() {
     if (m > 1e-20) {
       float inv = inversesqrt(m);
       vec3 tn = texture(u_normal, v_uv).xyz * 2.0 - 1.0;
+      tn.y = -tn.y;  // glTF v runs down the image, the map's +Y up
       tn.xy *= u_normal_scale;
       n = normalize(mat3(t * inv, b * inv, n) * tn);
     }
@@ -103,7 +105,7 @@ void main() {
   if (u_has_mask) {
     alpha = 1.0 - texture(u_mask, vec2(gl_FragCoord.x / u_viewport.x, 1.0 - gl_FragCoord.y / u_viewport.y)).r;
   }
-  o = vec4(color, alpha * base.a);
+  o = vec4(color, alpha * base_alpha);
 })";
 
 constexpr const char* kFlatVs = R"(#version 300 es

@@ -539,7 +539,8 @@ SynthSample SynthRenderer::Finish(const RawRender& raw) const {
     const auto normals = keypoints_.NormalsFor(shoe.side);
     for (int k = 0; k < keypoints_.size(); ++k) {
       const Eigen::Vector3d pc = cam_from_model * positions[k];
-      const Eigen::Vector2d px = core::geometry::Project(s.intrinsics, pc);
+      // Behind the camera there is no projection: store (0, 0), hidden outside.
+      const Eigen::Vector2d px = pc.z() > 1e-6 ? core::geometry::Project(s.intrinsics, pc) : Eigen::Vector2d::Zero();
       an.keypoints_px.push_back(px);
       char why = '.';
       const int u = static_cast<int>(std::lround(px.x())), v = static_cast<int>(std::lround(px.y()));
@@ -554,6 +555,8 @@ SynthSample SynthRenderer::Finish(const RawRender& raw) const {
           why = 'L';
         } else if (who >= 10 && who < 20 && who != static_cast<int>(10 + i) && in_front_mm > 5) {
           why = 'S';
+        } else if (who == static_cast<int>(10 + i) && in_front_mm > 15) {
+          why = 's';  // behind another part of its own shoe (collar, heel counter)
         } else if (who != static_cast<int>(10 + i)) {
           // The catalog shoe's shape differs from the canonical one the keypoints live
           // on: a keypoint that misses the rendered shoe by more than 3 px is not seen.
@@ -572,10 +575,13 @@ SynthSample SynthRenderer::Finish(const RawRender& raw) const {
   cv::Mat img;
   cv::GaussianBlur(raw.color_bgr, img, cv::Size(), s.lens_sigma_px);
   if (s.blur_px > 1) {
-    const int k = static_cast<int>(std::ceil(s.blur_px)) | 1;
+    const int k = static_cast<int>(std::ceil(s.blur_px)) | 1;  // odd: the anchor is the centre pixel
     cv::Mat kernel = cv::Mat::zeros(k, k, CV_32F);
-    const cv::Point2f c(k / 2.0f, k / 2.0f), d(float(std::cos(s.blur_angle_rad)), float(std::sin(s.blur_angle_rad)));
-    cv::line(kernel, c - d * (k / 2.0f), c + d * (k / 2.0f), cv::Scalar(1), 1, cv::LINE_AA);
+    const float half = (k - 1) / 2.0f;
+    const cv::Point c(k / 2, k / 2);
+    const cv::Point d(static_cast<int>(std::lround(half * std::cos(s.blur_angle_rad))),
+                      static_cast<int>(std::lround(half * std::sin(s.blur_angle_rad))));
+    cv::line(kernel, c - d, c + d, cv::Scalar(1), 1, cv::LINE_8);
     kernel /= cv::sum(kernel)[0];
     cv::filter2D(img, img, -1, kernel);
   }

@@ -117,17 +117,26 @@ absl::StatusOr<core::dataset::Dataset> Generate(render::SynthRenderer& synth, co
           queue.pop_front();
         }
         cv_space.notify_one();
-        render::SynthSample sample = synth.Finish(job.second);
-        const std::string stem = absl::StrFormat("%06d", job.first);
-        sample.annotation.file = "images/" + stem + ".jpg";
-        sample.annotation.mask = "masks/" + stem + ".png";
-        std::ofstream(dir + "/" + sample.annotation.file, std::ios::binary)
-            .write(reinterpret_cast<const char*>(sample.jpeg.data()), static_cast<std::streamsize>(sample.jpeg.size()));
-        if (!cv::imwrite(dir + "/" + sample.annotation.mask, sample.leg_mask)) {
-          std::lock_guard<std::mutex> lock(mu);
-          error = "cannot write " + dir + "/" + sample.annotation.mask;
+        std::string failure;
+        try {
+          render::SynthSample sample = synth.Finish(job.second);
+          const std::string stem = absl::StrFormat("%06d", job.first);
+          sample.annotation.file = "images/" + stem + ".jpg";
+          sample.annotation.mask = "masks/" + stem + ".png";
+          std::ofstream jpeg(dir + "/" + sample.annotation.file, std::ios::binary);
+          jpeg.write(reinterpret_cast<const char*>(sample.jpeg.data()), static_cast<std::streamsize>(sample.jpeg.size()));
+          if (!jpeg.good()) failure = "cannot write " + dir + "/" + sample.annotation.file;
+          if (!cv::imwrite(dir + "/" + sample.annotation.mask, sample.leg_mask)) {
+            failure = "cannot write " + dir + "/" + sample.annotation.mask;
+          }
+          ds.images[job.first] = std::move(sample.annotation);  // each worker its own slot
+        } catch (const std::exception& e) {
+          failure = absl::StrFormat("image %d: %s", job.first, e.what());
         }
-        ds.images[job.first] = std::move(sample.annotation);
+        if (!failure.empty()) {
+          std::lock_guard<std::mutex> lock(mu);
+          if (error.empty()) error = failure;
+        }
         ++finished;
       }
     });
@@ -136,6 +145,10 @@ absl::StatusOr<core::dataset::Dataset> Generate(render::SynthRenderer& synth, co
   absl::Status status = absl::OkStatus();
   double render_s = 0;
   for (int i = 0; i < n && status.ok(); ++i) {
+    {
+      std::lock_guard<std::mutex> lock(mu);
+      if (!error.empty()) break;  // a worker failed: stop rendering
+    }
     const auto t0 = std::chrono::steady_clock::now();
     auto raw = synth.Render(scene_of(i));
     render_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();

@@ -26,6 +26,17 @@ absl::StatusOr<Eigen::Matrix4d> Matrix(const cv::FileNode& n, const std::string&
   return m;
 }
 
+// JSON string contents: quotes, backslashes and control characters escaped.
+std::string Escape(const std::string& s) {
+  std::string out;
+  for (char c : s) {
+    if (c == '"' || c == '\\') out += '\\', out += c;
+    else if (static_cast<unsigned char>(c) < 0x20) out += absl::StrFormat("\\u%04x", c);
+    else out += c;
+  }
+  return out;
+}
+
 std::string Mat16(const Eigen::Matrix4d& m) {
   std::string s = "[";
   for (int k = 0; k < 16; ++k) s += absl::StrFormat("%s%.9g", k ? ", " : "", m(k % 4, k / 4));
@@ -110,17 +121,19 @@ absl::Status SaveDataset(const Dataset& d, const std::string& path) {
     out << absl::StrFormat(
         "{\"file\": \"%s\", \"mask\": \"%s\", \"width\": %d, \"height\": %d, \"intrinsics\": [%.6f, %.6f, %.6f, %.6f],\n "
         "\"shoes\": [",
-        a.file, a.mask, a.width, a.height, a.intrinsics.fx, a.intrinsics.fy, a.intrinsics.cx, a.intrinsics.cy);
+        Escape(a.file), Escape(a.mask), a.width, a.height, a.intrinsics.fx, a.intrinsics.fy, a.intrinsics.cx, a.intrinsics.cy);
     for (size_t j = 0; j < a.shoes.size(); ++j) {
       const ShoeAnnotation& s = a.shoes[j];
       out << absl::StrFormat(
           "%s\n  {\"box\": [%.2f, %.2f, %.2f, %.2f], \"side\": \"%s\", \"track\": %d, \"asset\": \"%s\", \"variant\": \"%s\",\n"
           "   \"model\": %s,\n   \"view\": %s,\n   \"projection\": %s,\n   \"hidden_by\": \"%s\",\n   \"keypoints\": [",
           j ? "," : "", s.box_px.x, s.box_px.y, s.box_px.width, s.box_px.height, shoe::SideName(s.side), s.track,
-          s.asset, s.variant, Mat16(s.model), Mat16(s.view), Mat16(s.projection), s.hidden_by);
+          Escape(s.asset), Escape(s.variant), Mat16(s.model), Mat16(s.view), Mat16(s.projection), Escape(s.hidden_by));
       for (size_t k = 0; k < s.keypoints_px.size(); ++k) {
-        out << absl::StrFormat("%s[%.3f, %.3f, %d]", k ? ", " : "", s.keypoints_px[k].x(), s.keypoints_px[k].y(),
-                               k < s.visible.size() ? int(s.visible[k]) : 0);
+        const bool finite = s.keypoints_px[k].allFinite();  // JSON has no inf / nan
+        out << absl::StrFormat("%s[%.3f, %.3f, %d]", k ? ", " : "", finite ? s.keypoints_px[k].x() : 0.0,
+                               finite ? s.keypoints_px[k].y() : 0.0,
+                               finite && k < s.visible.size() ? int(s.visible[k]) : 0);
       }
       out << "]}";
     }
