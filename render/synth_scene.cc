@@ -555,8 +555,10 @@ SynthSample SynthRenderer::Finish(const RawRender& raw) const {
           why = 'L';
         } else if (who >= 10 && who < 20 && who != static_cast<int>(10 + i) && in_front_mm > 5) {
           why = 'S';
-        } else if (who == static_cast<int>(10 + i) && in_front_mm > 15) {
-          why = 's';  // behind another part of its own shoe (collar, heel counter)
+        } else if (who == static_cast<int>(10 + i) && in_front_mm > 30) {
+          // Behind another part of its own shoe (collar, heel counter); 30 mm leaves room
+          // for catalog shapes that are bigger than the canonical one.
+          why = 's';
         } else if (who != static_cast<int>(10 + i)) {
           // The catalog shoe's shape differs from the canonical one the keypoints live
           // on: a keypoint that misses the rendered shoe by more than 3 px is not seen.
