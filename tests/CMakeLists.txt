@@ -41,8 +41,15 @@ set_tests_properties(tools.keypoints_table PROPERTIES
 set(VTON_TEST_DS "${CMAKE_CURRENT_BINARY_DIR}/synth_small")
 add_test(NAME tools.synth_small COMMAND vton-synth --out "${VTON_TEST_DS}" --split test --count 12
   --clips 1 --clip-frames 8 --width 320 --height 240 --seed 3)
-set_tests_properties(tools.synth_small PROPERTIES PASS_REGULAR_EXPRESSION "wrote 20 images with [0-9]+ annotated shoes")
+set_tests_properties(tools.synth_small PROPERTIES PASS_REGULAR_EXPRESSION "wrote 20 images with [0-9]+ annotated shoes"
+  FIXTURES_SETUP synth_small)
 add_test(NAME tools.annotate_view COMMAND vton-annotate-view --index "${VTON_TEST_DS}/test/index.json"
   --sheet "${VTON_TEST_DS}/sheet.png" --count 8)
-set_tests_properties(tools.annotate_view PROPERTIES DEPENDS tools.synth_small
+set_tests_properties(tools.annotate_view PROPERTIES FIXTURES_REQUIRED synth_small
   PASS_REGULAR_EXPRESSION "wrote contact sheet .* \\(8 images\\)")
+
+# Training (Debian's /usr/bin/python3 with python3-torch): a smoke run on the small dataset.
+add_test(NAME training.keypointloc_smoke COMMAND /usr/bin/python3
+  "${PROJECT_SOURCE_DIR}/tests/training/keypointloc_smoke_test.py" "${VTON_TEST_DS}/test/index.json"
+  "${CMAKE_CURRENT_BINARY_DIR}/keypointloc_smoke")
+set_tests_properties(training.keypointloc_smoke PROPERTIES FIXTURES_REQUIRED synth_small TIMEOUT 900)

@@ -1,0 +1,54 @@
+#!/usr/bin/env python3
+"""A few KeyPointLoc training steps on a tiny synthetic dataset lower the loss, resume
+from the checkpoint, and export an ONNX model that OpenCV's DNN loads and agrees with.
+
+usage: keypointloc_smoke_test.py DATASET_INDEX WORK_DIR
+"""
+import os
+import re
+import shutil
+import subprocess
+import sys
+import unittest
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+SCRIPT = os.path.join(ROOT, "training", "train_keypointloc.py")
+
+
+class KeyPointLocSmoke(unittest.TestCase):
+    index, work = None, None
+
+    def run_train(self, steps):
+        cmd = [sys.executable, SCRIPT, "--train", self.index, "--val", self.index, "--out", self.work,
+               "--steps", str(steps), "--batch", "8", "--log-every", "5", "--no-augment", "--threads", "2"]
+        p = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+        self.assertEqual(p.returncode, 0, p.stdout + p.stderr)
+        return p.stdout
+
+    def test_trains_resumes_and_exports(self):
+        shutil.rmtree(self.work, ignore_errors=True)
+        out = self.run_train(25)
+        m = re.search(r"loss ([0-9.]+) -> ([0-9.]+)", out)
+        self.assertIsNotNone(m, out)
+        first, last = float(m.group(1)), float(m.group(2))
+        self.assertLess(last, 0.7 * first, out)  # the loss really went down
+        self.assertIn("K parameters", out)
+        self.assertIn("MFLOPs", out)
+        diff = float(re.search(r"max \|diff\| = ([0-9.e+-]+)", out).group(1))
+        self.assertLess(diff, 1e-3)
+        self.assertTrue(os.path.exists(os.path.join(self.work, "loss.png")))
+        # The same command resumes where it stopped.
+        out2 = self.run_train(30)
+        self.assertIn("resumed from", out2)
+        self.assertIn("at step 25", out2)
+
+        import cv2  # the exported model runs in OpenCV with a batch of 3
+        import numpy as np
+        net = cv2.dnn.readNetFromONNX(os.path.join(self.work, "keypointloc.onnx"))
+        net.setInput(np.zeros((3, 3, 160, 160), np.float32))
+        self.assertEqual(net.forward().shape, (3, 41, 40, 40))
+
+
+if __name__ == "__main__":
+    KeyPointLocSmoke.index, KeyPointLocSmoke.work = sys.argv[1], sys.argv[2]
+    unittest.main(argv=sys.argv[:1], verbosity=2)

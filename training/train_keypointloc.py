@@ -1,0 +1,173 @@
+#!/usr/bin/env python3
+"""Trains KeyPointLoc (paper sec. 3.4) on the DESIGN.md dataset format, exports ONNX.
+
+  /usr/bin/python3 training/train_keypointloc.py --train data/train/index.json \
+      [--val data/test/index.json] --out runs/keypointloc [--steps 20000] [--batch 32]
+
+Resumes from OUT/checkpoint.pt when it exists (same command again), shows progress,
+writes OUT/loss.png, exports OUT/keypointloc.onnx (opset 10, dynamic batch) and checks
+that OpenCV's DNN loads it and agrees with PyTorch.
+Loss: lambda_k * L_keyp (eq. 4, Gaussian-heatmap L2) + lambda_s * L_seg (cross-entropy
+of the leg mask), lambda = 0.5 / 0.5 as in the paper.
+"""
+import argparse
+import os
+import sys
+import time
+
+import cv2
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from vton_train.dataset import KeyPointLocData  # noqa: E402
+from vton_train.keypoints import decode_heatmaps  # noqa: E402
+from vton_train.models import KeyPointLoc, count_flops, count_parameters  # noqa: E402
+
+
+def losses(out, batch):
+    heat = out[:, :40]
+    target = torch.from_numpy(batch["heatmaps"])
+    w = torch.from_numpy(batch["weights"])[:, :, None, None]
+    l_keyp = ((heat - target) ** 2 * w).sum(dim=(2, 3)).mean()  # eq. 4, summed over pixels
+    l_seg = F.binary_cross_entropy_with_logits(out[:, 40], torch.from_numpy(batch["leg"]))
+    return 0.5 * l_keyp + 0.5 * l_seg, l_keyp.item(), l_seg.item()
+
+
+def evaluate(model, data, batch_size=32):
+    """MPJPE (px, 160 crop, visible keypoints) and leg-mask IoU on un-augmented crops."""
+    model.eval()
+    errs, inter, union = [], 0.0, 0.0
+    with torch.no_grad():
+        for s in range(0, len(data), batch_size):
+            b = data.batch(range(s, min(len(data), s + batch_size)))
+            out = model(torch.from_numpy(b["image"])).numpy()
+            pts, _ = decode_heatmaps(out[:, :40])
+            vis = b["visible"] > 0
+            errs.append(np.linalg.norm(pts - b["keypoints"], axis=-1)[vis])
+            pred = out[:, 40] > 0
+            truth = b["leg"] > 0.5
+            inter += (pred & truth).sum()
+            union += (pred | truth).sum()
+    model.train()
+    e = np.concatenate(errs) if errs else np.zeros(0)
+    return float(e.mean()) if e.size else float("nan"), float(inter / union) if union else 1.0
+
+
+def plot_losses(history, path):
+    """Loss curve as a PNG drawn with OpenCV (log scale)."""
+    img = np.full((300, 600, 3), 255, np.uint8)
+    if len(history) >= 2:
+        steps = np.array([h[0] for h in history], np.float64)
+        vals = np.log10(np.maximum([h[1] for h in history], 1e-6))
+        x = 40 + (steps - steps.min()) / max(1.0, steps.max() - steps.min()) * 540
+        y = 270 - (vals - vals.min()) / max(1e-6, vals.max() - vals.min()) * 240
+        cv2.polylines(img, [np.stack([x, y], 1).astype(np.int32)], False, (200, 80, 0), 2, cv2.LINE_AA)
+        cv2.putText(img, f"loss {history[0][1]:.3g} -> {history[-1][1]:.3g} (log scale)", (45, 20),
+                    cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 0, 0), 1, cv2.LINE_AA)
+        cv2.putText(img, f"step {int(steps.max())}", (500, 290), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (0, 0, 0), 1)
+    cv2.imwrite(path, img)
+
+
+def export_onnx(model, path, size=160):
+    model.eval()
+    x = torch.randn(2, 3, size, size)
+    torch.onnx.export(model, x, path, opset_version=10, input_names=["image"], output_names=["maps"],
+                      dynamic_axes={"image": {0: "batch"}, "maps": {0: "batch"}})
+    with torch.no_grad():
+        ref = model(x).numpy()
+    net = cv2.dnn.readNetFromONNX(path)
+    net.setInput(x.numpy())
+    got = net.forward()
+    diff = float(np.abs(got - ref).max())
+    model.train()
+    return diff
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--train", nargs="+", required=True, help="dataset index.json files")
+    ap.add_argument("--val", nargs="*", default=[], help="held-out index.json files")
+    ap.add_argument("--out", required=True)
+    ap.add_argument("--steps", type=int, default=20000)
+    ap.add_argument("--batch", type=int, default=32)
+    ap.add_argument("--lr", type=float, default=1e-3)
+    ap.add_argument("--width", type=float, default=0.75, help="channel multiplier")
+    ap.add_argument("--threads", type=int, default=os.cpu_count() or 2)
+    ap.add_argument("--no-augment", action="store_true")
+    ap.add_argument("--log-every", type=int, default=50)
+    ap.add_argument("--save-every", type=int, default=500)
+    ap.add_argument("--seed", type=int, default=0)
+    args = ap.parse_args()
+
+    torch.set_num_threads(args.threads)
+    torch.manual_seed(args.seed)
+    os.makedirs(args.out, exist_ok=True)
+    device = "cuda" if torch.cuda.is_available() else "cpu"
+    data = KeyPointLocData(args.train, augment=not args.no_augment, seed=args.seed)
+    val = KeyPointLocData(args.val, augment=False) if args.val else None
+    model = KeyPointLoc(width=args.width)
+    print(f"KeyPointLoc: {count_parameters(model) / 1e3:.1f} K parameters, "
+          f"{count_flops(model, (3, 160, 160)) / 1e6:.1f} MFLOPs per 160x160 crop; "
+          f"{len(data)} training shoes; device {device}, {args.threads} threads", flush=True)
+    model.to(device)
+    opt = torch.optim.Adam(model.parameters(), lr=args.lr)
+    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=max(1, args.steps))
+    ckpt_path = os.path.join(args.out, "checkpoint.pt")
+    step, history = 0, []
+    if os.path.exists(ckpt_path):
+        ck = torch.load(ckpt_path, map_location=device)
+        model.load_state_dict(ck["model"])
+        opt.load_state_dict(ck["optimizer"])
+        sched.load_state_dict(ck["scheduler"])
+        step, history = ck["step"], ck["history"]
+        print(f"resumed from {ckpt_path} at step {step}", flush=True)
+
+    def save():
+        torch.save({"model": model.state_dict(), "optimizer": opt.state_dict(), "scheduler": sched.state_dict(),
+                    "step": step, "history": history, "args": vars(args)}, ckpt_path + ".tmp")
+        os.replace(ckpt_path + ".tmp", ckpt_path)
+
+    rng = np.random.default_rng(args.seed + step)
+    t0, seen, running = time.time(), 0, []
+    while step < args.steps:
+        idx = rng.integers(0, len(data), args.batch)
+        b = data.batch(idx)
+        out = model(torch.from_numpy(b["image"]).to(device))
+        loss, lk, ls = losses(out.cpu() if device != "cpu" else out, b)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        sched.step()
+        step += 1
+        seen += args.batch
+        running.append(loss.item())
+        if step % args.log_every == 0 or step == args.steps:
+            mean = float(np.mean(running))
+            history.append((step, mean))
+            rate = seen / (time.time() - t0)
+            eta = (args.steps - step) * args.batch / max(rate, 1e-9)
+            print(f"step {step}/{args.steps}  loss {mean:.4f} (keyp {lk:.3f}, seg {ls:.3f})  "
+                  f"{rate:.1f} img/s  ETA {eta / 60:.1f} min", flush=True)
+            running = []
+        if step % args.save_every == 0:
+            save()
+    save()
+    plot_losses(history, os.path.join(args.out, "loss.png"))
+    onnx_path = os.path.join(args.out, "keypointloc.onnx")
+    diff = export_onnx(model.cpu(), onnx_path)
+    print(f"exported {onnx_path}; OpenCV DNN vs PyTorch max |diff| = {diff:.2e}", flush=True)
+    summary = f"KeyPointLoc after {step} steps: loss {history[0][1]:.4f} -> {history[-1][1]:.4f}" if history else ""
+    if val is not None:
+        mpjpe, miou = evaluate(model.cpu(), val)
+        summary += f"; held-out MPJPE {mpjpe:.2f} px (160 crop), leg mIoU {miou:.3f}"
+    print(summary, flush=True)
+    if diff > 1e-3:
+        print("error: OpenCV's output differs from PyTorch's", file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""VTONShoes training: dataset reading, the networks of the paper, training, ONNX export."""

@@ -1,0 +1,129 @@
+"""Reads the DESIGN.md dataset format (core/dataset/dataset.h) and makes KeyPointLoc samples.
+
+A sample is one shoe: a square crop around its box, warped to `size` x `size`, with the
+40 keypoints (crop pixels), their visibility, Gaussian target heatmaps (paper eq. 4) at
+`size / stride`, and the leg mask in the same crop at heatmap resolution.
+"""
+import json
+import os
+
+import cv2
+import numpy as np
+
+NUM_KEYPOINTS = 40
+
+
+def load_index(path):
+    """Returns (root folder, list of (image dict, shoe dict)) of a dataset index."""
+    with open(path) as f:
+        index = json.load(f)
+    if index.get("format") != "vton-dataset/1":
+        raise ValueError(f"{path}: format is {index.get('format')!r}, expected 'vton-dataset/1'")
+    root = os.path.dirname(os.path.abspath(path))
+    items = []
+    for image in index["images"]:
+        for shoe in image["shoes"]:
+            if len(shoe["keypoints"]) != NUM_KEYPOINTS:
+                raise ValueError(f"{path}: {image['file']}: {len(shoe['keypoints'])} keypoints, expected 40")
+            items.append((image, shoe))
+    return root, items
+
+
+def crop_transform(box, size, scale=1.35, shift=(0.0, 0.0), angle_deg=0.0, flip=False):
+    """2x3 affine from frame pixels to crop pixels: a square of side scale * max(w, h)
+    centred on the box (shifted by `shift` in box sizes), rotated, optionally mirrored."""
+    x, y, w, h = box
+    side = max(w, h, 1.0) * scale
+    cx = x + w / 2 + shift[0] * w
+    cy = y + h / 2 + shift[1] * h
+    m = cv2.getRotationMatrix2D((cx, cy), angle_deg, size / side)
+    m[0, 2] += size / 2 - cx
+    m[1, 2] += size / 2 - cy
+    if flip:
+        m = np.array([[-1, 0, size - 1], [0, 1, 0]], np.float64) @ np.vstack([m, [0, 0, 1]])
+    return m
+
+
+def gaussian_heatmaps(points, valid, size, sigma):
+    """Paper eq. 4 targets: one size x size map per keypoint, a Gaussian at its location
+    (keypoint coordinates in heatmap pixels, pixel centres at integers)."""
+    ys, xs = np.mgrid[0:size, 0:size].astype(np.float32)
+    maps = np.zeros((len(points), size, size), np.float32)
+    for k, (p, ok) in enumerate(zip(points, valid)):
+        if ok:
+            maps[k] = np.exp(-((xs - p[0]) ** 2 + (ys - p[1]) ** 2) / (2 * sigma * sigma))
+    return maps
+
+
+class KeyPointLocData:
+    """Samples for KeyPointLoc from one or more dataset indexes (numpy, no torch)."""
+
+    def __init__(self, index_paths, size=160, stride=4, sigma=1.5, augment=True, seed=0):
+        self.size, self.stride, self.sigma, self.augment = size, stride, sigma, augment
+        self.rng = np.random.default_rng(seed)
+        self.items = []
+        for p in index_paths:
+            root, items = load_index(p)
+            self.items += [(root, im, sh) for im, sh in items]
+        if not self.items:
+            raise ValueError(f"no annotated shoes in {index_paths}")
+        self._cache = {}
+
+    def __len__(self):
+        return len(self.items)
+
+    def _read(self, root, rel, flags):
+        key = (root, rel, flags)
+        if key not in self._cache:
+            img = cv2.imread(os.path.join(root, rel), flags)
+            if img is None:
+                raise FileNotFoundError(os.path.join(root, rel))
+            if len(self._cache) > 512:
+                self._cache.clear()
+            self._cache[key] = img
+        return self._cache[key]
+
+    def sample(self, i):
+        root, image, shoe = self.items[i]
+        img = self._read(root, image["file"], cv2.IMREAD_COLOR)
+        mask = self._read(root, image["mask"], cv2.IMREAD_GRAYSCALE) if image.get("mask") else None
+        r = self.rng
+        if self.augment:
+            m = crop_transform(shoe["box"], self.size, scale=r.uniform(1.15, 1.6),
+                               shift=(r.uniform(-0.12, 0.12), r.uniform(-0.12, 0.12)),
+                               angle_deg=r.uniform(-25, 25), flip=bool(r.random() < 0.5))
+        else:
+            m = crop_transform(shoe["box"], self.size)
+        crop = cv2.warpAffine(img, m, (self.size, self.size), flags=cv2.INTER_LINEAR,
+                              borderMode=cv2.BORDER_CONSTANT, borderValue=(114, 114, 114))
+        if self.augment:  # colour jitter on top of the renderer's randomization
+            crop = np.clip(crop.astype(np.float32) * r.uniform(0.75, 1.25, 3) + r.uniform(-20, 20), 0, 255)
+        kps = np.asarray(shoe["keypoints"], np.float32)
+        pts = np.c_[kps[:, :2], np.ones(NUM_KEYPOINTS)] @ m.T  # crop pixels
+        visible = kps[:, 2] > 0
+        inside = (pts[:, 0] >= 0) & (pts[:, 0] < self.size) & (pts[:, 1] >= 0) & (pts[:, 1] < self.size)
+        hm_size = self.size // self.stride
+        # Heatmap pixel centres: crop pixel c maps to (c + 0.5) / stride - 0.5.
+        hm_pts = (pts + 0.5) / self.stride - 0.5
+        heatmaps = gaussian_heatmaps(hm_pts, inside, hm_size, self.sigma)
+        # Hidden keypoints are still located (their projections are known) but count less.
+        weights = np.where(inside, np.where(visible, 1.0, 0.5), 0.0).astype(np.float32)
+        leg = np.zeros((hm_size, hm_size), np.float32)
+        if mask is not None:
+            mm = m.copy()
+            mm[:, :] /= self.stride
+            mm[:, 2] += 0.5 / self.stride - 0.5
+            leg = (cv2.warpAffine(mask, mm, (hm_size, hm_size), flags=cv2.INTER_LINEAR) > 127).astype(np.float32)
+        x = (crop.astype(np.float32) / 255.0 - 0.5) / 0.25  # BGR, as OpenCV gives it
+        return {
+            "image": x.transpose(2, 0, 1).copy(),
+            "heatmaps": heatmaps,
+            "weights": weights,
+            "keypoints": pts.astype(np.float32),
+            "visible": (visible & inside).astype(np.float32),
+            "leg": leg,
+        }
+
+    def batch(self, indices):
+        samples = [self.sample(i) for i in indices]
+        return {k: np.stack([s[k] for s in samples]) for k in samples[0]}

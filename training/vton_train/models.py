@@ -1,0 +1,94 @@
+"""The networks of the paper (VTONShoes), sized for the budgets of DESIGN.md.
+
+ReLU, not ReLU6: OpenCV 4.6's ONNX importer refuses Clip with min/max inputs (ReLU6
+at opset >= 11). Upsampling is nearest-neighbour, exported at opset 10 as Resize.
+"""
+import torch
+from torch import nn
+
+
+def conv_bn(cin, cout, k=3, stride=1, groups=1, act=True):
+    layers = [nn.Conv2d(cin, cout, k, stride, k // 2, groups=groups, bias=False), nn.BatchNorm2d(cout)]
+    if act:
+        layers.append(nn.ReLU(inplace=True))
+    return nn.Sequential(*layers)
+
+
+class InvertedResidual(nn.Module):
+    """MobileNetV2 block: 1x1 expand, 3x3 depthwise, 1x1 linear bottleneck (+ residual)."""
+
+    def __init__(self, cin, cout, stride, expand):
+        super().__init__()
+        hidden = cin * expand
+        self.residual = stride == 1 and cin == cout
+        layers = [] if expand == 1 else [conv_bn(cin, hidden, 1)]
+        layers += [conv_bn(hidden, hidden, 3, stride, groups=hidden), conv_bn(hidden, cout, 1, act=False)]
+        self.body = nn.Sequential(*layers)
+
+    def forward(self, x):
+        y = self.body(x)
+        return x + y if self.residual else y
+
+
+class KeyPointLoc(nn.Module):
+    """Joint keypoint localization and leg silhouette segmentation (paper sec. 3.4).
+
+    In:  N x 3 x 160 x 160, BGR normalized as (x / 255 - 0.5) / 0.25.
+    Out: N x 41 x 40 x 40: 40 keypoint heatmaps (paper eq. 4 targets) and one leg-mask
+    logit map, at stride 4 of the crop.
+    """
+
+    def __init__(self, num_keypoints=40, width=1.0):
+        super().__init__()
+        c = lambda n: max(8, int(n * width))  # noqa: E731
+        self.stem = conv_bn(3, c(16), 3, 2)                                    # 80
+        self.stage1 = InvertedResidual(c(16), c(16), 1, 1)                     # 80
+        self.stage2 = nn.Sequential(InvertedResidual(c(16), c(24), 2, 4),
+                                    InvertedResidual(c(24), c(24), 1, 4))      # 40
+        self.stage3 = nn.Sequential(InvertedResidual(c(24), c(32), 2, 4),
+                                    InvertedResidual(c(32), c(32), 1, 4))      # 20
+        self.stage4 = nn.Sequential(InvertedResidual(c(32), c(64), 2, 4),
+                                    InvertedResidual(c(64), c(64), 1, 4),
+                                    InvertedResidual(c(64), c(96), 1, 4))      # 10
+        self.up = nn.Upsample(scale_factor=2, mode="nearest")
+        self.lat3 = conv_bn(c(32), c(96), 1, act=False)
+        self.dec3 = nn.Sequential(conv_bn(c(96), c(96), 3, groups=c(96)), conv_bn(c(96), c(64), 1))  # 20
+        self.lat2 = conv_bn(c(24), c(64), 1, act=False)
+        self.dec2 = nn.Sequential(conv_bn(c(64), c(64), 3, groups=c(64)), conv_bn(c(64), c(48), 1))  # 40
+        self.heatmaps = nn.Conv2d(c(48), num_keypoints, 1)
+        self.leg = nn.Conv2d(c(48), 1, 1)
+
+    def forward(self, x):
+        x = self.stage1(self.stem(x))
+        s2 = self.stage2(x)
+        s3 = self.stage3(s2)
+        s4 = self.stage4(s3)
+        d3 = self.dec3(self.up(s4) + self.lat3(s3))
+        d2 = self.dec2(self.up(d3) + self.lat2(s2))
+        return torch.cat([self.heatmaps(d2), self.leg(d2)], 1)
+
+
+def count_parameters(model):
+    return sum(p.numel() for p in model.parameters())
+
+
+def count_flops(model, input_shape):
+    """Multiply-adds x 2 of the convolutions and linear layers for one input."""
+    flops = [0]
+
+    def hook(module, inputs, output):
+        if isinstance(module, nn.Conv2d):
+            k = module.kernel_size[0] * module.kernel_size[1] * (module.in_channels // module.groups)
+            flops[0] += 2 * k * output.numel() // output.shape[0]
+        elif isinstance(module, nn.Linear):
+            flops[0] += 2 * module.in_features * module.out_features
+
+    handles = [m.register_forward_hook(hook) for m in model.modules() if isinstance(m, (nn.Conv2d, nn.Linear))]
+    was_training = model.training
+    model.eval()
+    with torch.no_grad():
+        model(torch.zeros(1, *input_shape))
+    model.train(was_training)
+    for h in handles:
+        h.remove()
+    return flops[0]
