@@ -39,3 +39,9 @@ target_link_libraries(vton_core_dataset
   PUBLIC vton_core_geometry vton_core_shoe
   PRIVATE opencv_core absl::strings absl::str_format vton_warnings)
 target_link_libraries(vton_core INTERFACE vton_core_dataset)
+
+add_library(vton_core_inference STATIC inference/onnx_model.cc inference/keypointloc.cc)
+target_link_libraries(vton_core_inference
+  PUBLIC vton_core_geometry opencv_core absl::status absl::statusor
+  PRIVATE opencv_dnn opencv_imgproc absl::strings vton_warnings)
+target_link_libraries(vton_core INTERFACE vton_core_inference)

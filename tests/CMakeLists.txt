@@ -52,4 +52,10 @@ set_tests_properties(tools.annotate_view PROPERTIES FIXTURES_REQUIRED synth_smal
 add_test(NAME training.keypointloc_smoke COMMAND /usr/bin/python3
   "${PROJECT_SOURCE_DIR}/tests/training/keypointloc_smoke_test.py" "${VTON_TEST_DS}/test/index.json"
   "${CMAKE_CURRENT_BINARY_DIR}/keypointloc_smoke")
-set_tests_properties(training.keypointloc_smoke PROPERTIES FIXTURES_REQUIRED synth_small TIMEOUT 900)
+set_tests_properties(training.keypointloc_smoke PROPERTIES FIXTURES_REQUIRED synth_small TIMEOUT 900
+  FIXTURES_SETUP keypointloc_model)
+
+# C++ KeyPointLoc over OpenCV DNN with the model the smoke training exported.
+vton_add_test(core keypointloc vton_core_inference vton_core_dataset opencv_imgcodecs)
+set_tests_properties(core.keypointloc PROPERTIES FIXTURES_REQUIRED "synth_small;keypointloc_model"
+  ENVIRONMENT "VTON_TEST_KEYPOINTLOC_ONNX=${CMAKE_CURRENT_BINARY_DIR}/keypointloc_smoke/keypointloc.onnx;VTON_TEST_DATASET=${VTON_TEST_DS}/test/index.json")

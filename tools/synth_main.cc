@@ -22,6 +22,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <string>
 #include <thread>
+#include <unistd.h>
 
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_split.h"
@@ -79,12 +80,21 @@ bool Parse(int argc, char** argv, Args* a) {
   return !a->out.empty() && a->count >= 0 && a->clips >= 0 && a->clip_frames > 0 && a->fps > 0;
 }
 
+// A redrawn bar on a terminal; one line per 10 % when stderr is a file or a CI log.
 void Progress(const char* what, int done, int total, double seconds) {
+  static const bool tty = isatty(2);
+  static int last_tenth = -1;
+  if (!tty) {
+    const int tenth = total ? 10 * done / total : 10;
+    if (tenth == last_tenth && done != total) return;
+    last_tenth = tenth;
+  }
   const int width = 30;
   const int filled = total ? width * done / total : width;
   const double rate = seconds > 0 ? done / seconds : 0;
-  absl::FPrintF(stderr, "\r%s [%s%s] %d/%d  %.1f img/s  ETA %.0f s   ", what, std::string(filled, '#'),
-                std::string(width - filled, '.'), done, total, rate, rate > 0 ? (total - done) / rate : 0.0);
+  absl::FPrintF(stderr, "%s%s [%s%s] %d/%d  %.1f img/s  ETA %.0f s   %s", tty ? "\r" : "", what,
+                std::string(filled, '#'), std::string(width - filled, '.'), done, total, rate,
+                rate > 0 ? (total - done) / rate : 0.0, tty ? "" : "\n");
 }
 
 // Renders `n` scenes on this thread (it owns the GL context) and hands each to worker
@@ -174,8 +184,8 @@ absl::StatusOr<core::dataset::Dataset> Generate(render::SynthRenderer& synth, co
   for (auto& t : pool) t.join();
   const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   Progress(label, finished, n, secs);
-  absl::FPrintF(stderr, "\n%s: rendering (GL) %.1f ms per image, the rest (annotation, noise, JPEG, files) on %d workers\n",
-                label, 1000 * render_s / std::max(n, 1), workers);
+  absl::FPrintF(stderr, "%s%s: rendering (GL) %.1f ms per image, the rest (annotation, noise, JPEG, files) on %d workers\n",
+                isatty(2) ? "\n" : "", label, 1000 * render_s / std::max(n, 1), workers);
   if (!status.ok()) return status;
   if (!error.empty()) return absl::DataLossError(error);
   if (auto s = core::dataset::SaveDataset(ds, dir + "/index.json"); !s.ok()) return s;

@@ -1,0 +1,117 @@
+#include "core/inference/keypointloc.h"
+
+#include <algorithm>
+#include <cmath>
+#include <opencv2/imgproc.hpp>
+
+#include "absl/strings/str_cat.h"
+
+namespace vton::core::inference {
+
+absl::Status KeyPointLocOptions::Validate() const {
+  if (input_size < 16 || stride < 1 || input_size % stride != 0 || !(crop_scale > 0) || num_keypoints < 1) {
+    return absl::InvalidArgumentError(absl::StrCat("keypointloc: input_size = ", input_size, ", stride = ", stride,
+                                                   ", crop_scale = ", crop_scale, " are invalid"));
+  }
+  return absl::OkStatus();
+}
+
+cv::Matx23d CropFromFrame(const geometry::Box2f& b, int size, double scale) {
+  const double side = std::max({double(b.width), double(b.height), 1.0}) * scale;
+  const double cx = b.x + b.width / 2.0, cy = b.y + b.height / 2.0, s = size / side;
+  return cv::Matx23d(s, 0, size / 2.0 - s * cx, 0, s, size / 2.0 - s * cy);
+}
+
+void DecodeHeatmaps(const cv::Mat& hm, std::vector<Eigen::Vector2d>* points, std::vector<double>* conf) {
+  const int k = hm.size[0], h = hm.size[1], w = hm.size[2];
+  points->resize(k);
+  conf->resize(k);
+  for (int i = 0; i < k; ++i) {
+    const cv::Mat m(h, w, CV_32F, const_cast<float*>(hm.ptr<float>(i)));
+    double peak;
+    cv::Point at;
+    cv::minMaxLoc(m, nullptr, &peak, nullptr, &at);
+    auto refine = [](double c, double prev, double next) {
+      const double d = prev - 2 * c + next;
+      return std::abs(d) > 1e-6 ? std::clamp(0.5 * (prev - next) / d, -0.5, 0.5) : 0.0;
+    };
+    const double c = m.at<float>(at);
+    const double dx = refine(c, m.at<float>(at.y, std::max(at.x - 1, 0)), m.at<float>(at.y, std::min(at.x + 1, w - 1)));
+    const double dy = refine(c, m.at<float>(std::max(at.y - 1, 0), at.x), m.at<float>(std::min(at.y + 1, h - 1), at.x));
+    (*points)[i] = {at.x + dx, at.y + dy};
+    (*conf)[i] = std::clamp(peak, 0.0, 1.0);
+  }
+}
+
+absl::StatusOr<std::unique_ptr<KeyPointLoc>> KeyPointLoc::Create(const OnnxModelOptions& model,
+                                                                 const KeyPointLocOptions& options) {
+  if (absl::Status s = options.Validate(); !s.ok()) return s;
+  auto m = OnnxModel::Create(model);
+  if (!m.ok()) return m.status();
+  std::unique_ptr<KeyPointLoc> k(new KeyPointLoc());
+  k->options_ = options;
+  k->model_ = std::move(*m);
+  return k;
+}
+
+absl::StatusOr<std::vector<ShoeKeypoints>> KeyPointLoc::Run(const cv::Mat& frame,
+                                                            const std::vector<geometry::Box2f>& boxes) {
+  if (frame.empty() || frame.type() != CV_8UC3) {
+    return absl::InvalidArgumentError(absl::StrCat("keypointloc: frame must be 8-bit BGR, got type ", frame.type()));
+  }
+  if (boxes.empty()) return std::vector<ShoeKeypoints>{};
+  const int n = static_cast<int>(boxes.size()), size = options_.input_size;
+  const int blob_shape[] = {n, 3, size, size};
+  cv::Mat blob(4, blob_shape, CV_32F);
+  std::vector<cv::Matx23d> transforms;
+  for (int i = 0; i < n; ++i) {
+    const geometry::Box2f& b = boxes[i];
+    if (!std::isfinite(b.x) || !std::isfinite(b.y) || !(b.width > 0) || !(b.height > 0)) {
+      return absl::InvalidArgumentError(absl::StrCat("keypointloc: boxes[", i, "] = (", b.x, ", ", b.y, ", ",
+                                                     b.width, ", ", b.height, ") is invalid"));
+    }
+    transforms.push_back(CropFromFrame(b, size, options_.crop_scale));
+    cv::Mat crop;
+    cv::warpAffine(frame, crop, cv::Mat(transforms.back()), {size, size}, cv::INTER_LINEAR, cv::BORDER_CONSTANT,
+                   cv::Scalar(114, 114, 114));
+    cv::Mat f;
+    crop.convertTo(f, CV_32F, 1.0 / (255.0 * 0.25), -0.5 / 0.25);  // (x / 255 - 0.5) / 0.25
+    std::vector<cv::Mat> planes(3);
+    for (int c = 0; c < 3; ++c) planes[c] = cv::Mat(size, size, CV_32F, blob.ptr<float>(i, c));
+    cv::split(f, planes);
+  }
+  auto out = model_->Run(blob);
+  if (!out.ok()) return out.status();
+  const int k = options_.num_keypoints, hm = size / options_.stride;
+  if (out->dims != 4 || out->size[0] != n || out->size[1] != k + 1 || out->size[2] != hm || out->size[3] != hm) {
+    return absl::InternalError(absl::StrCat("keypointloc: model output has an unexpected shape (expected ", n, "x",
+                                            k + 1, "x", hm, "x", hm, ")"));
+  }
+  std::vector<ShoeKeypoints> results(n);
+  for (int i = 0; i < n; ++i) {
+    const int shape[] = {k, hm, hm};
+    const cv::Mat heat(3, shape, CV_32F, out->ptr<float>(i, 0));
+    std::vector<Eigen::Vector2d> pts;
+    DecodeHeatmaps(heat, &pts, &results[i].confidences);
+    cv::Matx23d inv;
+    cv::invertAffineTransform(transforms[i], inv);
+    for (const auto& p : pts) {
+      // Heatmap pixel h -> crop pixel (h + 0.5) * stride - 0.5 -> frame pixel.
+      const double cx = (p.x() + 0.5) * options_.stride - 0.5, cy = (p.y() + 0.5) * options_.stride - 0.5;
+      results[i].keypoints_px.emplace_back(inv(0, 0) * cx + inv(0, 1) * cy + inv(0, 2),
+                                           inv(1, 0) * cx + inv(1, 1) * cy + inv(1, 2));
+    }
+    // Leg logits > 0 -> frame pixels through the heatmap_from_frame transform.
+    const cv::Mat logits(hm, hm, CV_32F, out->ptr<float>(i, k));
+    cv::Matx23d hm_from_frame = transforms[i] * (1.0 / options_.stride);
+    hm_from_frame(0, 2) += 0.5 / options_.stride - 0.5;
+    hm_from_frame(1, 2) += 0.5 / options_.stride - 0.5;
+    cv::Mat prob;
+    cv::warpAffine(logits, prob, cv::Mat(hm_from_frame), frame.size(), cv::INTER_LINEAR | cv::WARP_INVERSE_MAP,
+                   cv::BORDER_CONSTANT, cv::Scalar(-100));
+    results[i].leg_mask = prob > 0;
+  }
+  return results;
+}
+
+}  // namespace vton::core::inference

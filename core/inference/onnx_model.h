@@ -1,0 +1,40 @@
+#pragma once
+
+#include <memory>
+#include <opencv2/core/mat.hpp>
+#include <string>
+
+#include "absl/status/statusor.h"
+
+namespace vton::core::inference {
+
+// Which engine runs a model. Only OpenCV DNN exists today; the interface leaves room
+// for ONNX Runtime or TensorRT (the batch dimension of every model is dynamic).
+enum class Backend { kOpenCvDnn };
+
+struct OnnxModelOptions {
+  std::string path;          // .onnx file
+  Backend backend = Backend::kOpenCvDnn;
+  int threads = 1;           // OpenCV's own thread count is process-wide; see Create
+  absl::Status Validate() const;
+};
+
+// A loaded network: NCHW float32 in, its first output out. Not thread-safe (OpenCV's
+// Net keeps per-call state): one instance per worker thread; the file is read once per
+// instance.
+class OnnxModel {
+ public:
+  static absl::StatusOr<std::unique_ptr<OnnxModel>> Create(const OnnxModelOptions& options);
+  ~OnnxModel();
+  // blob: N x C x H x W CV_32F (cv::dnn::blobFromImages layout). Returns the output blob.
+  absl::StatusOr<cv::Mat> Run(const cv::Mat& blob);
+  const std::string& path() const { return path_; }
+
+ private:
+  OnnxModel() = default;
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+  std::string path_;
+};
+
+}  // namespace vton::core::inference

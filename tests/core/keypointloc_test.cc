@@ -1,0 +1,101 @@
+// KeyPointLoc in C++ over OpenCV DNN, with a model the project's own training made (the
+// training.keypointloc_smoke test exports it) on images vton-synth made.
+#include "core/inference/keypointloc.h"
+
+#include <gtest/gtest.h>
+
+#include <cstdlib>
+#include <opencv2/imgcodecs.hpp>
+
+#include "core/dataset/dataset.h"
+
+namespace vton::core::inference {
+namespace {
+
+std::string Env(const char* name) {
+  const char* v = std::getenv(name);
+  return v ? v : "";
+}
+
+TEST(DecodeHeatmaps, RecoversSubPixelPeaks) {
+  const int shape[] = {2, 40, 40};
+  cv::Mat hm(3, shape, CV_32F);
+  const Eigen::Vector2d truth[] = {{12.3, 20.7}, {30.6, 5.2}};
+  for (int k = 0; k < 2; ++k) {
+    for (int y = 0; y < 40; ++y) {
+      for (int x = 0; x < 40; ++x) {
+        hm.at<float>(k, y, x) = static_cast<float>(
+            0.9 * std::exp(-((x - truth[k].x()) * (x - truth[k].x()) + (y - truth[k].y()) * (y - truth[k].y())) / 4.5));
+      }
+    }
+  }
+  std::vector<Eigen::Vector2d> pts;
+  std::vector<double> conf;
+  DecodeHeatmaps(hm, &pts, &conf);
+  for (int k = 0; k < 2; ++k) {
+    EXPECT_LT((pts[k] - truth[k]).norm(), 0.15) << k;  // quadratic refinement of a Gaussian
+    EXPECT_GT(conf[k], 0.8);
+    EXPECT_LE(conf[k], 1.0);
+  }
+}
+
+TEST(CropFromFrame, MatchesTheTrainingCrop) {
+  // dataset.py: side = 1.35 * max(w, h), centred on the box, scaled to 160.
+  const cv::Matx23d m = CropFromFrame({100, 50, 80, 40}, 160, 1.35);
+  const double s = 160 / (1.35 * 80);
+  EXPECT_NEAR(m(0, 0), s, 1e-12);
+  EXPECT_NEAR(m(0, 0) * 140 + m(0, 2), 80.0, 1e-9);  // box centre -> crop centre
+  EXPECT_NEAR(m(1, 1) * 70 + m(1, 2), 80.0, 1e-9);
+}
+
+TEST(KeyPointLoc, RunsTheTrainedModelBatched) {
+  const std::string model = Env("VTON_TEST_KEYPOINTLOC_ONNX"), index = Env("VTON_TEST_DATASET");
+  if (model.empty() || index.empty()) GTEST_SKIP() << "run through ctest (needs the smoke-trained model)";
+  auto kpl = KeyPointLoc::Create({model});
+  ASSERT_TRUE(kpl.ok()) << kpl.status();
+  auto ds = dataset::LoadDataset(index);
+  ASSERT_TRUE(ds.ok()) << ds.status();
+  int checked = 0;
+  for (const auto& im : ds->images) {
+    if (im.shoes.empty()) continue;
+    const cv::Mat frame = cv::imread(ds->root + "/" + im.file, cv::IMREAD_COLOR);
+    ASSERT_FALSE(frame.empty());
+    std::vector<geometry::Box2f> boxes;
+    for (const auto& s : im.shoes) boxes.push_back(s.box_px);
+    auto batched = (*kpl)->Run(frame, boxes);
+    ASSERT_TRUE(batched.ok()) << batched.status();
+    ASSERT_EQ(batched->size(), boxes.size());
+    for (size_t b = 0; b < boxes.size(); ++b) {
+      const ShoeKeypoints& r = (*batched)[b];
+      ASSERT_EQ(r.keypoints_px.size(), 40u);
+      ASSERT_EQ(r.confidences.size(), 40u);
+      EXPECT_EQ(r.leg_mask.size(), frame.size());
+      // Every keypoint lies inside its crop (the crop is 1.35 x the box).
+      const double side = 1.35 * std::max(boxes[b].width, boxes[b].height);
+      for (const auto& p : r.keypoints_px) {
+        EXPECT_LE(std::abs(p.x() - boxes[b].CenterX()), 0.5 * side + 1);
+        EXPECT_LE(std::abs(p.y() - boxes[b].CenterY()), 0.5 * side + 1);
+      }
+      // A batch gives what one-by-one calls give.
+      auto single = (*kpl)->Run(frame, {boxes[b]});
+      ASSERT_TRUE(single.ok());
+      for (int k = 0; k < 40; ++k) EXPECT_LT(((*single)[0].keypoints_px[k] - r.keypoints_px[k]).norm(), 1e-3);
+    }
+    if (++checked == 4) break;
+  }
+  EXPECT_GT(checked, 0);
+}
+
+TEST(KeyPointLoc, BadInputIsAClearError) {
+  EXPECT_EQ(KeyPointLoc::Create({"/nonexistent/model.onnx"}).status().code(), absl::StatusCode::kNotFound);
+  const std::string model = Env("VTON_TEST_KEYPOINTLOC_ONNX");
+  if (model.empty()) GTEST_SKIP() << "run through ctest";
+  auto kpl = KeyPointLoc::Create({model});
+  ASSERT_TRUE(kpl.ok());
+  auto r = (*kpl)->Run(cv::Mat(100, 100, CV_8UC3, cv::Scalar::all(0)), {{10, 10, 0, 20}});
+  EXPECT_NE(r.status().message().find("boxes[0]"), std::string::npos) << r.status();
+  EXPECT_FALSE((*kpl)->Run(cv::Mat(100, 100, CV_8UC1), {{10, 10, 20, 20}}).ok());
+}
+
+}  // namespace
+}  // namespace vton::core::inference
