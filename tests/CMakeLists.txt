@@ -49,10 +49,10 @@ set_tests_properties(tools.annotate_view PROPERTIES FIXTURES_REQUIRED synth_smal
   PASS_REGULAR_EXPRESSION "wrote contact sheet .* \\(8 images\\)")
 
 # Training (Debian's /usr/bin/python3 with python3-torch): a smoke run on the small dataset.
-add_test(NAME training.keypointloc_smoke COMMAND /usr/bin/python3
-  "${PROJECT_SOURCE_DIR}/tests/training/keypointloc_smoke_test.py" "${VTON_TEST_DS}/test/index.json"
+add_test(NAME training.smoke COMMAND /usr/bin/python3
+  "${PROJECT_SOURCE_DIR}/tests/training/train_smoke_test.py" "${VTON_TEST_DS}/test/index.json"
   "${CMAKE_CURRENT_BINARY_DIR}/keypointloc_smoke")
-set_tests_properties(training.keypointloc_smoke PROPERTIES FIXTURES_REQUIRED synth_small TIMEOUT 900
+set_tests_properties(training.smoke PROPERTIES FIXTURES_REQUIRED synth_small TIMEOUT 900
   FIXTURES_SETUP keypointloc_model)
 
 # C++ KeyPointLoc over OpenCV DNN with the model the smoke training exported.

@@ -127,3 +127,33 @@ class KeyPointLocData:
     def batch(self, indices):
         samples = [self.sample(i) for i in indices]
         return {k: np.stack([s[k] for s in samples]) for k in samples[0]}
+
+
+class SideData(KeyPointLocData):
+    """Crops for the side classifier: size x size around each box; label 0 = left,
+    1 = right. Mirroring the crop turns a left shoe into a right one, so the flip
+    augmentation flips the label too."""
+
+    def __init__(self, index_paths, size=96, augment=True, seed=0):
+        super().__init__(index_paths, size=size, augment=augment, seed=seed)
+
+    def sample(self, i):
+        root, image, shoe = self.items[i]
+        img = self._read(root, image["file"], cv2.IMREAD_COLOR)
+        r = self.rng
+        flip = bool(self.augment and r.random() < 0.5)
+        if self.augment:
+            m = crop_transform(shoe["box"], self.size, scale=r.uniform(1.1, 1.5),
+                               shift=(r.uniform(-0.1, 0.1), r.uniform(-0.1, 0.1)),
+                               angle_deg=r.uniform(-20, 20), flip=flip)
+        else:
+            m = crop_transform(shoe["box"], self.size)
+        crop = cv2.warpAffine(img, m, (self.size, self.size), flags=cv2.INTER_LINEAR,
+                              borderMode=cv2.BORDER_CONSTANT, borderValue=(114, 114, 114))
+        if self.augment:
+            crop = np.clip(crop.astype(np.float32) * r.uniform(0.75, 1.25, 3) + r.uniform(-20, 20), 0, 255)
+        label = 0 if shoe["side"] == "left" else 1
+        if flip:
+            label = 1 - label
+        x = (crop.astype(np.float32) / 255.0 - 0.5) / 0.25
+        return {"image": x.transpose(2, 0, 1).copy(), "label": np.int64(label)}

@@ -92,3 +92,42 @@ def count_flops(model, input_shape):
     for h in handles:
         h.remove()
     return flops[0]
+
+
+class SideClassifier(nn.Module):
+    """Left/right classifier (paper sec. 3.3), MnasNet-style: inverted residual blocks with
+    5x5 depthwise kernels in the middle stages, global pooling, one linear layer.
+
+    In:  N x 3 x 96 x 96 (same normalization as KeyPointLoc).
+    Out: N x 2 logits (0 = left, 1 = right).
+    """
+
+    def __init__(self, width=1.0):
+        super().__init__()
+        c = lambda n: max(8, int(n * width))  # noqa: E731
+        self.features = nn.Sequential(
+            conv_bn(3, c(16), 3, 2),                                   # 48
+            InvertedResidual(c(16), c(16), 1, 1),
+            InvertedResidual(c(16), c(24), 2, 3),                      # 24
+            InvertedResidual(c(24), c(24), 1, 3),
+            InvertedResidual5(c(24), c(40), 2, 3),                     # 12
+            InvertedResidual5(c(40), c(40), 1, 3),
+            InvertedResidual(c(40), c(80), 2, 4),                      # 6
+            InvertedResidual5(c(80), c(96), 1, 4),
+            conv_bn(c(96), c(192), 1))
+        self.pool = nn.AdaptiveAvgPool2d(1)
+        self.fc = nn.Linear(c(192), 2)
+
+    def forward(self, x):
+        return self.fc(torch.flatten(self.pool(self.features(x)), 1))
+
+
+class InvertedResidual5(InvertedResidual):
+    """InvertedResidual with a 5x5 depthwise kernel (MnasNet)."""
+
+    def __init__(self, cin, cout, stride, expand):
+        nn.Module.__init__(self)
+        hidden = cin * expand
+        self.residual = stride == 1 and cin == cout
+        self.body = nn.Sequential(conv_bn(cin, hidden, 1), conv_bn(hidden, hidden, 5, stride, groups=hidden),
+                                  conv_bn(hidden, cout, 1, act=False))
