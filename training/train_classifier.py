@@ -57,6 +57,7 @@ def main():
     ap.add_argument("--steps", type=int, default=5000)
     ap.add_argument("--batch", type=int, default=64)
     ap.add_argument("--lr", type=float, default=2e-3)
+    ap.add_argument("--width", type=float, default=0.75, help="channel multiplier")
     ap.add_argument("--threads", type=int, default=os.cpu_count() or 2)
     ap.add_argument("--no-augment", action="store_true")
     ap.add_argument("--log-every", type=int, default=50)
@@ -68,7 +69,7 @@ def main():
     os.makedirs(args.out, exist_ok=True)
     data = SideData(args.train, augment=not args.no_augment, seed=args.seed)
     val = SideData(args.val, augment=False) if args.val else None
-    model = SideClassifier()
+    model = SideClassifier(width=args.width)
     print(f"SideClassifier: {count_parameters(model) / 1e3:.1f} K parameters, "
           f"{count_flops(model, (3, 96, 96)) / 1e6:.1f} MFLOPs per 96x96 crop; {len(data)} training shoes", flush=True)
     opt = torch.optim.Adam(model.parameters(), lr=args.lr)

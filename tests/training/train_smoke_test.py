@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""A few KeyPointLoc and side-classifier training steps on a tiny synthetic dataset lower the loss, resume
+"""A few training steps of KeyPointLoc, the side classifier and the detector on a tiny synthetic dataset lower the loss, resume
 from the checkpoint, and export an ONNX model that OpenCV's DNN loads and agrees with.
 
 usage: train_smoke_test.py DATASET_INDEX WORK_DIR
@@ -14,6 +14,7 @@ import unittest
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 SCRIPT = os.path.join(ROOT, "training", "train_keypointloc.py")
 CLASSIFIER = os.path.join(ROOT, "training", "train_classifier.py")
+DETECTOR = os.path.join(ROOT, "training", "train_detector.py")
 
 
 class KeyPointLocSmoke(unittest.TestCase):
@@ -50,19 +51,26 @@ class KeyPointLocSmoke(unittest.TestCase):
         self.assertEqual(net.forward().shape, (3, 41, 40, 40))
 
 
-class ClassifierSmoke(unittest.TestCase):
-    def test_trains_and_exports(self):
-        work = KeyPointLocSmoke.work + "_classifier"
+class OtherNetworksSmoke(unittest.TestCase):
+    def run_script(self, script, name, steps, batch, onnx):
+        work = KeyPointLocSmoke.work + "_" + name
         shutil.rmtree(work, ignore_errors=True)
-        cmd = [sys.executable, CLASSIFIER, "--train", KeyPointLocSmoke.index, "--val", KeyPointLocSmoke.index,
-               "--out", work, "--steps", "40", "--batch", "16", "--log-every", "5", "--no-augment", "--threads", "2"]
+        cmd = [sys.executable, script, "--train", KeyPointLocSmoke.index, "--val", KeyPointLocSmoke.index,
+               "--out", work, "--steps", str(steps), "--batch", str(batch), "--log-every", "5", "--no-augment",
+               "--threads", "2"]
         p = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
         self.assertEqual(p.returncode, 0, p.stdout + p.stderr)
         m = re.search(r"loss ([0-9.]+) -> ([0-9.]+)", p.stdout)
         self.assertLess(float(m.group(2)), float(m.group(1)), p.stdout)
         diff = float(re.search(r"max \|diff\| = ([0-9.e+-]+)", p.stdout).group(1))
         self.assertLess(diff, 1e-3)
-        self.assertTrue(os.path.exists(os.path.join(work, "classifier.onnx")))
+        self.assertTrue(os.path.exists(os.path.join(work, onnx)))
+
+    def test_classifier(self):
+        self.run_script(CLASSIFIER, "classifier", 40, 16, "classifier.onnx")
+
+    def test_detector(self):
+        self.run_script(DETECTOR, "detector", 20, 8, "detector.onnx")
 
 
 if __name__ == "__main__":

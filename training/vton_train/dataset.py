@@ -157,3 +157,77 @@ class SideData(KeyPointLocData):
             label = 1 - label
         x = (crop.astype(np.float32) / 255.0 - 0.5) / 0.25
         return {"image": x.transpose(2, 0, 1).copy(), "label": np.int64(label)}
+
+
+def letterbox_transform(width, height, size):
+    """2x3 affine frame -> detector input: uniform scale, top-left aligned."""
+    s = size / max(width, height)
+    return np.array([[s, 0, 0], [0, s, 0]], np.float64)
+
+
+class DetectionData:
+    """Whole frames for the detector: letterboxed to size x size, with CenterNet targets
+    on a (size / stride)^2 grid: Gaussian centre heatmap, offsets, log sizes."""
+
+    def __init__(self, index_paths, size=128, stride=8, augment=True, seed=0):
+        self.size, self.stride, self.augment = size, stride, augment
+        self.rng = np.random.default_rng(seed)
+        self.images = []
+        for p in index_paths:
+            with open(p) as f:
+                index = json.load(f)
+            root = os.path.dirname(os.path.abspath(p))
+            self.images += [(root, im) for im in index["images"]]
+        if not self.images:
+            raise ValueError(f"no images in {index_paths}")
+
+    def __len__(self):
+        return len(self.images)
+
+    def sample(self, i):
+        root, im = self.images[i]
+        img = cv2.imread(os.path.join(root, im["file"]), cv2.IMREAD_COLOR)
+        if img is None:
+            raise FileNotFoundError(os.path.join(root, im["file"]))
+        m = letterbox_transform(img.shape[1], img.shape[0], self.size)
+        flip = bool(self.augment and self.rng.random() < 0.5)
+        if self.augment:  # scale jitter and shift, mirror
+            s = self.rng.uniform(0.8, 1.2)
+            m = m * s
+            m[:, 2] += self.rng.uniform(-0.1, 0.1, 2) * self.size
+        if flip:
+            m = np.array([[-1, 0, self.size - 1], [0, 1, 0]], np.float64) @ np.vstack([m, [0, 0, 1]])
+        x = cv2.warpAffine(img, m, (self.size, self.size), flags=cv2.INTER_AREA,
+                           borderMode=cv2.BORDER_CONSTANT, borderValue=(114, 114, 114))
+        if self.augment:
+            x = np.clip(x.astype(np.float32) * self.rng.uniform(0.75, 1.25, 3) + self.rng.uniform(-20, 20), 0, 255)
+        g = self.size // self.stride
+        heat = np.zeros((g, g), np.float32)
+        reg = np.zeros((4, g, g), np.float32)
+        mask = np.zeros((g, g), np.float32)
+        boxes = []
+        ys, xs = np.mgrid[0:g, 0:g].astype(np.float32)
+        for shoe in im["shoes"]:
+            bx, by, bw, bh = shoe["box"]
+            corners = np.array([[bx, by, 1], [bx + bw, by, 1], [bx, by + bh, 1], [bx + bw, by + bh, 1]]) @ m.T
+            x0, y0 = corners.min(0)
+            x1, y1 = corners.max(0)
+            x0, y0, x1, y1 = max(x0, 0), max(y0, 0), min(x1, self.size), min(y1, self.size)
+            if x1 - x0 < 2 or y1 - y0 < 2:
+                continue
+            boxes.append([x0, y0, x1 - x0, y1 - y0])
+            cx, cy = (x0 + x1) / 2 / self.stride, (y0 + y1) / 2 / self.stride
+            sigma = max(0.5, 0.15 * max(x1 - x0, y1 - y0) / self.stride)
+            heat = np.maximum(heat, np.exp(-((xs - cx + 0.5) ** 2 + (ys - cy + 0.5) ** 2) / (2 * sigma ** 2)))
+            ix, iy = min(int(cx), g - 1), min(int(cy), g - 1)
+            reg[:, iy, ix] = [cx - ix, cy - iy, np.log((x1 - x0) / 16), np.log((y1 - y0) / 16)]
+            mask[iy, ix] = 1
+            heat[iy, ix] = 1
+        xn = (np.asarray(x, np.float32) / 255.0 - 0.5) / 0.25
+        return {"image": xn.transpose(2, 0, 1).copy(), "heat": heat, "reg": reg, "mask": mask,
+                "boxes": np.array(boxes + [[0, 0, 0, 0]] * (4 - len(boxes)), np.float32)[:4],
+                "count": np.int64(min(len(boxes), 4))}
+
+    def batch(self, indices):
+        samples = [self.sample(i) for i in indices]
+        return {k: np.stack([s[k] for s in samples]) for k in samples[0]}

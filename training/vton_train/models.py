@@ -131,3 +131,39 @@ class InvertedResidual5(InvertedResidual):
         self.residual = stride == 1 and cin == cout
         self.body = nn.Sequential(conv_bn(cin, hidden, 1), conv_bn(hidden, hidden, 5, stride, groups=hidden),
                                   conv_bn(hidden, cout, 1, act=False))
+
+
+class ShoeDetector(nn.Module):
+    """Shoe detector (paper sec. 3.2), 128 x 128 input, anchor-free (CenterNet-style) head.
+
+    Why anchor-free rather than FSSD: at most 4 shoes per frame, one 16 x 16 output map
+    holds them all; there are no anchor sizes to tune for shoes seen from 0.3 to 1.5 m,
+    decoding is a 3 x 3 peak search plus box NMS, and the graph exports to ONNX opset 10
+    without priors or concatenated multi-scale outputs.
+
+    In:  N x 3 x 128 x 128, the frame letterboxed (top-left aligned, grey padding),
+         normalized like the other networks.
+    Out: N x 5 x 16 x 16: centre-heatmap logit, sub-cell offset (x, y), box size
+         (log of width and height in input pixels / 16).
+    """
+
+    def __init__(self, width=1.0):
+        super().__init__()
+        c = lambda n: max(8, int(n * width))  # noqa: E731
+        self.stem = conv_bn(3, c(16), 3, 2)                                        # 64
+        self.s1 = nn.Sequential(InvertedResidual(c(16), c(24), 2, 4),
+                                InvertedResidual(c(24), c(24), 1, 4))              # 32
+        self.s2 = nn.Sequential(InvertedResidual(c(24), c(40), 2, 4),
+                                InvertedResidual(c(40), c(40), 1, 4))              # 16
+        self.s3 = nn.Sequential(InvertedResidual(c(40), c(80), 2, 4),
+                                InvertedResidual(c(80), c(80), 1, 4),
+                                InvertedResidual(c(80), c(96), 1, 4))              # 8
+        self.up = nn.Upsample(scale_factor=2, mode="nearest")
+        self.lat = conv_bn(c(40), c(96), 1, act=False)
+        self.fuse = nn.Sequential(conv_bn(c(96), c(96), 3, groups=c(96)), conv_bn(c(96), c(64), 1))
+        self.head = nn.Conv2d(c(64), 5, 1)
+
+    def forward(self, x):
+        s2 = self.s2(self.s1(self.stem(x)))
+        s3 = self.s3(s2)
+        return self.head(self.fuse(self.up(s3) + self.lat(s2)))

@@ -1,0 +1,139 @@
+#!/usr/bin/env python3
+"""Trains the shoe detector (anchor-free, 128x128; see vton_train/models.py) and exports ONNX.
+
+  /usr/bin/python3 training/train_detector.py --train data/train/index.json \
+      [--val data/test/index.json] --out runs/detector [--steps 8000] [--batch 32]
+
+Loss: penalty-reduced focal loss on the centre heatmap (CenterNet) + L1 on offsets and
+log sizes at the centres. Resumes from OUT/checkpoint.pt, shows progress, writes
+OUT/loss.png, exports OUT/detector.onnx (opset 10, dynamic batch), checks it in OpenCV
+DNN, and reports AP50 on --val.
+"""
+import argparse
+import os
+import sys
+import time
+
+import numpy as np
+import torch
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from train_keypointloc import plot_losses  # noqa: E402
+from vton_train.dataset import DetectionData  # noqa: E402
+from vton_train.detection import average_precision, decode  # noqa: E402
+from vton_train.models import ShoeDetector, count_flops, count_parameters  # noqa: E402
+
+
+def loss_fn(out, b):
+    heat = torch.from_numpy(b["heat"])
+    mask = torch.from_numpy(b["mask"])
+    p = torch.sigmoid(out[:, 0]).clamp(1e-4, 1 - 1e-4)
+    pos = heat.eq(1).float()
+    focal = -(pos * (1 - p) ** 2 * torch.log(p) + (1 - pos) * (1 - heat) ** 4 * p ** 2 * torch.log(1 - p)).sum()
+    n = pos.sum().clamp(min=1)
+    reg = (torch.abs(out[:, 1:] - torch.from_numpy(b["reg"])) * mask[:, None]).sum() / n
+    return focal / n + reg
+
+
+def evaluate(model, data, batch_size=32):
+    model.eval()
+    dets, truths = [], []
+    with torch.no_grad():
+        for s in range(0, len(data), batch_size):
+            b = data.batch(range(s, min(len(data), s + batch_size)))
+            dets += decode(model(torch.from_numpy(b["image"])).numpy())
+            truths += [list(map(tuple, bx[:c])) for bx, c in zip(b["boxes"], b["count"])]
+    model.train()
+    return average_precision(dets, truths)
+
+
+def export_onnx(model, path, size=128):
+    import cv2
+    model.eval()
+    x = torch.randn(2, 3, size, size)
+    torch.onnx.export(model, x, path, opset_version=10, input_names=["image"], output_names=["maps"],
+                      dynamic_axes={"image": {0: "batch"}, "maps": {0: "batch"}})
+    with torch.no_grad():
+        ref = model(x).numpy()
+    net = cv2.dnn.readNetFromONNX(path)
+    net.setInput(x.numpy())
+    diff = float(np.abs(net.forward() - ref).max())
+    model.train()
+    return diff
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--train", nargs="+", required=True)
+    ap.add_argument("--val", nargs="*", default=[])
+    ap.add_argument("--out", required=True)
+    ap.add_argument("--steps", type=int, default=8000)
+    ap.add_argument("--batch", type=int, default=32)
+    ap.add_argument("--lr", type=float, default=2e-3)
+    ap.add_argument("--width", type=float, default=0.75)
+    ap.add_argument("--threads", type=int, default=os.cpu_count() or 2)
+    ap.add_argument("--no-augment", action="store_true")
+    ap.add_argument("--log-every", type=int, default=50)
+    ap.add_argument("--save-every", type=int, default=500)
+    ap.add_argument("--seed", type=int, default=0)
+    args = ap.parse_args()
+    torch.set_num_threads(args.threads)
+    torch.manual_seed(args.seed)
+    os.makedirs(args.out, exist_ok=True)
+    data = DetectionData(args.train, augment=not args.no_augment, seed=args.seed)
+    val = DetectionData(args.val, augment=False) if args.val else None
+    model = ShoeDetector(width=args.width)
+    print(f"ShoeDetector: {count_parameters(model) / 1e3:.1f} K parameters, "
+          f"{count_flops(model, (3, 128, 128)) / 1e6:.1f} MFLOPs per 128x128 frame; {len(data)} training images",
+          flush=True)
+    opt = torch.optim.Adam(model.parameters(), lr=args.lr)
+    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=max(1, args.steps))
+    ckpt = os.path.join(args.out, "checkpoint.pt")
+    step, history = 0, []
+    if os.path.exists(ckpt):
+        ck = torch.load(ckpt)
+        model.load_state_dict(ck["model"])
+        opt.load_state_dict(ck["optimizer"])
+        sched.load_state_dict(ck["scheduler"])
+        step, history = ck["step"], ck["history"]
+        print(f"resumed from {ckpt} at step {step}", flush=True)
+
+    def save():
+        torch.save({"model": model.state_dict(), "optimizer": opt.state_dict(), "scheduler": sched.state_dict(),
+                    "step": step, "history": history, "args": vars(args)}, ckpt + ".tmp")
+        os.replace(ckpt + ".tmp", ckpt)
+
+    rng = np.random.default_rng(args.seed + step)
+    t0, seen, running = time.time(), 0, []
+    while step < args.steps:
+        b = data.batch(rng.integers(0, len(data), args.batch))
+        loss = loss_fn(model(torch.from_numpy(b["image"])), b)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        sched.step()
+        step += 1
+        seen += args.batch
+        running.append(loss.item())
+        if step % args.log_every == 0 or step == args.steps:
+            history.append((step, float(np.mean(running))))
+            rate = seen / (time.time() - t0)
+            print(f"step {step}/{args.steps}  loss {history[-1][1]:.4f}  {rate:.1f} img/s  "
+                  f"ETA {(args.steps - step) * args.batch / max(rate, 1e-9) / 60:.1f} min", flush=True)
+            running = []
+        if step % args.save_every == 0:
+            save()
+    save()
+    plot_losses(history, os.path.join(args.out, "loss.png"))
+    path = os.path.join(args.out, "detector.onnx")
+    diff = export_onnx(model, path)
+    print(f"exported {path}; OpenCV DNN vs PyTorch max |diff| = {diff:.2e}", flush=True)
+    summary = f"ShoeDetector after {step} steps: loss {history[0][1]:.4f} -> {history[-1][1]:.4f}" if history else ""
+    if val is not None:
+        summary += f"; held-out AP50 {evaluate(model, val):.4f}"
+    print(summary, flush=True)
+    return 0 if diff < 1e-3 else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
