@@ -40,8 +40,10 @@ target_link_libraries(vton_core_dataset
   PRIVATE opencv_core absl::strings absl::str_format vton_warnings)
 target_link_libraries(vton_core INTERFACE vton_core_dataset)
 
-add_library(vton_core_inference STATIC inference/onnx_model.cc inference/keypointloc.cc)
+add_library(vton_core_inference STATIC
+  inference/onnx_model.cc inference/preprocess.cc inference/keypointloc.cc inference/detector.cc
+  inference/side_classifier.cc)
 target_link_libraries(vton_core_inference
-  PUBLIC vton_core_geometry opencv_core absl::status absl::statusor
+  PUBLIC vton_core_geometry vton_core_shoe opencv_core absl::status absl::statusor
   PRIVATE opencv_dnn opencv_imgproc absl::strings vton_warnings)
 target_link_libraries(vton_core INTERFACE vton_core_inference)

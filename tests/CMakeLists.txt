@@ -55,7 +55,8 @@ add_test(NAME training.smoke COMMAND /usr/bin/python3
 set_tests_properties(training.smoke PROPERTIES FIXTURES_REQUIRED synth_small TIMEOUT 900
   FIXTURES_SETUP keypointloc_model)
 
-# C++ KeyPointLoc over OpenCV DNN with the model the smoke training exported.
-vton_add_test(core keypointloc vton_core_inference vton_core_dataset opencv_imgcodecs)
-set_tests_properties(core.keypointloc PROPERTIES FIXTURES_REQUIRED "synth_small;keypointloc_model"
-  ENVIRONMENT "VTON_TEST_KEYPOINTLOC_ONNX=${CMAKE_CURRENT_BINARY_DIR}/keypointloc_smoke/keypointloc.onnx;VTON_TEST_DATASET=${VTON_TEST_DS}/test/index.json")
+# The networks in C++ over OpenCV DNN, with the models the smoke training exported.
+vton_add_test(core inference vton_core_inference vton_core_dataset opencv_imgcodecs opencv_imgproc)
+set(VTON_SMOKE "${CMAKE_CURRENT_BINARY_DIR}/keypointloc_smoke")
+set_tests_properties(core.inference PROPERTIES FIXTURES_REQUIRED "synth_small;keypointloc_model"
+  ENVIRONMENT "VTON_TEST_KEYPOINTLOC_ONNX=${VTON_SMOKE}/keypointloc.onnx;VTON_TEST_DETECTOR_ONNX=${VTON_SMOKE}_detector/detector.onnx;VTON_TEST_CLASSIFIER_ONNX=${VTON_SMOKE}_classifier/classifier.onnx;VTON_TEST_DATASET=${VTON_TEST_DS}/test/index.json")

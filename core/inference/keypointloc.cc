@@ -5,6 +5,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "absl/strings/str_cat.h"
+#include "core/inference/preprocess.h"
 
 namespace vton::core::inference {
 
@@ -61,8 +62,6 @@ absl::StatusOr<std::vector<ShoeKeypoints>> KeyPointLoc::Run(const cv::Mat& frame
   }
   if (boxes.empty()) return std::vector<ShoeKeypoints>{};
   const int n = static_cast<int>(boxes.size()), size = options_.input_size;
-  const int blob_shape[] = {n, 3, size, size};
-  cv::Mat blob(4, blob_shape, CV_32F);
   std::vector<cv::Matx23d> transforms;
   for (int i = 0; i < n; ++i) {
     const geometry::Box2f& b = boxes[i];
@@ -71,15 +70,8 @@ absl::StatusOr<std::vector<ShoeKeypoints>> KeyPointLoc::Run(const cv::Mat& frame
                                                      b.width, ", ", b.height, ") is invalid"));
     }
     transforms.push_back(CropFromFrame(b, size, options_.crop_scale));
-    cv::Mat crop;
-    cv::warpAffine(frame, crop, cv::Mat(transforms.back()), {size, size}, cv::INTER_LINEAR, cv::BORDER_CONSTANT,
-                   cv::Scalar(114, 114, 114));
-    cv::Mat f;
-    crop.convertTo(f, CV_32F, 1.0 / (255.0 * 0.25), -0.5 / 0.25);  // (x / 255 - 0.5) / 0.25
-    std::vector<cv::Mat> planes(3);
-    for (int c = 0; c < 3; ++c) planes[c] = cv::Mat(size, size, CV_32F, blob.ptr<float>(i, c));
-    cv::split(f, planes);
   }
+  const cv::Mat blob = WarpToBlob(frame, transforms, size, cv::INTER_LINEAR);
   auto out = model_->Run(blob);
   if (!out.ok()) return out.status();
   const int k = options_.num_keypoints, hm = size / options_.stride;

@@ -1,10 +1,14 @@
-// KeyPointLoc in C++ over OpenCV DNN, with a model the project's own training made (the
-// training.keypointloc_smoke test exports it) on images vton-synth made.
+// The three networks in C++ over OpenCV DNN, with models the project's own training made
+// (the training.smoke test exports them) on images vton-synth made.
+#include "core/inference/detector.h"
 #include "core/inference/keypointloc.h"
+#include "core/inference/side_classifier.h"
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <cstdlib>
+#include <opencv2/imgproc.hpp>
 #include <opencv2/imgcodecs.hpp>
 
 #include "core/dataset/dataset.h"
@@ -95,6 +99,82 @@ TEST(KeyPointLoc, BadInputIsAClearError) {
   auto r = (*kpl)->Run(cv::Mat(100, 100, CV_8UC3, cv::Scalar::all(0)), {{10, 10, 0, 20}});
   EXPECT_NE(r.status().message().find("boxes[0]"), std::string::npos) << r.status();
   EXPECT_FALSE((*kpl)->Run(cv::Mat(100, 100, CV_8UC1), {{10, 10, 20, 20}}).ok());
+}
+
+TEST(DecodeDetections, PeaksOffsetsSizesAndNms) {
+  const int shape[] = {5, 16, 16};
+  cv::Mat maps(3, shape, CV_32F, cv::Scalar(0));
+  for (int y = 0; y < 16; ++y) {
+    for (int x = 0; x < 16; ++x) maps.at<float>(0, y, x) = -6;  // background: sigmoid ~ 0
+  }
+  auto put = [&](int x, int y, float logit, float ox, float oy, float w, float h) {
+    maps.at<float>(0, y, x) = logit;
+    maps.at<float>(1, y, x) = ox;
+    maps.at<float>(2, y, x) = oy;
+    maps.at<float>(3, y, x) = std::log(w / 16);
+    maps.at<float>(4, y, x) = std::log(h / 16);
+  };
+  put(4, 5, 3.0f, 0.25f, 0.5f, 40, 24);   // the best shoe
+  put(5, 5, 2.0f, 0.5f, 0.5f, 40, 24);    // a neighbour of it: not a local maximum
+  put(11, 9, 1.0f, 0.5f, 0.5f, 30, 20);   // a second shoe
+  DetectorOptions o;
+  const auto d = DecodeDetections(maps, o);
+  ASSERT_EQ(d.size(), 2u);
+  EXPECT_NEAR(d[0].box_px.CenterX(), (4 + 0.25) * 8, 1e-4);
+  EXPECT_NEAR(d[0].box_px.CenterY(), (5 + 0.5) * 8, 1e-4);
+  EXPECT_NEAR(d[0].box_px.width, 40, 1e-3);
+  EXPECT_NEAR(d[0].score, 1 / (1 + std::exp(-3.0)), 1e-5);
+  EXPECT_NEAR(d[1].box_px.CenterX(), 11.5 * 8, 1e-4);
+  o.max_shoes = 1;
+  EXPECT_EQ(DecodeDetections(maps, o).size(), 1u);
+}
+
+TEST(ShoeDetector, RunsTheTrainedModelOnFramesOfAnySize) {
+  const std::string model = Env("VTON_TEST_DETECTOR_ONNX"), index = Env("VTON_TEST_DATASET");
+  if (model.empty() || index.empty()) GTEST_SKIP() << "run through ctest (needs the smoke-trained model)";
+  DetectorOptions o;
+  o.score_threshold = 0.0f;  // the smoke model is barely trained: look at every peak
+  auto det = ShoeDetector::Create({model}, o);
+  ASSERT_TRUE(det.ok()) << det.status();
+  auto ds = dataset::LoadDataset(index);
+  ASSERT_TRUE(ds.ok());
+  const cv::Mat frame = cv::imread(ds->root + "/" + ds->images[0].file, cv::IMREAD_COLOR);
+  cv::Mat big;
+  cv::resize(frame, big, {}, 2.0, 2.0);
+  auto out = (*det)->Run({frame, big});
+  ASSERT_TRUE(out.ok()) << out.status();
+  ASSERT_EQ(out->size(), 2u);
+  ASSERT_FALSE((*out)[0].empty());
+  ASSERT_LE((*out)[0].size(), 4u);
+  // The same frame at twice the size gives boxes twice the size (letterbox scaling).
+  ASSERT_EQ((*out)[0].size(), (*out)[1].size());
+  EXPECT_NEAR((*out)[1][0].box_px.width, 2 * (*out)[0][0].box_px.width, 0.25 * (*out)[0][0].box_px.width);
+  EXPECT_FALSE((*det)->Run({cv::Mat(10, 10, CV_8UC1)}).ok());
+}
+
+TEST(SideClassifier, RunsTheTrainedModel) {
+  const std::string model = Env("VTON_TEST_CLASSIFIER_ONNX"), index = Env("VTON_TEST_DATASET");
+  if (model.empty() || index.empty()) GTEST_SKIP() << "run through ctest (needs the smoke-trained model)";
+  auto cls = SideClassifier::Create({model});
+  ASSERT_TRUE(cls.ok()) << cls.status();
+  auto ds = dataset::LoadDataset(index);
+  ASSERT_TRUE(ds.ok());
+  for (const auto& im : ds->images) {
+    if (im.shoes.empty()) continue;
+    const cv::Mat frame = cv::imread(ds->root + "/" + im.file, cv::IMREAD_COLOR);
+    std::vector<geometry::Box2f> boxes;
+    for (const auto& s : im.shoes) boxes.push_back(s.box_px);
+    auto out = (*cls)->Run(frame, boxes);
+    ASSERT_TRUE(out.ok()) << out.status();
+    ASSERT_EQ(out->size(), boxes.size());
+    for (const auto& p : *out) {
+      EXPECT_GE(p.confidence, 0.5f);
+      EXPECT_LE(p.confidence, 1.0f);
+    }
+    break;
+  }
+  EXPECT_NE((*cls)->Run(cv::Mat(50, 50, CV_8UC3), {{0, 0, 0, 5}}).status().message().find("boxes[0]"),
+            std::string::npos);
 }
 
 }  // namespace

@@ -1,0 +1,108 @@
+#include "core/inference/detector.h"
+
+#include <algorithm>
+#include <cmath>
+#include <opencv2/imgproc.hpp>
+
+#include "absl/strings/str_cat.h"
+#include "core/inference/preprocess.h"
+
+namespace vton::core::inference {
+
+absl::Status DetectorOptions::Validate() const {
+  if (input_size < 16 || stride < 1 || input_size % stride || max_shoes < 1 || !(nms_iou > 0 && nms_iou <= 1) ||
+      !(score_threshold >= 0 && score_threshold < 1)) {
+    return absl::InvalidArgumentError(absl::StrCat("detector: input_size = ", input_size, ", stride = ", stride,
+                                                   ", max_shoes = ", max_shoes, ", nms_iou = ", nms_iou,
+                                                   ", score_threshold = ", score_threshold, " are invalid"));
+  }
+  return absl::OkStatus();
+}
+
+std::vector<Detection> DecodeDetections(const cv::Mat& maps, const DetectorOptions& o) {
+  const int g = maps.size[1];
+  auto at = [&](int c, int y, int x) { return maps.at<float>(c, y, x); };
+  struct Peak {
+    float score;
+    int x, y;
+  };
+  std::vector<Peak> peaks;
+  for (int y = 0; y < g; ++y) {
+    for (int x = 0; x < g; ++x) {
+      const float s = 1.0f / (1.0f + std::exp(-at(0, y, x)));
+      if (s < o.score_threshold) continue;
+      bool is_max = true;
+      for (int dy = -1; dy <= 1 && is_max; ++dy) {
+        for (int dx = -1; dx <= 1; ++dx) {
+          const int yy = y + dy, xx = x + dx;
+          if (yy < 0 || xx < 0 || yy >= g || xx >= g || (dx == 0 && dy == 0)) continue;
+          if (at(0, yy, xx) > at(0, y, x)) {
+            is_max = false;
+            break;
+          }
+        }
+      }
+      if (is_max) peaks.push_back({s, x, y});
+    }
+  }
+  std::sort(peaks.begin(), peaks.end(), [](const Peak& a, const Peak& b) { return a.score > b.score; });
+  std::vector<Detection> out;
+  for (const Peak& p : peaks) {
+    const float cx = (p.x + at(1, p.y, p.x)) * o.stride, cy = (p.y + at(2, p.y, p.x)) * o.stride;
+    const float w = std::exp(at(3, p.y, p.x)) * 16, h = std::exp(at(4, p.y, p.x)) * 16;
+    const Detection d{{cx - w / 2, cy - h / 2, w, h}, p.score};
+    bool keep = true;
+    for (const Detection& k : out) keep &= geometry::IoU(k.box_px, d.box_px) < o.nms_iou;
+    if (keep) out.push_back(d);
+    if (static_cast<int>(out.size()) == o.max_shoes) break;
+  }
+  return out;
+}
+
+absl::StatusOr<std::unique_ptr<ShoeDetector>> ShoeDetector::Create(const OnnxModelOptions& model,
+                                                                   const DetectorOptions& options) {
+  if (absl::Status s = options.Validate(); !s.ok()) return s;
+  auto m = OnnxModel::Create(model);
+  if (!m.ok()) return m.status();
+  std::unique_ptr<ShoeDetector> d(new ShoeDetector());
+  d->options_ = options;
+  d->model_ = std::move(*m);
+  return d;
+}
+
+absl::StatusOr<std::vector<std::vector<Detection>>> ShoeDetector::Run(const std::vector<cv::Mat>& frames) {
+  if (frames.empty()) return std::vector<std::vector<Detection>>{};
+  const int size = options_.input_size;
+  const int shape[] = {static_cast<int>(frames.size()), 3, size, size};
+  cv::Mat blob(4, shape, CV_32F);
+  std::vector<double> scales;
+  for (size_t i = 0; i < frames.size(); ++i) {
+    const cv::Mat& f = frames[i];
+    if (f.empty() || f.type() != CV_8UC3) {
+      return absl::InvalidArgumentError(absl::StrCat("detector: frames[", i, "] must be 8-bit BGR, got type ", f.type()));
+    }
+    const double s = double(size) / std::max(f.cols, f.rows);  // letterbox, top-left aligned
+    scales.push_back(s);
+    const cv::Mat one = WarpToBlob(f, {cv::Matx23d(s, 0, 0, 0, s, 0)}, size, cv::INTER_AREA);
+    std::copy(one.ptr<float>(0), one.ptr<float>(0) + 3 * size * size, blob.ptr<float>(static_cast<int>(i)));
+  }
+  auto out = model_->Run(blob);
+  if (!out.ok()) return out.status();
+  const int g = size / options_.stride;
+  if (out->dims != 4 || out->size[0] != static_cast<int>(frames.size()) || out->size[1] != 5 || out->size[2] != g) {
+    return absl::InternalError("detector: model output has an unexpected shape");
+  }
+  std::vector<std::vector<Detection>> result(frames.size());
+  for (size_t i = 0; i < frames.size(); ++i) {
+    const int s3[] = {5, g, g};
+    const cv::Mat maps(3, s3, CV_32F, out->ptr<float>(static_cast<int>(i)));
+    for (Detection d : DecodeDetections(maps, options_)) {
+      const float inv = static_cast<float>(1.0 / scales[i]);
+      d.box_px = {d.box_px.x * inv, d.box_px.y * inv, d.box_px.width * inv, d.box_px.height * inv};
+      result[i].push_back(d);
+    }
+  }
+  return result;
+}
+
+}  // namespace vton::core::inference

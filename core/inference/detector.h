@@ -1,0 +1,47 @@
+#pragma once
+
+#include <memory>
+#include <opencv2/core/mat.hpp>
+#include <vector>
+
+#include "absl/status/statusor.h"
+#include "core/geometry/box.h"
+#include "core/inference/onnx_model.h"
+
+namespace vton::core::inference {
+
+// The shoe detector (paper sec. 3.2; training/train_detector.py): frames letterboxed to
+// 128 x 128 (top-left aligned), one network call for a batch of frames (several
+// sessions), decoded from its 16 x 16 centre heatmap, offsets and log sizes.
+struct DetectorOptions {
+  int input_size = 128;
+  int stride = 8;
+  float score_threshold = 0.3f;
+  float nms_iou = 0.5f;
+  int max_shoes = 4;
+  absl::Status Validate() const;
+};
+
+struct Detection {
+  geometry::Box2f box_px;  // frame pixels
+  float score = 0;
+};
+
+// Decodes one image's N x 5 x G x G output slice (5 x G x G CV_32F) into input pixels:
+// 3 x 3 local maxima above the threshold, best first, box NMS.
+std::vector<Detection> DecodeDetections(const cv::Mat& maps, const DetectorOptions& options);
+
+class ShoeDetector {
+ public:
+  static absl::StatusOr<std::unique_ptr<ShoeDetector>> Create(const OnnxModelOptions& model,
+                                                              const DetectorOptions& options = {});
+  // frames: CV_8UC3 BGR, any sizes. Returns detections per frame, in frame pixels.
+  absl::StatusOr<std::vector<std::vector<Detection>>> Run(const std::vector<cv::Mat>& frames_bgr);
+
+ private:
+  ShoeDetector() = default;
+  DetectorOptions options_;
+  std::unique_ptr<OnnxModel> model_;
+};
+
+}  // namespace vton::core::inference

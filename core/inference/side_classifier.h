@@ -1,0 +1,38 @@
+#pragma once
+
+#include <memory>
+#include <opencv2/core/mat.hpp>
+#include <vector>
+
+#include "absl/status/statusor.h"
+#include "core/geometry/box.h"
+#include "core/inference/onnx_model.h"
+#include "core/shoe/shoe_model.h"
+
+namespace vton::core::inference {
+
+// The left/right classifier (paper sec. 3.3; training/train_classifier.py): 96 x 96
+// crops around the boxes, one batched call, softmax over (left, right).
+struct SideClassifierOptions {
+  int input_size = 96;
+  double crop_scale = 1.35;
+};
+
+struct SidePrediction {
+  shoe::Side side = shoe::Side::kLeft;
+  float confidence = 0;  // softmax probability of `side`
+};
+
+class SideClassifier {
+ public:
+  static absl::StatusOr<std::unique_ptr<SideClassifier>> Create(const OnnxModelOptions& model,
+                                                                const SideClassifierOptions& options = {});
+  absl::StatusOr<std::vector<SidePrediction>> Run(const cv::Mat& frame_bgr, const std::vector<geometry::Box2f>& boxes_px);
+
+ private:
+  SideClassifier() = default;
+  SideClassifierOptions options_;
+  std::unique_ptr<OnnxModel> model_;
+};
+
+}  // namespace vton::core::inference
