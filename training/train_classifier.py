@@ -90,6 +90,7 @@ def main():
         os.replace(ckpt + ".tmp", ckpt)
 
     rng = np.random.default_rng(args.seed + step)
+    data.rng = np.random.default_rng(args.seed + 7919 + step)  # fresh augmentations after a resume
     t0, seen, running = time.time(), 0, []
     while step < args.steps:
         b = data.batch(rng.integers(0, len(data), args.batch))

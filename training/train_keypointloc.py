@@ -31,7 +31,9 @@ def losses(out, batch):
     target = torch.from_numpy(batch["heatmaps"])
     w = torch.from_numpy(batch["weights"])[:, :, None, None]
     l_keyp = ((heat - target) ** 2 * w).sum(dim=(2, 3)).mean()  # eq. 4, summed over pixels
-    l_seg = F.binary_cross_entropy_with_logits(out[:, 40], torch.from_numpy(batch["leg"]))
+    valid = torch.from_numpy(batch["leg_valid"])[:, None, None].expand_as(out[:, 40])
+    l_seg = (F.binary_cross_entropy_with_logits(out[:, 40], torch.from_numpy(batch["leg"]), reduction="none")
+             * valid).sum() / valid.sum().clamp(min=1)
     return 0.5 * l_keyp + 0.5 * l_seg, l_keyp.item(), l_seg.item()
 
 
@@ -130,6 +132,7 @@ def main():
         os.replace(ckpt_path + ".tmp", ckpt_path)
 
     rng = np.random.default_rng(args.seed + step)
+    data.rng = np.random.default_rng(args.seed + 7919 + step)  # fresh augmentations after a resume
     t0, seen, running = time.time(), 0, []
     while step < args.steps:
         idx = rng.integers(0, len(data), args.batch)

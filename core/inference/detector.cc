@@ -81,15 +81,21 @@ absl::StatusOr<std::vector<std::vector<Detection>>> ShoeDetector::Run(const std:
     if (f.empty() || f.type() != CV_8UC3) {
       return absl::InvalidArgumentError(absl::StrCat("detector: frames[", i, "] must be 8-bit BGR, got type ", f.type()));
     }
-    const double s = double(size) / std::max(f.cols, f.rows);  // letterbox, top-left aligned
+    // Letterbox, top-left aligned: area-average down first (warpAffine has no
+    // INTER_AREA), as training/vton_train/dataset.py does.
+    const double s = double(size) / std::max(f.cols, f.rows);
     scales.push_back(s);
-    const cv::Mat one = WarpToBlob(f, {cv::Matx23d(s, 0, 0, 0, s, 0)}, size, cv::INTER_AREA);
+    cv::Mat small;
+    cv::resize(f, small, {std::max(1, int(std::lround(f.cols * s))), std::max(1, int(std::lround(f.rows * s)))}, 0, 0,
+               cv::INTER_AREA);
+    const cv::Mat one = WarpToBlob(small, {cv::Matx23d(1, 0, 0, 0, 1, 0)}, size, cv::INTER_LINEAR);
     std::copy(one.ptr<float>(0), one.ptr<float>(0) + 3 * size * size, blob.ptr<float>(static_cast<int>(i)));
   }
   auto out = model_->Run(blob);
   if (!out.ok()) return out.status();
   const int g = size / options_.stride;
-  if (out->dims != 4 || out->size[0] != static_cast<int>(frames.size()) || out->size[1] != 5 || out->size[2] != g) {
+  if (out->dims != 4 || out->size[0] != static_cast<int>(frames.size()) || out->size[1] != 5 || out->size[2] != g ||
+      out->size[3] != g) {
     return absl::InternalError("detector: model output has an unexpected shape");
   }
   std::vector<std::vector<Detection>> result(frames.size());

@@ -109,11 +109,9 @@ class KeyPointLocData:
         # Hidden keypoints are still located (their projections are known) but count less.
         weights = np.where(inside, np.where(visible, 1.0, 0.5), 0.0).astype(np.float32)
         leg = np.zeros((hm_size, hm_size), np.float32)
-        if mask is not None:
-            mm = m.copy()
-            mm[:, :] /= self.stride
-            mm[:, 2] += 0.5 / self.stride - 0.5
-            leg = (cv2.warpAffine(mask, mm, (hm_size, hm_size), flags=cv2.INTER_LINEAR) > 127).astype(np.float32)
+        if mask is not None:  # to the crop first, then area-averaged down to the heatmap grid
+            crop_mask = cv2.warpAffine(mask, m, (self.size, self.size), flags=cv2.INTER_LINEAR)
+            leg = (cv2.resize(crop_mask, (hm_size, hm_size), interpolation=cv2.INTER_AREA) > 127).astype(np.float32)
         x = (crop.astype(np.float32) / 255.0 - 0.5) / 0.25  # BGR, as OpenCV gives it
         return {
             "image": x.transpose(2, 0, 1).copy(),
@@ -122,6 +120,7 @@ class KeyPointLocData:
             "keypoints": pts.astype(np.float32),
             "visible": (visible & inside).astype(np.float32),
             "leg": leg,
+            "leg_valid": np.float32(mask is not None),  # images without a mask teach no leg
         }
 
     def batch(self, indices):
@@ -189,16 +188,23 @@ class DetectionData:
         img = cv2.imread(os.path.join(root, im["file"]), cv2.IMREAD_COLOR)
         if img is None:
             raise FileNotFoundError(os.path.join(root, im["file"]))
-        m = letterbox_transform(img.shape[1], img.shape[0], self.size)
+        # Area-average the frame down to the letterbox first (warpAffine has no INTER_AREA),
+        # exactly as core/inference/detector.cc does; augment on the small image.
+        s0 = self.size / max(img.shape[1], img.shape[0])
+        half_up = lambda v: max(1, int(np.floor(v + 0.5)))  # noqa: E731  (std::lround)
+        small = cv2.resize(img, (half_up(img.shape[1] * s0), half_up(img.shape[0] * s0)),
+                           interpolation=cv2.INTER_AREA)
+        m = np.array([[s0, 0, 0], [0, s0, 0]], np.float64)  # frame -> letterbox
+        a = np.array([[1, 0, 0], [0, 1, 0]], np.float64)    # letterbox -> input
         flip = bool(self.augment and self.rng.random() < 0.5)
         if self.augment:  # scale jitter and shift, mirror
-            s = self.rng.uniform(0.8, 1.2)
-            m = m * s
-            m[:, 2] += self.rng.uniform(-0.1, 0.1, 2) * self.size
+            a = a * self.rng.uniform(0.8, 1.2)
+            a[:, 2] += self.rng.uniform(-0.1, 0.1, 2) * self.size
         if flip:
-            m = np.array([[-1, 0, self.size - 1], [0, 1, 0]], np.float64) @ np.vstack([m, [0, 0, 1]])
-        x = cv2.warpAffine(img, m, (self.size, self.size), flags=cv2.INTER_AREA,
+            a = np.array([[-1, 0, self.size - 1], [0, 1, 0]], np.float64) @ np.vstack([a, [0, 0, 1]])
+        x = cv2.warpAffine(small, a, (self.size, self.size), flags=cv2.INTER_LINEAR,
                            borderMode=cv2.BORDER_CONSTANT, borderValue=(114, 114, 114))
+        m = a @ np.vstack([m, [0, 0, 1]])  # frame -> input, for the boxes
         if self.augment:
             x = np.clip(x.astype(np.float32) * self.rng.uniform(0.75, 1.25, 3) + self.rng.uniform(-20, 20), 0, 255)
         g = self.size // self.stride

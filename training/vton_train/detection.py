@@ -2,7 +2,12 @@
 import numpy as np
 
 
-def decode(out, stride=8, max_shoes=4, score_threshold=0.1):
+# The same threshold as core/inference/detector.h's DetectorOptions, so the AP50 the
+# training reports is the one the server gets.
+SCORE_THRESHOLD = 0.3
+
+
+def decode(out, stride=8, max_shoes=4, score_threshold=SCORE_THRESHOLD):
     """N x 5 x G x G outputs -> per image a list of (x, y, w, h, score) in input pixels:
     3x3 local maxima of the centre heatmap, then box NMS at IoU 0.5."""
     n, _, g, _ = out.shape
