@@ -19,6 +19,7 @@ import torch.nn.functional as F
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from train_keypointloc import plot_losses  # noqa: E402
 from vton_train.dataset import SideData  # noqa: E402
+from vton_train import write_summary  # noqa: E402
 from vton_train.models import SideClassifier, count_flops, count_parameters  # noqa: E402
 
 
@@ -116,9 +117,16 @@ def main():
     diff = export_onnx(model, path)
     print(f"exported {path}; OpenCV DNN vs PyTorch max |diff| = {diff:.2e}", flush=True)
     summary = f"SideClassifier after {step} steps: loss {history[0][1]:.4f} -> {history[-1][1]:.4f}" if history else ""
+    metrics = {}
     if val is not None:
-        summary += f"; held-out side Acc {accuracy(model, val):.4f}"
+        acc = accuracy(model, val)
+        metrics = {"side_acc": acc, "val": args.val, "val_shoes": len(val)}
+        summary += f"; held-out side Acc {acc:.4f}"
     print(summary, flush=True)
+    write_summary(args.out, model="classifier", input="3x96x96 BGR crop", onnx=path,
+                  parameters=count_parameters(model), mflops=count_flops(model, (3, 96, 96)) / 1e6,
+                  steps=step, batch=args.batch, train=args.train, train_shoes=len(data),
+                  final_loss=history[-1][1] if history else None, opencv_max_diff=diff, **metrics)
     return 0 if diff < 1e-3 else 1
 
 

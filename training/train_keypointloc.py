@@ -23,6 +23,7 @@ import torch.nn.functional as F
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from vton_train.dataset import KeyPointLocData  # noqa: E402
 from vton_train.keypoints import decode_heatmaps  # noqa: E402
+from vton_train import write_summary  # noqa: E402
 from vton_train.models import KeyPointLoc, count_flops, count_parameters  # noqa: E402
 
 
@@ -162,10 +163,16 @@ def main():
     diff = export_onnx(model.cpu(), onnx_path)
     print(f"exported {onnx_path}; OpenCV DNN vs PyTorch max |diff| = {diff:.2e}", flush=True)
     summary = f"KeyPointLoc after {step} steps: loss {history[0][1]:.4f} -> {history[-1][1]:.4f}" if history else ""
+    metrics = {}
     if val is not None:
         mpjpe, miou = evaluate(model.cpu(), val)
+        metrics = {"mpjpe_px_160": mpjpe, "leg_miou": miou, "val": args.val, "val_shoes": len(val)}
         summary += f"; held-out MPJPE {mpjpe:.2f} px (160 crop), leg mIoU {miou:.3f}"
     print(summary, flush=True)
+    write_summary(args.out, model="keypointloc", input="3x160x160 BGR crop", onnx=onnx_path,
+                  parameters=count_parameters(model), mflops=count_flops(model, (3, 160, 160)) / 1e6,
+                  steps=step, batch=args.batch, train=args.train, train_shoes=len(data),
+                  final_loss=history[-1][1] if history else None, opencv_max_diff=diff, **metrics)
     if diff > 1e-3:
         print("error: OpenCV's output differs from PyTorch's", file=sys.stderr)
         return 1
