@@ -10,9 +10,7 @@ OUT/classifier.onnx (opset 10, dynamic batch) and checks it in OpenCV's DNN.
 import argparse
 import os
 import sys
-import time
 
-import numpy as np
 import torch
 import torch.nn.functional as F
 
@@ -20,6 +18,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from train_keypointloc import plot_losses  # noqa: E402
 from vton_train.dataset import SideData  # noqa: E402
 from vton_train import write_summary  # noqa: E402
+from vton_train.trainer import add_common_args, export_onnx, fit  # noqa: E402
 from vton_train.models import SideClassifier, count_flops, count_parameters  # noqa: E402
 
 
@@ -35,35 +34,9 @@ def accuracy(model, data, batch_size=64):
     return correct / max(1, len(data))
 
 
-def export_onnx(model, path, size=96):
-    import cv2
-    model.eval()
-    x = torch.randn(2, 3, size, size)
-    torch.onnx.export(model, x, path, opset_version=10, input_names=["image"], output_names=["logits"],
-                      dynamic_axes={"image": {0: "batch"}, "logits": {0: "batch"}})
-    with torch.no_grad():
-        ref = model(x).numpy()
-    net = cv2.dnn.readNetFromONNX(path)
-    net.setInput(x.numpy())
-    diff = float(np.abs(net.forward() - ref).max())
-    model.train()
-    return diff
-
-
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--train", nargs="+", required=True)
-    ap.add_argument("--val", nargs="*", default=[])
-    ap.add_argument("--out", required=True)
-    ap.add_argument("--steps", type=int, default=5000)
-    ap.add_argument("--batch", type=int, default=64)
-    ap.add_argument("--lr", type=float, default=2e-3)
-    ap.add_argument("--width", type=float, default=0.75, help="channel multiplier")
-    ap.add_argument("--threads", type=int, default=os.cpu_count() or 2)
-    ap.add_argument("--no-augment", action="store_true")
-    ap.add_argument("--log-every", type=int, default=50)
-    ap.add_argument("--save-every", type=int, default=500)
-    ap.add_argument("--seed", type=int, default=0)
+    add_common_args(ap, steps=5000, batch=64, lr=0.002, width=0.75)
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     torch.manual_seed(args.seed)
@@ -73,48 +46,11 @@ def main():
     model = SideClassifier(width=args.width)
     print(f"SideClassifier: {count_parameters(model) / 1e3:.1f} K parameters, "
           f"{count_flops(model, (3, 96, 96)) / 1e6:.1f} MFLOPs per 96x96 crop; {len(data)} training shoes", flush=True)
-    opt = torch.optim.Adam(model.parameters(), lr=args.lr)
-    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=max(1, args.steps))
-    ckpt = os.path.join(args.out, "checkpoint.pt")
-    step, history = 0, []
-    if os.path.exists(ckpt):
-        ck = torch.load(ckpt)
-        model.load_state_dict(ck["model"])
-        opt.load_state_dict(ck["optimizer"])
-        sched.load_state_dict(ck["scheduler"])
-        step, history = ck["step"], ck["history"]
-        print(f"resumed from {ckpt} at step {step}", flush=True)
-
-    def save():
-        torch.save({"model": model.state_dict(), "optimizer": opt.state_dict(), "scheduler": sched.state_dict(),
-                    "step": step, "history": history, "args": vars(args)}, ckpt + ".tmp")
-        os.replace(ckpt + ".tmp", ckpt)
-
-    rng = np.random.default_rng(args.seed + step)
-    data.rng = np.random.default_rng(args.seed + 7919 + step)  # fresh augmentations after a resume
-    t0, seen, running = time.time(), 0, []
-    while step < args.steps:
-        b = data.batch(rng.integers(0, len(data), args.batch))
-        loss = F.cross_entropy(model(torch.from_numpy(b["image"])), torch.from_numpy(b["label"]))
-        opt.zero_grad()
-        loss.backward()
-        opt.step()
-        sched.step()
-        step += 1
-        seen += args.batch
-        running.append(loss.item())
-        if step % args.log_every == 0 or step == args.steps:
-            history.append((step, float(np.mean(running))))
-            rate = seen / (time.time() - t0)
-            print(f"step {step}/{args.steps}  loss {history[-1][1]:.4f}  {rate:.1f} img/s  "
-                  f"ETA {(args.steps - step) * args.batch / max(rate, 1e-9) / 60:.1f} min", flush=True)
-            running = []
-        if step % args.save_every == 0:
-            save()
-    save()
+    step, history = fit(model, data, args, lambda m, b: (
+        F.cross_entropy(m(torch.from_numpy(b["image"])), torch.from_numpy(b["label"])), ""))
     plot_losses(history, os.path.join(args.out, "loss.png"))
     path = os.path.join(args.out, "classifier.onnx")
-    diff = export_onnx(model, path)
+    diff = export_onnx(model, path, (3, 96, 96), "logits")
     print(f"exported {path}; OpenCV DNN vs PyTorch max |diff| = {diff:.2e}", flush=True)
     summary = f"SideClassifier after {step} steps: loss {history[0][1]:.4f} -> {history[-1][1]:.4f}" if history else ""
     metrics = {}

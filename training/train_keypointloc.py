@@ -13,7 +13,6 @@ of the leg mask), lambda = 0.5 / 0.5 as in the paper.
 import argparse
 import os
 import sys
-import time
 
 import cv2
 import numpy as np
@@ -25,6 +24,7 @@ from vton_train.dataset import KeyPointLocData  # noqa: E402
 from vton_train.keypoints import decode_heatmaps  # noqa: E402
 from vton_train import write_summary  # noqa: E402
 from vton_train.models import KeyPointLoc, count_flops, count_parameters  # noqa: E402
+from vton_train.trainer import add_common_args, export_onnx, fit  # noqa: E402
 
 
 def losses(out, batch):
@@ -73,35 +73,9 @@ def plot_losses(history, path):
     cv2.imwrite(path, img)
 
 
-def export_onnx(model, path, size=160):
-    model.eval()
-    x = torch.randn(2, 3, size, size)
-    torch.onnx.export(model, x, path, opset_version=10, input_names=["image"], output_names=["maps"],
-                      dynamic_axes={"image": {0: "batch"}, "maps": {0: "batch"}})
-    with torch.no_grad():
-        ref = model(x).numpy()
-    net = cv2.dnn.readNetFromONNX(path)
-    net.setInput(x.numpy())
-    got = net.forward()
-    diff = float(np.abs(got - ref).max())
-    model.train()
-    return diff
-
-
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--train", nargs="+", required=True, help="dataset index.json files")
-    ap.add_argument("--val", nargs="*", default=[], help="held-out index.json files")
-    ap.add_argument("--out", required=True)
-    ap.add_argument("--steps", type=int, default=20000)
-    ap.add_argument("--batch", type=int, default=32)
-    ap.add_argument("--lr", type=float, default=1e-3)
-    ap.add_argument("--width", type=float, default=0.75, help="channel multiplier")
-    ap.add_argument("--threads", type=int, default=os.cpu_count() or 2)
-    ap.add_argument("--no-augment", action="store_true")
-    ap.add_argument("--log-every", type=int, default=50)
-    ap.add_argument("--save-every", type=int, default=500)
-    ap.add_argument("--seed", type=int, default=0)
+    add_common_args(ap, steps=20000, batch=32, lr=1e-3, width=0.75)
     args = ap.parse_args()
 
     torch.set_num_threads(args.threads)
@@ -115,52 +89,16 @@ def main():
           f"{count_flops(model, (3, 160, 160)) / 1e6:.1f} MFLOPs per 160x160 crop; "
           f"{len(data)} training shoes; device {device}, {args.threads} threads", flush=True)
     model.to(device)
-    opt = torch.optim.Adam(model.parameters(), lr=args.lr)
-    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=max(1, args.steps))
-    ckpt_path = os.path.join(args.out, "checkpoint.pt")
-    step, history = 0, []
-    if os.path.exists(ckpt_path):
-        ck = torch.load(ckpt_path, map_location=device)
-        model.load_state_dict(ck["model"])
-        opt.load_state_dict(ck["optimizer"])
-        sched.load_state_dict(ck["scheduler"])
-        step, history = ck["step"], ck["history"]
-        print(f"resumed from {ckpt_path} at step {step}", flush=True)
 
-    def save():
-        torch.save({"model": model.state_dict(), "optimizer": opt.state_dict(), "scheduler": sched.state_dict(),
-                    "step": step, "history": history, "args": vars(args)}, ckpt_path + ".tmp")
-        os.replace(ckpt_path + ".tmp", ckpt_path)
-
-    rng = np.random.default_rng(args.seed + step)
-    data.rng = np.random.default_rng(args.seed + 7919 + step)  # fresh augmentations after a resume
-    t0, seen, running = time.time(), 0, []
-    while step < args.steps:
-        idx = rng.integers(0, len(data), args.batch)
-        b = data.batch(idx)
-        out = model(torch.from_numpy(b["image"]).to(device))
+    def step_loss(m, b):
+        out = m(torch.from_numpy(b["image"]).to(device))
         loss, lk, ls = losses(out.cpu() if device != "cpu" else out, b)
-        opt.zero_grad()
-        loss.backward()
-        opt.step()
-        sched.step()
-        step += 1
-        seen += args.batch
-        running.append(loss.item())
-        if step % args.log_every == 0 or step == args.steps:
-            mean = float(np.mean(running))
-            history.append((step, mean))
-            rate = seen / (time.time() - t0)
-            eta = (args.steps - step) * args.batch / max(rate, 1e-9)
-            print(f"step {step}/{args.steps}  loss {mean:.4f} (keyp {lk:.3f}, seg {ls:.3f})  "
-                  f"{rate:.1f} img/s  ETA {eta / 60:.1f} min", flush=True)
-            running = []
-        if step % args.save_every == 0:
-            save()
-    save()
+        return loss, f" (keyp {lk:.3f}, seg {ls:.3f})"
+
+    step, history = fit(model, data, args, step_loss)
     plot_losses(history, os.path.join(args.out, "loss.png"))
     onnx_path = os.path.join(args.out, "keypointloc.onnx")
-    diff = export_onnx(model.cpu(), onnx_path)
+    diff = export_onnx(model.cpu(), onnx_path, (3, 160, 160), "maps")
     print(f"exported {onnx_path}; OpenCV DNN vs PyTorch max |diff| = {diff:.2e}", flush=True)
     summary = f"KeyPointLoc after {step} steps: loss {history[0][1]:.4f} -> {history[-1][1]:.4f}" if history else ""
     metrics = {}

@@ -1,0 +1,83 @@
+"""The training loop the three networks share: Adam + cosine schedule, checkpoints and
+resume, progress lines, loss history; and the ONNX export checked in OpenCV DNN."""
+import os
+import time
+
+import numpy as np
+import torch
+
+
+def add_common_args(ap, steps, batch, lr, width):
+    ap.add_argument("--train", nargs="+", required=True, help="dataset index.json files")
+    ap.add_argument("--val", nargs="*", default=[], help="held-out index.json files")
+    ap.add_argument("--out", required=True)
+    ap.add_argument("--steps", type=int, default=steps)
+    ap.add_argument("--batch", type=int, default=batch)
+    ap.add_argument("--lr", type=float, default=lr)
+    ap.add_argument("--width", type=float, default=width, help="channel multiplier")
+    ap.add_argument("--threads", type=int, default=os.cpu_count() or 2)
+    ap.add_argument("--no-augment", action="store_true")
+    ap.add_argument("--log-every", type=int, default=50)
+    ap.add_argument("--save-every", type=int, default=500)
+    ap.add_argument("--seed", type=int, default=0)
+
+
+def fit(model, data, args, loss_fn):
+    """Trains until args.steps, resuming from OUT/checkpoint.pt. loss_fn(model, batch)
+    returns (loss tensor, extra text for the progress line). Returns (step, history)."""
+    opt = torch.optim.Adam(model.parameters(), lr=args.lr)
+    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=max(1, args.steps))
+    ckpt = os.path.join(args.out, "checkpoint.pt")
+    step, history = 0, []
+    if os.path.exists(ckpt):
+        ck = torch.load(ckpt, map_location=next(model.parameters()).device)
+        model.load_state_dict(ck["model"])
+        opt.load_state_dict(ck["optimizer"])
+        sched.load_state_dict(ck["scheduler"])
+        step, history = ck["step"], ck["history"]
+        print(f"resumed from {ckpt} at step {step}", flush=True)
+
+    def save():
+        torch.save({"model": model.state_dict(), "optimizer": opt.state_dict(), "scheduler": sched.state_dict(),
+                    "step": step, "history": history, "args": vars(args)}, ckpt + ".tmp")
+        os.replace(ckpt + ".tmp", ckpt)
+
+    rng = np.random.default_rng(args.seed + step)
+    data.rng = np.random.default_rng(args.seed + 7919 + step)  # fresh augmentations after a resume
+    t0, seen, running, extra = time.time(), 0, [], ""
+    while step < args.steps:
+        loss, extra = loss_fn(model, data.batch(rng.integers(0, len(data), args.batch)))
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        sched.step()
+        step += 1
+        seen += args.batch
+        running.append(loss.item())
+        if step % args.log_every == 0 or step == args.steps:
+            history.append((step, float(np.mean(running))))
+            rate = seen / (time.time() - t0)
+            eta = (args.steps - step) * args.batch / max(rate, 1e-9)
+            print(f"step {step}/{args.steps}  loss {history[-1][1]:.4f}{extra}  {rate:.1f} img/s  "
+                  f"ETA {eta / 60:.1f} min", flush=True)
+            running = []
+        if step % args.save_every == 0:
+            save()
+    save()
+    return step, history
+
+
+def export_onnx(model, path, input_shape, output_name):
+    """Exports at opset 10 with a dynamic batch; returns max |OpenCV DNN - PyTorch|."""
+    import cv2
+    model.eval()
+    x = torch.randn(2, *input_shape)
+    torch.onnx.export(model, x, path, opset_version=10, input_names=["image"], output_names=[output_name],
+                      dynamic_axes={"image": {0: "batch"}, output_name: {0: "batch"}})
+    with torch.no_grad():
+        ref = model(x).numpy()
+    net = cv2.dnn.readNetFromONNX(path)
+    net.setInput(x.numpy())
+    diff = float(np.abs(net.forward() - ref).max())
+    model.train()
+    return diff
