@@ -47,3 +47,9 @@ target_link_libraries(vton_core_inference
   PUBLIC vton_core_geometry vton_core_shoe opencv_core absl::status absl::statusor
   PRIVATE opencv_dnn opencv_imgproc absl::strings vton_warnings)
 target_link_libraries(vton_core INTERFACE vton_core_inference)
+
+add_library(vton_core_pipeline STATIC pipeline/frame_pipeline.cc)
+target_link_libraries(vton_core_pipeline
+  PUBLIC vton_core_inference vton_core_pose vton_core_temporal vton_core_shoe
+  PRIVATE absl::strings vton_warnings)
+target_link_libraries(vton_core INTERFACE vton_core_pipeline)

@@ -60,3 +60,7 @@ vton_add_test(core inference vton_core_inference vton_core_dataset opencv_imgcod
 set(VTON_SMOKE "${CMAKE_CURRENT_BINARY_DIR}/keypointloc_smoke")
 set_tests_properties(core.inference PROPERTIES FIXTURES_REQUIRED "synth_small;keypointloc_model"
   ENVIRONMENT "VTON_TEST_KEYPOINTLOC_ONNX=${VTON_SMOKE}/keypointloc.onnx;VTON_TEST_DETECTOR_ONNX=${VTON_SMOKE}_detector/detector.onnx;VTON_TEST_CLASSIFIER_ONNX=${VTON_SMOKE}_classifier/classifier.onnx;VTON_TEST_DATASET=${VTON_TEST_DS}/test/index.json")
+
+vton_add_test(core pipeline vton_core_pipeline vton_core_dataset opencv_imgcodecs)
+set_tests_properties(core.pipeline PROPERTIES FIXTURES_REQUIRED "synth_small;keypointloc_model"
+  ENVIRONMENT "VTON_TEST_KEYPOINTLOC_ONNX=${VTON_SMOKE}/keypointloc.onnx;VTON_TEST_DETECTOR_ONNX=${VTON_SMOKE}_detector/detector.onnx;VTON_TEST_CLASSIFIER_ONNX=${VTON_SMOKE}_classifier/classifier.onnx;VTON_TEST_DATASET=${VTON_TEST_DS}/test/index.json")

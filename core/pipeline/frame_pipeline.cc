@@ -1,0 +1,164 @@
+#include "core/pipeline/frame_pipeline.h"
+
+#include <algorithm>
+#include <chrono>
+#include <numeric>
+
+#include "absl/strings/str_cat.h"
+
+namespace vton::core::pipeline {
+namespace {
+
+int64_t MicrosSince(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration_cast<std::chrono::microseconds>(std::chrono::steady_clock::now() - t0).count();
+}
+
+// The box of the confident keypoints (the next frame's ROI), or nothing.
+std::optional<geometry::Box2f> KeypointBox(const std::vector<Eigen::Vector2d>& pts, const std::vector<double>& conf,
+                                           double min_conf, int width, int height) {
+  double x0 = 1e18, y0 = 1e18, x1 = -1e18, y1 = -1e18;
+  int n = 0;
+  for (size_t i = 0; i < pts.size(); ++i) {
+    if (conf[i] < min_conf) continue;
+    x0 = std::min(x0, pts[i].x()), y0 = std::min(y0, pts[i].y());
+    x1 = std::max(x1, pts[i].x()), y1 = std::max(y1, pts[i].y());
+    ++n;
+  }
+  if (n < 6 || x1 - x0 < 4 || y1 - y0 < 4) return std::nullopt;
+  x0 = std::max(0.0, x0), y0 = std::max(0.0, y0), x1 = std::min<double>(width, x1), y1 = std::min<double>(height, y1);
+  if (x1 <= x0 || y1 <= y0) return std::nullopt;
+  return geometry::Box2f{float(x0), float(y0), float(x1 - x0), float(y1 - y0)};
+}
+
+}  // namespace
+
+absl::Status FramePipelineOptions::Validate() const {
+  if (max_shoes < 1 || max_shoes > 4) {
+    return absl::InvalidArgumentError(absl::StrCat("max_shoes = ", max_shoes, " (must be 1..4)"));
+  }
+  if (!(track_min_confidence >= 0 && track_min_confidence <= 1) || detect_every < 0) {
+    return absl::InvalidArgumentError(absl::StrCat("track_min_confidence = ", track_min_confidence,
+                                                   ", detect_every = ", detect_every, " are invalid"));
+  }
+  if (absl::Status s = pnp.Validate(); !s.ok()) return s;
+  return tracker.Validate();
+}
+
+absl::StatusOr<std::unique_ptr<FramePipeline>> FramePipeline::Create(const FramePipelineOptions& options,
+                                                                     shoe::CanonicalKeypoints keypoints) {
+  if (absl::Status s = options.Validate(); !s.ok()) return s;
+  if (keypoints.size() != options.keypointloc.num_keypoints) {
+    return absl::InvalidArgumentError(absl::StrCat("pipeline: ", keypoints.size(), " canonical keypoints but KeyPointLoc has ",
+                                                   options.keypointloc.num_keypoints));
+  }
+  std::unique_ptr<FramePipeline> p(new FramePipeline());
+  p->options_ = options;
+  p->keypoints_ = std::move(keypoints);
+  auto det = inference::ShoeDetector::Create(options.detector_model, options.detector);
+  if (!det.ok()) return det.status();
+  auto cls = inference::SideClassifier::Create(options.classifier_model, options.classifier);
+  if (!cls.ok()) return cls.status();
+  auto kpl = inference::KeyPointLoc::Create(options.keypointloc_model, options.keypointloc);
+  if (!kpl.ok()) return kpl.status();
+  p->detector_ = std::move(*det);
+  p->classifier_ = std::move(*cls);
+  p->keypointloc_ = std::move(*kpl);
+  return p;
+}
+
+absl::StatusOr<FrameResult> FramePipeline::Process(const cv::Mat& frame, const geometry::Intrinsics& k, double time_s,
+                                                   SessionState* session) {
+  if (absl::Status s = k.Validate(); !s.ok()) return s;
+  if (frame.empty() || frame.type() != CV_8UC3 || frame.cols != k.width || frame.rows != k.height) {
+    return absl::InvalidArgumentError(absl::StrCat("frame is ", frame.cols, "x", frame.rows, " type ", frame.type(),
+                                                   "; expected 8-bit BGR ", k.width, "x", k.height));
+  }
+  FrameResult result;
+  // 1. ROIs: tracked boxes, or the detector.
+  std::vector<geometry::Box2f> rois = session->tracked_rois;
+  const bool forced = options_.detect_every > 0 && session->frames_since_detection >= options_.detect_every;
+  if (!options_.track_skips_detection || rois.empty() || forced) {
+    const auto t0 = std::chrono::steady_clock::now();
+    auto dets = detector_->Run({frame});
+    if (!dets.ok()) return dets.status();
+    result.times.detect_us = MicrosSince(t0);
+    result.detector_ran = true;
+    session->frames_since_detection = 0;
+    rois.clear();
+    for (const auto& d : (*dets)[0]) {
+      if (static_cast<int>(rois.size()) < options_.max_shoes) rois.push_back(d.box_px);
+    }
+  } else {
+    ++session->frames_since_detection;
+  }
+  // 2. Side and 3. keypoints, each one batched call for all shoes of the frame.
+  std::vector<inference::SidePrediction> sides;
+  std::vector<inference::ShoeKeypoints> kps;
+  if (!rois.empty()) {
+    auto t0 = std::chrono::steady_clock::now();
+    auto s = classifier_->Run(frame, rois);
+    if (!s.ok()) return s.status();
+    sides = std::move(*s);
+    result.times.classify_us = MicrosSince(t0);
+    t0 = std::chrono::steady_clock::now();
+    auto kp = keypointloc_->Run(frame, rois);
+    if (!kp.ok()) return kp.status();
+    kps = std::move(*kp);
+    result.times.keypoints_us = MicrosSince(t0);
+  }
+  // 4. PnP per shoe with the side's model points, then the tracker.
+  const auto t_pose = std::chrono::steady_clock::now();
+  std::vector<temporal::ShoeObservation> obs;
+  std::vector<double> rms(rois.size(), 0);
+  for (size_t i = 0; i < rois.size(); ++i) {
+    temporal::ShoeObservation o;
+    o.box_px = rois[i];
+    o.score = sides[i].confidence;
+    o.side_raw = sides[i].side;
+    o.keypoints_px = kps[i].keypoints_px;
+    o.keypoint_confidences = kps[i].confidences;
+    auto pose = pose::SolvePnp(keypoints_.PositionsFor(sides[i].side), kps[i].keypoints_px, kps[i].confidences, k,
+                               options_.pnp);
+    if (pose.ok()) {
+      o.cam_from_model = pose->cam_from_model;
+      rms[i] = pose->rms_reprojection_px;
+    }
+    obs.push_back(std::move(o));
+  }
+  const auto tracks = session->tracker.Update(obs, time_s);
+  result.times.pose_us = MicrosSince(t_pose);
+  // 5. Results, and the ROIs of the next frame from confident keypoints.
+  session->tracked_rois.clear();
+  for (const auto& t : tracks) {
+    if (!t.observed) continue;
+    PipelineShoe s;
+    s.track_id = t.track_id;
+    s.side = t.side;
+    s.box_px = t.box_px;
+    s.keypoints_px = t.keypoints_px;
+    s.keypoint_confidences = t.keypoint_confidences;
+    s.cam_from_model = t.cam_from_model;
+    // The observation this track took this frame: the tracker copies its confidences.
+    for (size_t i = 0; i < rois.size(); ++i) {
+      if (kps[i].confidences == t.keypoint_confidences) {
+        s.leg_mask = kps[i].leg_mask;
+        s.reprojection_error_px = rms[i];
+        s.side_confidence_raw = sides[i].confidence;
+      }
+    }
+    const double mean_conf = t.keypoint_confidences.empty()
+                                 ? 0.0
+                                 : std::accumulate(t.keypoint_confidences.begin(), t.keypoint_confidences.end(), 0.0) /
+                                       t.keypoint_confidences.size();
+    if (mean_conf >= options_.track_min_confidence) {
+      if (auto roi = KeypointBox(t.keypoints_px, t.keypoint_confidences, 0.5 * options_.track_min_confidence,
+                                 frame.cols, frame.rows)) {
+        session->tracked_rois.push_back(*roi);
+      }
+    }
+    result.shoes.push_back(std::move(s));
+  }
+  return result;
+}
+
+}  // namespace vton::core::pipeline

@@ -1,0 +1,92 @@
+#pragma once
+
+#include <Eigen/Core>
+#include <memory>
+#include <opencv2/core/mat.hpp>
+#include <optional>
+#include <vector>
+
+#include "absl/status/statusor.h"
+#include "core/geometry/box.h"
+#include "core/geometry/camera.h"
+#include "core/geometry/rigid3.h"
+#include "core/inference/detector.h"
+#include "core/inference/keypointloc.h"
+#include "core/inference/side_classifier.h"
+#include "core/pose/solve_pnp.h"
+#include "core/shoe/canonical_keypoints.h"
+#include "core/temporal/tracker.h"
+
+namespace vton::core::pipeline {
+
+// The single-process pipeline of DESIGN.md's data flow, shared by tools, tests and the
+// server: ROI per shoe (from the previous frame's keypoints when the track is confident,
+// else from the detector) -> side classifier -> KeyPointLoc -> weighted PnP -> the
+// tracker's temporal filters (box smoothing eq. 1, left/right filter, 1€ on keypoints and
+// pose). One pipeline per worker thread (the networks are not thread-safe); the
+// per-session state lives in SessionState.
+struct FramePipelineOptions {
+  inference::OnnxModelOptions detector_model, classifier_model, keypointloc_model;
+  inference::DetectorOptions detector;
+  inference::SideClassifierOptions classifier;
+  inference::KeyPointLocOptions keypointloc;
+  pose::PnpOptions pnp;
+  temporal::TrackerOptions tracker;
+  int max_shoes = 2;
+  // Tracking instead of detection: reuse the previous keypoints' box when their mean
+  // confidence is at least this, and run the detector only every `detect_every` frames
+  // (0 = never forced) or when a track is lost.
+  bool track_skips_detection = true;
+  double track_min_confidence = 0.35;
+  int detect_every = 15;
+  absl::Status Validate() const;
+};
+
+struct SessionState {
+  temporal::ShoeTracker tracker;
+  std::vector<geometry::Box2f> tracked_rois;  // from the last frame's keypoints
+  int frames_since_detection = 0;
+  explicit SessionState(const temporal::TrackerOptions& o = {}) : tracker(o) {}
+};
+
+struct PipelineShoe {
+  uint32_t track_id = 0;
+  temporal::SideEstimate side;
+  float side_confidence_raw = 0;
+  geometry::Box2f box_px;
+  std::vector<Eigen::Vector2d> keypoints_px;
+  std::vector<double> keypoint_confidences;
+  std::optional<geometry::Rigid3d> cam_from_model;
+  double reprojection_error_px = 0;
+  cv::Mat leg_mask;  // CV_8U frame-sized
+};
+
+struct StageTimes {
+  int64_t detect_us = 0, classify_us = 0, keypoints_us = 0, pose_us = 0;
+};
+
+struct FrameResult {
+  std::vector<PipelineShoe> shoes;
+  bool detector_ran = false;
+  StageTimes times;
+};
+
+class FramePipeline {
+ public:
+  static absl::StatusOr<std::unique_ptr<FramePipeline>> Create(const FramePipelineOptions& options,
+                                                               shoe::CanonicalKeypoints keypoints);
+  SessionState NewSession() const { return SessionState(options_.tracker); }
+  // frame: CV_8UC3 BGR of the intrinsics' size; time in seconds (for the filters).
+  absl::StatusOr<FrameResult> Process(const cv::Mat& frame_bgr, const geometry::Intrinsics& intrinsics,
+                                      double time_s, SessionState* session);
+
+ private:
+  FramePipeline() = default;
+  FramePipelineOptions options_;
+  shoe::CanonicalKeypoints keypoints_;
+  std::unique_ptr<inference::ShoeDetector> detector_;
+  std::unique_ptr<inference::SideClassifier> classifier_;
+  std::unique_ptr<inference::KeyPointLoc> keypointloc_;
+};
+
+}  // namespace vton::core::pipeline

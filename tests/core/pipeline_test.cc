@@ -1,0 +1,102 @@
+// FramePipeline end to end with the smoke-trained ONNX models (plumbing, not accuracy):
+// detection, then tracking from keypoints, batched networks, PnP, filters, timings.
+#include "core/pipeline/frame_pipeline.h"
+
+#include <gtest/gtest.h>
+
+#include <cstdlib>
+#include <opencv2/imgcodecs.hpp>
+
+#include "core/dataset/dataset.h"
+
+namespace vton::core::pipeline {
+namespace {
+
+std::string Env(const char* name) {
+  const char* v = std::getenv(name);
+  return v ? v : "";
+}
+
+class PipelineTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    if (Env("VTON_TEST_DATASET").empty()) GTEST_SKIP() << "run through ctest (needs the smoke-trained models)";
+    options_.detector_model.path = Env("VTON_TEST_DETECTOR_ONNX");
+    options_.classifier_model.path = Env("VTON_TEST_CLASSIFIER_ONNX");
+    options_.keypointloc_model.path = Env("VTON_TEST_KEYPOINTLOC_ONNX");
+    options_.detector.score_threshold = 0.0f;  // barely trained models: take every peak
+    auto kps = shoe::LoadCanonicalKeypoints(VTON_SOURCE_DIR "/assets/keypoints/canonical_shoe_40.json");
+    ASSERT_TRUE(kps.ok());
+    keypoints_ = *kps;
+    auto ds = dataset::LoadDataset(Env("VTON_TEST_DATASET"));
+    ASSERT_TRUE(ds.ok());
+    dataset_ = *ds;
+  }
+  FramePipelineOptions options_;
+  shoe::CanonicalKeypoints keypoints_;
+  dataset::Dataset dataset_;
+};
+
+TEST_F(PipelineTest, DetectsThenTracksFromKeypoints) {
+  options_.track_min_confidence = 0.0;  // trust any track so the tracking path runs
+  options_.detect_every = 3;
+  auto p = FramePipeline::Create(options_, keypoints_);
+  ASSERT_TRUE(p.ok()) << p.status();
+  SessionState session = (*p)->NewSession();
+  const auto& im = dataset_.images[0];
+  const cv::Mat frame = cv::imread(dataset_.root + "/" + im.file, cv::IMREAD_COLOR);
+  std::vector<bool> ran;
+  for (int f = 0; f < 6; ++f) {
+    auto r = (*p)->Process(frame, im.intrinsics, f / 30.0, &session);
+    ASSERT_TRUE(r.ok()) << r.status();
+    ran.push_back(r->detector_ran);
+    ASSERT_LE(r->shoes.size(), 2u);
+    for (const auto& s : r->shoes) {
+      EXPECT_EQ(s.keypoints_px.size(), 40u);
+      EXPECT_EQ(s.leg_mask.size(), frame.size());
+    }
+    if (r->detector_ran) {
+      EXPECT_GT(r->times.detect_us, 0);
+    }
+    if (!r->shoes.empty()) {
+      EXPECT_GT(r->times.keypoints_us, 0);
+    }
+  }
+  // Frame 0 detects, then tracking, with a forced detection every 3 frames.
+  EXPECT_TRUE(ran[0]);
+  EXPECT_FALSE(ran[1]);
+  EXPECT_FALSE(ran[2]);
+  EXPECT_TRUE(ran[4]);
+}
+
+TEST_F(PipelineTest, DetectionEveryFrameWhenTrackingIsOff) {
+  options_.track_skips_detection = false;
+  auto p = FramePipeline::Create(options_, keypoints_);
+  ASSERT_TRUE(p.ok());
+  SessionState session = (*p)->NewSession();
+  const auto& im = dataset_.images[1];
+  const cv::Mat frame = cv::imread(dataset_.root + "/" + im.file, cv::IMREAD_COLOR);
+  for (int f = 0; f < 3; ++f) {
+    auto r = (*p)->Process(frame, im.intrinsics, f / 30.0, &session);
+    ASSERT_TRUE(r.ok());
+    EXPECT_TRUE(r->detector_ran);
+  }
+}
+
+TEST_F(PipelineTest, BadFramesAreClearErrorsAndTheSessionGoesOn) {
+  auto p = FramePipeline::Create(options_, keypoints_);
+  ASSERT_TRUE(p.ok());
+  SessionState session = (*p)->NewSession();
+  const auto& im = dataset_.images[0];
+  auto bad = (*p)->Process(cv::Mat(10, 10, CV_8UC3), im.intrinsics, 0, &session);
+  EXPECT_EQ(bad.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_NE(bad.status().message().find("expected 8-bit BGR"), std::string::npos);
+  const cv::Mat frame = cv::imread(dataset_.root + "/" + im.file, cv::IMREAD_COLOR);
+  EXPECT_TRUE((*p)->Process(frame, im.intrinsics, 1 / 30.0, &session).ok());
+  FramePipelineOptions o = options_;
+  o.max_shoes = 9;
+  EXPECT_NE(FramePipeline::Create(o, keypoints_).status().message().find("max_shoes = 9"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace vton::core::pipeline
