@@ -54,6 +54,8 @@ absl::StatusOr<std::unique_ptr<FramePipeline>> FramePipeline::Create(const Frame
   std::unique_ptr<FramePipeline> p(new FramePipeline());
   p->options_ = options;
   p->keypoints_ = std::move(keypoints);
+  p->model_left_ = p->keypoints_.PositionsFor(shoe::Side::kLeft);
+  p->model_right_ = p->keypoints_.PositionsFor(shoe::Side::kRight);
   auto det = inference::ShoeDetector::Create(options.detector_model, options.detector);
   if (!det.ok()) return det.status();
   auto cls = inference::SideClassifier::Create(options.classifier_model, options.classifier);
@@ -117,8 +119,8 @@ absl::StatusOr<FrameResult> FramePipeline::Process(const cv::Mat& frame, const g
     o.side_raw = sides[i].side;
     o.keypoints_px = kps[i].keypoints_px;
     o.keypoint_confidences = kps[i].confidences;
-    auto pose = pose::SolvePnp(keypoints_.PositionsFor(sides[i].side), kps[i].keypoints_px, kps[i].confidences, k,
-                               options_.pnp);
+    const auto& model = sides[i].side == shoe::Side::kLeft ? model_left_ : model_right_;
+    auto pose = pose::SolvePnp(model, kps[i].keypoints_px, kps[i].confidences, k, options_.pnp);
     if (pose.ok()) {
       o.cam_from_model = pose->cam_from_model;
       rms[i] = pose->rms_reprojection_px;

@@ -84,6 +84,7 @@ class FramePipeline {
   FramePipeline() = default;
   FramePipelineOptions options_;
   shoe::CanonicalKeypoints keypoints_;
+  std::vector<Eigen::Vector3d> model_left_, model_right_;  // keypoints per side, made once
   std::unique_ptr<inference::ShoeDetector> detector_;
   std::unique_ptr<inference::SideClassifier> classifier_;
   std::unique_ptr<inference::KeyPointLoc> keypointloc_;
