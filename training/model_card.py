@@ -26,9 +26,9 @@ lines = [
     f"# {name}.onnx — model card", "",
     f"- **Input:** {s['input']}, normalized (x / 255 - 0.5) / 0.25; dynamic batch; ONNX opset 10.",
     f"- **Size:** {s['parameters'] / 1e3:.1f} K parameters, {s['mflops']:.1f} MFLOPs per input.",
-    f"- **Trained on:** {', '.join(s['train'])} "
-    f"({s.get('train_shoes', s.get('train_images'))} {'shoes' if 'train_shoes' in s else 'images'}), "
-    f"{s['steps']} steps of batch {s['batch']} ({s['steps'] * s['batch']} samples), by training/train_{name}.py.",
+    f"- **Trained on:** {', '.join(s['train'])} ({s['train_samples']} training samples: shoes for the crop "
+    f"networks, frames for the detector), {s['steps']} steps of batch {s['batch']} "
+    f"({s['steps'] * s['batch']} samples drawn), by training/train_{name}.py.",
     f"- **Final training loss:** {s['final_loss']:.4f}." if s.get("final_loss") is not None else "",
     f"- **Held-out metrics** ({', '.join(s.get('val', []))}): "
     + (", ".join(f"{k} = {v:.4f}" for k, v in metrics.items()) if metrics else "none") + ".",

@@ -15,10 +15,8 @@ import torch
 import torch.nn.functional as F
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from train_keypointloc import plot_losses  # noqa: E402
 from vton_train.dataset import SideData  # noqa: E402
-from vton_train import write_summary  # noqa: E402
-from vton_train.trainer import add_common_args, export_onnx, fit  # noqa: E402
+from vton_train.trainer import add_common_args, finish, fit  # noqa: E402
 from vton_train.models import SideClassifier, count_flops, count_parameters  # noqa: E402
 
 
@@ -48,23 +46,13 @@ def main():
           f"{count_flops(model, (3, 96, 96)) / 1e6:.1f} MFLOPs per 96x96 crop; {len(data)} training shoes", flush=True)
     step, history = fit(model, data, args, lambda m, b: (
         F.cross_entropy(m(torch.from_numpy(b["image"])), torch.from_numpy(b["label"])), ""))
-    plot_losses(history, os.path.join(args.out, "loss.png"))
-    path = os.path.join(args.out, "classifier.onnx")
-    diff = export_onnx(model, path, (3, 96, 96), "logits")
-    print(f"exported {path}; OpenCV DNN vs PyTorch max |diff| = {diff:.2e}", flush=True)
-    summary = f"SideClassifier after {step} steps: loss {history[0][1]:.4f} -> {history[-1][1]:.4f}" if history else ""
-    metrics = {}
-    if val is not None:
+    def held_out():
         acc = accuracy(model, val)
-        metrics = {"side_acc": acc, "val": args.val, "val_shoes": len(val)}
-        summary += f"; held-out side Acc {acc:.4f}"
-    print(summary, flush=True)
-    write_summary(args.out, model="classifier", input="3x96x96 BGR crop", onnx=path,
-                  parameters=count_parameters(model), mflops=count_flops(model, (3, 96, 96)) / 1e6,
-                  steps=step, batch=args.batch, train=args.train, train_shoes=len(data),
-                  final_loss=history[-1][1] if history else None, opencv_max_diff=diff, **metrics)
-    return 0 if diff < 1e-3 else 1
+        return {"side_acc": acc, "val_shoes": len(val)}, f"held-out side Acc {acc:.4f}"
 
+    return finish(model, args, step, history, data, name="classifier", title="SideClassifier",
+                  input_desc="3x96x96 BGR crop", input_shape=(3, 96, 96), output_name="logits",
+                  evaluate=held_out if val is not None else None)
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -16,11 +16,9 @@ import sys
 import torch
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from train_keypointloc import plot_losses  # noqa: E402
 from vton_train.dataset import DetectionData  # noqa: E402
 from vton_train.detection import average_precision, decode  # noqa: E402
-from vton_train import write_summary  # noqa: E402
-from vton_train.trainer import add_common_args, export_onnx, fit  # noqa: E402
+from vton_train.trainer import add_common_args, finish, fit  # noqa: E402
 from vton_train.models import ShoeDetector, count_flops, count_parameters  # noqa: E402
 
 
@@ -61,23 +59,13 @@ def main():
           f"{count_flops(model, (3, 128, 128)) / 1e6:.1f} MFLOPs per 128x128 frame; {len(data)} training images",
           flush=True)
     step, history = fit(model, data, args, lambda m, b: (loss_fn(m(torch.from_numpy(b["image"])), b), ""))
-    plot_losses(history, os.path.join(args.out, "loss.png"))
-    path = os.path.join(args.out, "detector.onnx")
-    diff = export_onnx(model, path, (3, 128, 128), "maps")
-    print(f"exported {path}; OpenCV DNN vs PyTorch max |diff| = {diff:.2e}", flush=True)
-    summary = f"ShoeDetector after {step} steps: loss {history[0][1]:.4f} -> {history[-1][1]:.4f}" if history else ""
-    metrics = {}
-    if val is not None:
+    def held_out():
         ap50 = evaluate(model, val)
-        metrics = {"ap50": ap50, "val": args.val, "val_images": len(val)}
-        summary += f"; held-out AP50 {ap50:.4f}"
-    print(summary, flush=True)
-    write_summary(args.out, model="detector", input="3x128x128 BGR letterboxed frame", onnx=path,
-                  parameters=count_parameters(model), mflops=count_flops(model, (3, 128, 128)) / 1e6,
-                  steps=step, batch=args.batch, train=args.train, train_images=len(data),
-                  final_loss=history[-1][1] if history else None, opencv_max_diff=diff, **metrics)
-    return 0 if diff < 1e-3 else 1
+        return {"ap50": ap50, "val_images": len(val)}, f"held-out AP50 {ap50:.4f}"
 
+    return finish(model, args, step, history, data, name="detector", title="ShoeDetector",
+                  input_desc="3x128x128 BGR letterboxed frame", input_shape=(3, 128, 128), output_name="maps",
+                  evaluate=held_out if val is not None else None)
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -14,7 +14,6 @@ import argparse
 import os
 import sys
 
-import cv2
 import numpy as np
 import torch
 import torch.nn.functional as F
@@ -22,9 +21,8 @@ import torch.nn.functional as F
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from vton_train.dataset import KeyPointLocData  # noqa: E402
 from vton_train.keypoints import decode_heatmaps  # noqa: E402
-from vton_train import write_summary  # noqa: E402
 from vton_train.models import KeyPointLoc, count_flops, count_parameters  # noqa: E402
-from vton_train.trainer import add_common_args, export_onnx, fit  # noqa: E402
+from vton_train.trainer import add_common_args, finish, fit  # noqa: E402
 
 
 def losses(out, batch):
@@ -58,21 +56,6 @@ def evaluate(model, data, batch_size=32):
     return float(e.mean()) if e.size else float("nan"), float(inter / union) if union else 1.0
 
 
-def plot_losses(history, path):
-    """Loss curve as a PNG drawn with OpenCV (log scale)."""
-    img = np.full((300, 600, 3), 255, np.uint8)
-    if len(history) >= 2:
-        steps = np.array([h[0] for h in history], np.float64)
-        vals = np.log10(np.maximum([h[1] for h in history], 1e-6))
-        x = 40 + (steps - steps.min()) / max(1.0, steps.max() - steps.min()) * 540
-        y = 270 - (vals - vals.min()) / max(1e-6, vals.max() - vals.min()) * 240
-        cv2.polylines(img, [np.stack([x, y], 1).astype(np.int32)], False, (200, 80, 0), 2, cv2.LINE_AA)
-        cv2.putText(img, f"loss {history[0][1]:.3g} -> {history[-1][1]:.3g} (log scale)", (45, 20),
-                    cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 0, 0), 1, cv2.LINE_AA)
-        cv2.putText(img, f"step {int(steps.max())}", (500, 290), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (0, 0, 0), 1)
-    cv2.imwrite(path, img)
-
-
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     add_common_args(ap, steps=20000, batch=32, lr=1e-3, width=0.75)
@@ -96,26 +79,14 @@ def main():
         return loss, f" (keyp {lk:.3f}, seg {ls:.3f})"
 
     step, history = fit(model, data, args, step_loss)
-    plot_losses(history, os.path.join(args.out, "loss.png"))
-    onnx_path = os.path.join(args.out, "keypointloc.onnx")
-    diff = export_onnx(model.cpu(), onnx_path, (3, 160, 160), "maps")
-    print(f"exported {onnx_path}; OpenCV DNN vs PyTorch max |diff| = {diff:.2e}", flush=True)
-    summary = f"KeyPointLoc after {step} steps: loss {history[0][1]:.4f} -> {history[-1][1]:.4f}" if history else ""
-    metrics = {}
-    if val is not None:
+    def held_out():
         mpjpe, miou = evaluate(model.cpu(), val)
-        metrics = {"mpjpe_px_160": mpjpe, "leg_miou": miou, "val": args.val, "val_shoes": len(val)}
-        summary += f"; held-out MPJPE {mpjpe:.2f} px (160 crop), leg mIoU {miou:.3f}"
-    print(summary, flush=True)
-    write_summary(args.out, model="keypointloc", input="3x160x160 BGR crop", onnx=onnx_path,
-                  parameters=count_parameters(model), mflops=count_flops(model, (3, 160, 160)) / 1e6,
-                  steps=step, batch=args.batch, train=args.train, train_shoes=len(data),
-                  final_loss=history[-1][1] if history else None, opencv_max_diff=diff, **metrics)
-    if diff > 1e-3:
-        print("error: OpenCV's output differs from PyTorch's", file=sys.stderr)
-        return 1
-    return 0
+        return ({"mpjpe_px_160": mpjpe, "leg_miou": miou, "val_shoes": len(val)},
+                f"held-out MPJPE {mpjpe:.2f} px (160 crop), leg mIoU {miou:.3f}")
 
+    return finish(model.cpu(), args, step, history, data, name="keypointloc", title="KeyPointLoc",
+                  input_desc="3x160x160 BGR crop", input_shape=(3, 160, 160), output_name="maps",
+                  evaluate=held_out if val is not None else None)
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -13,6 +13,11 @@ import numpy as np
 NUM_KEYPOINTS = 40
 
 
+def normalize(bgr):
+    """H x W x 3 BGR (0..255) -> 3 x H x W network input, (x / 255 - 0.5) / 0.25."""
+    return ((np.asarray(bgr, np.float32) / 255.0 - 0.5) / 0.25).transpose(2, 0, 1).copy()
+
+
 def load_index(path):
     """Returns (root folder, list of (image dict, shoe dict)) of a dataset index."""
     with open(path) as f:
@@ -83,21 +88,32 @@ class KeyPointLocData:
             self._cache[key] = img
         return self._cache[key]
 
-    def sample(self, i):
-        root, image, shoe = self.items[i]
-        img = self._read(root, image["file"], cv2.IMREAD_COLOR)
-        mask = self._read(root, image["mask"], cv2.IMREAD_GRAYSCALE) if image.get("mask") else None
+    # Augmentation ranges (scale, shift, rotation) of the crop around the box.
+    scale_range, shift_range, angle_range = (1.15, 1.6), 0.12, 25
+
+    def _crop(self, image, shoe):
+        """The (augmented) crop of a shoe: BGR float image, the frame -> crop affine, and
+        whether it was mirrored. Colour jitter comes on top of the renderer's."""
+        img = self._read(image[0], image[1]["file"], cv2.IMREAD_COLOR)
         r = self.rng
+        flip = bool(self.augment and r.random() < 0.5)
         if self.augment:
-            m = crop_transform(shoe["box"], self.size, scale=r.uniform(1.15, 1.6),
-                               shift=(r.uniform(-0.12, 0.12), r.uniform(-0.12, 0.12)),
-                               angle_deg=r.uniform(-25, 25), flip=bool(r.random() < 0.5))
+            s = self.shift_range
+            m = crop_transform(shoe["box"], self.size, scale=r.uniform(*self.scale_range),
+                               shift=(r.uniform(-s, s), r.uniform(-s, s)),
+                               angle_deg=r.uniform(-self.angle_range, self.angle_range), flip=flip)
         else:
             m = crop_transform(shoe["box"], self.size)
         crop = cv2.warpAffine(img, m, (self.size, self.size), flags=cv2.INTER_LINEAR,
-                              borderMode=cv2.BORDER_CONSTANT, borderValue=(114, 114, 114))
-        if self.augment:  # colour jitter on top of the renderer's randomization
-            crop = np.clip(crop.astype(np.float32) * r.uniform(0.75, 1.25, 3) + r.uniform(-20, 20), 0, 255)
+                              borderMode=cv2.BORDER_CONSTANT, borderValue=(114, 114, 114)).astype(np.float32)
+        if self.augment:
+            crop = np.clip(crop * r.uniform(0.75, 1.25, 3) + r.uniform(-20, 20), 0, 255)
+        return crop, m, flip
+
+    def sample(self, i):
+        root, image, shoe = self.items[i]
+        mask = self._read(root, image["mask"], cv2.IMREAD_GRAYSCALE) if image.get("mask") else None
+        crop, m, _ = self._crop((root, image), shoe)
         kps = np.asarray(shoe["keypoints"], np.float32)
         pts = np.c_[kps[:, :2], np.ones(NUM_KEYPOINTS)] @ m.T  # crop pixels
         visible = kps[:, 2] > 0
@@ -112,9 +128,8 @@ class KeyPointLocData:
         if mask is not None:  # to the crop first, then area-averaged down to the heatmap grid
             crop_mask = cv2.warpAffine(mask, m, (self.size, self.size), flags=cv2.INTER_LINEAR)
             leg = (cv2.resize(crop_mask, (hm_size, hm_size), interpolation=cv2.INTER_AREA) > 127).astype(np.float32)
-        x = (crop.astype(np.float32) / 255.0 - 0.5) / 0.25  # BGR, as OpenCV gives it
         return {
-            "image": x.transpose(2, 0, 1).copy(),
+            "image": normalize(crop),
             "heatmaps": heatmaps,
             "weights": weights,
             "keypoints": pts.astype(np.float32),
@@ -133,35 +148,16 @@ class SideData(KeyPointLocData):
     1 = right. Mirroring the crop turns a left shoe into a right one, so the flip
     augmentation flips the label too."""
 
+    scale_range, shift_range, angle_range = (1.1, 1.5), 0.1, 20
+
     def __init__(self, index_paths, size=96, augment=True, seed=0):
         super().__init__(index_paths, size=size, augment=augment, seed=seed)
 
     def sample(self, i):
         root, image, shoe = self.items[i]
-        img = self._read(root, image["file"], cv2.IMREAD_COLOR)
-        r = self.rng
-        flip = bool(self.augment and r.random() < 0.5)
-        if self.augment:
-            m = crop_transform(shoe["box"], self.size, scale=r.uniform(1.1, 1.5),
-                               shift=(r.uniform(-0.1, 0.1), r.uniform(-0.1, 0.1)),
-                               angle_deg=r.uniform(-20, 20), flip=flip)
-        else:
-            m = crop_transform(shoe["box"], self.size)
-        crop = cv2.warpAffine(img, m, (self.size, self.size), flags=cv2.INTER_LINEAR,
-                              borderMode=cv2.BORDER_CONSTANT, borderValue=(114, 114, 114))
-        if self.augment:
-            crop = np.clip(crop.astype(np.float32) * r.uniform(0.75, 1.25, 3) + r.uniform(-20, 20), 0, 255)
+        crop, _, flip = self._crop((root, image), shoe)
         label = 0 if shoe["side"] == "left" else 1
-        if flip:
-            label = 1 - label
-        x = (crop.astype(np.float32) / 255.0 - 0.5) / 0.25
-        return {"image": x.transpose(2, 0, 1).copy(), "label": np.int64(label)}
-
-
-def letterbox_transform(width, height, size):
-    """2x3 affine frame -> detector input: uniform scale, top-left aligned."""
-    s = size / max(width, height)
-    return np.array([[s, 0, 0], [0, s, 0]], np.float64)
+        return {"image": normalize(crop), "label": np.int64(1 - label if flip else label)}
 
 
 class DetectionData:
@@ -229,8 +225,7 @@ class DetectionData:
             reg[:, iy, ix] = [cx - ix, cy - iy, np.log((x1 - x0) / 16), np.log((y1 - y0) / 16)]
             mask[iy, ix] = 1
             heat[iy, ix] = 1
-        xn = (np.asarray(x, np.float32) / 255.0 - 0.5) / 0.25
-        return {"image": xn.transpose(2, 0, 1).copy(), "heat": heat, "reg": reg, "mask": mask,
+        return {"image": normalize(x), "heat": heat, "reg": reg, "mask": mask,
                 "boxes": np.array(boxes + [[0, 0, 0, 0]] * (4 - len(boxes)), np.float32)[:4],
                 "count": np.int64(min(len(boxes), 4))}
 

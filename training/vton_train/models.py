@@ -15,14 +15,15 @@ def conv_bn(cin, cout, k=3, stride=1, groups=1, act=True):
 
 
 class InvertedResidual(nn.Module):
-    """MobileNetV2 block: 1x1 expand, 3x3 depthwise, 1x1 linear bottleneck (+ residual)."""
+    """MobileNetV2 block: 1x1 expand, k x k depthwise (3, or 5 as in MnasNet), 1x1 linear
+    bottleneck (+ residual)."""
 
-    def __init__(self, cin, cout, stride, expand):
+    def __init__(self, cin, cout, stride, expand, kernel=3):
         super().__init__()
         hidden = cin * expand
         self.residual = stride == 1 and cin == cout
         layers = [] if expand == 1 else [conv_bn(cin, hidden, 1)]
-        layers += [conv_bn(hidden, hidden, 3, stride, groups=hidden), conv_bn(hidden, cout, 1, act=False)]
+        layers += [conv_bn(hidden, hidden, kernel, stride, groups=hidden), conv_bn(hidden, cout, 1, act=False)]
         self.body = nn.Sequential(*layers)
 
     def forward(self, x):
@@ -110,27 +111,16 @@ class SideClassifier(nn.Module):
             InvertedResidual(c(16), c(16), 1, 1),
             InvertedResidual(c(16), c(24), 2, 3),                      # 24
             InvertedResidual(c(24), c(24), 1, 3),
-            InvertedResidual5(c(24), c(40), 2, 3),                     # 12
-            InvertedResidual5(c(40), c(40), 1, 3),
+            InvertedResidual(c(24), c(40), 2, 3, kernel=5),                     # 12
+            InvertedResidual(c(40), c(40), 1, 3, kernel=5),
             InvertedResidual(c(40), c(80), 2, 4),                      # 6
-            InvertedResidual5(c(80), c(96), 1, 4),
+            InvertedResidual(c(80), c(96), 1, 4, kernel=5),
             conv_bn(c(96), c(192), 1))
         self.pool = nn.AdaptiveAvgPool2d(1)
         self.fc = nn.Linear(c(192), 2)
 
     def forward(self, x):
         return self.fc(torch.flatten(self.pool(self.features(x)), 1))
-
-
-class InvertedResidual5(InvertedResidual):
-    """InvertedResidual with a 5x5 depthwise kernel (MnasNet)."""
-
-    def __init__(self, cin, cout, stride, expand):
-        nn.Module.__init__(self)
-        hidden = cin * expand
-        self.residual = stride == 1 and cin == cout
-        self.body = nn.Sequential(conv_bn(cin, hidden, 1), conv_bn(hidden, hidden, 5, stride, groups=hidden),
-                                  conv_bn(hidden, cout, 1, act=False))
 
 
 class ShoeDetector(nn.Module):

@@ -1,8 +1,10 @@
 """The training loop the three networks share: Adam + cosine schedule, checkpoints and
 resume, progress lines, loss history; and the ONNX export checked in OpenCV DNN."""
 import os
+import sys
 import time
 
+import cv2
 import numpy as np
 import torch
 
@@ -69,7 +71,6 @@ def fit(model, data, args, loss_fn):
 
 def export_onnx(model, path, input_shape, output_name):
     """Exports at opset 10 with a dynamic batch; returns max |OpenCV DNN - PyTorch|."""
-    import cv2
     model.eval()
     x = torch.randn(2, *input_shape)
     torch.onnx.export(model, x, path, opset_version=10, input_names=["image"], output_names=[output_name],
@@ -81,3 +82,44 @@ def export_onnx(model, path, input_shape, output_name):
     diff = float(np.abs(net.forward() - ref).max())
     model.train()
     return diff
+
+
+def plot_losses(history, path):
+    """Loss curve as a PNG drawn with OpenCV (log scale)."""
+    img = np.full((300, 600, 3), 255, np.uint8)
+    if len(history) >= 2:
+        steps = np.array([h[0] for h in history], np.float64)
+        vals = np.log10(np.maximum([h[1] for h in history], 1e-6))
+        x = 40 + (steps - steps.min()) / max(1.0, steps.max() - steps.min()) * 540
+        y = 270 - (vals - vals.min()) / max(1e-6, vals.max() - vals.min()) * 240
+        cv2.polylines(img, [np.stack([x, y], 1).astype(np.int32)], False, (200, 80, 0), 2, cv2.LINE_AA)
+        cv2.putText(img, f"loss {history[0][1]:.3g} -> {history[-1][1]:.3g} (log scale)", (45, 20),
+                    cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 0, 0), 1, cv2.LINE_AA)
+        cv2.putText(img, f"step {int(steps.max())}", (500, 290), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (0, 0, 0), 1)
+    cv2.imwrite(path, img)
+
+
+def finish(model, args, step, history, data, *, name, title, input_desc, input_shape, output_name, evaluate=None):
+    """After fit(): loss curve, ONNX export checked in OpenCV, held-out metrics (evaluate()
+    returns (metrics dict, summary text)), OUT/summary.json. Returns the exit status."""
+    from vton_train import write_summary
+    from vton_train.models import count_flops, count_parameters
+    plot_losses(history, os.path.join(args.out, "loss.png"))
+    path = os.path.join(args.out, name + ".onnx")
+    diff = export_onnx(model, path, input_shape, output_name)
+    print(f"exported {path}; OpenCV DNN vs PyTorch max |diff| = {diff:.2e}", flush=True)
+    summary = f"{title} after {step} steps: loss {history[0][1]:.4f} -> {history[-1][1]:.4f}" if history else ""
+    metrics = {}
+    if evaluate is not None:
+        metrics, text = evaluate()
+        metrics["val"] = args.val
+        summary += "; " + text
+    print(summary, flush=True)
+    write_summary(args.out, model=name, input=input_desc, onnx=path, parameters=count_parameters(model),
+                  mflops=count_flops(model, input_shape) / 1e6, steps=step, batch=args.batch, train=args.train,
+                  train_samples=len(data), final_loss=history[-1][1] if history else None,
+                  opencv_max_diff=diff, **metrics)
+    if diff > 1e-3:
+        print("error: OpenCV's output differs from PyTorch's", file=sys.stderr)
+        return 1
+    return 0
