@@ -93,15 +93,27 @@ absl::StatusOr<std::vector<ShoeKeypoints>> KeyPointLoc::Run(const cv::Mat& frame
       results[i].keypoints_px.emplace_back(inv(0, 0) * cx + inv(0, 1) * cy + inv(0, 2),
                                            inv(1, 0) * cx + inv(1, 1) * cy + inv(1, 2));
     }
-    // Leg logits > 0 -> frame pixels through the heatmap_from_frame transform.
+    // Leg logits > 0 -> frame pixels through the heatmap_from_frame transform, warped
+    // only over the crop's footprint in the frame (not the whole frame, per shoe).
     const cv::Mat logits(hm, hm, CV_32F, out->ptr<float>(i, k));
     cv::Matx23d hm_from_frame = transforms[i] * (1.0 / options_.stride);
     hm_from_frame(0, 2) += 0.5 / options_.stride - 0.5;
     hm_from_frame(1, 2) += 0.5 / options_.stride - 0.5;
-    cv::Mat prob;
-    cv::warpAffine(logits, prob, cv::Mat(hm_from_frame), frame.size(), cv::INTER_LINEAR | cv::WARP_INVERSE_MAP,
-                   cv::BORDER_CONSTANT, cv::Scalar(-100));
-    results[i].leg_mask = prob > 0;
+    const double side = size / transforms[i](0, 0);  // crop side in frame pixels
+    const cv::Rect footprint = cv::Rect(static_cast<int>(std::floor(-transforms[i](0, 2) / transforms[i](0, 0))),
+                                        static_cast<int>(std::floor(-transforms[i](1, 2) / transforms[i](1, 1))),
+                                        static_cast<int>(std::ceil(side)) + 2, static_cast<int>(std::ceil(side)) + 2) &
+                               cv::Rect(0, 0, frame.cols, frame.rows);
+    results[i].leg_mask = cv::Mat::zeros(frame.size(), CV_8U);
+    if (footprint.area() > 0) {
+      cv::Matx23d hm_from_roi = hm_from_frame;  // ROI pixel (x, y) is frame (x + x0, y + y0)
+      hm_from_roi(0, 2) += hm_from_frame(0, 0) * footprint.x + hm_from_frame(0, 1) * footprint.y;
+      hm_from_roi(1, 2) += hm_from_frame(1, 0) * footprint.x + hm_from_frame(1, 1) * footprint.y;
+      cv::Mat prob;
+      cv::warpAffine(logits, prob, cv::Mat(hm_from_roi), footprint.size(), cv::INTER_LINEAR | cv::WARP_INVERSE_MAP,
+                     cv::BORDER_CONSTANT, cv::Scalar(-100));
+      results[i].leg_mask(footprint).setTo(255, prob > 0);
+    }
   }
   return results;
 }
