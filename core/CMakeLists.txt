@@ -53,3 +53,9 @@ target_link_libraries(vton_core_pipeline
   PUBLIC vton_core_inference vton_core_pose vton_core_temporal vton_core_shoe
   PRIVATE absl::strings vton_warnings)
 target_link_libraries(vton_core INTERFACE vton_core_pipeline)
+
+add_library(vton_core_evaluation STATIC evaluation/evaluation.cc)
+target_link_libraries(vton_core_evaluation
+  PUBLIC vton_core_pipeline vton_core_dataset
+  PRIVATE vton_core_metrics opencv_imgcodecs opencv_imgproc absl::strings vton_warnings)
+target_link_libraries(vton_core INTERFACE vton_core_evaluation)

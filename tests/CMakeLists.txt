@@ -64,3 +64,22 @@ set_tests_properties(core.inference PROPERTIES FIXTURES_REQUIRED "synth_small;ke
 vton_add_test(core pipeline vton_core_pipeline vton_core_dataset opencv_imgcodecs)
 set_tests_properties(core.pipeline PROPERTIES FIXTURES_REQUIRED "synth_small;keypointloc_model"
   ENVIRONMENT "VTON_TEST_KEYPOINTLOC_ONNX=${VTON_SMOKE}/keypointloc.onnx;VTON_TEST_DETECTOR_ONNX=${VTON_SMOKE}_detector/detector.onnx;VTON_TEST_CLASSIFIER_ONNX=${VTON_SMOKE}_classifier/classifier.onnx;VTON_TEST_DATASET=${VTON_TEST_DS}/test/index.json")
+
+# A small fixed evaluation set (640x480, the training assets and floors, one clip): the
+# shipped models' regression guard, vton-eval and vton-infer end to end.
+set(VTON_EVAL_DS "${CMAKE_CURRENT_BINARY_DIR}/synth_eval")
+add_test(NAME tools.synth_eval COMMAND vton-synth --out "${VTON_EVAL_DS}" --split test --count 60
+  --clips 1 --clip-frames 30 --seed 21 --assets canonical,court_hightop,loafer,chelsea_boot,pump,materials_variants_shoe
+  --floors wood,tile,concrete,photo)
+set_tests_properties(tools.synth_eval PROPERTIES PASS_REGULAR_EXPRESSION "wrote 90 images with [0-9]+ annotated shoes"
+  FIXTURES_SETUP synth_eval)
+vton_add_test(core evaluation vton_core_evaluation vton_core_inference vton_core_dataset)
+set_tests_properties(core.evaluation PROPERTIES FIXTURES_REQUIRED synth_eval
+  ENVIRONMENT "VTON_EVAL_DATASET=${VTON_EVAL_DS}/test/index.json")
+add_test(NAME tools.eval COMMAND vton-eval --data "${VTON_EVAL_DS}/test/index.json" --max-images 20
+  --json "${VTON_EVAL_DS}/eval.json")
+set_tests_properties(tools.eval PROPERTIES FIXTURES_REQUIRED synth_eval
+  PASS_REGULAR_EXPRESSION "detection AP50 .*Table 3.*Table 4 on 1 clips.*keypointloc \\| 8 \\|")
+add_test(NAME tools.infer COMMAND /usr/bin/python3 "${PROJECT_SOURCE_DIR}/tests/tools/infer_test.py"
+  $<TARGET_FILE:vton-infer> "${VTON_TEST_DS}/test" "${CMAKE_CURRENT_BINARY_DIR}/infer_out")
+set_tests_properties(tools.infer PROPERTIES FIXTURES_REQUIRED synth_small PASS_REGULAR_EXPRESSION "vton-infer: ok")

@@ -27,3 +27,12 @@ target_compile_definitions(vton-synth PRIVATE VTON_SOURCE_DIR="${VTON_SOURCE_DIR
 add_executable(vton-annotate-view annotate_view_main.cc)
 target_link_libraries(vton-annotate-view PRIVATE vton_core vton_core_dataset opencv_imgcodecs opencv_imgproc
   absl::str_format vton_warnings)
+
+add_executable(vton-eval eval_main.cc)
+target_link_libraries(vton-eval PRIVATE vton_core absl::str_format vton_warnings)
+target_compile_definitions(vton-eval PRIVATE VTON_SOURCE_DIR="${VTON_SOURCE_DIR}")
+
+add_executable(vton-infer infer_main.cc)
+target_link_libraries(vton-infer PRIVATE vton_core vton_render opencv_imgcodecs opencv_imgproc opencv_videoio
+  absl::str_format absl::strings vton_warnings)
+target_compile_definitions(vton-infer PRIVATE VTON_SOURCE_DIR="${VTON_SOURCE_DIR}")

@@ -1,26 +1,44 @@
 #!/usr/bin/env bash
 # Reproduces the shipped models in assets/models/ from scratch: renders the synthetic
-# datasets with fixed seeds, trains the three networks, evaluates them on the held-out
-# split and writes the model cards. Resumable: run it again after an interruption.
+# datasets with fixed seeds, trains the three networks, evaluates them with vton-eval on
+# the held-out test split and on the "unseen" split (a catalog shoe and a floor family
+# never used in training), and writes the model cards. Resumable: run it again after an
+# interruption and every finished step is skipped, every training resumes.
 #
 # usage: training/reproduce_models.sh [WORK_DIR]   (default: runs/)
-#   env STEPS_DET, STEPS_CLS, STEPS_KPL, BATCH and TRAIN_IMAGES override the defaults.
-# On the 2-core CPU machine the defaults take several hours; a GPU, when present, is used.
+#   env STEPS_DET, STEPS_CLS, STEPS_KPL and TRAIN_IMAGES override the defaults, which are
+#   the shipped models' own. On the 2-core CPU machine they take about 75 minutes of
+#   training; a GPU, when present, is used by the same scripts.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 work=${1:-runs}
 py=/usr/bin/python3
 bash scripts/build.sh release
 synth=build/release/tools/vton-synth
-[ -f "$work/data/train/index.json" ] || "$synth" --out "$work/data" --split train --count "${TRAIN_IMAGES:-20000}" --seed 1
-[ -f "$work/data/test/index.json" ] || "$synth" --out "$work/data" --split test --count 1000 --seed 2
+# Held out of training: the trail runner and carpet floors (the "unseen" split).
+seen_assets=canonical,court_hightop,loafer,chelsea_boot,pump,materials_variants_shoe
+seen_floors=wood,tile,concrete,photo
+[ -f "$work/data/train/index.json" ] || "$synth" --out "$work/data" --split train --count "${TRAIN_IMAGES:-6000}" \
+    --seed 11 --assets $seen_assets --floors $seen_floors
+[ -f "$work/data/test/index.json" ] || "$synth" --out "$work/data" --split test --count 400 --seed 12 \
+    --assets $seen_assets --floors $seen_floors --clips 4 --clip-frames 60
+[ -f "$work/data/unseen/index.json" ] || "$synth" --out "$work/data" --split unseen --count 200 --seed 13 \
+    --assets trail_runner --floors carpet --clips 2 --clip-frames 60
 train="$work/data/train/index.json"
 test="$work/data/test/index.json"
-$py training/train_detector.py --train "$train" --val "$test" --out "$work/detector" \
-    --steps "${STEPS_DET:-8000}" --batch "${BATCH:-32}"
-$py training/train_classifier.py --train "$train" --val "$test" --out "$work/classifier" \
-    --steps "${STEPS_CLS:-5000}" --batch 64
 $py training/train_keypointloc.py --train "$train" --val "$test" --out "$work/keypointloc" \
-    --steps "${STEPS_KPL:-20000}" --batch "${BATCH:-32}"
-for m in detector classifier keypointloc; do $py training/model_card.py "$work/$m"; done
-echo "reproduce_models: done; models and cards in assets/models/"
+    --steps "${STEPS_KPL:-5000}" --batch 32
+$py training/train_detector.py --train "$train" --val "$test" --out "$work/detector" \
+    --steps "${STEPS_DET:-3000}" --batch 32
+$py training/train_classifier.py --train "$train" --val "$test" --out "$work/classifier" \
+    --steps "${STEPS_CLS:-2500}" --batch 64
+mkdir -p "$work/eval"
+for split in test unseen; do
+  build/release/tools/vton-eval --data "$work/data/$split/index.json" --detector "$work/detector/detector.onnx" \
+      --classifier "$work/classifier/classifier.onnx" --keypointloc "$work/keypointloc/keypointloc.onnx" \
+      --json "$work/eval/$split.json" | tee "$work/eval/$split.md"
+done
+for m in detector classifier keypointloc; do
+  $py training/model_card.py "$work/$m" --eval "$work/eval/test.json" --eval-unseen "$work/eval/unseen.json"
+done
+echo "reproduce_models: done; models and cards in assets/models/, evaluation in $work/eval/"

@@ -34,7 +34,7 @@ def accuracy(model, data, batch_size=64):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    add_common_args(ap, steps=5000, batch=64, lr=0.002, width=0.75)
+    add_common_args(ap, steps=2500, batch=64, lr=0.002, width=0.75)
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     torch.manual_seed(args.seed)

@@ -47,7 +47,7 @@ def evaluate(model, data, batch_size=32):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    add_common_args(ap, steps=8000, batch=32, lr=0.002, width=0.75)
+    add_common_args(ap, steps=3000, batch=32, lr=0.002, width=0.75)
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     torch.manual_seed(args.seed)

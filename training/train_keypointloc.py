@@ -8,7 +8,10 @@ Resumes from OUT/checkpoint.pt when it exists (same command again), shows progre
 writes OUT/loss.png, exports OUT/keypointloc.onnx (opset 10, dynamic batch) and checks
 that OpenCV's DNN loads it and agrees with PyTorch.
 Loss: lambda_k * L_keyp (eq. 4, Gaussian-heatmap L2) + lambda_s * L_seg (cross-entropy
-of the leg mask), lambda = 0.5 / 0.5 as in the paper.
+of the leg mask), lambda = 0.5 / 0.5 as in the paper. One change to eq. 4: pixels near a
+keypoint weigh (1 + fg_weight * G) (default 10). The minimum is the same, but plain L2
+sits for thousands of steps at "all heatmaps zero" (a 4 % foreground); measured on 1200
+shoes, 250 steps: held-out MPJPE 65.3 px plain vs 34.4 px weighted.
 """
 import argparse
 import os
@@ -25,10 +28,12 @@ from vton_train.models import KeyPointLoc, count_flops, count_parameters  # noqa
 from vton_train.trainer import add_common_args, finish, fit  # noqa: E402
 
 
-def losses(out, batch):
+def losses(out, batch, fg_weight=0.0):
     heat = out[:, :40]
     target = torch.from_numpy(batch["heatmaps"])
     w = torch.from_numpy(batch["weights"])[:, :, None, None]
+    if fg_weight:  # pixels near a keypoint count (1 + fg_weight * G) times: same minimum
+        w = w * (1 + fg_weight * target)
     l_keyp = ((heat - target) ** 2 * w).sum(dim=(2, 3)).mean()  # eq. 4, summed over pixels
     valid = torch.from_numpy(batch["leg_valid"])[:, None, None].expand_as(out[:, 40])
     l_seg = (F.binary_cross_entropy_with_logits(out[:, 40], torch.from_numpy(batch["leg"]), reduction="none")
@@ -58,7 +63,9 @@ def evaluate(model, data, batch_size=32):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    add_common_args(ap, steps=20000, batch=32, lr=1e-3, width=0.75)
+    add_common_args(ap, steps=5000, batch=32, lr=2e-3, width=0.75)
+    ap.add_argument("--fg-weight", type=float, default=10.0,
+                    help="heatmap pixels count (1 + w * G) times in eq. 4 (0 = the paper's plain sum)")
     args = ap.parse_args()
 
     torch.set_num_threads(args.threads)
@@ -75,7 +82,7 @@ def main():
 
     def step_loss(m, b):
         out = m(torch.from_numpy(b["image"]).to(device))
-        loss, lk, ls = losses(out.cpu() if device != "cpu" else out, b)
+        loss, lk, ls = losses(out.cpu() if device != "cpu" else out, b, args.fg_weight)
         return loss, f" (keyp {lk:.3f}, seg {ls:.3f})"
 
     step, history = fit(model, data, args, step_loss)

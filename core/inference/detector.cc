@@ -104,7 +104,13 @@ absl::StatusOr<std::vector<std::vector<Detection>>> ShoeDetector::Run(const std:
     const cv::Mat maps(3, s3, CV_32F, out->ptr<float>(static_cast<int>(i)));
     for (Detection d : DecodeDetections(maps, options_)) {
       const float inv = static_cast<float>(1.0 / scales[i]);
-      d.box_px = {d.box_px.x * inv, d.box_px.y * inv, d.box_px.width * inv, d.box_px.height * inv};
+      // Frame pixels, clipped to the frame (the training targets are clipped too).
+      const float x0 = std::clamp(d.box_px.x * inv, 0.0f, float(frames[i].cols));
+      const float y0 = std::clamp(d.box_px.y * inv, 0.0f, float(frames[i].rows));
+      const float x1 = std::clamp((d.box_px.x + d.box_px.width) * inv, 0.0f, float(frames[i].cols));
+      const float y1 = std::clamp((d.box_px.y + d.box_px.height) * inv, 0.0f, float(frames[i].rows));
+      if (x1 - x0 < 1 || y1 - y0 < 1) continue;
+      d.box_px = {x0, y0, x1 - x0, y1 - y0};
       result[i].push_back(d);
     }
   }

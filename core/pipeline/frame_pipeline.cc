@@ -78,6 +78,7 @@ absl::StatusOr<FrameResult> FramePipeline::Process(const cv::Mat& frame, const g
   FrameResult result;
   // 1. ROIs: tracked boxes, or the detector.
   std::vector<geometry::Box2f> rois = session->tracked_rois;
+  std::vector<float> roi_scores = session->tracked_scores;
   const bool forced = options_.detect_every > 0 && session->frames_since_detection >= options_.detect_every;
   if (!options_.track_skips_detection || rois.empty() || forced) {
     const auto t0 = std::chrono::steady_clock::now();
@@ -87,8 +88,12 @@ absl::StatusOr<FrameResult> FramePipeline::Process(const cv::Mat& frame, const g
     result.detector_ran = true;
     session->frames_since_detection = 0;
     rois.clear();
+    roi_scores.clear();
     for (const auto& d : (*dets)[0]) {
-      if (static_cast<int>(rois.size()) < options_.max_shoes) rois.push_back(d.box_px);
+      if (static_cast<int>(rois.size()) < options_.max_shoes) {
+        rois.push_back(d.box_px);
+        roi_scores.push_back(d.score);
+      }
     }
   } else {
     ++session->frames_since_detection;
@@ -115,7 +120,7 @@ absl::StatusOr<FrameResult> FramePipeline::Process(const cv::Mat& frame, const g
   for (size_t i = 0; i < rois.size(); ++i) {
     temporal::ShoeObservation o;
     o.box_px = rois[i];
-    o.score = sides[i].confidence;
+    o.score = roi_scores[i];
     o.side_raw = sides[i].side;
     o.keypoints_px = kps[i].keypoints_px;
     o.keypoint_confidences = kps[i].confidences;
@@ -131,10 +136,12 @@ absl::StatusOr<FrameResult> FramePipeline::Process(const cv::Mat& frame, const g
   result.times.pose_us = MicrosSince(t_pose);
   // 5. Results, and the ROIs of the next frame from confident keypoints.
   session->tracked_rois.clear();
+  session->tracked_scores.clear();
   for (const auto& t : tracks) {
     if (!t.observed) continue;
     PipelineShoe s;
     s.track_id = t.track_id;
+    s.score = t.score;
     s.side = t.side;
     s.box_px = t.box_px;
     s.keypoints_px = t.keypoints_px;
@@ -156,6 +163,7 @@ absl::StatusOr<FrameResult> FramePipeline::Process(const cv::Mat& frame, const g
       if (auto roi = KeypointBox(t.keypoints_px, t.keypoint_confidences, 0.5 * options_.track_min_confidence,
                                  frame.cols, frame.rows)) {
         session->tracked_rois.push_back(*roi);
+        session->tracked_scores.push_back(static_cast<float>(mean_conf));
       }
     }
     result.shoes.push_back(std::move(s));

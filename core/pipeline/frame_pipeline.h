@@ -45,14 +45,18 @@ struct FramePipelineOptions {
 struct SessionState {
   temporal::ShoeTracker tracker;
   std::vector<geometry::Box2f> tracked_rois;  // from the last frame's keypoints
+  std::vector<float> tracked_scores;          // their mean keypoint confidences
   int frames_since_detection = 0;
   explicit SessionState(const temporal::TrackerOptions& o = {}) : tracker(o) {}
 };
 
 struct PipelineShoe {
   uint32_t track_id = 0;
+  // The detector's score on frames it ran; on tracked frames the mean keypoint
+  // confidence of the previous frame that placed the ROI (both in [0, 1]).
+  float score = 0;
   temporal::SideEstimate side;
-  float side_confidence_raw = 0;
+  float side_confidence_raw = 0;  // the classifier's softmax probability of its side this frame
   geometry::Box2f box_px;
   std::vector<Eigen::Vector2d> keypoints_px;
   std::vector<double> keypoint_confidences;

@@ -52,11 +52,12 @@ def crop_transform(box, size, scale=1.35, shift=(0.0, 0.0), angle_deg=0.0, flip=
 def gaussian_heatmaps(points, valid, size, sigma):
     """Paper eq. 4 targets: one size x size map per keypoint, a Gaussian at its location
     (keypoint coordinates in heatmap pixels, pixel centres at integers)."""
-    ys, xs = np.mgrid[0:size, 0:size].astype(np.float32)
-    maps = np.zeros((len(points), size, size), np.float32)
-    for k, (p, ok) in enumerate(zip(points, valid)):
-        if ok:
-            maps[k] = np.exp(-((xs - p[0]) ** 2 + (ys - p[1]) ** 2) / (2 * sigma * sigma))
+    grid = np.arange(size, dtype=np.float32)
+    p = np.asarray(points, np.float32).reshape(-1, 2)
+    gx = np.exp(-((grid[None, :] - p[:, :1]) ** 2) / (2 * sigma * sigma))  # separable Gaussian
+    gy = np.exp(-((grid[None, :] - p[:, 1:]) ** 2) / (2 * sigma * sigma))
+    maps = gy[:, :, None] * gx[:, None, :]
+    maps[~np.asarray(valid, bool)] = 0
     return maps
 
 
@@ -72,29 +73,51 @@ class KeyPointLocData:
             self.items += [(root, im, sh) for im, sh in items]
         if not self.items:
             raise ValueError(f"no annotated shoes in {index_paths}")
-        self._cache = {}
+        # Per-shoe crop cache, filled on first use: a square of CACHE_SPAN box sizes
+        # around each box, big enough for every augmentation, so that after the first
+        # epoch a sample warps a small cached crop instead of decoding a whole JPEG.
+        self._cache_size = int(np.ceil(size * self.CACHE_SPAN / 1.35 / 8)) * 8
+        n, c = len(self.items), self._cache_size
+        self._crops = np.zeros((n, c, c, 3), np.uint8)   # pages are touched only when filled
+        self._masks = np.zeros((n, c, c), np.uint8)
+        self._cached = np.zeros(n, bool)
+        self._cache_m = np.zeros((n, 2, 3), np.float64)  # frame -> cached crop
 
     def __len__(self):
         return len(self.items)
 
-    def _read(self, root, rel, flags):
-        key = (root, rel, flags)
-        if key not in self._cache:
-            img = cv2.imread(os.path.join(root, rel), flags)
+    CACHE_SPAN = 2.2  # box sizes covered by the cached crop
+
+    def _cached_crop(self, i):
+        """(cached BGR crop, cached leg mask or None, frame -> cache affine) of item i."""
+        if not self._cached[i]:
+            root, image, shoe = self.items[i]
+            img = cv2.imread(os.path.join(root, image["file"]), cv2.IMREAD_COLOR)
             if img is None:
-                raise FileNotFoundError(os.path.join(root, rel))
-            if len(self._cache) > 512:
-                self._cache.clear()
-            self._cache[key] = img
-        return self._cache[key]
+                raise FileNotFoundError(os.path.join(root, image["file"]))
+            c = self._cache_size
+            m = crop_transform(shoe["box"], c, scale=self.CACHE_SPAN)
+            self._crops[i] = cv2.warpAffine(img, m, (c, c), flags=cv2.INTER_AREA if c < 160 else cv2.INTER_LINEAR,
+                                            borderMode=cv2.BORDER_CONSTANT, borderValue=(114, 114, 114))
+            if image.get("mask"):
+                mask = cv2.imread(os.path.join(root, image["mask"]), cv2.IMREAD_GRAYSCALE)
+                if mask is None:
+                    raise FileNotFoundError(os.path.join(root, image["mask"]))
+                self._masks[i] = cv2.warpAffine(mask, m, (c, c), flags=cv2.INTER_LINEAR)
+            self._cache_m[i] = m
+            self._cached[i] = True
+        has_mask = bool(self.items[i][1].get("mask"))
+        return self._crops[i], self._masks[i] if has_mask else None, self._cache_m[i]
 
     # Augmentation ranges (scale, shift, rotation) of the crop around the box.
     scale_range, shift_range, angle_range = (1.15, 1.6), 0.12, 25
 
-    def _crop(self, image, shoe):
-        """The (augmented) crop of a shoe: BGR float image, the frame -> crop affine, and
-        whether it was mirrored. Colour jitter comes on top of the renderer's."""
-        img = self._read(image[0], image[1]["file"], cv2.IMREAD_COLOR)
+    def _crop(self, i):
+        """The (augmented) crop of item i: BGR float image, its leg mask (or None), the
+        frame -> crop affine, and whether it was mirrored. Colour jitter comes on top of
+        the renderer's."""
+        cached, cached_mask, to_cache = self._cached_crop(i)
+        shoe = self.items[i][2]
         r = self.rng
         flip = bool(self.augment and r.random() < 0.5)
         if self.augment:
@@ -104,16 +127,20 @@ class KeyPointLocData:
                                angle_deg=r.uniform(-self.angle_range, self.angle_range), flip=flip)
         else:
             m = crop_transform(shoe["box"], self.size)
-        crop = cv2.warpAffine(img, m, (self.size, self.size), flags=cv2.INTER_LINEAR,
+        # cache -> crop = (frame -> crop) o (cache -> frame)
+        from_cache = m @ np.vstack([cv2.invertAffineTransform(to_cache), [0, 0, 1]])
+        crop = cv2.warpAffine(cached, from_cache, (self.size, self.size), flags=cv2.INTER_LINEAR,
                               borderMode=cv2.BORDER_CONSTANT, borderValue=(114, 114, 114)).astype(np.float32)
+        mask = None
+        if cached_mask is not None:
+            mask = cv2.warpAffine(cached_mask, from_cache, (self.size, self.size), flags=cv2.INTER_LINEAR)
         if self.augment:
             crop = np.clip(crop * r.uniform(0.75, 1.25, 3) + r.uniform(-20, 20), 0, 255)
-        return crop, m, flip
+        return crop, mask, m, flip
 
     def sample(self, i):
-        root, image, shoe = self.items[i]
-        mask = self._read(root, image["mask"], cv2.IMREAD_GRAYSCALE) if image.get("mask") else None
-        crop, m, _ = self._crop((root, image), shoe)
+        shoe = self.items[i][2]
+        crop, crop_mask, m, _ = self._crop(i)
         kps = np.asarray(shoe["keypoints"], np.float32)
         pts = np.c_[kps[:, :2], np.ones(NUM_KEYPOINTS)] @ m.T  # crop pixels
         visible = kps[:, 2] > 0
@@ -125,8 +152,7 @@ class KeyPointLocData:
         # Hidden keypoints are still located (their projections are known) but count less.
         weights = np.where(inside, np.where(visible, 1.0, 0.5), 0.0).astype(np.float32)
         leg = np.zeros((hm_size, hm_size), np.float32)
-        if mask is not None:  # to the crop first, then area-averaged down to the heatmap grid
-            crop_mask = cv2.warpAffine(mask, m, (self.size, self.size), flags=cv2.INTER_LINEAR)
+        if crop_mask is not None:  # in the crop, then area-averaged down to the heatmap grid
             leg = (cv2.resize(crop_mask, (hm_size, hm_size), interpolation=cv2.INTER_AREA) > 127).astype(np.float32)
         return {
             "image": normalize(crop),
@@ -135,7 +161,7 @@ class KeyPointLocData:
             "keypoints": pts.astype(np.float32),
             "visible": (visible & inside).astype(np.float32),
             "leg": leg,
-            "leg_valid": np.float32(mask is not None),  # images without a mask teach no leg
+            "leg_valid": np.float32(crop_mask is not None),  # images without a mask teach no leg
         }
 
     def batch(self, indices):
@@ -154,8 +180,8 @@ class SideData(KeyPointLocData):
         super().__init__(index_paths, size=size, augment=augment, seed=seed)
 
     def sample(self, i):
-        root, image, shoe = self.items[i]
-        crop, _, flip = self._crop((root, image), shoe)
+        shoe = self.items[i][2]
+        crop, _, _, flip = self._crop(i)
         label = 0 if shoe["side"] == "left" else 1
         return {"image": normalize(crop), "label": np.int64(1 - label if flip else label)}
 
@@ -175,21 +201,29 @@ class DetectionData:
             self.images += [(root, im) for im in index["images"]]
         if not self.images:
             raise ValueError(f"no images in {index_paths}")
+        self._cache = {}
 
     def __len__(self):
         return len(self.images)
 
+    def _small(self, i):
+        """The frame area-averaged down to the letterbox (warpAffine has no INTER_AREA),
+        exactly as core/inference/detector.cc does, and its scale; cached after first use
+        (augmentation works on the small image)."""
+        if i not in self._cache:
+            root, im = self.images[i]
+            img = cv2.imread(os.path.join(root, im["file"]), cv2.IMREAD_COLOR)
+            if img is None:
+                raise FileNotFoundError(os.path.join(root, im["file"]))
+            s0 = self.size / max(img.shape[1], img.shape[0])
+            half_up = lambda v: max(1, int(np.floor(v + 0.5)))  # noqa: E731  (std::lround)
+            self._cache[i] = (cv2.resize(img, (half_up(img.shape[1] * s0), half_up(img.shape[0] * s0)),
+                                         interpolation=cv2.INTER_AREA), s0)
+        return self._cache[i]
+
     def sample(self, i):
         root, im = self.images[i]
-        img = cv2.imread(os.path.join(root, im["file"]), cv2.IMREAD_COLOR)
-        if img is None:
-            raise FileNotFoundError(os.path.join(root, im["file"]))
-        # Area-average the frame down to the letterbox first (warpAffine has no INTER_AREA),
-        # exactly as core/inference/detector.cc does; augment on the small image.
-        s0 = self.size / max(img.shape[1], img.shape[0])
-        half_up = lambda v: max(1, int(np.floor(v + 0.5)))  # noqa: E731  (std::lround)
-        small = cv2.resize(img, (half_up(img.shape[1] * s0), half_up(img.shape[0] * s0)),
-                           interpolation=cv2.INTER_AREA)
+        small, s0 = self._small(i)
         m = np.array([[s0, 0, 0], [0, s0, 0]], np.float64)  # frame -> letterbox
         a = np.array([[1, 0, 0], [0, 1, 0]], np.float64)    # letterbox -> input
         flip = bool(self.augment and self.rng.random() < 0.5)

@@ -58,6 +58,10 @@ class KeyPointLoc(nn.Module):
         self.dec2 = nn.Sequential(conv_bn(c(64), c(64), 3, groups=c(64)), conv_bn(c(64), c(48), 1))  # 40
         self.heatmaps = nn.Conv2d(c(48), num_keypoints, 1)
         self.leg = nn.Conv2d(c(48), 1, 1)
+        # Heads start near their targets' background: heatmaps ~0, leg logit at a ~25 % prior.
+        nn.init.normal_(self.heatmaps.weight, std=0.001)
+        nn.init.zeros_(self.heatmaps.bias)
+        nn.init.constant_(self.leg.bias, -1.0)
 
     def forward(self, x):
         x = self.stage1(self.stem(x))
@@ -152,6 +156,8 @@ class ShoeDetector(nn.Module):
         self.lat = conv_bn(c(40), c(96), 1, act=False)
         self.fuse = nn.Sequential(conv_bn(c(96), c(96), 3, groups=c(96)), conv_bn(c(96), c(64), 1))
         self.head = nn.Conv2d(c(64), 5, 1)
+        with torch.no_grad():  # CenterNet's prior: centre logits start at p = 0.1
+            self.head.bias[0] = -2.19
 
     def forward(self, x):
         s2 = self.s2(self.s1(self.stem(x)))

@@ -48,6 +48,9 @@ def fit(model, data, args, loss_fn):
     data.rng = np.random.default_rng(args.seed + 7919 + step)  # fresh augmentations after a resume
     t0, seen, running, extra = time.time(), 0, [], ""
     while step < args.steps:
+        # Batches are made in this thread: a background producer was measured slower on
+        # 2 cores (it holds the GIL between PyTorch's many small ops: 66 vs ~200 img/s
+        # for the detector), and the crop caches make a batch cheap (< 50 ms).
         loss, extra = loss_fn(model, data.batch(rng.integers(0, len(data), args.batch)))
         opt.zero_grad()
         loss.backward()

@@ -1,0 +1,372 @@
+#include "core/evaluation/evaluation.h"
+
+#include <algorithm>
+#include <chrono>
+#include <filesystem>
+#include <map>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "absl/strings/str_cat.h"
+#include "core/inference/detector.h"
+#include "core/inference/keypointloc.h"
+#include "core/inference/side_classifier.h"
+#include "core/metrics/metrics.h"
+#include "core/pose/solve_pnp.h"
+
+namespace vton::core::evaluation {
+namespace {
+
+namespace fs = std::filesystem;
+constexpr double kFailedOpaDeg = 90.0;  // a shoe without a pose counts as a right angle off
+
+double Median(std::vector<double> v) {
+  if (v.empty()) return 0;
+  std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+  return v[v.size() / 2];
+}
+
+double Mean(const std::vector<double>& v) {
+  double s = 0;
+  for (double x : v) s += x;
+  return v.empty() ? 0 : s / v.size();
+}
+
+absl::StatusOr<cv::Mat> ReadImage(const dataset::Dataset& ds, const std::string& rel, int flags) {
+  cv::Mat m = cv::imread(ds.root + "/" + rel, flags);
+  if (m.empty()) return absl::NotFoundError(absl::StrCat("cannot read image file '", ds.root, "/", rel, "'"));
+  return m;
+}
+
+// The frame rectangle the KeyPointLoc crop of a box covers (clipped to the frame).
+cv::Rect CropFootprint(const geometry::Box2f& box, const inference::KeyPointLocOptions& o, cv::Size frame) {
+  cv::Matx23d crop_from_frame = inference::CropFromFrame(box, o.input_size, o.crop_scale);
+  cv::Matx23d frame_from_crop;
+  cv::invertAffineTransform(crop_from_frame, frame_from_crop);
+  std::vector<cv::Point2f> corners;
+  for (double x : {0.0, double(o.input_size)}) {
+    for (double y : {0.0, double(o.input_size)}) {
+      const cv::Vec3d p(x, y, 1.0);
+      corners.emplace_back(float(frame_from_crop.row(0).dot(p.t())), float(frame_from_crop.row(1).dot(p.t())));
+    }
+  }
+  return cv::boundingRect(corners) & cv::Rect(0, 0, frame.width, frame.height);
+}
+
+// Greedy best-IoU matching of ground truth to predictions; returns truth -> prediction.
+std::vector<int> MatchBoxes(const std::vector<geometry::Box2f>& truth, const std::vector<geometry::Box2f>& pred,
+                            float min_iou) {
+  std::vector<int> match(truth.size(), -1);
+  std::vector<bool> used(pred.size(), false);
+  for (;;) {
+    float best = min_iou;
+    int bt = -1, bp = -1;
+    for (size_t t = 0; t < truth.size(); ++t) {
+      if (match[t] >= 0) continue;
+      for (size_t p = 0; p < pred.size(); ++p) {
+        if (used[p]) continue;
+        const float iou = geometry::IoU(truth[t], pred[p]);
+        if (iou >= best) best = iou, bt = int(t), bp = int(p);
+      }
+    }
+    if (bt < 0) return match;
+    match[bt] = bp;
+    used[bp] = true;
+  }
+}
+
+double PoseOpa(const std::vector<Eigen::Vector3d>& model, const std::vector<Eigen::Vector2d>& pts,
+               const std::vector<double>& conf, const geometry::Intrinsics& k, const pose::PnpOptions& o,
+               const geometry::Rigid3d& truth, std::optional<geometry::Rigid3d>* estimate = nullptr) {
+  auto r = pose::SolvePnp(model, pts, conf, k, o);
+  if (!r.ok()) return kFailedOpaDeg;
+  if (estimate) *estimate = r->cam_from_model;
+  return metrics::OpaDeg(r->cam_from_model, truth);
+}
+
+}  // namespace
+
+absl::StatusOr<ImageMetrics> EvaluateImages(const dataset::Dataset& split, const shoe::CanonicalKeypoints& keypoints,
+                                            const EvalOptions& options) {
+  const auto& po = options.pipeline;
+  auto det = inference::ShoeDetector::Create(po.detector_model, po.detector);
+  if (!det.ok()) return det.status();
+  auto cls = inference::SideClassifier::Create(po.classifier_model, po.classifier);
+  if (!cls.ok()) return cls.status();
+  auto kpl = inference::KeyPointLoc::Create(po.keypointloc_model, po.keypointloc);
+  if (!kpl.ok()) return kpl.status();
+  const auto model_left = keypoints.PositionsFor(shoe::Side::kLeft);
+  const auto model_right = keypoints.PositionsFor(shoe::Side::kRight);
+  for (int j : options.ablation_keypoints) {
+    if (j < 6 || j > keypoints.size()) {
+      return absl::InvalidArgumentError(absl::StrCat("ablation_keypoints: ", j, " (must be 6..", keypoints.size(), ")"));
+    }
+  }
+
+  ImageMetrics m;
+  std::vector<metrics::ScoredBox> detections, truths;
+  std::vector<int> side_pred, side_true;
+  double px_err = 0, mm_err = 0;
+  int px_n = 0, mm_n = 0;
+  std::vector<double> ious, opa, opa_true;
+  std::vector<std::vector<double>> ablation(options.ablation_keypoints.size());
+  const int n = options.max_images > 0 ? std::min<int>(options.max_images, split.images.size()) : split.images.size();
+  for (int i = 0; i < n; ++i) {
+    const auto& im = split.images[i];
+    auto frame = ReadImage(split, im.file, cv::IMREAD_COLOR);
+    if (!frame.ok()) return frame.status();
+    cv::Mat truth_mask;
+    if (!im.mask.empty()) {
+      auto mk = ReadImage(split, im.mask, cv::IMREAD_GRAYSCALE);
+      if (!mk.ok()) return mk.status();
+      truth_mask = *mk;
+    }
+    ++m.images;
+    auto d = (*det)->Run({*frame});
+    if (!d.ok()) return d.status();
+    for (const auto& x : (*d)[0]) detections.push_back({i, x.box_px, x.score});
+    std::vector<geometry::Box2f> boxes;
+    for (const auto& s : im.shoes) {
+      truths.push_back({i, s.box_px, 1});
+      boxes.push_back(s.box_px);
+    }
+    if (boxes.empty()) continue;
+    auto sides = (*cls)->Run(*frame, boxes);
+    if (!sides.ok()) return sides.status();
+    auto kps = (*kpl)->Run(*frame, boxes);
+    if (!kps.ok()) return kps.status();
+    for (size_t j = 0; j < boxes.size(); ++j) {
+      const auto& s = im.shoes[j];
+      const auto& kp = (*kps)[j];
+      ++m.shoes;
+      side_pred.push_back((*sides)[j].side == shoe::Side::kRight);
+      side_true.push_back(s.side == shoe::Side::kRight);
+      const double to_crop = po.keypointloc.input_size /
+                             (po.keypointloc.crop_scale * std::max<double>({s.box_px.width, s.box_px.height, 1.0}));
+      for (size_t k = 0; k < s.keypoints_px.size() && k < kp.keypoints_px.size(); ++k) {
+        if (!s.visible[k]) continue;
+        px_err += (kp.keypoints_px[k] - s.keypoints_px[k]).norm() * to_crop;
+        ++px_n;
+      }
+      if (!truth_mask.empty()) {
+        const cv::Rect roi = CropFootprint(s.box_px, po.keypointloc, frame->size());
+        if (roi.area() > 0) {
+          auto iou = metrics::MaskIoU(kp.leg_mask(roi), truth_mask(roi));
+          if (!iou.ok()) return iou.status();
+          ious.push_back(*iou);
+        }
+      }
+      const geometry::Rigid3d truth = s.CamFromModel();
+      const auto& model_pred = (*sides)[j].side == shoe::Side::kLeft ? model_left : model_right;
+      const auto& model_true = s.side == shoe::Side::kLeft ? model_left : model_right;
+      std::optional<geometry::Rigid3d> est;
+      opa.push_back(PoseOpa(model_pred, kp.keypoints_px, kp.confidences, im.intrinsics, po.pnp, truth));
+      opa_true.push_back(PoseOpa(model_true, kp.keypoints_px, kp.confidences, im.intrinsics, po.pnp, truth, &est));
+      if (est) {
+        mm_err += metrics::MpjpeMm(model_true, *est, truth);
+        ++mm_n;
+      } else {
+        ++m.pnp_failures;
+      }
+      for (size_t a = 0; a < options.ablation_keypoints.size(); ++a) {
+        const int jn = options.ablation_keypoints[a];
+        const std::vector<Eigen::Vector3d> sub_model(model_true.begin(), model_true.begin() + jn);
+        const std::vector<Eigen::Vector2d> sub_pts(kp.keypoints_px.begin(), kp.keypoints_px.begin() + jn);
+        const std::vector<double> sub_conf(kp.confidences.begin(), kp.confidences.begin() + jn);
+        ablation[a].push_back(PoseOpa(sub_model, sub_pts, sub_conf, im.intrinsics, po.pnp, truth));
+      }
+    }
+  }
+  if (truths.empty()) return absl::InvalidArgumentError(absl::StrCat("split '", split.split, "' has no annotated shoes"));
+  auto ap = metrics::AveragePrecision(detections, truths, 0.5);
+  if (!ap.ok()) return ap.status();
+  m.ap50 = *ap;
+  auto acc = metrics::Accuracy(side_pred, side_true);
+  if (!acc.ok()) return acc.status();
+  m.side_acc = *acc;
+  m.mpjpe_px_160 = px_n ? px_err / px_n : 0;
+  m.mpjpe_mm = mm_n ? mm_err / mm_n : 0;
+  m.leg_miou = Mean(ious);
+  m.opa_mean_deg = Mean(opa);
+  m.opa_median_deg = Median(opa);
+  m.opa_true_side_mean_deg = Mean(opa_true);
+  for (size_t a = 0; a < ablation.size(); ++a) {
+    m.ablation.push_back({options.ablation_keypoints[a], Mean(ablation[a]), Median(ablation[a])});
+  }
+  return m;
+}
+
+absl::StatusOr<ClipMetrics> EvaluateClips(const std::vector<dataset::Dataset>& clips,
+                                          const shoe::CanonicalKeypoints& keypoints, const EvalOptions& options,
+                                          StageTiming* stage_timing) {
+  ClipMetrics out;
+  out.clips = static_cast<int>(clips.size());
+  struct Config {
+    const char* name;
+    bool smoothing, skip;
+  };
+  const Config configs[] = {{"no temporal modules, detector every frame", false, false},
+                            {"temporal modules, detector every frame", true, false},
+                            {"temporal modules, tracking skips detection", true, true}};
+  // Frames are decoded once.
+  std::vector<std::vector<cv::Mat>> frames(clips.size());
+  for (size_t c = 0; c < clips.size(); ++c) {
+    if (!(clips[c].fps > 0)) return absl::InvalidArgumentError(absl::StrCat("clip '", clips[c].root, "': fps = ", clips[c].fps));
+    for (const auto& im : clips[c].images) {
+      auto f = ReadImage(clips[c], im.file, cv::IMREAD_COLOR);
+      if (!f.ok()) return f.status();
+      frames[c].push_back(*f);
+    }
+  }
+  for (const Config& cfg : configs) {
+    pipeline::FramePipelineOptions po = options.pipeline;
+    po.tracker.smoothing = cfg.smoothing;
+    po.track_skips_detection = cfg.skip;
+    auto p = pipeline::FramePipeline::Create(po, keypoints);
+    if (!p.ok()) return p.status();
+    ClipRow row;
+    row.name = cfg.name;
+    row.smoothing = cfg.smoothing;
+    row.track_skips_detection = cfg.skip;
+    std::vector<double> opa, frame_ms, det_ms, cls_ms, kp_ms, pose_ms;
+    double accel_sum = 0, accel_truth_sum = 0, accel_weight = 0;
+    int truth_shoes = 0, matched = 0, detector_runs = 0;
+    for (size_t c = 0; c < clips.size(); ++c) {
+      const auto& clip = clips[c];
+      pipeline::SessionState session = (*p)->NewSession();
+      // Per ground-truth track: (frame, predicted keypoints, true keypoints).
+      struct Sample {
+        int frame;
+        std::vector<Eigen::Vector2d> pred, truth;
+      };
+      std::map<int, std::vector<Sample>> tracks;
+      for (size_t f = 0; f < clip.images.size(); ++f) {
+        const auto& im = clip.images[f];
+        auto r = (*p)->Process(frames[c][f], im.intrinsics, f / clip.fps, &session);
+        if (!r.ok()) return r.status();
+        ++row.frames;
+        detector_runs += r->detector_ran;
+        const auto& t = r->times;
+        frame_ms.push_back((t.detect_us + t.classify_us + t.keypoints_us + t.pose_us) / 1e3);
+        if (r->detector_ran) det_ms.push_back(t.detect_us / 1e3);
+        if (!r->shoes.empty()) {
+          cls_ms.push_back(t.classify_us / 1e3);
+          kp_ms.push_back(t.keypoints_us / 1e3);
+          pose_ms.push_back(t.pose_us / 1e3);
+        }
+        std::vector<geometry::Box2f> truth_boxes, pred_boxes;
+        for (const auto& s : im.shoes) truth_boxes.push_back(s.box_px);
+        for (const auto& s : r->shoes) pred_boxes.push_back(s.box_px);
+        const std::vector<int> match = MatchBoxes(truth_boxes, pred_boxes, 0.3f);
+        for (size_t j = 0; j < im.shoes.size(); ++j) {
+          ++truth_shoes;
+          if (match[j] < 0) continue;
+          ++matched;
+          const auto& pred = r->shoes[match[j]];
+          opa.push_back(pred.cam_from_model ? metrics::OpaDeg(*pred.cam_from_model, im.shoes[j].CamFromModel())
+                                            : kFailedOpaDeg);
+          tracks[im.shoes[j].track].push_back({int(f), pred.keypoints_px, im.shoes[j].keypoints_px});
+        }
+      }
+      // Accel over each run of consecutive matched frames (3 or more).
+      for (const auto& [id, samples] : tracks) {
+        size_t start = 0;
+        for (size_t i = 1; i <= samples.size(); ++i) {
+          if (i < samples.size() && samples[i].frame == samples[i - 1].frame + 1) continue;
+          if (i - start >= 3) {
+            std::vector<std::vector<Eigen::Vector2d>> pred, truth;
+            for (size_t k = start; k < i; ++k) pred.push_back(samples[k].pred), truth.push_back(samples[k].truth);
+            auto a = metrics::Accel(pred, clip.fps);
+            auto at = metrics::Accel(truth, clip.fps);
+            if (!a.ok()) return a.status();
+            if (!at.ok()) return at.status();
+            const double w = double(i - start - 2);
+            accel_sum += *a * w, accel_truth_sum += *at * w, accel_weight += w;
+          }
+          start = i;
+        }
+      }
+    }
+    row.recall = truth_shoes ? double(matched) / truth_shoes : 0;
+    row.accel_px_s2 = accel_weight > 0 ? accel_sum / accel_weight : 0;
+    row.accel_truth_px_s2 = accel_weight > 0 ? accel_truth_sum / accel_weight : 0;
+    row.opa_mean_deg = Mean(opa);
+    row.opa_median_deg = Median(opa);
+    row.detector_fraction = row.frames ? double(detector_runs) / row.frames : 0;
+    row.ms_per_frame = Median(frame_ms);
+    if (stage_timing && cfg.skip && cfg.smoothing) {
+      *stage_timing = {Median(det_ms), Median(cls_ms), Median(kp_ms), Median(pose_ms)};
+    }
+    out.rows.push_back(row);
+  }
+  return out;
+}
+
+absl::StatusOr<std::vector<NetworkTiming>> TimeNetworks(const dataset::Dataset& split, const EvalOptions& options,
+                                                        const std::vector<int>& batches) {
+  const auto& po = options.pipeline;
+  const dataset::ImageAnnotation* im = nullptr;
+  for (const auto& x : split.images) {
+    if (!x.shoes.empty()) {
+      im = &x;
+      break;
+    }
+  }
+  if (!im) return absl::InvalidArgumentError(absl::StrCat("split '", split.split, "' has no annotated shoes"));
+  auto frame = ReadImage(split, im->file, cv::IMREAD_COLOR);
+  if (!frame.ok()) return frame.status();
+  auto det = inference::ShoeDetector::Create(po.detector_model, po.detector);
+  if (!det.ok()) return det.status();
+  auto cls = inference::SideClassifier::Create(po.classifier_model, po.classifier);
+  if (!cls.ok()) return cls.status();
+  auto kpl = inference::KeyPointLoc::Create(po.keypointloc_model, po.keypointloc);
+  if (!kpl.ok()) return kpl.status();
+  const int repeats = std::max(3, options.timing_repeats);
+  std::vector<NetworkTiming> out;
+  auto time_it = [&](const std::string& name, int batch, const std::function<absl::Status()>& run) -> absl::Status {
+    if (absl::Status s = run(); !s.ok()) return s;  // warm-up
+    std::vector<double> ms;
+    for (int r = 0; r < repeats; ++r) {
+      const auto t0 = std::chrono::steady_clock::now();
+      if (absl::Status s = run(); !s.ok()) return s;
+      ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+    }
+    const double med = Median(ms);
+    out.push_back({name, batch, med, med / batch});
+    return absl::OkStatus();
+  };
+  for (int b : batches) {
+    const std::vector<cv::Mat> frames(b, *frame);
+    std::vector<geometry::Box2f> boxes;
+    for (int i = 0; i < b; ++i) boxes.push_back(im->shoes[i % im->shoes.size()].box_px);
+    absl::Status s = time_it("detector", b, [&] { return (*det)->Run(frames).status(); });
+    if (s.ok()) s = time_it("classifier", b, [&] { return (*cls)->Run(*frame, boxes).status(); });
+    if (s.ok()) s = time_it("keypointloc", b, [&] { return (*kpl)->Run(*frame, boxes).status(); });
+    if (!s.ok()) return s;
+  }
+  std::stable_sort(out.begin(), out.end(), [](const NetworkTiming& a, const NetworkTiming& b) {
+    return a.network < b.network;
+  });
+  return out;
+}
+
+absl::StatusOr<std::vector<dataset::Dataset>> LoadClips(const std::string& split_index_path) {
+  const fs::path dir = fs::path(split_index_path).parent_path() / "clips";
+  std::vector<std::string> paths;
+  std::error_code ec;
+  if (fs::is_directory(dir, ec)) {
+    for (const auto& e : fs::directory_iterator(dir)) {
+      if (fs::exists(e.path() / "index.json")) paths.push_back((e.path() / "index.json").string());
+    }
+  }
+  std::sort(paths.begin(), paths.end());
+  std::vector<dataset::Dataset> clips;
+  for (const auto& p : paths) {
+    auto ds = dataset::LoadDataset(p);
+    if (!ds.ok()) return ds.status();
+    clips.push_back(std::move(*ds));
+  }
+  return clips;
+}
+
+}  // namespace vton::core::evaluation

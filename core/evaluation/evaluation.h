@@ -1,0 +1,88 @@
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "absl/status/statusor.h"
+#include "core/dataset/dataset.h"
+#include "core/pipeline/frame_pipeline.h"
+#include "core/shoe/canonical_keypoints.h"
+
+namespace vton::core::evaluation {
+
+// The paper's accuracy tables (Tables 3, 4, 5/8) on a held-out split in the DESIGN.md
+// dataset format, with the shipped (or any) ONNX models. vton-eval prints them; tests
+// hold them to regression thresholds.
+
+struct EvalOptions {
+  pipeline::FramePipelineOptions pipeline;  // model paths and every stage's options
+  int max_images = 0;                       // 0 = every image of the split
+  std::vector<int> ablation_keypoints = {8, 20, 40};  // Table 3: PnP on the first J
+  int timing_repeats = 20;                  // per-network timing runs
+};
+
+// Per-image metrics. Detection runs on whole frames; the per-shoe stages run on the
+// ground-truth boxes so that each network is measured on its own (as in the paper).
+struct ImageMetrics {
+  int images = 0, shoes = 0;
+  double ap50 = 0;              // detector, IoU 0.5, all-point interpolation
+  double side_acc = 0;          // classifier on ground-truth boxes
+  double mpjpe_px_160 = 0;      // visible keypoints, pixels of the 160 x 160 crop
+  double mpjpe_mm = 0;          // the 40 model keypoints placed by estimated vs true pose
+  double leg_miou = 0;          // leg mask IoU inside each crop, averaged over shoes
+  double opa_mean_deg = 0, opa_median_deg = 0;  // PnP with the classifier's side
+  double opa_true_side_mean_deg = 0;            // PnP with the true side
+  int pnp_failures = 0;         // shoes where PnP gave no pose (OPA counts them as 90 deg)
+  struct Ablation {
+    int keypoints = 0;
+    double opa_mean_deg = 0, opa_median_deg = 0;
+  };
+  std::vector<Ablation> ablation;  // Table 3 (true side, the first J keypoints)
+};
+
+// Temporal metrics on clips (Table 4 style), one row per pipeline configuration.
+struct ClipRow {
+  std::string name;
+  bool smoothing = true, track_skips_detection = true;
+  int frames = 0;
+  double recall = 0;            // ground-truth shoes matched by a predicted one (IoU >= 0.3)
+  double accel_px_s2 = 0;       // predicted keypoints, over matched runs of frames
+  double accel_truth_px_s2 = 0; // the ground truth's own, over the same frames
+  double opa_mean_deg = 0, opa_median_deg = 0;
+  double detector_fraction = 0; // frames on which the detector ran
+  double ms_per_frame = 0;      // median of the pipeline's stage times summed
+};
+
+struct ClipMetrics {
+  int clips = 0;
+  std::vector<ClipRow> rows;
+};
+
+// Median per-image milliseconds of each network, one image per call and batched.
+struct NetworkTiming {
+  std::string network;
+  int batch = 1;
+  double ms_per_call = 0, ms_per_image = 0;
+};
+
+struct StageTiming {  // medians over the clip frames of the default configuration
+  double detect_ms = 0, classify_ms = 0, keypoints_ms = 0, pose_ms = 0;
+};
+
+absl::StatusOr<ImageMetrics> EvaluateImages(const dataset::Dataset& split, const shoe::CanonicalKeypoints& keypoints,
+                                            const EvalOptions& options);
+
+// clips: one dataset per clip (fps > 0, consecutive frames with track ids).
+absl::StatusOr<ClipMetrics> EvaluateClips(const std::vector<dataset::Dataset>& clips,
+                                          const shoe::CanonicalKeypoints& keypoints, const EvalOptions& options,
+                                          StageTiming* stage_timing = nullptr);
+
+// Times each network on real crops of the split's first image (one thread, as set by
+// the options' model threads).
+absl::StatusOr<std::vector<NetworkTiming>> TimeNetworks(const dataset::Dataset& split, const EvalOptions& options,
+                                                        const std::vector<int>& batches = {1, 2, 8});
+
+// Loads DIR/clips/clip_*/index.json next to a split's index (sorted); none is not an error.
+absl::StatusOr<std::vector<dataset::Dataset>> LoadClips(const std::string& split_index_path);
+
+}  // namespace vton::core::evaluation

@@ -1,0 +1,203 @@
+// vton-eval: the paper's accuracy tables on a held-out split (DESIGN.md dataset format)
+// with the shipped ONNX models (or others): detection AP50, side Acc, KeyPointLoc MPJPE
+// and leg mIoU, OPA (Tables 5/8), the keypoint-count ablation (Table 3), Accel on clips
+// with and without the temporal modules (Table 4) and per-network inference time.
+//
+//   vton-eval --data DIR/index.json [--models DIR] [--detector F] [--classifier F]
+//             [--keypointloc F] [--max-images N] [--no-clips] [--no-timing] [--json FILE]
+//   Clips are read from DIR/clips/clip_*/index.json (vton-synth --clips).
+#include <chrono>
+#include <cstdio>
+#include <fstream>
+#include <string>
+
+#include "absl/strings/str_format.h"
+#include "core/evaluation/evaluation.h"
+
+using namespace vton::core;
+
+namespace {
+
+struct Args {
+  std::string data, models = VTON_SOURCE_DIR "/assets/models", detector, classifier, keypointloc, json;
+  std::string keypoints = VTON_SOURCE_DIR "/assets/keypoints/canonical_shoe_40.json";
+  int max_images = 0;
+  bool clips = true, timing = true;
+};
+
+bool Parse(int argc, char** argv, Args* a) {
+  for (int i = 1; i < argc; ++i) {
+    const std::string k = argv[i];
+    if (k == "--no-clips") {
+      a->clips = false;
+      continue;
+    }
+    if (k == "--no-timing") {
+      a->timing = false;
+      continue;
+    }
+    if (i + 1 >= argc) return false;
+    const std::string v = argv[++i];
+    if (k == "--data") a->data = v;
+    else if (k == "--models") a->models = v;
+    else if (k == "--detector") a->detector = v;
+    else if (k == "--classifier") a->classifier = v;
+    else if (k == "--keypointloc") a->keypointloc = v;
+    else if (k == "--keypoints") a->keypoints = v;
+    else if (k == "--max-images") a->max_images = std::atoi(v.c_str());
+    else if (k == "--json") a->json = v;
+    else return false;
+  }
+  if (a->detector.empty()) a->detector = a->models + "/detector.onnx";
+  if (a->classifier.empty()) a->classifier = a->models + "/classifier.onnx";
+  if (a->keypointloc.empty()) a->keypointloc = a->models + "/keypointloc.onnx";
+  return !a->data.empty() && a->max_images >= 0;
+}
+
+double Seconds(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  Args args;
+  if (!Parse(argc, argv, &args)) {
+    absl::FPrintF(stderr,
+                  "usage: %s --data DIR/index.json [--models DIR] [--detector F] [--classifier F] [--keypointloc F]\n"
+                  "          [--max-images N] [--no-clips] [--no-timing] [--json FILE]\n",
+                  argv[0]);
+    return 2;
+  }
+  auto split = dataset::LoadDataset(args.data);
+  if (!split.ok()) {
+    absl::FPrintF(stderr, "vton-eval: %s\n", split.status().ToString());
+    return 1;
+  }
+  auto keypoints = shoe::LoadCanonicalKeypoints(args.keypoints);
+  if (!keypoints.ok()) {
+    absl::FPrintF(stderr, "vton-eval: %s\n", keypoints.status().ToString());
+    return 1;
+  }
+  evaluation::EvalOptions o;
+  o.max_images = args.max_images;
+  o.pipeline.detector_model.path = args.detector;
+  o.pipeline.classifier_model.path = args.classifier;
+  o.pipeline.keypointloc_model.path = args.keypointloc;
+  absl::FPrintF(stderr, "vton-eval: split '%s' (%zu images) with\n  %s\n  %s\n  %s\n", split->split,
+                split->images.size(), args.detector, args.classifier, args.keypointloc);
+
+  auto t0 = std::chrono::steady_clock::now();
+  absl::FPrintF(stderr, "images: detector on frames, classifier + KeyPointLoc + PnP on true boxes ...\n");
+  auto im = evaluation::EvaluateImages(*split, *keypoints, o);
+  if (!im.ok()) {
+    absl::FPrintF(stderr, "vton-eval: %s\n", im.status().ToString());
+    return 1;
+  }
+  absl::FPrintF(stderr, "images: %d images, %d shoes in %.1f s\n", im->images, im->shoes, Seconds(t0));
+
+  evaluation::ClipMetrics clips;
+  evaluation::StageTiming stages;
+  if (args.clips) {
+    auto loaded = evaluation::LoadClips(args.data);
+    if (!loaded.ok()) {
+      absl::FPrintF(stderr, "vton-eval: %s\n", loaded.status().ToString());
+      return 1;
+    }
+    if (!loaded->empty()) {
+      t0 = std::chrono::steady_clock::now();
+      absl::FPrintF(stderr, "clips: %zu clips, the full pipeline in 3 configurations ...\n", loaded->size());
+      auto c = evaluation::EvaluateClips(*loaded, *keypoints, o, &stages);
+      if (!c.ok()) {
+        absl::FPrintF(stderr, "vton-eval: %s\n", c.status().ToString());
+        return 1;
+      }
+      clips = *c;
+      absl::FPrintF(stderr, "clips: done in %.1f s\n", Seconds(t0));
+    }
+  }
+  std::vector<evaluation::NetworkTiming> timing;
+  if (args.timing) {
+    absl::FPrintF(stderr, "timing: each network, one thread, batches 1, 2, 8 ...\n");
+    auto t = evaluation::TimeNetworks(*split, o);
+    if (!t.ok()) {
+      absl::FPrintF(stderr, "vton-eval: %s\n", t.status().ToString());
+      return 1;
+    }
+    timing = *t;
+  }
+
+  // The report.
+  absl::PrintF("\nvton-eval on '%s': %d images, %d shoes\n\n", split->split, im->images, im->shoes);
+  absl::PrintF("| metric (Tables 5/8) | value | target |\n|---|---|---|\n");
+  absl::PrintF("| detection AP50 | %.4f | >= 0.94 |\n", im->ap50);
+  absl::PrintF("| side Acc (true boxes) | %.4f | >= 0.99 |\n", im->side_acc);
+  absl::PrintF("| KeyPointLoc MPJPE, px in the 160 crop (visible) | %.2f | reported |\n", im->mpjpe_px_160);
+  absl::PrintF("| MPJPE, mm in camera space (recovered pose) | %.1f | reported |\n", im->mpjpe_mm);
+  absl::PrintF("| leg mIoU (in the crop) | %.4f | >= 0.835 |\n", im->leg_miou);
+  absl::PrintF("| OPA mean / median, deg (classifier's side) | %.2f / %.2f | mean <= 15 |\n", im->opa_mean_deg,
+               im->opa_median_deg);
+  absl::PrintF("| OPA mean, deg (true side) | %.2f | |\n", im->opa_true_side_mean_deg);
+  absl::PrintF("| PnP failures (counted as 90 deg) | %d of %d | |\n", im->pnp_failures, im->shoes);
+  absl::PrintF("\n| Table 3: keypoints used by PnP | OPA mean | OPA median |\n|---|---|---|\n");
+  for (const auto& a : im->ablation) absl::PrintF("| %d | %.2f | %.2f |\n", a.keypoints, a.opa_mean_deg, a.opa_median_deg);
+  if (!clips.rows.empty()) {
+    absl::PrintF("\nTable 4 on %d clips (Accel in px/s^2; ground truth's own Accel over the same frames):\n\n",
+                 clips.clips);
+    absl::PrintF("| configuration | frames | recall | Accel | truth Accel | OPA mean / median | detector runs | ms/frame |\n");
+    absl::PrintF("|---|---|---|---|---|---|---|---|\n");
+    for (const auto& r : clips.rows) {
+      absl::PrintF("| %s | %d | %.3f | %.0f | %.0f | %.2f / %.2f | %.0f %% | %.2f |\n", r.name, r.frames, r.recall,
+                   r.accel_px_s2, r.accel_truth_px_s2, r.opa_mean_deg, r.opa_median_deg, 100 * r.detector_fraction,
+                   r.ms_per_frame);
+    }
+    absl::PrintF("\nPipeline stage medians (tracking skips detection): detect %.2f ms (when run), classify %.2f ms, "
+                 "KeyPointLoc %.2f ms, PnP + filters %.2f ms per frame\n",
+                 stages.detect_ms, stages.classify_ms, stages.keypoints_ms, stages.pose_ms);
+  }
+  if (!timing.empty()) {
+    absl::PrintF("\n| network (OpenCV DNN, 1 thread) | batch | ms per call | ms per image | target per image |\n");
+    absl::PrintF("|---|---|---|---|---|\n");
+    for (const auto& t : timing) {
+      const char* target = t.network == "detector" ? "<= 3" : t.network == "classifier" ? "<= 0.5" : "<= 5";
+      absl::PrintF("| %s | %d | %.3f | %.3f | %s |\n", t.network, t.batch, t.ms_per_call, t.ms_per_image, target);
+    }
+  }
+  if (!args.json.empty()) {
+    std::ofstream f(args.json);
+    f << absl::StrFormat(
+        "{\n  \"split\": \"%s\", \"images\": %d, \"shoes\": %d,\n  \"ap50\": %.5f, \"side_acc\": %.5f, "
+        "\"mpjpe_px_160\": %.4f, \"mpjpe_mm\": %.3f, \"leg_miou\": %.5f,\n  \"opa_mean_deg\": %.4f, "
+        "\"opa_median_deg\": %.4f, \"opa_true_side_mean_deg\": %.4f, \"pnp_failures\": %d,\n  \"ablation\": [",
+        split->split, im->images, im->shoes, im->ap50, im->side_acc, im->mpjpe_px_160, im->mpjpe_mm, im->leg_miou,
+        im->opa_mean_deg, im->opa_median_deg, im->opa_true_side_mean_deg, im->pnp_failures);
+    for (size_t i = 0; i < im->ablation.size(); ++i) {
+      f << absl::StrFormat("%s{\"keypoints\": %d, \"opa_mean_deg\": %.4f, \"opa_median_deg\": %.4f}", i ? ", " : "",
+                           im->ablation[i].keypoints, im->ablation[i].opa_mean_deg, im->ablation[i].opa_median_deg);
+    }
+    f << "],\n  \"clips\": [";
+    for (size_t i = 0; i < clips.rows.size(); ++i) {
+      const auto& r = clips.rows[i];
+      f << absl::StrFormat(
+          "%s\n    {\"name\": \"%s\", \"smoothing\": %s, \"track_skips_detection\": %s, \"frames\": %d, "
+          "\"recall\": %.5f, \"accel_px_s2\": %.2f, \"accel_truth_px_s2\": %.2f, \"opa_mean_deg\": %.4f, "
+          "\"opa_median_deg\": %.4f, \"detector_fraction\": %.4f, \"ms_per_frame\": %.4f}",
+          i ? "," : "", r.name, r.smoothing ? "true" : "false", r.track_skips_detection ? "true" : "false", r.frames,
+          r.recall, r.accel_px_s2, r.accel_truth_px_s2, r.opa_mean_deg, r.opa_median_deg, r.detector_fraction,
+          r.ms_per_frame);
+    }
+    f << "],\n  \"timing\": [";
+    for (size_t i = 0; i < timing.size(); ++i) {
+      f << absl::StrFormat("%s{\"network\": \"%s\", \"batch\": %d, \"ms_per_call\": %.4f, \"ms_per_image\": %.4f}",
+                           i ? ", " : "", timing[i].network, timing[i].batch, timing[i].ms_per_call,
+                           timing[i].ms_per_image);
+    }
+    f << "]\n}\n";
+    if (!f) {
+      absl::FPrintF(stderr, "vton-eval: cannot write '%s'\n", args.json);
+      return 1;
+    }
+    absl::FPrintF(stderr, "vton-eval: wrote %s\n", args.json);
+  }
+  return 0;
+}

@@ -1,0 +1,340 @@
+// vton-infer: runs the frame pipeline (detector, side classifier, KeyPointLoc, PnP,
+// temporal filters) on a folder of photos or a video and writes one JSON file; with
+// --overlays, one PNG per frame showing the box, side, keypoints and the virtual shoe
+// rendered over the real one (server-side try-on compositor, EGL).
+//
+//   vton-infer --images DIR | --video FILE --out results.json [--overlays OUTDIR]
+//              [--models DIR] [--hfov DEG | --intrinsics fx,fy,cx,cy]
+//              [--sequence] [--asset ID] [--variant NAME] [--no-track] [--threshold S]
+//
+// Photos in a folder are unrelated by default (each starts a fresh session); --sequence
+// treats them as consecutive frames at 30 fps. Without --intrinsics the camera is
+// assumed to have a horizontal field of view of --hfov degrees (default 60, a phone's
+// main camera), principal point at the centre.
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+#include <opencv2/videoio.hpp>
+#include <string>
+#include <vector>
+
+#include "absl/strings/str_format.h"
+#include "absl/strings/str_split.h"
+#include "core/pipeline/frame_pipeline.h"
+#include "render/catalog.h"
+#include "render/compositor.h"
+#include "render/egl_context.h"
+
+namespace fs = std::filesystem;
+using namespace vton;
+using core::geometry::Intrinsics;
+
+namespace {
+
+struct Args {
+  std::string images, video, out, overlays, models = VTON_SOURCE_DIR "/assets/models";
+  std::string catalog = VTON_SOURCE_DIR "/assets/shoes/catalog.json";
+  std::string keypoints = VTON_SOURCE_DIR "/assets/keypoints/canonical_shoe_40.json";
+  std::string asset = "materials_variants_shoe", variant;
+  std::vector<double> intrinsics;  // fx, fy, cx, cy
+  double hfov = 60, threshold = -1;
+  bool sequence = false, track = true;
+};
+
+bool Parse(int argc, char** argv, Args* a, std::string* error) {
+  for (int i = 1; i < argc; ++i) {
+    const std::string k = argv[i];
+    if (k == "--sequence") {
+      a->sequence = true;
+      continue;
+    }
+    if (k == "--no-track") {
+      a->track = false;
+      continue;
+    }
+    if (i + 1 >= argc) {
+      *error = k + " needs a value";
+      return false;
+    }
+    const std::string v = argv[++i];
+    if (k == "--images") a->images = v;
+    else if (k == "--video") a->video = v;
+    else if (k == "--out") a->out = v;
+    else if (k == "--overlays") a->overlays = v;
+    else if (k == "--models") a->models = v;
+    else if (k == "--catalog") a->catalog = v;
+    else if (k == "--asset") a->asset = v;
+    else if (k == "--variant") a->variant = v;
+    else if (k == "--hfov") a->hfov = std::atof(v.c_str());
+    else if (k == "--threshold") a->threshold = std::atof(v.c_str());
+    else if (k == "--intrinsics") {
+      for (absl::string_view s : absl::StrSplit(v, ',')) a->intrinsics.push_back(std::atof(std::string(s).c_str()));
+      if (a->intrinsics.size() != 4) {
+        *error = "--intrinsics = '" + v + "' (expected fx,fy,cx,cy)";
+        return false;
+      }
+    } else {
+      *error = "unknown flag " + k;
+      return false;
+    }
+  }
+  if (a->images.empty() == a->video.empty()) {
+    *error = "give exactly one of --images DIR and --video FILE";
+    return false;
+  }
+  if (a->out.empty()) {
+    *error = "--out results.json is required";
+    return false;
+  }
+  return true;
+}
+
+// Frames from a folder (sorted by name) or a video, one at a time.
+class FrameSource {
+ public:
+  static absl::StatusOr<FrameSource> Open(const Args& a) {
+    FrameSource s;
+    if (!a.video.empty()) {
+      s.video_.open(a.video);
+      if (!s.video_.isOpened()) return absl::NotFoundError("--video = '" + a.video + "': cannot open it as a video");
+      s.fps_ = s.video_.get(cv::CAP_PROP_FPS);
+      if (!(s.fps_ > 0 && s.fps_ < 1000)) s.fps_ = 30;
+      s.total_ = static_cast<int>(s.video_.get(cv::CAP_PROP_FRAME_COUNT));
+      return s;
+    }
+    std::error_code ec;
+    if (!fs::is_directory(a.images, ec)) return absl::NotFoundError("--images = '" + a.images + "' is not a folder");
+    for (const auto& e : fs::directory_iterator(a.images)) {
+      std::string ext = e.path().extension().string();
+      std::transform(ext.begin(), ext.end(), ext.begin(), ::tolower);
+      if (ext == ".jpg" || ext == ".jpeg" || ext == ".png" || ext == ".bmp" || ext == ".webp") {
+        s.files_.push_back(e.path().string());
+      }
+    }
+    std::sort(s.files_.begin(), s.files_.end());
+    if (s.files_.empty()) return absl::NotFoundError("--images = '" + a.images + "' holds no .jpg/.png/.bmp/.webp files");
+    s.total_ = static_cast<int>(s.files_.size());
+    return s;
+  }
+  // False at the end. name: the file name, or "frame_NNNNNN".
+  bool Next(cv::Mat* frame, std::string* name, std::string* error) {
+    error->clear();
+    if (!files_.empty()) {
+      if (next_ >= files_.size()) return false;
+      const std::string& f = files_[next_++];
+      *name = fs::path(f).filename().string();
+      *frame = cv::imread(f, cv::IMREAD_COLOR);
+      if (frame->empty()) *error = "cannot decode '" + f + "' as an image";
+      return true;
+    }
+    if (!video_.read(*frame)) return false;
+    *name = absl::StrFormat("frame_%06d", next_++);
+    return true;
+  }
+  double fps() const { return fps_; }
+  int total() const { return total_; }
+  bool is_video() const { return files_.empty(); }
+
+ private:
+  std::vector<std::string> files_;
+  size_t next_ = 0;
+  cv::VideoCapture video_;
+  double fps_ = 30;
+  int total_ = 0;
+};
+
+void DrawAnnotations(cv::Mat* img, const core::pipeline::FrameResult& r) {
+  for (const auto& s : r.shoes) {
+    const bool left = s.side.side == core::shoe::Side::kLeft;
+    const cv::Scalar colour = left ? cv::Scalar(80, 220, 80) : cv::Scalar(0, 160, 255);
+    const cv::Rect2f box(s.box_px.x, s.box_px.y, s.box_px.width, s.box_px.height);
+    cv::rectangle(*img, box, colour, 2, cv::LINE_AA);
+    for (size_t k = 0; k < s.keypoints_px.size(); ++k) {
+      const double c = s.keypoint_confidences[k];
+      const cv::Point2f p(float(s.keypoints_px[k].x()), float(s.keypoints_px[k].y()));
+      if (c >= 0.3) cv::circle(*img, p, 3, colour, -1, cv::LINE_AA);
+      else cv::circle(*img, p, 3, colour * 0.5, 1, cv::LINE_AA);
+    }
+    const std::string label =
+        absl::StrFormat("#%u %s %.2f%s", s.track_id, left ? "L" : "R", s.side_confidence_raw, s.cam_from_model ? "" : " no pose");
+    cv::putText(*img, label, cv::Point(int(box.x), std::max(12, int(box.y) - 5)), cv::FONT_HERSHEY_SIMPLEX, 0.5,
+                cv::Scalar(0, 0, 0), 3, cv::LINE_AA);
+    cv::putText(*img, label, cv::Point(int(box.x), std::max(12, int(box.y) - 5)), cv::FONT_HERSHEY_SIMPLEX, 0.5, colour,
+                1, cv::LINE_AA);
+  }
+}
+
+std::string Num(double v) { return std::isfinite(v) ? absl::StrFormat("%.6g", v) : "null"; }
+
+std::string ShoeJson(const core::pipeline::PipelineShoe& s) {
+  std::string j = absl::StrFormat(
+      "{\"track\": %u, \"box\": [%s, %s, %s, %s], \"score\": %s, \"side\": \"%s\", \"side_settled\": %s, "
+      "\"side_agreement\": %s, \"side_confidence\": %s, \"reprojection_error_px\": %s, \"keypoints\": [",
+      s.track_id, Num(s.box_px.x), Num(s.box_px.y), Num(s.box_px.width), Num(s.box_px.height), Num(s.score),
+      s.side.side == core::shoe::Side::kLeft ? "left" : "right", s.side.settled ? "true" : "false",
+      Num(s.side.agreement), Num(s.side_confidence_raw), Num(s.reprojection_error_px));
+  for (size_t k = 0; k < s.keypoints_px.size(); ++k) {
+    j += absl::StrFormat("%s[%.2f, %.2f, %.3f]", k ? ", " : "", s.keypoints_px[k].x(), s.keypoints_px[k].y(),
+                         s.keypoint_confidences[k]);
+  }
+  j += "], \"cam_from_model\": ";
+  if (s.cam_from_model) {
+    const auto& q = s.cam_from_model->rotation;
+    const auto& t = s.cam_from_model->translation;
+    j += absl::StrFormat("{\"rotation_wxyz\": [%.6f, %.6f, %.6f, %.6f], \"translation_m\": [%.5f, %.5f, %.5f]}", q.w(),
+                         q.x(), q.y(), q.z(), t.x(), t.y(), t.z());
+  } else {
+    j += "null";
+  }
+  return j + "}";
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  Args args;
+  std::string error;
+  if (!Parse(argc, argv, &args, &error)) {
+    absl::FPrintF(stderr,
+                  "vton-infer: %s\nusage: %s --images DIR | --video FILE --out results.json [--overlays OUTDIR]\n"
+                  "          [--models DIR] [--hfov DEG | --intrinsics fx,fy,cx,cy] [--sequence] [--asset ID]\n"
+                  "          [--variant NAME] [--no-track] [--threshold S]\n",
+                  error, argv[0]);
+    return 2;
+  }
+  auto source = FrameSource::Open(args);
+  if (!source.ok()) {
+    absl::FPrintF(stderr, "vton-infer: %s\n", source.status().message());
+    return 1;
+  }
+  auto keypoints = core::shoe::LoadCanonicalKeypoints(args.keypoints);
+  if (!keypoints.ok()) {
+    absl::FPrintF(stderr, "vton-infer: %s\n", keypoints.status().ToString());
+    return 1;
+  }
+  core::pipeline::FramePipelineOptions po;
+  po.detector_model.path = args.models + "/detector.onnx";
+  po.classifier_model.path = args.models + "/classifier.onnx";
+  po.keypointloc_model.path = args.models + "/keypointloc.onnx";
+  po.track_skips_detection = args.track;
+  if (args.threshold >= 0) po.detector.score_threshold = static_cast<float>(args.threshold);
+  auto pipeline = core::pipeline::FramePipeline::Create(po, *keypoints);
+  if (!pipeline.ok()) {
+    absl::FPrintF(stderr, "vton-infer: %s\n", pipeline.status().ToString());
+    return 1;
+  }
+  std::unique_ptr<render::EglContext> egl;
+  std::unique_ptr<render::TryOnCompositor> compositor;
+  if (!args.overlays.empty()) {
+    fs::create_directories(args.overlays);
+    auto ctx = render::EglContext::Create();
+    auto catalog = ctx.ok() ? render::LoadShoeCatalog(args.catalog) : ctx.status();
+    if (!catalog.ok()) {
+      absl::FPrintF(stderr, "vton-infer: --overlays: %s\n", catalog.status().ToString());
+      return 1;
+    }
+    auto comp = render::TryOnCompositor::Create(*catalog);
+    if (!comp.ok()) {
+      absl::FPrintF(stderr, "vton-infer: --overlays: %s\n", comp.status().ToString());
+      return 1;
+    }
+    egl = std::move(*ctx);
+    compositor = std::move(*comp);
+  }
+
+  const bool one_session = source->is_video() || args.sequence;
+  core::pipeline::SessionState session = (*pipeline)->NewSession();
+  std::ofstream out(args.out);
+  if (!out) {
+    absl::FPrintF(stderr, "vton-infer: --out = '%s': cannot write it\n", args.out);
+    return 1;
+  }
+  out << absl::StrFormat("{\"format\": \"vton-infer/1\", \"source\": \"%s\", \"fps\": %s, \"frames\": [",
+                         source->is_video() ? args.video : args.images, one_session ? Num(source->fps()) : "null");
+  const auto t_start = std::chrono::steady_clock::now();
+  auto last_print = t_start;
+  int frames = 0, shoes = 0, posed = 0, failed = 0;
+  cv::Mat frame;
+  std::string name;
+  for (int index = 0; source->Next(&frame, &name, &error); ++index) {
+    std::string frame_json = absl::StrFormat("%s\n  {\"frame\": %d, \"name\": \"%s\"", index ? "," : "", index, name);
+    if (!error.empty()) {  // a bad file is reported and skipped; the run goes on
+      absl::FPrintF(stderr, "vton-infer: %s (skipped)\n", error);
+      out << frame_json << absl::StrFormat(", \"error\": \"%s\"}", error);
+      ++failed;
+      continue;
+    }
+    Intrinsics k;
+    if (args.intrinsics.size() == 4) {
+      k = {args.intrinsics[0], args.intrinsics[1], args.intrinsics[2], args.intrinsics[3], frame.cols, frame.rows};
+    } else {
+      auto fk = Intrinsics::FromHorizontalFov(args.hfov, frame.cols, frame.rows);
+      if (!fk.ok()) {
+        absl::FPrintF(stderr, "vton-infer: --hfov: %s\n", fk.status().message());
+        return 2;
+      }
+      k = *fk;
+    }
+    if (!one_session) session = (*pipeline)->NewSession();
+    auto r = (*pipeline)->Process(frame, k, index / source->fps(), &session);
+    if (!r.ok()) {
+      absl::FPrintF(stderr, "vton-infer: %s: %s (skipped)\n", name, r.status().message());
+      out << frame_json << absl::StrFormat(", \"error\": \"%s\"}", std::string(r.status().message()));
+      ++failed;
+      continue;
+    }
+    ++frames;
+    frame_json += absl::StrFormat(", \"width\": %d, \"height\": %d, \"intrinsics\": [%s, %s, %s, %s], "
+                                  "\"detector_ran\": %s, \"shoes\": [",
+                                  frame.cols, frame.rows, Num(k.fx), Num(k.fy), Num(k.cx), Num(k.cy),
+                                  r->detector_ran ? "true" : "false");
+    for (size_t i = 0; i < r->shoes.size(); ++i) frame_json += (i ? ", " : "") + ShoeJson(r->shoes[i]);
+    out << frame_json << "]}";
+    shoes += r->shoes.size();
+    for (const auto& s : r->shoes) posed += s.cam_from_model.has_value();
+    if (compositor) {
+      std::vector<render::ShoeToDraw> draw;
+      cv::Mat legs = cv::Mat::zeros(frame.size(), CV_8U);
+      for (const auto& s : r->shoes) {
+        if (s.cam_from_model) draw.push_back({args.asset, args.variant, s.side.side, *s.cam_from_model});
+        if (!s.leg_mask.empty()) legs |= s.leg_mask;
+      }
+      auto composed = compositor->Composite(frame, k, draw, legs);
+      if (!composed.ok()) {
+        absl::FPrintF(stderr, "vton-infer: --overlays: %s\n", composed.status().ToString());
+        return 1;
+      }
+      cv::Mat img = *composed;
+      DrawAnnotations(&img, *r);
+      const std::string path = (fs::path(args.overlays) / (fs::path(name).stem().string() + ".png")).string();
+      if (!cv::imwrite(path, img)) {
+        absl::FPrintF(stderr, "vton-infer: cannot write '%s'\n", path);
+        return 1;
+      }
+    }
+    const auto now = std::chrono::steady_clock::now();
+    if (std::chrono::duration<double>(now - last_print).count() >= 1.0) {
+      last_print = now;
+      absl::FPrintF(stderr, "vton-infer: %d/%s frames, %d shoes, %.1f frames/s\n", index + 1,
+                    source->total() > 0 ? std::to_string(source->total()) : "?", shoes,
+                    frames / std::chrono::duration<double>(now - t_start).count());
+    }
+  }
+  out << "\n]}\n";
+  out.close();
+  if (!out) {
+    absl::FPrintF(stderr, "vton-infer: --out = '%s': write failed\n", args.out);
+    return 1;
+  }
+  const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
+  absl::FPrintF(stderr,
+                "vton-infer: %d frames (%d unreadable) in %.1f s (%.1f frames/s%s); %d shoes found, %d with a pose\n"
+                "            results: %s%s%s\n",
+                frames, failed, secs, frames / std::max(secs, 1e-9), compositor ? ", overlays included" : "", shoes,
+                posed, args.out, compositor ? "; overlays: " : "", args.overlays);
+  return frames > 0 ? 0 : 1;
+}
