@@ -131,11 +131,12 @@ int main(int argc, char** argv) {
   absl::PrintF("\nvton-eval on '%s': %d images, %d shoes\n\n", split->split, im->images, im->shoes);
   absl::PrintF("| metric (Tables 5/8) | value | target |\n|---|---|---|\n");
   absl::PrintF("| detection AP50 | %.4f | >= 0.94 |\n", im->ap50);
-  absl::PrintF("| side Acc (true boxes) | %.4f | >= 0.99 |\n", im->side_acc);
+  absl::PrintF("| side Acc, classifier (true boxes) | %.4f | >= 0.99 |\n", im->side_acc);
+  absl::PrintF("| side Acc, classifier + PnP fit of each side | %.4f | |\n", im->side_acc_with_pose);
   absl::PrintF("| KeyPointLoc MPJPE, px in the 160 crop (visible) | %.2f | reported |\n", im->mpjpe_px_160);
   absl::PrintF("| MPJPE, mm in camera space (recovered pose) | %.1f | reported |\n", im->mpjpe_mm);
   absl::PrintF("| leg mIoU (in the crop) | %.4f | >= 0.835 |\n", im->leg_miou);
-  absl::PrintF("| OPA mean / median, deg (classifier's side) | %.2f / %.2f | mean <= 15 |\n", im->opa_mean_deg,
+  absl::PrintF("| OPA mean / median, deg (the pipeline's side) | %.2f / %.2f | mean <= 15 |\n", im->opa_mean_deg,
                im->opa_median_deg);
   absl::PrintF("| OPA mean, deg (true side) | %.2f | |\n", im->opa_true_side_mean_deg);
   absl::PrintF("| PnP failures (counted as 90 deg) | %d of %d | |\n", im->pnp_failures, im->shoes);
@@ -167,9 +168,10 @@ int main(int argc, char** argv) {
     std::ofstream f(args.json);
     f << absl::StrFormat(
         "{\n  \"split\": \"%s\", \"images\": %d, \"shoes\": %d,\n  \"ap50\": %.5f, \"side_acc\": %.5f, "
+        "\"side_acc_with_pose\": %.5f, "
         "\"mpjpe_px_160\": %.4f, \"mpjpe_mm\": %.3f, \"leg_miou\": %.5f,\n  \"opa_mean_deg\": %.4f, "
         "\"opa_median_deg\": %.4f, \"opa_true_side_mean_deg\": %.4f, \"pnp_failures\": %d,\n  \"ablation\": [",
-        split->split, im->images, im->shoes, im->ap50, im->side_acc, im->mpjpe_px_160, im->mpjpe_mm, im->leg_miou,
+        split->split, im->images, im->shoes, im->ap50, im->side_acc, im->side_acc_with_pose, im->mpjpe_px_160, im->mpjpe_mm, im->leg_miou,
         im->opa_mean_deg, im->opa_median_deg, im->opa_true_side_mean_deg, im->pnp_failures);
     for (size_t i = 0; i < im->ablation.size(); ++i) {
       f << absl::StrFormat("%s{\"keypoints\": %d, \"opa_mean_deg\": %.4f, \"opa_median_deg\": %.4f}", i ? ", " : "",

@@ -1,9 +1,11 @@
 #!/usr/bin/env python3
 """Copies a trained model into assets/models/ with its model card (Markdown).
 
-  /usr/bin/python3 training/model_card.py RUN_DIR [--assets assets/models] [--notes TEXT]
+  /usr/bin/python3 training/model_card.py RUN_DIR [--assets assets/models]
+      [--eval EVAL.json] [--eval-unseen EVAL.json] [--notes TEXT]
 
-Reads RUN_DIR/summary.json (written by the train_*.py scripts).
+Reads RUN_DIR/summary.json (written by the train_*.py scripts) and, when given, the
+vton-eval --json reports of the test and unseen splits (C++ pipeline, OpenCV DNN).
 """
 import argparse
 import json
@@ -14,6 +16,8 @@ ap = argparse.ArgumentParser()
 ap.add_argument("run")
 ap.add_argument("--assets", default=os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
                                                   "assets", "models"))
+ap.add_argument("--eval", help="vton-eval --json report on the test split")
+ap.add_argument("--eval-unseen", help="vton-eval --json report on the unseen split")
 ap.add_argument("--notes", default="")
 args = ap.parse_args()
 with open(os.path.join(args.run, "summary.json")) as f:
@@ -22,6 +26,29 @@ os.makedirs(args.assets, exist_ok=True)
 name = s["model"]
 shutil.copy(s["onnx"], os.path.join(args.assets, name + ".onnx"))
 metrics = {k: s[k] for k in ("ap50", "side_acc", "mpjpe_px_160", "leg_miou") if k in s}
+
+# Which vton-eval figures belong to which network (targets from issue 4 / DESIGN.md).
+ROWS = {
+    "detector": [("detection AP50", "ap50", "{:.4f}", ">= 0.94")],
+    "classifier": [("side Acc (true boxes)", "side_acc", "{:.4f}", ">= 0.99"),
+                   ("side Acc with the PnP fit of each side (pipeline)", "side_acc_with_pose", "{:.4f}", "")],
+    "keypointloc": [("MPJPE, px in the 160 crop (visible)", "mpjpe_px_160", "{:.2f}", "reported"),
+                    ("MPJPE, mm (recovered pose)", "mpjpe_mm", "{:.1f}", "reported"),
+                    ("leg mIoU (in the crop)", "leg_miou", "{:.4f}", ">= 0.835"),
+                    ("OPA mean, deg (classifier's side)", "opa_mean_deg", "{:.2f}", "<= 15"),
+                    ("OPA median, deg", "opa_median_deg", "{:.2f}", "")],
+}
+TARGET_MS = {"detector": 3.0, "classifier": 0.5, "keypointloc": 5.0}
+
+
+def load(path):
+    if not path:
+        return None
+    with open(path) as f:
+        return json.load(f)
+
+
+test, unseen = load(args.eval), load(args.eval_unseen)
 lines = [
     f"# {name}.onnx — model card", "",
     f"- **Input:** {s['input']}, normalized (x / 255 - 0.5) / 0.25; dynamic batch; ONNX opset 10.",
@@ -29,12 +56,30 @@ lines = [
     f"- **Trained on:** {', '.join(s['train'])} ({s['train_samples']} training samples: shoes for the crop "
     f"networks, frames for the detector), {s['steps']} steps of batch {s['batch']} "
     f"({s['steps'] * s['batch']} samples drawn), by training/train_{name}.py.",
-    f"- **Final training loss:** {s['final_loss']:.4f}." if s.get("final_loss") is not None else "",
-    f"- **Held-out metrics** ({', '.join(s.get('val', []))}): "
+    f"- **Final training loss:** {s['final_loss']:.4f}." if s.get("final_loss") is not None else None,
+    f"- **Held-out metrics in PyTorch** ({', '.join(s.get('val', []))}): "
     + (", ".join(f"{k} = {v:.4f}" for k, v in metrics.items()) if metrics else "none") + ".",
     f"- **OpenCV DNN vs PyTorch:** max |diff| = {s['opencv_max_diff']:.2e}.",
     f"- **Date:** {s['date']}.",
 ]
+if test:
+    lines += ["", "## Measured by vton-eval (C++ pipeline, OpenCV DNN)", "",
+              "| metric | test split | unseen split | target |", "|---|---|---|---|"]
+    for label, key, fmt, target in ROWS.get(name, []):
+        u = fmt.format(unseen[key]) if unseen and key in unseen else "–"
+        lines.append(f"| {label} | {fmt.format(test[key])} | {u} | {target} |")
+    lines += ["", f"Test split: {test['images']} images, {test['shoes']} shoes"
+              + (f"; unseen split (a catalog shoe and a floor family never trained on): {unseen['images']} images, "
+                 f"{unseen['shoes']} shoes." if unseen else ".")]
+    if name == "keypointloc" and test.get("ablation"):
+        lines += ["", "Table 3 (PnP on the first J keypoints, true side): "
+                  + ", ".join(f"J = {a['keypoints']}: OPA mean {a['opa_mean_deg']:.2f} deg" for a in test["ablation"])
+                  + "."]
+    times = [t for t in test.get("timing", []) if t["network"] == name]
+    if times:
+        lines += ["", f"Inference time (OpenCV DNN, one thread, crop/letterbox included; target "
+                  f"<= {TARGET_MS[name]} ms per image): "
+                  + ", ".join(f"batch {t['batch']}: {t['ms_per_image']:.2f} ms per image" for t in times) + "."]
 if args.notes:
     lines += ["", args.notes]
 with open(os.path.join(args.assets, name + ".md"), "w") as f:

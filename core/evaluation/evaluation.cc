@@ -77,11 +77,13 @@ std::vector<int> MatchBoxes(const std::vector<geometry::Box2f>& truth, const std
 
 double PoseOpa(const std::vector<Eigen::Vector3d>& model, const std::vector<Eigen::Vector2d>& pts,
                const std::vector<double>& conf, const geometry::Intrinsics& k, const pose::PnpOptions& o,
-               const geometry::Rigid3d& truth, std::optional<geometry::Rigid3d>* estimate = nullptr) {
+               const geometry::Rigid3d& truth) {
   auto r = pose::SolvePnp(model, pts, conf, k, o);
-  if (!r.ok()) return kFailedOpaDeg;
-  if (estimate) *estimate = r->cam_from_model;
-  return metrics::OpaDeg(r->cam_from_model, truth);
+  return r.ok() ? metrics::OpaDeg(r->cam_from_model, truth) : kFailedOpaDeg;
+}
+
+std::optional<double> Rms(const absl::StatusOr<pose::PnpResult>& r) {
+  return r.ok() ? std::optional<double>(r->rms_reprojection_px) : std::nullopt;
 }
 
 }  // namespace
@@ -105,7 +107,7 @@ absl::StatusOr<ImageMetrics> EvaluateImages(const dataset::Dataset& split, const
 
   ImageMetrics m;
   std::vector<metrics::ScoredBox> detections, truths;
-  std::vector<int> side_pred, side_true;
+  std::vector<int> side_pred, side_true, side_combined;
   double px_err = 0, mm_err = 0;
   int px_n = 0, mm_n = 0;
   std::vector<double> ious, opa, opa_true;
@@ -157,13 +159,18 @@ absl::StatusOr<ImageMetrics> EvaluateImages(const dataset::Dataset& split, const
         }
       }
       const geometry::Rigid3d truth = s.CamFromModel();
-      const auto& model_pred = (*sides)[j].side == shoe::Side::kLeft ? model_left : model_right;
       const auto& model_true = s.side == shoe::Side::kLeft ? model_left : model_right;
-      std::optional<geometry::Rigid3d> est;
-      opa.push_back(PoseOpa(model_pred, kp.keypoints_px, kp.confidences, im.intrinsics, po.pnp, truth));
-      opa_true.push_back(PoseOpa(model_true, kp.keypoints_px, kp.confidences, im.intrinsics, po.pnp, truth, &est));
-      if (est) {
-        mm_err += metrics::MpjpeMm(model_true, *est, truth);
+      const auto fit_left = pose::SolvePnp(model_left, kp.keypoints_px, kp.confidences, im.intrinsics, po.pnp);
+      const auto fit_right = pose::SolvePnp(model_right, kp.keypoints_px, kp.confidences, im.intrinsics, po.pnp);
+      const auto combined = pipeline::CombineSide((*sides)[j], Rms(fit_left), Rms(fit_right), po.side_pose_sigma_px);
+      side_combined.push_back(combined.side == shoe::Side::kRight);
+      const shoe::Side used = po.side_from_pose ? combined.side : (*sides)[j].side;
+      const auto& fit_used = used == shoe::Side::kLeft ? fit_left : fit_right;
+      const auto& fit_true = s.side == shoe::Side::kLeft ? fit_left : fit_right;
+      opa.push_back(fit_used.ok() ? metrics::OpaDeg(fit_used->cam_from_model, truth) : kFailedOpaDeg);
+      opa_true.push_back(fit_true.ok() ? metrics::OpaDeg(fit_true->cam_from_model, truth) : kFailedOpaDeg);
+      if (fit_true.ok()) {
+        mm_err += metrics::MpjpeMm(model_true, fit_true->cam_from_model, truth);
         ++mm_n;
       } else {
         ++m.pnp_failures;
@@ -184,6 +191,7 @@ absl::StatusOr<ImageMetrics> EvaluateImages(const dataset::Dataset& split, const
   auto acc = metrics::Accuracy(side_pred, side_true);
   if (!acc.ok()) return acc.status();
   m.side_acc = *acc;
+  m.side_acc_with_pose = *metrics::Accuracy(side_combined, side_true);
   m.mpjpe_px_160 = px_n ? px_err / px_n : 0;
   m.mpjpe_mm = mm_n ? mm_err / mm_n : 0;
   m.leg_miou = Mean(ious);

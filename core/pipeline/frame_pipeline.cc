@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <numeric>
 
 #include "absl/strings/str_cat.h"
@@ -32,9 +33,25 @@ std::optional<geometry::Box2f> KeypointBox(const std::vector<Eigen::Vector2d>& p
 
 }  // namespace
 
+inference::SidePrediction CombineSide(const inference::SidePrediction& classifier, std::optional<double> rms_left,
+                                      std::optional<double> rms_right, double sigma_px) {
+  const double p = std::clamp<double>(classifier.confidence, 1e-4, 1 - 1e-4);
+  const double p_right = classifier.side == shoe::Side::kRight ? p : 1 - p;
+  const double fail = 4 * sigma_px;
+  const double l = rms_left.value_or(fail), r = rms_right.value_or(fail);
+  const double logit = std::log(p_right / (1 - p_right)) +
+                       std::clamp((l * l - r * r) / (2 * sigma_px * sigma_px), -8.0, 8.0);
+  const double q = 1 / (1 + std::exp(-logit));
+  return q >= 0.5 ? inference::SidePrediction{shoe::Side::kRight, float(q)}
+                  : inference::SidePrediction{shoe::Side::kLeft, float(1 - q)};
+}
+
 absl::Status FramePipelineOptions::Validate() const {
   if (max_shoes < 1 || max_shoes > 4) {
     return absl::InvalidArgumentError(absl::StrCat("max_shoes = ", max_shoes, " (must be 1..4)"));
+  }
+  if (!(side_pose_sigma_px > 0)) {
+    return absl::InvalidArgumentError(absl::StrCat("side_pose_sigma_px = ", side_pose_sigma_px, " (must be > 0)"));
   }
   if (!(track_min_confidence >= 0 && track_min_confidence <= 1) || detect_every < 0) {
     return absl::InvalidArgumentError(absl::StrCat("track_min_confidence = ", track_min_confidence,
@@ -121,11 +138,26 @@ absl::StatusOr<FrameResult> FramePipeline::Process(const cv::Mat& frame, const g
     temporal::ShoeObservation o;
     o.box_px = rois[i];
     o.score = roi_scores[i];
-    o.side_raw = sides[i].side;
     o.keypoints_px = kps[i].keypoints_px;
     o.keypoint_confidences = kps[i].confidences;
-    const auto& model = sides[i].side == shoe::Side::kLeft ? model_left_ : model_right_;
-    auto pose = pose::SolvePnp(model, kps[i].keypoints_px, kps[i].confidences, k, options_.pnp);
+    auto fit = [&](shoe::Side side) {
+      return pose::SolvePnp(side == shoe::Side::kLeft ? model_left_ : model_right_, kps[i].keypoints_px,
+                            kps[i].confidences, k, options_.pnp);
+    };
+    absl::StatusOr<pose::PnpResult> pose = fit(sides[i].side);
+    if (options_.side_from_pose) {
+      const shoe::Side other = sides[i].side == shoe::Side::kLeft ? shoe::Side::kRight : shoe::Side::kLeft;
+      absl::StatusOr<pose::PnpResult> alt = fit(other);
+      auto rms_of = [](const absl::StatusOr<pose::PnpResult>& r) {
+        return r.ok() ? std::optional<double>(r->rms_reprojection_px) : std::nullopt;
+      };
+      const bool is_left = sides[i].side == shoe::Side::kLeft;
+      const auto combined = CombineSide(sides[i], rms_of(is_left ? pose : alt), rms_of(is_left ? alt : pose),
+                                        options_.side_pose_sigma_px);
+      if (combined.side != sides[i].side) pose = std::move(alt);
+      sides[i] = combined;
+    }
+    o.side_raw = sides[i].side;
     if (pose.ok()) {
       o.cam_from_model = pose->cam_from_model;
       rms[i] = pose->rms_reprojection_px;

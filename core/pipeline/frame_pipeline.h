@@ -37,10 +37,23 @@ struct FramePipelineOptions {
   // confidence is at least this, and run the detector only every `detect_every` frames
   // (0 = never forced) or when a track is lost.
   bool track_skips_detection = true;
+  // Left/right from geometry too: PnP runs with both sides' models and the one that
+  // reprojects better adds evidence to the classifier (see CombineSide). false: the
+  // classifier alone, one PnP per shoe.
+  bool side_from_pose = true;
+  double side_pose_sigma_px = 3.0;
   double track_min_confidence = 0.35;
   int detect_every = 15;
   absl::Status Validate() const;
 };
+
+// The side of a shoe from the classifier and from PnP with each side's model. A mirrored
+// model cannot fit a real shoe's keypoints by a rigid motion, so the reprojection RMS
+// (px) of each side's fit is evidence: as log-odds of "right",
+//   log(p_right / p_left) + clamp((rms_left^2 - rms_right^2) / (2 sigma^2), +-8),
+// with a failed fit counting as rms = 4 sigma. Returns the side and its probability.
+inference::SidePrediction CombineSide(const inference::SidePrediction& classifier, std::optional<double> rms_left,
+                                      std::optional<double> rms_right, double sigma_px);
 
 struct SessionState {
   temporal::ShoeTracker tracker;
@@ -56,7 +69,7 @@ struct PipelineShoe {
   // confidence of the previous frame that placed the ROI (both in [0, 1]).
   float score = 0;
   temporal::SideEstimate side;
-  float side_confidence_raw = 0;  // the classifier's softmax probability of its side this frame
+  float side_confidence_raw = 0;  // this frame's probability of its side (classifier, + pose when on)
   geometry::Box2f box_px;
   std::vector<Eigen::Vector2d> keypoints_px;
   std::vector<double> keypoint_confidences;

@@ -98,5 +98,24 @@ TEST_F(PipelineTest, BadFramesAreClearErrorsAndTheSessionGoesOn) {
   EXPECT_NE(FramePipeline::Create(o, keypoints_).status().message().find("max_shoes = 9"), std::string::npos);
 }
 
+TEST(CombineSide, PoseEvidenceOverrulesAnUnsureClassifier) {
+  using inference::SidePrediction;
+  const SidePrediction unsure_left{shoe::Side::kLeft, 0.6f};
+  // The right model reprojects at 2 px, the left one at 8 px: right wins.
+  SidePrediction s = CombineSide(unsure_left, 8.0, 2.0, 3.0);
+  EXPECT_EQ(s.side, shoe::Side::kRight);
+  EXPECT_GT(s.confidence, 0.9f);
+  // Equal fits leave the classifier's answer and confidence.
+  s = CombineSide(unsure_left, 3.0, 3.0, 3.0);
+  EXPECT_EQ(s.side, shoe::Side::kLeft);
+  EXPECT_NEAR(s.confidence, 0.6f, 1e-4);
+  // A failed fit counts as a poor one; the evidence is bounded, so a sure classifier
+  // is not overruled by one bad frame's geometry alone.
+  s = CombineSide(SidePrediction{shoe::Side::kLeft, 0.9999f}, std::nullopt, 0.5, 3.0);
+  EXPECT_EQ(s.side, shoe::Side::kLeft);
+  s = CombineSide(unsure_left, std::nullopt, 2.0, 3.0);
+  EXPECT_EQ(s.side, shoe::Side::kRight);
+}
+
 }  // namespace
 }  // namespace vton::core::pipeline
