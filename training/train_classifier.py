@@ -44,8 +44,12 @@ def main():
     model = SideClassifier(width=args.width)
     print(f"SideClassifier: {count_parameters(model) / 1e3:.1f} K parameters, "
           f"{count_flops(model, (3, 96, 96)) / 1e6:.1f} MFLOPs per 96x96 crop; {len(data)} training shoes", flush=True)
+    device = "cuda" if torch.cuda.is_available() else "cpu"
+    model.to(device)
     step, history = fit(model, data, args, lambda m, b: (
-        F.cross_entropy(m(torch.from_numpy(b["image"])), torch.from_numpy(b["label"])), ""))
+        F.cross_entropy(m(torch.from_numpy(b["image"]).to(device)).cpu(), torch.from_numpy(b["label"])), ""))
+    model.cpu()
+
     def held_out():
         acc = accuracy(model, val)
         return {"side_acc": acc, "val_shoes": len(val)}, f"held-out side Acc {acc:.4f}"

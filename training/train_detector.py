@@ -58,7 +58,11 @@ def main():
     print(f"ShoeDetector: {count_parameters(model) / 1e3:.1f} K parameters, "
           f"{count_flops(model, (3, 128, 128)) / 1e6:.1f} MFLOPs per 128x128 frame; {len(data)} training images",
           flush=True)
-    step, history = fit(model, data, args, lambda m, b: (loss_fn(m(torch.from_numpy(b["image"])), b), ""))
+    device = "cuda" if torch.cuda.is_available() else "cpu"
+    model.to(device)
+    step, history = fit(model, data, args, lambda m, b: (loss_fn(m(torch.from_numpy(b["image"]).to(device)).cpu(), b), ""))
+    model.cpu()
+
     def held_out():
         ap50 = evaluate(model, val)
         return {"ap50": ap50, "val_images": len(val)}, f"held-out AP50 {ap50:.4f}"

@@ -91,7 +91,9 @@ std::optional<double> Rms(const absl::StatusOr<pose::PnpResult>& r) {
 absl::StatusOr<ImageMetrics> EvaluateImages(const dataset::Dataset& split, const shoe::CanonicalKeypoints& keypoints,
                                             const EvalOptions& options) {
   const auto& po = options.pipeline;
-  auto det = inference::ShoeDetector::Create(po.detector_model, po.detector);
+  inference::DetectorOptions det_options = po.detector;
+  det_options.score_threshold = std::min(det_options.score_threshold, options.ap_score_threshold);
+  auto det = inference::ShoeDetector::Create(po.detector_model, det_options);
   if (!det.ok()) return det.status();
   auto cls = inference::SideClassifier::Create(po.classifier_model, po.classifier);
   if (!cls.ok()) return cls.status();

@@ -19,6 +19,9 @@ struct EvalOptions {
   int max_images = 0;                       // 0 = every image of the split
   std::vector<int> ablation_keypoints = {8, 20, 40};  // Table 3: PnP on the first J
   int timing_repeats = 20;                  // per-network timing runs
+  // AP is the area under the whole precision-recall curve, so detections are kept down
+  // to this score for AP50 (the pipeline's operating threshold is options.detector's).
+  float ap_score_threshold = 0.05f;
 };
 
 // Per-image metrics. Detection runs on whole frames; the per-shoe stages run on the
