@@ -18,7 +18,8 @@ ap.add_argument("--assets", default=os.path.join(os.path.dirname(os.path.dirname
                                                   "assets", "models"))
 ap.add_argument("--eval", help="vton-eval --json report on the test split")
 ap.add_argument("--eval-unseen", help="vton-eval --json report on the unseen split")
-ap.add_argument("--notes", default="")
+ap.add_argument("--notes", default="", help="Markdown appended to the card (text, or @FILE)")
+ap.add_argument("--status", default="", help="Markdown put first, after the title (text, or @FILE)")
 args = ap.parse_args()
 with open(os.path.join(args.run, "summary.json")) as f:
     s = json.load(f)
@@ -35,7 +36,7 @@ ROWS = {
     "keypointloc": [("MPJPE, px in the 160 crop (visible)", "mpjpe_px_160", "{:.2f}", "reported"),
                     ("MPJPE, mm (recovered pose)", "mpjpe_mm", "{:.1f}", "reported"),
                     ("leg mIoU (in the crop)", "leg_miou", "{:.4f}", ">= 0.835"),
-                    ("OPA mean, deg (classifier's side)", "opa_mean_deg", "{:.2f}", "<= 15"),
+                    ("OPA mean, deg (the pipeline's side)", "opa_mean_deg", "{:.2f}", "<= 15"),
                     ("OPA median, deg", "opa_median_deg", "{:.2f}", "")],
 }
 TARGET_MS = {"detector": 3.0, "classifier": 0.5, "keypointloc": 5.0}
@@ -49,8 +50,19 @@ def load(path):
 
 
 test, unseen = load(args.eval), load(args.eval_unseen)
-lines = [
-    f"# {name}.onnx — model card", "",
+
+
+def text(arg):
+    if arg.startswith("@"):
+        with open(arg[1:]) as f:
+            return f.read().rstrip("\n")
+    return arg
+
+
+lines = [f"# {name}.onnx — model card", ""]
+if args.status:
+    lines += [text(args.status), ""]
+lines += [
     f"- **Input:** {s['input']}, normalized (x / 255 - 0.5) / 0.25; dynamic batch; ONNX opset 10.",
     f"- **Size:** {s['parameters'] / 1e3:.1f} K parameters, {s['mflops']:.1f} MFLOPs per input.",
     f"- **Trained on:** {', '.join(s['train'])} ({s['train_samples']} training samples: shoes for the crop "
@@ -80,8 +92,11 @@ if test:
         lines += ["", f"Inference time (OpenCV DNN, one thread, crop/letterbox included; target "
                   f"<= {TARGET_MS[name]} ms per image): "
                   + ", ".join(f"batch {t['batch']}: {t['ms_per_image']:.2f} ms per image" for t in times) + "."]
+if os.path.exists(os.path.join(args.run, "loss.png")):
+    shutil.copy(os.path.join(args.run, "loss.png"), os.path.join(args.assets, name + "_loss.png"))
+    lines += ["", f"Training loss: `{name}_loss.png`."]
 if args.notes:
-    lines += ["", args.notes]
+    lines += ["", text(args.notes)]
 with open(os.path.join(args.assets, name + ".md"), "w") as f:
     f.write("\n".join(l for l in lines if l is not None) + "\n")
 print(f"shipped {name}.onnx and {name}.md to {args.assets}")

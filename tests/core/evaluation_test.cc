@@ -17,14 +17,16 @@ namespace {
 
 const std::string kModels = VTON_SOURCE_DIR "/assets/models";
 
-// The guard: a little below what the shipped models measured on this set (see the note
-// in assets/models/README.md); retrain, re-measure, then move these.
-constexpr double kGuardAp50 = 0.0;
-constexpr double kGuardSideAcc = 0.0;
-constexpr double kGuardMpjpePx = 100.0;  // at most
-constexpr double kGuardLegMiou = 0.0;
-constexpr double kGuardOpaMean = 90.0;   // at most
-constexpr double kGuardClipRecall = 0.0;
+// The guard: a little below what the shipped models measured on this set when they were
+// shipped (AP50 0.706, side Acc 0.443, MPJPE 10.96 px, leg mIoU 0.707, OPA mean 32.4 deg,
+// clip recall 1.0); retrain, re-measure, then move these. The side classifier is at chance
+// (see assets/models/classifier.md), so its guard only catches a broken model.
+constexpr double kGuardAp50 = 0.60;
+constexpr double kGuardSideAcc = 0.30;
+constexpr double kGuardMpjpePx = 13.5;   // at most
+constexpr double kGuardLegMiou = 0.62;
+constexpr double kGuardOpaMean = 38.0;   // at most
+constexpr double kGuardClipRecall = 0.8;
 
 std::string Env(const char* name) {
   const char* v = std::getenv(name);

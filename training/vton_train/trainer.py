@@ -38,6 +38,14 @@ def fit(model, data, args, loss_fn):
         sched.load_state_dict(ck["scheduler"])
         step, history = ck["step"], ck["history"]
         print(f"resumed from {ckpt} at step {step}", flush=True)
+        trained_for = ck.get("args", {}).get("steps", args.steps)
+        if args.steps > trained_for and step >= trained_for:
+            # Extending a finished run: a new cosine from half the base rate over the extra steps.
+            for g in opt.param_groups:
+                g["lr"] = g["initial_lr"] = 0.5 * args.lr
+            sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=args.steps - step)
+            print(f"extending the run from {trained_for} to {args.steps} steps: new cosine schedule from "
+                  f"lr {0.5 * args.lr:g}", flush=True)
 
     def save():
         torch.save({"model": model.state_dict(), "optimizer": opt.state_dict(), "scheduler": sched.state_dict(),
