@@ -35,12 +35,14 @@ def accuracy(model, data, batch_size=64):
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     add_common_args(ap, steps=2500, batch=64, lr=0.002, width=0.75)
+    ap.add_argument("--crop-scale", type=float, default=1.35,
+                    help="crop side in box sizes (core/inference SideClassifierOptions.crop_scale must match)")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     torch.manual_seed(args.seed)
     os.makedirs(args.out, exist_ok=True)
-    data = SideData(args.train, augment=not args.no_augment, seed=args.seed)
-    val = SideData(args.val, augment=False) if args.val else None
+    data = SideData(args.train, augment=not args.no_augment, seed=args.seed, crop_scale=args.crop_scale)
+    val = SideData(args.val, augment=False, crop_scale=args.crop_scale) if args.val else None
     model = SideClassifier(width=args.width)
     print(f"SideClassifier: {count_parameters(model) / 1e3:.1f} K parameters, "
           f"{count_flops(model, (3, 96, 96)) / 1e6:.1f} MFLOPs per 96x96 crop; {len(data)} training shoes", flush=True)

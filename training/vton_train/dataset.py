@@ -76,7 +76,7 @@ class KeyPointLocData:
         # Per-shoe crop cache, filled on first use: a square of CACHE_SPAN box sizes
         # around each box, big enough for every augmentation, so that after the first
         # epoch a sample warps a small cached crop instead of decoding a whole JPEG.
-        self._cache_size = int(np.ceil(size * self.CACHE_SPAN / 1.35 / 8)) * 8
+        self._cache_size = int(np.ceil(size * self.CACHE_SPAN / self.crop_scale / 8)) * 8
         n, c = len(self.items), self._cache_size
         self._crops = np.zeros((n, c, c, 3), np.uint8)   # pages are touched only when filled
         self._masks = np.zeros((n, c, c), np.uint8)
@@ -87,6 +87,7 @@ class KeyPointLocData:
         return len(self.items)
 
     CACHE_SPAN = 2.2  # box sizes covered by the cached crop
+    crop_scale = 1.35  # the un-augmented crop: this many box sizes (core/inference matches)
 
     def _cached_crop(self, i):
         """(cached BGR crop, cached leg mask or None, frame -> cache affine) of item i."""
@@ -126,7 +127,7 @@ class KeyPointLocData:
                                shift=(r.uniform(-s, s), r.uniform(-s, s)),
                                angle_deg=r.uniform(-self.angle_range, self.angle_range), flip=flip)
         else:
-            m = crop_transform(shoe["box"], self.size)
+            m = crop_transform(shoe["box"], self.size, scale=self.crop_scale)
         # cache -> crop = (frame -> crop) o (cache -> frame)
         from_cache = m @ np.vstack([cv2.invertAffineTransform(to_cache), [0, 0, 1]])
         crop = cv2.warpAffine(cached, from_cache, (self.size, self.size), flags=cv2.INTER_LINEAR,
@@ -176,7 +177,13 @@ class SideData(KeyPointLocData):
 
     scale_range, shift_range, angle_range = (1.1, 1.5), 0.1, 20
 
-    def __init__(self, index_paths, size=96, augment=True, seed=0):
+    def __init__(self, index_paths, size=96, augment=True, seed=0, crop_scale=1.35):
+        # A wider crop shows more context (the other foot, the legs); augmentation scales
+        # around it by the same factors as at 1.35, and the cache grows to cover them.
+        f = crop_scale / 1.35
+        self.crop_scale = crop_scale
+        self.scale_range = (self.scale_range[0] * f, self.scale_range[1] * f)
+        self.CACHE_SPAN = self.CACHE_SPAN * f
         super().__init__(index_paths, size=size, augment=augment, seed=seed)
 
     def sample(self, i):
