@@ -7,7 +7,7 @@
 #
 # usage: training/reproduce_models.sh [WORK_DIR]   (default: runs/)
 #   env STEPS_DET, STEPS_CLS, STEPS_KPL and TRAIN_IMAGES override the defaults, which are
-#   the shipped models' own. On the 2-core CPU machine they take about 75 minutes of
+#   the shipped models' own. On the 2-core CPU machine they take about 90 minutes of
 #   training; a GPU, when present, is used by the same scripts.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -27,11 +27,11 @@ seen_floors=wood,tile,concrete,photo
 train="$work/data/train/index.json"
 test="$work/data/test/index.json"
 $py training/train_keypointloc.py --train "$train" --val "$test" --out "$work/keypointloc" \
-    --steps "${STEPS_KPL:-5000}" --batch 32
+    --steps "${STEPS_KPL:-6500}" --batch 32
 $py training/train_detector.py --train "$train" --val "$test" --out "$work/detector" \
-    --steps "${STEPS_DET:-3000}" --batch 32
+    --steps "${STEPS_DET:-4500}" --batch 32
 $py training/train_classifier.py --train "$train" --val "$test" --out "$work/classifier" \
-    --steps "${STEPS_CLS:-2500}" --batch 64
+    --steps "${STEPS_CLS:-1500}" --batch 64
 mkdir -p "$work/eval"
 for split in test unseen; do
   build/release/tools/vton-eval --data "$work/data/$split/index.json" --detector "$work/detector/detector.onnx" \

@@ -2,7 +2,7 @@
 """Trains the left/right side classifier (paper sec. 3.3) and exports ONNX.
 
   /usr/bin/python3 training/train_classifier.py --train data/train/index.json \
-      [--val data/test/index.json] --out runs/classifier [--steps 5000] [--batch 64]
+      [--val data/test/index.json] --out runs/classifier [--steps 1500] [--batch 64]
 
 Resumes from OUT/checkpoint.pt, shows progress, writes OUT/loss.png, exports
 OUT/classifier.onnx (opset 10, dynamic batch) and checks it in OpenCV's DNN.
@@ -34,7 +34,7 @@ def accuracy(model, data, batch_size=64):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    add_common_args(ap, steps=2500, batch=64, lr=0.002, width=0.75)
+    add_common_args(ap, steps=1500, batch=64, lr=0.002, width=0.75)
     ap.add_argument("--crop-scale", type=float, default=1.35,
                     help="crop side in box sizes (core/inference SideClassifierOptions.crop_scale must match)")
     args = ap.parse_args()

@@ -18,7 +18,7 @@ namespace {
 const std::string kModels = VTON_SOURCE_DIR "/assets/models";
 
 // The guard: a little below what the shipped models measured on this set when they were
-// shipped (AP50 0.706, side Acc 0.443, MPJPE 10.96 px, leg mIoU 0.707, OPA mean 32.4 deg,
+// shipped (AP50 0.706, side Acc 0.443, MPJPE 10.38 px, leg mIoU 0.719, OPA mean 34.3 deg,
 // clip recall 1.0); retrain, re-measure, then move these. The side classifier is at chance
 // (see assets/models/classifier.md), so its guard only catches a broken model.
 constexpr double kGuardAp50 = 0.60;
