@@ -82,10 +82,6 @@ double PoseOpa(const std::vector<Eigen::Vector3d>& model, const std::vector<Eige
   return r.ok() ? metrics::OpaDeg(r->cam_from_model, truth) : kFailedOpaDeg;
 }
 
-std::optional<double> Rms(const absl::StatusOr<pose::PnpResult>& r) {
-  return r.ok() ? std::optional<double>(r->rms_reprojection_px) : std::nullopt;
-}
-
 }  // namespace
 
 absl::StatusOr<ImageMetrics> EvaluateImages(const dataset::Dataset& split, const shoe::CanonicalKeypoints& keypoints,
@@ -162,13 +158,11 @@ absl::StatusOr<ImageMetrics> EvaluateImages(const dataset::Dataset& split, const
       }
       const geometry::Rigid3d truth = s.CamFromModel();
       const auto& model_true = s.side == shoe::Side::kLeft ? model_left : model_right;
-      const auto fit_left = pose::SolvePnp(model_left, kp.keypoints_px, kp.confidences, im.intrinsics, po.pnp);
-      const auto fit_right = pose::SolvePnp(model_right, kp.keypoints_px, kp.confidences, im.intrinsics, po.pnp);
-      const auto combined = pipeline::CombineSide((*sides)[j], Rms(fit_left), Rms(fit_right), po.side_pose_sigma_px);
-      side_combined.push_back(combined.side == shoe::Side::kRight);
-      const shoe::Side used = po.side_from_pose ? combined.side : (*sides)[j].side;
-      const auto& fit_used = used == shoe::Side::kLeft ? fit_left : fit_right;
-      const auto& fit_true = s.side == shoe::Side::kLeft ? fit_left : fit_right;
+      const pipeline::SideFits fits = pipeline::FitBothSides(model_left, model_right, kp, (*sides)[j], im.intrinsics,
+                                                             po.pnp, po.side_pose_sigma_px);
+      side_combined.push_back(fits.side.side == shoe::Side::kRight);
+      const auto& fit_used = fits.For(po.side_from_pose ? fits.side.side : (*sides)[j].side);
+      const auto& fit_true = fits.For(s.side);
       opa.push_back(fit_used.ok() ? metrics::OpaDeg(fit_used->cam_from_model, truth) : kFailedOpaDeg);
       opa_true.push_back(fit_true.ok() ? metrics::OpaDeg(fit_true->cam_from_model, truth) : kFailedOpaDeg);
       if (fit_true.ok()) {

@@ -46,6 +46,18 @@ inference::SidePrediction CombineSide(const inference::SidePrediction& classifie
                   : inference::SidePrediction{shoe::Side::kLeft, float(1 - q)};
 }
 
+SideFits FitBothSides(const std::vector<Eigen::Vector3d>& model_left, const std::vector<Eigen::Vector3d>& model_right,
+                      const inference::ShoeKeypoints& kp, const inference::SidePrediction& classifier,
+                      const geometry::Intrinsics& k, const pose::PnpOptions& pnp, double sigma_px) {
+  SideFits f{pose::SolvePnp(model_left, kp.keypoints_px, kp.confidences, k, pnp),
+             pose::SolvePnp(model_right, kp.keypoints_px, kp.confidences, k, pnp), classifier};
+  auto rms = [](const absl::StatusOr<pose::PnpResult>& r) {
+    return r.ok() ? std::optional<double>(r->rms_reprojection_px) : std::nullopt;
+  };
+  f.side = CombineSide(classifier, rms(f.left), rms(f.right), sigma_px);
+  return f;
+}
+
 absl::Status FramePipelineOptions::Validate() const {
   if (max_shoes < 1 || max_shoes > 4) {
     return absl::InvalidArgumentError(absl::StrCat("max_shoes = ", max_shoes, " (must be 1..4)"));
@@ -140,22 +152,15 @@ absl::StatusOr<FrameResult> FramePipeline::Process(const cv::Mat& frame, const g
     o.score = roi_scores[i];
     o.keypoints_px = kps[i].keypoints_px;
     o.keypoint_confidences = kps[i].confidences;
-    auto fit = [&](shoe::Side side) {
-      return pose::SolvePnp(side == shoe::Side::kLeft ? model_left_ : model_right_, kps[i].keypoints_px,
-                            kps[i].confidences, k, options_.pnp);
-    };
-    absl::StatusOr<pose::PnpResult> pose = fit(sides[i].side);
+    absl::StatusOr<pose::PnpResult> pose;
     if (options_.side_from_pose) {
-      const shoe::Side other = sides[i].side == shoe::Side::kLeft ? shoe::Side::kRight : shoe::Side::kLeft;
-      absl::StatusOr<pose::PnpResult> alt = fit(other);
-      auto rms_of = [](const absl::StatusOr<pose::PnpResult>& r) {
-        return r.ok() ? std::optional<double>(r->rms_reprojection_px) : std::nullopt;
-      };
-      const bool is_left = sides[i].side == shoe::Side::kLeft;
-      const auto combined = CombineSide(sides[i], rms_of(is_left ? pose : alt), rms_of(is_left ? alt : pose),
-                                        options_.side_pose_sigma_px);
-      if (combined.side != sides[i].side) pose = std::move(alt);
-      sides[i] = combined;
+      SideFits fits = FitBothSides(model_left_, model_right_, kps[i], sides[i], k, options_.pnp,
+                                   options_.side_pose_sigma_px);
+      sides[i] = fits.side;
+      pose = std::move(fits.side.side == shoe::Side::kLeft ? fits.left : fits.right);
+    } else {
+      pose = pose::SolvePnp(sides[i].side == shoe::Side::kLeft ? model_left_ : model_right_, kps[i].keypoints_px,
+                            kps[i].confidences, k, options_.pnp);
     }
     o.side_raw = sides[i].side;
     if (pose.ok()) {
@@ -179,14 +184,10 @@ absl::StatusOr<FrameResult> FramePipeline::Process(const cv::Mat& frame, const g
     s.keypoints_px = t.keypoints_px;
     s.keypoint_confidences = t.keypoint_confidences;
     s.cam_from_model = t.cam_from_model;
-    // The observation this track took this frame: the tracker copies its confidences.
-    for (size_t i = 0; i < rois.size(); ++i) {
-      if (kps[i].confidences == t.keypoint_confidences) {
-        s.leg_mask = kps[i].leg_mask;
-        s.reprojection_error_px = rms[i];
-        s.side_confidence_raw = sides[i].confidence;
-      }
-    }
+    const size_t i = static_cast<size_t>(t.observation);  // the observation this track took
+    s.leg_mask = kps[i].leg_mask;
+    s.reprojection_error_px = rms[i];
+    s.side_confidence_raw = sides[i].confidence;
     const double mean_conf = t.keypoint_confidences.empty()
                                  ? 0.0
                                  : std::accumulate(t.keypoint_confidences.begin(), t.keypoint_confidences.end(), 0.0) /

@@ -55,6 +55,16 @@ struct FramePipelineOptions {
 inference::SidePrediction CombineSide(const inference::SidePrediction& classifier, std::optional<double> rms_left,
                                       std::optional<double> rms_right, double sigma_px);
 
+// PnP of one shoe's keypoints with each side's model, and CombineSide of the two fits.
+struct SideFits {
+  absl::StatusOr<pose::PnpResult> left, right;
+  inference::SidePrediction side;  // the combined decision
+  const absl::StatusOr<pose::PnpResult>& For(shoe::Side s) const { return s == shoe::Side::kLeft ? left : right; }
+};
+SideFits FitBothSides(const std::vector<Eigen::Vector3d>& model_left, const std::vector<Eigen::Vector3d>& model_right,
+                      const inference::ShoeKeypoints& keypoints, const inference::SidePrediction& classifier,
+                      const geometry::Intrinsics& intrinsics, const pose::PnpOptions& pnp, double sigma_px);
+
 struct SessionState {
   temporal::ShoeTracker tracker;
   std::vector<geometry::Box2f> tracked_rois;  // from the last frame's keypoints

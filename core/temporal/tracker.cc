@@ -80,11 +80,13 @@ std::vector<TrackedShoe> ShoeTracker::Update(const std::vector<ShoeObservation>&
     ++s.age;
     if (obs_of_track[t] < 0) {
       s.observed = false;
+      s.observation = -1;
       ++s.missed;
       continue;
     }
     const ShoeObservation& ob = observations[obs_of_track[t]];
     s.observed = true;
+    s.observation = obs_of_track[t];
     s.missed = 0;
     s.score = ob.score;
     s.box_px = options_.smoothing ? tr.box_smoother.Update(ob.box_px) : ob.box_px;

@@ -30,6 +30,7 @@ struct ShoeObservation {
 struct TrackedShoe {
   uint32_t track_id = 0;
   bool observed = false;  // matched an observation this frame (else coasting)
+  int observation = -1;   // index into this frame's observations when observed
   int age = 0;            // frames this track has existed, including the current one
   int missed = 0;         // consecutive frames without an observation
   float score = 0;
