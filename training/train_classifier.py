@@ -16,7 +16,7 @@ import torch.nn.functional as F
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from vton_train.dataset import SideData  # noqa: E402
-from vton_train.trainer import add_common_args, finish, fit  # noqa: E402
+from vton_train.trainer import DEVICE, add_common_args, finish, fit  # noqa: E402
 from vton_train.models import SideClassifier, count_flops, count_parameters  # noqa: E402
 
 
@@ -46,11 +46,8 @@ def main():
     model = SideClassifier(width=args.width)
     print(f"SideClassifier: {count_parameters(model) / 1e3:.1f} K parameters, "
           f"{count_flops(model, (3, 96, 96)) / 1e6:.1f} MFLOPs per 96x96 crop; {len(data)} training shoes", flush=True)
-    device = "cuda" if torch.cuda.is_available() else "cpu"
-    model.to(device)
     step, history = fit(model, data, args, lambda m, b: (
-        F.cross_entropy(m(torch.from_numpy(b["image"]).to(device)).cpu(), torch.from_numpy(b["label"])), ""))
-    model.cpu()
+        F.cross_entropy(m(torch.from_numpy(b["image"]).to(DEVICE)).cpu(), torch.from_numpy(b["label"])), ""))
 
     def held_out():
         acc = accuracy(model, val)

@@ -18,7 +18,7 @@ import torch
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from vton_train.dataset import DetectionData  # noqa: E402
 from vton_train.detection import average_precision, decode  # noqa: E402
-from vton_train.trainer import add_common_args, finish, fit  # noqa: E402
+from vton_train.trainer import DEVICE, add_common_args, finish, fit  # noqa: E402
 from vton_train.models import ShoeDetector, count_flops, count_parameters  # noqa: E402
 
 
@@ -58,10 +58,7 @@ def main():
     print(f"ShoeDetector: {count_parameters(model) / 1e3:.1f} K parameters, "
           f"{count_flops(model, (3, 128, 128)) / 1e6:.1f} MFLOPs per 128x128 frame; {len(data)} training images",
           flush=True)
-    device = "cuda" if torch.cuda.is_available() else "cpu"
-    model.to(device)
-    step, history = fit(model, data, args, lambda m, b: (loss_fn(m(torch.from_numpy(b["image"]).to(device)).cpu(), b), ""))
-    model.cpu()
+    step, history = fit(model, data, args, lambda m, b: (loss_fn(m(torch.from_numpy(b["image"]).to(DEVICE)).cpu(), b), ""))
 
     def held_out():
         ap50 = evaluate(model, val)

@@ -25,7 +25,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from vton_train.dataset import KeyPointLocData  # noqa: E402
 from vton_train.keypoints import decode_heatmaps  # noqa: E402
 from vton_train.models import KeyPointLoc, count_flops, count_parameters  # noqa: E402
-from vton_train.trainer import add_common_args, finish, fit  # noqa: E402
+from vton_train.trainer import DEVICE, add_common_args, finish, fit  # noqa: E402
 
 
 def losses(out, batch, fg_weight=0.0):
@@ -71,27 +71,25 @@ def main():
     torch.set_num_threads(args.threads)
     torch.manual_seed(args.seed)
     os.makedirs(args.out, exist_ok=True)
-    device = "cuda" if torch.cuda.is_available() else "cpu"
     data = KeyPointLocData(args.train, augment=not args.no_augment, seed=args.seed)
     val = KeyPointLocData(args.val, augment=False) if args.val else None
     model = KeyPointLoc(width=args.width)
     print(f"KeyPointLoc: {count_parameters(model) / 1e3:.1f} K parameters, "
           f"{count_flops(model, (3, 160, 160)) / 1e6:.1f} MFLOPs per 160x160 crop; "
-          f"{len(data)} training shoes; device {device}, {args.threads} threads", flush=True)
-    model.to(device)
+          f"{len(data)} training shoes; device {DEVICE}, {args.threads} threads", flush=True)
 
     def step_loss(m, b):
-        out = m(torch.from_numpy(b["image"]).to(device))
-        loss, lk, ls = losses(out.cpu() if device != "cpu" else out, b, args.fg_weight)
+        out = m(torch.from_numpy(b["image"]).to(DEVICE))
+        loss, lk, ls = losses(out.cpu(), b, args.fg_weight)
         return loss, f" (keyp {lk:.3f}, seg {ls:.3f})"
 
     step, history = fit(model, data, args, step_loss)
     def held_out():
-        mpjpe, miou = evaluate(model.cpu(), val)
+        mpjpe, miou = evaluate(model, val)
         return ({"mpjpe_px_160": mpjpe, "leg_miou": miou, "val_shoes": len(val)},
                 f"held-out MPJPE {mpjpe:.2f} px (160 crop), leg mIoU {miou:.3f}")
 
-    return finish(model.cpu(), args, step, history, data, name="keypointloc", title="KeyPointLoc",
+    return finish(model, args, step, history, data, name="keypointloc", title="KeyPointLoc",
                   input_desc="3x160x160 BGR crop", input_shape=(3, 160, 160), output_name="maps",
                   evaluate=held_out if val is not None else None)
 

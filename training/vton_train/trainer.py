@@ -24,9 +24,14 @@ def add_common_args(ap, steps, batch, lr, width):
     ap.add_argument("--seed", type=int, default=0)
 
 
+DEVICE = "cuda" if torch.cuda.is_available() else "cpu"  # the same scripts on a GPU
+
+
 def fit(model, data, args, loss_fn):
-    """Trains until args.steps, resuming from OUT/checkpoint.pt. loss_fn(model, batch)
-    returns (loss tensor, extra text for the progress line). Returns (step, history)."""
+    """Trains on DEVICE until args.steps, resuming from OUT/checkpoint.pt. loss_fn(model,
+    batch) returns (loss tensor, extra text for the progress line); batches are NumPy, so
+    it moves the input to DEVICE. Returns (step, history) with the model back on the CPU."""
+    model.to(DEVICE)
     opt = torch.optim.Adam(model.parameters(), lr=args.lr)
     sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=max(1, args.steps))
     ckpt = os.path.join(args.out, "checkpoint.pt")
@@ -77,6 +82,7 @@ def fit(model, data, args, loss_fn):
         if step % args.save_every == 0:
             save()
     save()
+    model.cpu()
     return step, history
 
 
