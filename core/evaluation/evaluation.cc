@@ -133,11 +133,21 @@ absl::StatusOr<ImageMetrics> EvaluateImages(const dataset::Dataset& split, const
     if (boxes.empty()) continue;
     auto sides = (*cls)->Run(*frame, boxes);
     if (!sides.ok()) return sides.status();
-    auto kps = (*kpl)->Run(*frame, boxes);
+    // KeyPointLoc labels each crop as a left shoe and as a right one (one batch): the
+    // true side's labelling measures the network on its own, the pipeline's side's
+    // labelling gives the pipeline's pose.
+    const size_t n = boxes.size();
+    std::vector<geometry::Box2f> both = boxes;
+    both.insert(both.end(), boxes.begin(), boxes.end());
+    std::vector<shoe::Side> as(n, shoe::Side::kLeft);
+    as.resize(2 * n, shoe::Side::kRight);
+    auto kps = (*kpl)->Run(*frame, both, as);
     if (!kps.ok()) return kps.status();
-    for (size_t j = 0; j < boxes.size(); ++j) {
+    for (size_t j = 0; j < n; ++j) {
       const auto& s = im.shoes[j];
-      const auto& kp = (*kps)[j];
+      const auto& as_left = (*kps)[j];
+      const auto& as_right = (*kps)[n + j];
+      const auto& kp = s.side == shoe::Side::kLeft ? as_left : as_right;
       ++m.shoes;
       side_pred.push_back((*sides)[j].side == shoe::Side::kRight);
       side_true.push_back(s.side == shoe::Side::kRight);
@@ -158,8 +168,8 @@ absl::StatusOr<ImageMetrics> EvaluateImages(const dataset::Dataset& split, const
       }
       const geometry::Rigid3d truth = s.CamFromModel();
       const auto& model_true = s.side == shoe::Side::kLeft ? model_left : model_right;
-      const pipeline::SideFits fits = pipeline::FitBothSides(model_left, model_right, kp, (*sides)[j], im.intrinsics,
-                                                             po.pnp, po.side_pose_sigma_px);
+      const pipeline::SideFits fits = pipeline::FitBothSides(model_left, model_right, as_left, as_right, (*sides)[j],
+                                                             im.intrinsics, po.pnp, po.side_pose_sigma_px);
       side_combined.push_back(fits.side.side == shoe::Side::kRight);
       const auto& fit_used = fits.For(po.side_from_pose ? fits.side.side : (*sides)[j].side);
       const auto& fit_true = fits.For(s.side);
@@ -342,10 +352,14 @@ absl::StatusOr<std::vector<NetworkTiming>> TimeNetworks(const dataset::Dataset& 
   for (int b : batches) {
     const std::vector<cv::Mat> frames(b, *frame);
     std::vector<geometry::Box2f> boxes;
-    for (int i = 0; i < b; ++i) boxes.push_back(im->shoes[i % im->shoes.size()].box_px);
+    std::vector<shoe::Side> sides;
+    for (int i = 0; i < b; ++i) {
+      boxes.push_back(im->shoes[i % im->shoes.size()].box_px);
+      sides.push_back(im->shoes[i % im->shoes.size()].side);
+    }
     absl::Status s = time_it("detector", b, [&] { return (*det)->Run(frames).status(); });
     if (s.ok()) s = time_it("classifier", b, [&] { return (*cls)->Run(*frame, boxes).status(); });
-    if (s.ok()) s = time_it("keypointloc", b, [&] { return (*kpl)->Run(*frame, boxes).status(); });
+    if (s.ok()) s = time_it("keypointloc", b, [&] { return (*kpl)->Run(*frame, boxes, sides).status(); });
     if (!s.ok()) return s;
   }
   std::stable_sort(out.begin(), out.end(), [](const NetworkTiming& a, const NetworkTiming& b) {

@@ -31,11 +31,12 @@ struct ImageMetrics {
   double ap50 = 0;              // detector, IoU 0.5, all-point interpolation
   double side_acc = 0;          // classifier on ground-truth boxes
   double side_acc_with_pose = 0;  // the pipeline's side: classifier + PnP (CombineSide)
+  // KeyPointLoc on its own: told the true side (it labels a crop as the side it is told).
   double mpjpe_px_160 = 0;      // visible keypoints, pixels of the 160 x 160 crop
   double mpjpe_mm = 0;          // the 40 model keypoints placed by estimated vs true pose
   double leg_miou = 0;          // leg mask IoU inside each crop, averaged over shoes
-  double opa_mean_deg = 0, opa_median_deg = 0;  // PnP with the pipeline's side
-  double opa_true_side_mean_deg = 0;            // PnP with the true side
+  double opa_mean_deg = 0, opa_median_deg = 0;  // the pipeline's side: its labelling and model
+  double opa_true_side_mean_deg = 0;            // the true side's labelling and model
   int pnp_failures = 0;         // shoes where PnP gave no pose (OPA counts them as 90 deg)
   struct Ablation {
     int keypoints = 0;

@@ -17,10 +17,12 @@ absl::Status KeyPointLocOptions::Validate() const {
   return absl::OkStatus();
 }
 
-cv::Matx23d CropFromFrame(const geometry::Box2f& b, int size, double scale) {
+cv::Matx23d CropFromFrame(const geometry::Box2f& b, int size, double scale, bool mirror) {
   const double side = std::max({double(b.width), double(b.height), 1.0}) * scale;
   const double cx = b.x + b.width / 2.0, cy = b.y + b.height / 2.0, s = size / side;
-  return cv::Matx23d(s, 0, size / 2.0 - s * cx, 0, s, size / 2.0 - s * cy);
+  const cv::Matx23d m(s, 0, size / 2.0 - s * cx, 0, s, size / 2.0 - s * cy);
+  if (!mirror) return m;
+  return cv::Matx23d(-m(0, 0), -m(0, 1), size - 1 - m(0, 2), m(1, 0), m(1, 1), m(1, 2));  // x -> size - 1 - x
 }
 
 void DecodeHeatmaps(const cv::Mat& hm, std::vector<Eigen::Vector2d>* points, std::vector<double>* conf) {
@@ -56,9 +58,14 @@ absl::StatusOr<std::unique_ptr<KeyPointLoc>> KeyPointLoc::Create(const OnnxModel
 }
 
 absl::StatusOr<std::vector<ShoeKeypoints>> KeyPointLoc::Run(const cv::Mat& frame,
-                                                            const std::vector<geometry::Box2f>& boxes) {
+                                                            const std::vector<geometry::Box2f>& boxes,
+                                                            const std::vector<shoe::Side>& sides) {
   if (frame.empty() || frame.type() != CV_8UC3) {
     return absl::InvalidArgumentError(absl::StrCat("keypointloc: frame must be 8-bit BGR, got type ", frame.type()));
+  }
+  if (sides.size() != boxes.size()) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("keypointloc: ", sides.size(), " sides for ", boxes.size(), " boxes (one each)"));
   }
   if (boxes.empty()) return std::vector<ShoeKeypoints>{};
   const int n = static_cast<int>(boxes.size()), size = options_.input_size;
@@ -69,7 +76,7 @@ absl::StatusOr<std::vector<ShoeKeypoints>> KeyPointLoc::Run(const cv::Mat& frame
       return absl::InvalidArgumentError(absl::StrCat("keypointloc: boxes[", i, "] = (", b.x, ", ", b.y, ", ",
                                                      b.width, ", ", b.height, ") is invalid"));
     }
-    transforms.push_back(CropFromFrame(b, size, options_.crop_scale));
+    transforms.push_back(CropFromFrame(b, size, options_.crop_scale, sides[i] == shoe::Side::kLeft));
   }
   const cv::Mat blob = WarpToBlob(frame, transforms, size, cv::INTER_LINEAR);
   auto out = model_->Run(blob);
@@ -99,9 +106,10 @@ absl::StatusOr<std::vector<ShoeKeypoints>> KeyPointLoc::Run(const cv::Mat& frame
     cv::Matx23d hm_from_frame = transforms[i] * (1.0 / options_.stride);
     hm_from_frame(0, 2) += 0.5 / options_.stride - 0.5;
     hm_from_frame(1, 2) += 0.5 / options_.stride - 0.5;
-    const double side = size / transforms[i](0, 0);  // crop side in frame pixels
-    const cv::Rect footprint = cv::Rect(static_cast<int>(std::floor(-transforms[i](0, 2) / transforms[i](0, 0))),
-                                        static_cast<int>(std::floor(-transforms[i](1, 2) / transforms[i](1, 1))),
+    // The crop's square in the frame (mirrored or not): from its corner nearest the origin.
+    const double side = size / std::abs(transforms[i](0, 0));  // crop side in frame pixels
+    const double x0 = std::min(inv(0, 2), inv(0, 0) * (size - 1) + inv(0, 2)), y0 = inv(1, 2);
+    const cv::Rect footprint = cv::Rect(static_cast<int>(std::floor(x0)), static_cast<int>(std::floor(y0)),
                                         static_cast<int>(std::ceil(side)) + 2, static_cast<int>(std::ceil(side)) + 2) &
                                cv::Rect(0, 0, frame.cols, frame.rows);
     results[i].leg_mask = cv::Mat::zeros(frame.size(), CV_8U);

@@ -8,12 +8,15 @@
 #include "absl/status/statusor.h"
 #include "core/geometry/box.h"
 #include "core/inference/onnx_model.h"
+#include "core/shoe/shoe_model.h"
 
 namespace vton::core::inference {
 
 // KeyPointLoc (paper sec. 3.4) in C++: the crops, the batched network, and the decoding
 // of its 40 heatmaps and leg-mask logits back to frame pixels. The crop and the
-// normalization match training/vton_train/dataset.py exactly.
+// normalization match training/vton_train/dataset.py exactly. The network sees every
+// shoe as a right shoe: the crop of a box said to hold a left shoe is mirrored, and its
+// keypoints and mask are mirrored back (dataset.py's KeyPointLocData.mirror).
 struct KeyPointLocOptions {
   int input_size = 160;
   int stride = 4;            // heatmaps are input_size / stride
@@ -28,8 +31,9 @@ struct ShoeKeypoints {
   cv::Mat leg_mask;                           // CV_8U frame-sized, 255 = leg (in the crop area)
 };
 
-// 2x3 affine crop_from_frame for a box (the same as dataset.py's crop_transform).
-cv::Matx23d CropFromFrame(const geometry::Box2f& box_px, int size, double scale);
+// 2x3 affine crop_from_frame for a box (the same as dataset.py's crop_transform),
+// mirrored left-right in the crop when `mirror`.
+cv::Matx23d CropFromFrame(const geometry::Box2f& box_px, int size, double scale, bool mirror = false);
 
 // Argmax + quadratic sub-pixel refinement of each heatmap (K x H x W CV_32F), in
 // heatmap pixels; confidences are the peaks clipped to [0, 1].
@@ -40,9 +44,10 @@ class KeyPointLoc {
  public:
   static absl::StatusOr<std::unique_ptr<KeyPointLoc>> Create(const OnnxModelOptions& model,
                                                              const KeyPointLocOptions& options = {});
-  // One batched network call for all boxes of a frame (CV_8UC3 BGR).
-  absl::StatusOr<std::vector<ShoeKeypoints>> Run(const cv::Mat& frame_bgr,
-                                                 const std::vector<geometry::Box2f>& boxes_px);
+  // One batched network call for all boxes of a frame (CV_8UC3 BGR); sides[i] is the
+  // side box i is taken for (the classifier's): keypoint k is that side's keypoint k.
+  absl::StatusOr<std::vector<ShoeKeypoints>> Run(const cv::Mat& frame_bgr, const std::vector<geometry::Box2f>& boxes_px,
+                                                 const std::vector<shoe::Side>& sides);
 
  private:
   KeyPointLoc() = default;

@@ -47,10 +47,11 @@ inference::SidePrediction CombineSide(const inference::SidePrediction& classifie
 }
 
 SideFits FitBothSides(const std::vector<Eigen::Vector3d>& model_left, const std::vector<Eigen::Vector3d>& model_right,
-                      const inference::ShoeKeypoints& kp, const inference::SidePrediction& classifier,
-                      const geometry::Intrinsics& k, const pose::PnpOptions& pnp, double sigma_px) {
-  SideFits f{pose::SolvePnp(model_left, kp.keypoints_px, kp.confidences, k, pnp),
-             pose::SolvePnp(model_right, kp.keypoints_px, kp.confidences, k, pnp), classifier};
+                      const inference::ShoeKeypoints& as_left, const inference::ShoeKeypoints& as_right,
+                      const inference::SidePrediction& classifier, const geometry::Intrinsics& k,
+                      const pose::PnpOptions& pnp, double sigma_px) {
+  SideFits f{pose::SolvePnp(model_left, as_left.keypoints_px, as_left.confidences, k, pnp),
+             pose::SolvePnp(model_right, as_right.keypoints_px, as_right.confidences, k, pnp), classifier};
   auto rms = [](const absl::StatusOr<pose::PnpResult>& r) {
     return r.ok() ? std::optional<double>(r->rms_reprojection_px) : std::nullopt;
   };
@@ -137,7 +138,17 @@ absl::StatusOr<FrameResult> FramePipeline::Process(const cv::Mat& frame, const g
     sides = std::move(*s);
     result.times.classify_us = MicrosSince(t0);
     t0 = std::chrono::steady_clock::now();
-    auto kp = keypointloc_->Run(frame, rois);
+    // KeyPointLoc labels a crop as the side it is told; for side_from_pose, as both (one
+    // batch: the left crops, then the right ones).
+    std::vector<geometry::Box2f> boxes = rois;
+    std::vector<shoe::Side> as;
+    for (const auto& s : sides) as.push_back(s.side);
+    if (options_.side_from_pose) {
+      boxes.insert(boxes.end(), rois.begin(), rois.end());
+      as.assign(rois.size(), shoe::Side::kLeft);
+      as.resize(2 * rois.size(), shoe::Side::kRight);
+    }
+    auto kp = keypointloc_->Run(frame, boxes, as);
     if (!kp.ok()) return kp.status();
     kps = std::move(*kp);
     result.times.keypoints_us = MicrosSince(t0);
@@ -154,9 +165,12 @@ absl::StatusOr<FrameResult> FramePipeline::Process(const cv::Mat& frame, const g
     o.keypoint_confidences = kps[i].confidences;
     absl::StatusOr<pose::PnpResult> pose;
     if (options_.side_from_pose) {
-      SideFits fits = FitBothSides(model_left_, model_right_, kps[i], sides[i], k, options_.pnp,
-                                   options_.side_pose_sigma_px);
+      SideFits fits = FitBothSides(model_left_, model_right_, kps[i], kps[rois.size() + i], sides[i], k,
+                                   options_.pnp, options_.side_pose_sigma_px);
       sides[i] = fits.side;
+      if (fits.side.side == shoe::Side::kRight) kps[i] = std::move(kps[rois.size() + i]);
+      o.keypoints_px = kps[i].keypoints_px;
+      o.keypoint_confidences = kps[i].confidences;
       pose = std::move(fits.side.side == shoe::Side::kLeft ? fits.left : fits.right);
     } else {
       pose = pose::SolvePnp(sides[i].side == shoe::Side::kLeft ? model_left_ : model_right_, kps[i].keypoints_px,

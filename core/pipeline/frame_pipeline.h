@@ -37,9 +37,10 @@ struct FramePipelineOptions {
   // confidence is at least this, and run the detector only every `detect_every` frames
   // (0 = never forced) or when a track is lost.
   bool track_skips_detection = true;
-  // Left/right from geometry too: PnP runs with both sides' models and the one that
-  // reprojects better adds evidence to the classifier (see CombineSide). false: the
-  // classifier alone, one PnP per shoe.
+  // Left/right from geometry too: KeyPointLoc labels each crop as a left and as a right
+  // shoe (twice the crops), PnP fits each labelling with its side's model, and the one
+  // that reprojects better adds evidence to the classifier (see CombineSide). false:
+  // the classifier alone, one KeyPointLoc crop and one PnP per shoe.
   bool side_from_pose = true;
   double side_pose_sigma_px = 3.0;
   double track_min_confidence = 0.35;
@@ -47,23 +48,25 @@ struct FramePipelineOptions {
   absl::Status Validate() const;
 };
 
-// The side of a shoe from the classifier and from PnP with each side's model. A mirrored
-// model cannot fit a real shoe's keypoints by a rigid motion, so the reprojection RMS
-// (px) of each side's fit is evidence: as log-odds of "right",
+// The side of a shoe from the classifier and from PnP of each side's labelling with that
+// side's model. A mirrored model cannot fit a real shoe's keypoints by a rigid motion, so
+// the reprojection RMS (px) of each side's fit is evidence: as log-odds of "right",
 //   log(p_right / p_left) + clamp((rms_left^2 - rms_right^2) / (2 sigma^2), +-8),
 // with a failed fit counting as rms = 4 sigma. Returns the side and its probability.
 inference::SidePrediction CombineSide(const inference::SidePrediction& classifier, std::optional<double> rms_left,
                                       std::optional<double> rms_right, double sigma_px);
 
-// PnP of one shoe's keypoints with each side's model, and CombineSide of the two fits.
+// PnP of one shoe's keypoints as labelled for each side (KeyPointLoc run as that side)
+// with that side's model, and CombineSide of the two fits.
 struct SideFits {
   absl::StatusOr<pose::PnpResult> left, right;
   inference::SidePrediction side;  // the combined decision
   const absl::StatusOr<pose::PnpResult>& For(shoe::Side s) const { return s == shoe::Side::kLeft ? left : right; }
 };
 SideFits FitBothSides(const std::vector<Eigen::Vector3d>& model_left, const std::vector<Eigen::Vector3d>& model_right,
-                      const inference::ShoeKeypoints& keypoints, const inference::SidePrediction& classifier,
-                      const geometry::Intrinsics& intrinsics, const pose::PnpOptions& pnp, double sigma_px);
+                      const inference::ShoeKeypoints& as_left, const inference::ShoeKeypoints& as_right,
+                      const inference::SidePrediction& classifier, const geometry::Intrinsics& intrinsics,
+                      const pose::PnpOptions& pnp, double sigma_px);
 
 struct SessionState {
   temporal::ShoeTracker tracker;

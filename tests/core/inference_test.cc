@@ -50,6 +50,12 @@ TEST(CropFromFrame, MatchesTheTrainingCrop) {
   EXPECT_NEAR(m(0, 0), s, 1e-12);
   EXPECT_NEAR(m(0, 0) * 140 + m(0, 2), 80.0, 1e-9);  // box centre -> crop centre
   EXPECT_NEAR(m(1, 1) * 70 + m(1, 2), 80.0, 1e-9);
+  // Mirrored (a left shoe): crop x -> 159 - x, as crop_transform(flip=True).
+  const cv::Matx23d f = CropFromFrame({100, 50, 80, 40}, 160, 1.35, /*mirror=*/true);
+  for (double x : {100.0, 140.0, 171.5}) {
+    EXPECT_NEAR(f(0, 0) * x + f(0, 2), 159.0 - (m(0, 0) * x + m(0, 2)), 1e-9);
+  }
+  EXPECT_NEAR(f(1, 1) * 70 + f(1, 2), 80.0, 1e-9);
 }
 
 TEST(KeyPointLoc, RunsTheTrainedModelBatched) {
@@ -65,8 +71,12 @@ TEST(KeyPointLoc, RunsTheTrainedModelBatched) {
     const cv::Mat frame = cv::imread(ds->root + "/" + im.file, cv::IMREAD_COLOR);
     ASSERT_FALSE(frame.empty());
     std::vector<geometry::Box2f> boxes;
-    for (const auto& s : im.shoes) boxes.push_back(s.box_px);
-    auto batched = (*kpl)->Run(frame, boxes);
+    std::vector<shoe::Side> sides;
+    for (const auto& s : im.shoes) {
+      boxes.push_back(s.box_px);
+      sides.push_back(s.side);
+    }
+    auto batched = (*kpl)->Run(frame, boxes, sides);
     ASSERT_TRUE(batched.ok()) << batched.status();
     ASSERT_EQ(batched->size(), boxes.size());
     for (size_t b = 0; b < boxes.size(); ++b) {
@@ -81,7 +91,7 @@ TEST(KeyPointLoc, RunsTheTrainedModelBatched) {
         EXPECT_LE(std::abs(p.y() - boxes[b].CenterY()), 0.5 * side + 1);
       }
       // A batch gives what one-by-one calls give.
-      auto single = (*kpl)->Run(frame, {boxes[b]});
+      auto single = (*kpl)->Run(frame, {boxes[b]}, {sides[b]});
       ASSERT_TRUE(single.ok());
       for (int k = 0; k < 40; ++k) EXPECT_LT(((*single)[0].keypoints_px[k] - r.keypoints_px[k]).norm(), 1e-3);
     }
@@ -90,15 +100,53 @@ TEST(KeyPointLoc, RunsTheTrainedModelBatched) {
   EXPECT_GT(checked, 0);
 }
 
+TEST(KeyPointLoc, ALeftShoeIsTheMirroredFrameSeenAsARightOne) {
+  // The network sees right shoes only: a box taken as left is cropped mirrored and its
+  // keypoints and mask are mirrored back, so it gives what the mirrored frame's box taken
+  // as right gives, mirrored (the box shifted so that the two crops sample the same pixels).
+  const std::string model = Env("VTON_TEST_KEYPOINTLOC_ONNX"), index = Env("VTON_TEST_DATASET");
+  if (model.empty() || index.empty()) GTEST_SKIP() << "run through ctest (needs the smoke-trained model)";
+  auto kpl = KeyPointLoc::Create({model});
+  ASSERT_TRUE(kpl.ok()) << kpl.status();
+  auto ds = dataset::LoadDataset(index);
+  ASSERT_TRUE(ds.ok()) << ds.status();
+  for (const auto& im : ds->images) {
+    if (im.shoes.empty()) continue;
+    const cv::Mat frame = cv::imread(ds->root + "/" + im.file, cv::IMREAD_COLOR);
+    cv::Mat flipped;
+    cv::flip(frame, flipped, 1);
+    const geometry::Box2f b = im.shoes[0].box_px;
+    const double s = CropFromFrame(b, 160, 1.35)(0, 0);  // crop pixels per frame pixel
+    const geometry::Box2f fb{float(frame.cols - 1 - b.x - b.width + 1 / s), b.y, b.width, b.height};
+    auto as_left = (*kpl)->Run(frame, {b}, {shoe::Side::kLeft});
+    auto as_right = (*kpl)->Run(flipped, {fb}, {shoe::Side::kRight});
+    ASSERT_TRUE(as_left.ok() && as_right.ok());
+    for (int k = 0; k < 40; ++k) {
+      const Eigen::Vector2d p = (*as_left)[0].keypoints_px[k], q = (*as_right)[0].keypoints_px[k];
+      EXPECT_NEAR(p.x(), frame.cols - 1 - q.x(), 0.05) << k;
+      EXPECT_NEAR(p.y(), q.y(), 0.05) << k;
+      EXPECT_NEAR((*as_left)[0].confidences[k], (*as_right)[0].confidences[k], 1e-3) << k;
+    }
+    cv::Mat mask_back;
+    cv::flip((*as_right)[0].leg_mask, mask_back, 1);
+    EXPECT_LE(cv::countNonZero((*as_left)[0].leg_mask != mask_back), 0.01 * b.width * b.height);
+    return;
+  }
+  FAIL() << "no image with a shoe in " << index;
+}
+
 TEST(KeyPointLoc, BadInputIsAClearError) {
   EXPECT_EQ(KeyPointLoc::Create({"/nonexistent/model.onnx"}).status().code(), absl::StatusCode::kNotFound);
   const std::string model = Env("VTON_TEST_KEYPOINTLOC_ONNX");
   if (model.empty()) GTEST_SKIP() << "run through ctest";
   auto kpl = KeyPointLoc::Create({model});
   ASSERT_TRUE(kpl.ok());
-  auto r = (*kpl)->Run(cv::Mat(100, 100, CV_8UC3, cv::Scalar::all(0)), {{10, 10, 0, 20}});
+  const cv::Mat frame(100, 100, CV_8UC3, cv::Scalar::all(0));
+  auto r = (*kpl)->Run(frame, {{10, 10, 0, 20}}, {shoe::Side::kRight});
   EXPECT_NE(r.status().message().find("boxes[0]"), std::string::npos) << r.status();
-  EXPECT_FALSE((*kpl)->Run(cv::Mat(100, 100, CV_8UC1), {{10, 10, 20, 20}}).ok());
+  EXPECT_FALSE((*kpl)->Run(cv::Mat(100, 100, CV_8UC1), {{10, 10, 20, 20}}, {shoe::Side::kRight}).ok());
+  auto no_side = (*kpl)->Run(frame, {{10, 10, 20, 20}}, {});
+  EXPECT_NE(no_side.status().message().find("0 sides for 1 boxes"), std::string::npos) << no_side.status();
 }
 
 TEST(DecodeDetections, PeaksOffsetsSizesAndNms) {

@@ -88,6 +88,14 @@ class KeyPointLocData:
 
     CACHE_SPAN = 2.2  # box sizes covered by the cached crop
     crop_scale = 1.35  # the un-augmented crop: this many box sizes (core/inference matches)
+    # KeyPointLoc sees every shoe as a right shoe: a left shoe's crop is mirrored (and its
+    # keypoints with it; keypoint k of a left shoe mirrored is keypoint k of a right one).
+    # A crop rarely shows which foot a shoe is for (only the arch and the toe's slant
+    # differ), so with both sides in training the heatmaps split between the two
+    # labellings and the argmax mixes them; mirrored, one labelling is ever right. The
+    # side comes from the classifier (core/inference mirrors the same way). "random":
+    # half of the crops, at random (the side classifier, whose label flips with them).
+    mirror = "left"
 
     def _cached_crop(self, i):
         """(cached BGR crop, cached leg mask or None, frame -> cache affine) of item i."""
@@ -120,14 +128,17 @@ class KeyPointLocData:
         cached, cached_mask, to_cache = self._cached_crop(i)
         shoe = self.items[i][2]
         r = self.rng
-        flip = bool(self.augment and r.random() < 0.5)
+        if self.mirror == "left":
+            flip = shoe["side"] == "left"
+        else:
+            flip = bool(self.augment and r.random() < 0.5)
         if self.augment:
             s = self.shift_range
             m = crop_transform(shoe["box"], self.size, scale=r.uniform(*self.scale_range),
                                shift=(r.uniform(-s, s), r.uniform(-s, s)),
                                angle_deg=r.uniform(-self.angle_range, self.angle_range), flip=flip)
         else:
-            m = crop_transform(shoe["box"], self.size, scale=self.crop_scale)
+            m = crop_transform(shoe["box"], self.size, scale=self.crop_scale, flip=flip)
         # cache -> crop = (frame -> crop) o (cache -> frame)
         from_cache = m @ np.vstack([cv2.invertAffineTransform(to_cache), [0, 0, 1]])
         crop = cv2.warpAffine(cached, from_cache, (self.size, self.size), flags=cv2.INTER_LINEAR,
@@ -176,6 +187,7 @@ class SideData(KeyPointLocData):
     augmentation flips the label too."""
 
     scale_range, shift_range, angle_range = (1.1, 1.5), 0.1, 20
+    mirror = "random"  # the label flips with the crop (sample)
 
     def __init__(self, index_paths, size=96, augment=True, seed=0, crop_scale=1.35):
         # A wider crop shows more context (the other foot, the legs); augmentation scales
