@@ -5,6 +5,7 @@
 //
 //   vton-eval --data DIR/index.json [--models DIR] [--detector F] [--classifier F]
 //             [--keypointloc F] [--max-images N] [--no-clips] [--no-timing] [--json FILE]
+//             [--side-from-pose] [--pair-log-odds X]   (the pipeline's side options)
 //   Clips are read from DIR/clips/clip_*/index.json (vton-synth --clips).
 #include <chrono>
 #include <cstdio>
@@ -22,7 +23,8 @@ struct Args {
   std::string data, models = VTON_SOURCE_DIR "/assets/models", detector, classifier, keypointloc, json;
   std::string keypoints = VTON_SOURCE_DIR "/assets/keypoints/canonical_shoe_40.json";
   int max_images = 0;
-  bool clips = true, timing = true;
+  bool clips = true, timing = true, side_from_pose = false;
+  double pair_log_odds = vton::core::pipeline::FramePipelineOptions().pair_log_odds;
 };
 
 bool Parse(int argc, char** argv, Args* a) {
@@ -36,6 +38,10 @@ bool Parse(int argc, char** argv, Args* a) {
       a->timing = false;
       continue;
     }
+    if (k == "--side-from-pose") {
+      a->side_from_pose = true;
+      continue;
+    }
     if (i + 1 >= argc) return false;
     const std::string v = argv[++i];
     if (k == "--data") a->data = v;
@@ -46,6 +52,7 @@ bool Parse(int argc, char** argv, Args* a) {
     else if (k == "--keypoints") a->keypoints = v;
     else if (k == "--max-images") a->max_images = std::atoi(v.c_str());
     else if (k == "--json") a->json = v;
+    else if (k == "--pair-log-odds") a->pair_log_odds = std::atof(v.c_str());
     else return false;
   }
   if (a->detector.empty()) a->detector = a->models + "/detector.onnx";
@@ -65,7 +72,8 @@ int main(int argc, char** argv) {
   if (!Parse(argc, argv, &args)) {
     absl::FPrintF(stderr,
                   "usage: %s --data DIR/index.json [--models DIR] [--detector F] [--classifier F] [--keypointloc F]\n"
-                  "          [--max-images N] [--no-clips] [--no-timing] [--json FILE]\n",
+                  "          [--max-images N] [--no-clips] [--no-timing] [--json FILE] [--side-from-pose]\n"
+                  "          [--pair-log-odds X]\n",
                   argv[0]);
     return 2;
   }
@@ -84,6 +92,12 @@ int main(int argc, char** argv) {
   o.pipeline.detector_model.path = args.detector;
   o.pipeline.classifier_model.path = args.classifier;
   o.pipeline.keypointloc_model.path = args.keypointloc;
+  o.pipeline.side_from_pose = args.side_from_pose;
+  o.pipeline.pair_log_odds = args.pair_log_odds;
+  if (absl::Status s = o.pipeline.Validate(); !s.ok()) {
+    absl::FPrintF(stderr, "vton-eval: %s\n", s.ToString());
+    return 2;
+  }
   absl::FPrintF(stderr, "vton-eval: split '%s' (%zu images) with\n  %s\n  %s\n  %s\n", split->split,
                 split->images.size(), args.detector, args.classifier, args.keypointloc);
 
@@ -132,7 +146,9 @@ int main(int argc, char** argv) {
   absl::PrintF("| metric (Tables 5/8) | value | target |\n|---|---|---|\n");
   absl::PrintF("| detection AP50 | %.4f | >= 0.94 |\n", im->ap50);
   absl::PrintF("| side Acc, classifier (true boxes) | %.4f | >= 0.99 |\n", im->side_acc);
-  absl::PrintF("| side Acc, classifier + PnP fit of each side | %.4f | |\n", im->side_acc_with_pose);
+  absl::PrintF("| side Acc, classifier + PnP fit of each side's labelling | %.4f | |\n", im->side_acc_with_pose);
+  absl::PrintF("| side Acc, the pipeline's (%s + pair of feet) | %.4f | |\n",
+               o.pipeline.side_from_pose ? "classifier + PnP" : "classifier", im->side_acc_pipeline);
   absl::PrintF("| KeyPointLoc MPJPE, px in the 160 crop (visible) | %.2f | reported |\n", im->mpjpe_px_160);
   absl::PrintF("| MPJPE, mm in camera space (recovered pose) | %.1f | reported |\n", im->mpjpe_mm);
   absl::PrintF("| leg mIoU (in the crop) | %.4f | >= 0.835 |\n", im->leg_miou);
@@ -168,10 +184,10 @@ int main(int argc, char** argv) {
     std::ofstream f(args.json);
     f << absl::StrFormat(
         "{\n  \"split\": \"%s\", \"images\": %d, \"shoes\": %d,\n  \"ap50\": %.5f, \"side_acc\": %.5f, "
-        "\"side_acc_with_pose\": %.5f, "
+        "\"side_acc_with_pose\": %.5f, \"side_acc_pipeline\": %.5f, "
         "\"mpjpe_px_160\": %.4f, \"mpjpe_mm\": %.3f, \"leg_miou\": %.5f,\n  \"opa_mean_deg\": %.4f, "
         "\"opa_median_deg\": %.4f, \"opa_true_side_mean_deg\": %.4f, \"pnp_failures\": %d,\n  \"ablation\": [",
-        split->split, im->images, im->shoes, im->ap50, im->side_acc, im->side_acc_with_pose, im->mpjpe_px_160, im->mpjpe_mm, im->leg_miou,
+        split->split, im->images, im->shoes, im->ap50, im->side_acc, im->side_acc_with_pose, im->side_acc_pipeline, im->mpjpe_px_160, im->mpjpe_mm, im->leg_miou,
         im->opa_mean_deg, im->opa_median_deg, im->opa_true_side_mean_deg, im->pnp_failures);
     for (size_t i = 0; i < im->ablation.size(); ++i) {
       f << absl::StrFormat("%s{\"keypoints\": %d, \"opa_mean_deg\": %.4f, \"opa_median_deg\": %.4f}", i ? ", " : "",

@@ -105,7 +105,7 @@ absl::StatusOr<ImageMetrics> EvaluateImages(const dataset::Dataset& split, const
 
   ImageMetrics m;
   std::vector<metrics::ScoredBox> detections, truths;
-  std::vector<int> side_pred, side_true, side_combined;
+  std::vector<int> side_pred, side_true, side_combined, side_final;
   double px_err = 0, mm_err = 0;
   int px_n = 0, mm_n = 0;
   std::vector<double> ious, opa, opa_true;
@@ -143,6 +143,9 @@ absl::StatusOr<ImageMetrics> EvaluateImages(const dataset::Dataset& split, const
     as.resize(2 * n, shoe::Side::kRight);
     auto kps = (*kpl)->Run(*frame, both, as);
     if (!kps.ok()) return kps.status();
+    std::vector<inference::SidePrediction> own;  // each shoe's own side (classifier, + PnP when on)
+    std::vector<std::optional<geometry::Rigid3d>> own_pose;
+    std::vector<pipeline::SideFits> image_fits;
     for (size_t j = 0; j < n; ++j) {
       const auto& s = im.shoes[j];
       const auto& as_left = (*kps)[j];
@@ -171,9 +174,10 @@ absl::StatusOr<ImageMetrics> EvaluateImages(const dataset::Dataset& split, const
       const pipeline::SideFits fits = pipeline::FitBothSides(model_left, model_right, as_left, as_right, (*sides)[j],
                                                              im.intrinsics, po.pnp, po.side_pose_sigma_px);
       side_combined.push_back(fits.side.side == shoe::Side::kRight);
-      const auto& fit_used = fits.For(po.side_from_pose ? fits.side.side : (*sides)[j].side);
+      own.push_back(po.side_from_pose ? fits.side : (*sides)[j]);
+      const auto& fit_own = fits.For(own.back().side);
+      own_pose.push_back(fit_own.ok() ? std::optional<geometry::Rigid3d>(fit_own->cam_from_model) : std::nullopt);
       const auto& fit_true = fits.For(s.side);
-      opa.push_back(fit_used.ok() ? metrics::OpaDeg(fit_used->cam_from_model, truth) : kFailedOpaDeg);
       opa_true.push_back(fit_true.ok() ? metrics::OpaDeg(fit_true->cam_from_model, truth) : kFailedOpaDeg);
       if (fit_true.ok()) {
         mm_err += metrics::MpjpeMm(model_true, fit_true->cam_from_model, truth);
@@ -188,6 +192,15 @@ absl::StatusOr<ImageMetrics> EvaluateImages(const dataset::Dataset& split, const
         const std::vector<double> sub_conf(kp.confidences.begin(), kp.confidences.begin() + jn);
         ablation[a].push_back(PoseOpa(sub_model, sub_pts, sub_conf, im.intrinsics, po.pnp, truth));
       }
+      image_fits.push_back(fits);
+    }
+    // The pipeline's side: the frame's decision (pair prior), and its pose.
+    const auto decided = pipeline::DecideSides(own, own_pose, im.intrinsics, po.pair_log_odds, po.pair_max_distance_m);
+    for (size_t j = 0; j < n; ++j) {
+      side_final.push_back(decided[j].side == shoe::Side::kRight);
+      const auto& fit_used = image_fits[j].For(decided[j].side);
+      opa.push_back(fit_used.ok() ? metrics::OpaDeg(fit_used->cam_from_model, im.shoes[j].CamFromModel())
+                                  : kFailedOpaDeg);
     }
   }
   if (truths.empty()) return absl::InvalidArgumentError(absl::StrCat("split '", split.split, "' has no annotated shoes"));
@@ -198,6 +211,7 @@ absl::StatusOr<ImageMetrics> EvaluateImages(const dataset::Dataset& split, const
   if (!acc.ok()) return acc.status();
   m.side_acc = *acc;
   m.side_acc_with_pose = *metrics::Accuracy(side_combined, side_true);
+  m.side_acc_pipeline = *metrics::Accuracy(side_final, side_true);
   m.mpjpe_px_160 = px_n ? px_err / px_n : 0;
   m.mpjpe_mm = mm_n ? mm_err / mm_n : 0;
   m.leg_miou = Mean(ious);

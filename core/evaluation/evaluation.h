@@ -30,7 +30,8 @@ struct ImageMetrics {
   int images = 0, shoes = 0;
   double ap50 = 0;              // detector, IoU 0.5, all-point interpolation
   double side_acc = 0;          // classifier on ground-truth boxes
-  double side_acc_with_pose = 0;  // the pipeline's side: classifier + PnP (CombineSide)
+  double side_acc_with_pose = 0;  // classifier + PnP of both sides' labellings (CombineSide)
+  double side_acc_pipeline = 0;   // the pipeline's side: its own evidence + the pair prior (DecideSides)
   // KeyPointLoc on its own: told the true side (it labels a crop as the side it is told).
   double mpjpe_px_160 = 0;      // visible keypoints, pixels of the 160 x 160 crop
   double mpjpe_mm = 0;          // the 40 model keypoints placed by estimated vs true pose

@@ -59,9 +59,63 @@ SideFits FitBothSides(const std::vector<Eigen::Vector3d>& model_left, const std:
   return f;
 }
 
+std::vector<inference::SidePrediction> DecideSides(const std::vector<inference::SidePrediction>& own,
+                                                   const std::vector<std::optional<geometry::Rigid3d>>& poses,
+                                                   const geometry::Intrinsics& k, double pair_log_odds,
+                                                   double max_distance_m) {
+  std::vector<inference::SidePrediction> out = own;
+  if (pair_log_odds <= 0) return out;
+  auto logit_right = [&](size_t i) {
+    const double p = std::clamp<double>(own[i].confidence, 1e-4, 1 - 1e-4);
+    return std::log(p / (1 - p)) * (own[i].side == shoe::Side::kRight ? 1 : -1);
+  };
+  auto log_sigmoid = [](double x) { return x >= 0 ? -std::log1p(std::exp(-x)) : x - std::log1p(std::exp(x)); };
+  std::vector<bool> paired(own.size(), false);
+  for (;;) {  // the nearest unpaired pair first
+    double best = max_distance_m;
+    int a = -1, b = -1;
+    for (size_t i = 0; i < own.size(); ++i) {
+      for (size_t j = i + 1; j < own.size(); ++j) {
+        if (paired[i] || paired[j] || !poses[i] || !poses[j]) continue;
+        if (poses[i]->translation.z() <= 0 || poses[j]->translation.z() <= 0) continue;
+        // Apart across the line of sight (monocular PnP's depth is its weakest axis).
+        const Eigen::Vector3d& ti = poses[i]->translation;
+        const Eigen::Vector3d& tj = poses[j]->translation;
+        const double d = (geometry::Project(k, ti) - geometry::Project(k, tj)).norm() / k.fx * 0.5 * (ti.z() + tj.z());
+        if (d < best) best = d, a = int(i), b = int(j);
+      }
+    }
+    if (a < 0) return out;
+    paired[a] = paired[b] = true;
+    // In the image: each toe direction (10 cm along model x), and the right-hand normal
+    // of their sum, (-y, x) with y down, which is the wearer's right seen from above.
+    auto project = [&](const Eigen::Vector3d& p) { return geometry::Project(k, p); };
+    const Eigen::Vector3d ta = poses[a]->translation, tb = poses[b]->translation;
+    const Eigen::Vector2d ua = project(ta + 0.1 * (poses[a]->rotation * Eigen::Vector3d::UnitX())) - project(ta);
+    const Eigen::Vector2d ub = project(tb + 0.1 * (poses[b]->rotation * Eigen::Vector3d::UnitX())) - project(tb);
+    const Eigen::Vector2d f = ua + ub, r(-f.y(), f.x());
+    const double px_per_5cm = 0.25 * (ua.norm() + ub.norm());
+    if (r.norm() < 1e-6 || px_per_5cm < 1e-6) continue;
+    const double offset = (project(tb) - project(ta)).dot(r.normalized()) / px_per_5cm;
+    const double e = pair_log_odds * std::clamp(offset, -1.0, 1.0);  // log-odds that b is right
+    const double la = logit_right(a), lb = logit_right(b);
+    const double a_left = log_sigmoid(-la) + log_sigmoid(lb) + log_sigmoid(e);
+    const double a_right = log_sigmoid(la) + log_sigmoid(-lb) + log_sigmoid(-e);
+    const double p_a_left = 1 / (1 + std::exp(a_right - a_left));
+    const bool left = p_a_left >= 0.5;
+    const float conf = static_cast<float>(left ? p_a_left : 1 - p_a_left);
+    out[a] = {left ? shoe::Side::kLeft : shoe::Side::kRight, conf};
+    out[b] = {left ? shoe::Side::kRight : shoe::Side::kLeft, conf};
+  }
+}
+
 absl::Status FramePipelineOptions::Validate() const {
   if (max_shoes < 1 || max_shoes > 4) {
     return absl::InvalidArgumentError(absl::StrCat("max_shoes = ", max_shoes, " (must be 1..4)"));
+  }
+  if (!(pair_log_odds >= 0) || !(pair_max_distance_m > 0)) {
+    return absl::InvalidArgumentError(absl::StrCat("pair_log_odds = ", pair_log_odds, ", pair_max_distance_m = ",
+                                                   pair_max_distance_m, " (must be >= 0 and > 0)"));
   }
   if (!(side_pose_sigma_px > 0)) {
     return absl::InvalidArgumentError(absl::StrCat("side_pose_sigma_px = ", side_pose_sigma_px, " (must be > 0)"));
@@ -153,38 +207,77 @@ absl::StatusOr<FrameResult> FramePipeline::Process(const cv::Mat& frame, const g
     kps = std::move(*kp);
     result.times.keypoints_us = MicrosSince(t0);
   }
-  // 4. PnP per shoe with the side's model points, then the tracker.
+  // 4. PnP per shoe with the side's model points, the frame's side decision, the tracker.
   const auto t_pose = std::chrono::steady_clock::now();
+  const size_t n = rois.size();
+  std::vector<absl::StatusOr<pose::PnpResult>> poses(n, absl::UnknownError("no pose"));
+  std::vector<absl::StatusOr<pose::PnpResult>> other(n, absl::UnknownError("no pose"));  // side_from_pose: the other side's
+  auto fit = [&](shoe::Side s, const inference::ShoeKeypoints& kp) {
+    return pose::SolvePnp(s == shoe::Side::kLeft ? model_left_ : model_right_, kp.keypoints_px, kp.confidences, k,
+                          options_.pnp);
+  };
+  for (size_t i = 0; i < n; ++i) {
+    if (options_.side_from_pose) {
+      SideFits fits = FitBothSides(model_left_, model_right_, kps[i], kps[n + i], sides[i], k, options_.pnp,
+                                   options_.side_pose_sigma_px);
+      sides[i] = fits.side;
+      const bool right = fits.side.side == shoe::Side::kRight;
+      if (right) std::swap(kps[i], kps[n + i]);  // kps[i]: as the decided side, kps[n + i]: as the other
+      poses[i] = std::move(right ? fits.right : fits.left);
+      other[i] = std::move(right ? fits.left : fits.right);
+    } else {
+      poses[i] = fit(sides[i].side, kps[i]);
+    }
+  }
+  std::vector<std::optional<geometry::Rigid3d>> cams(n);
+  for (size_t i = 0; i < n; ++i) {
+    if (poses[i].ok()) cams[i] = poses[i]->cam_from_model;
+  }
+  const auto decided = DecideSides(sides, cams, k, options_.pair_log_odds, options_.pair_max_distance_m);
+  // A shoe the pair turned over needs its keypoints labelled as the other side (one
+  // batched call for all of them, unless side_from_pose has them already).
+  std::vector<size_t> turned;
+  int64_t rerun_us = 0;
+  for (size_t i = 0; i < n; ++i) {
+    if (decided[i].side != sides[i].side) turned.push_back(i);
+  }
+  if (!turned.empty() && !options_.side_from_pose) {
+    std::vector<geometry::Box2f> boxes;
+    std::vector<shoe::Side> as;
+    for (size_t i : turned) boxes.push_back(rois[i]), as.push_back(decided[i].side);
+    const auto t0 = std::chrono::steady_clock::now();
+    auto kp = keypointloc_->Run(frame, boxes, as);
+    if (!kp.ok()) return kp.status();
+    rerun_us = MicrosSince(t0);
+    result.times.keypoints_us += rerun_us;
+    for (size_t j = 0; j < turned.size(); ++j) {
+      kps[turned[j]] = std::move((*kp)[j]);
+      poses[turned[j]] = fit(decided[turned[j]].side, kps[turned[j]]);
+    }
+  } else {
+    for (size_t i : turned) {
+      std::swap(kps[i], kps[n + i]);
+      std::swap(poses[i], other[i]);
+    }
+  }
   std::vector<temporal::ShoeObservation> obs;
-  std::vector<double> rms(rois.size(), 0);
-  for (size_t i = 0; i < rois.size(); ++i) {
+  std::vector<double> rms(n, 0);
+  for (size_t i = 0; i < n; ++i) {
+    sides[i] = decided[i];
     temporal::ShoeObservation o;
     o.box_px = rois[i];
     o.score = roi_scores[i];
     o.keypoints_px = kps[i].keypoints_px;
     o.keypoint_confidences = kps[i].confidences;
-    absl::StatusOr<pose::PnpResult> pose;
-    if (options_.side_from_pose) {
-      SideFits fits = FitBothSides(model_left_, model_right_, kps[i], kps[rois.size() + i], sides[i], k,
-                                   options_.pnp, options_.side_pose_sigma_px);
-      sides[i] = fits.side;
-      if (fits.side.side == shoe::Side::kRight) kps[i] = std::move(kps[rois.size() + i]);
-      o.keypoints_px = kps[i].keypoints_px;
-      o.keypoint_confidences = kps[i].confidences;
-      pose = std::move(fits.side.side == shoe::Side::kLeft ? fits.left : fits.right);
-    } else {
-      pose = pose::SolvePnp(sides[i].side == shoe::Side::kLeft ? model_left_ : model_right_, kps[i].keypoints_px,
-                            kps[i].confidences, k, options_.pnp);
-    }
     o.side_raw = sides[i].side;
-    if (pose.ok()) {
-      o.cam_from_model = pose->cam_from_model;
-      rms[i] = pose->rms_reprojection_px;
+    if (poses[i].ok()) {
+      o.cam_from_model = poses[i]->cam_from_model;
+      rms[i] = poses[i]->rms_reprojection_px;
     }
     obs.push_back(std::move(o));
   }
   const auto tracks = session->tracker.Update(obs, time_s);
-  result.times.pose_us = MicrosSince(t_pose);
+  result.times.pose_us = MicrosSince(t_pose) - rerun_us;
   // 5. Results, and the ROIs of the next frame from confident keypoints.
   session->tracked_rois.clear();
   session->tracked_scores.clear();

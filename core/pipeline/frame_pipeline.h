@@ -41,8 +41,14 @@ struct FramePipelineOptions {
   // shoe (twice the crops), PnP fits each labelling with its side's model, and the one
   // that reprojects better adds evidence to the classifier (see CombineSide). false:
   // the classifier alone, one KeyPointLoc crop and one PnP per shoe.
-  bool side_from_pose = true;
+  bool side_from_pose = false;
   double side_pose_sigma_px = 3.0;
+  // The pair prior (DecideSides): two shoes within pair_max_distance_m of each other are
+  // one person's feet, one left and one right, the right one on the wearer's right. Its
+  // weight is the log-odds of uncrossed feet (log(0.88 / 0.12) for the synthetic data's
+  // 12 % crossed); 0 = off.
+  double pair_log_odds = 2.0;
+  double pair_max_distance_m = 0.6;
   double track_min_confidence = 0.35;
   int detect_every = 15;
   absl::Status Validate() const;
@@ -67,6 +73,22 @@ SideFits FitBothSides(const std::vector<Eigen::Vector3d>& model_left, const std:
                       const inference::ShoeKeypoints& as_left, const inference::ShoeKeypoints& as_right,
                       const inference::SidePrediction& classifier, const geometry::Intrinsics& intrinsics,
                       const pose::PnpOptions& pnp, double sigma_px);
+
+// Left/right for the shoes of one frame: each shoe's own evidence (`own`: classifier, and
+// PnP when side_from_pose) and the pair prior. Shoes are paired nearest first (at most
+// max_distance_m apart across the line of sight); a pair takes the better of "a left, b right" and "a right, b
+// left", scoring each shoe's own log-odds plus the pair's. The pair's, in the image:
+// with f the sum of the two toe directions (PnP's model x, projected), the wearer's
+// right seen from above is f turned a quarter clockwise, and b's offset from a along it,
+// d, gives log-odds pair_log_odds * clamp(d / 5 cm, -1, 1) that b is the right foot.
+// A crop rarely shows which foot a shoe is for; two feet side by side nearly always do,
+// and the toe direction holds whichever side KeyPointLoc and PnP took (a shoe and its
+// mirror image point the same way). The camera is above the floor. Unpaired shoes keep
+// their own decision. Returns one decision per shoe, its probability that of the pair's.
+std::vector<inference::SidePrediction> DecideSides(const std::vector<inference::SidePrediction>& own,
+                                                   const std::vector<std::optional<geometry::Rigid3d>>& cam_from_model,
+                                                   const geometry::Intrinsics& intrinsics, double pair_log_odds,
+                                                   double max_distance_m);
 
 struct SessionState {
   temporal::ShoeTracker tracker;

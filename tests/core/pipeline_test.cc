@@ -117,5 +117,43 @@ TEST(CombineSide, PoseEvidenceOverrulesAnUnsureClassifier) {
   EXPECT_EQ(s.side, shoe::Side::kRight);
 }
 
+TEST(DecideSides, TwoFeetSideBySideAreOneLeftAndOneRight) {
+  using inference::SidePrediction;
+  // Seen from above, toes up the image: model x -> camera -y, model y (up) -> camera -z,
+  // so the wearer's right (model +z) is image right (+x).
+  Eigen::Matrix3d r;
+  r.col(0) = Eigen::Vector3d(0, -1, 0);
+  r.col(1) = Eigen::Vector3d(0, 0, -1);
+  r.col(2) = r.col(0).cross(r.col(1));
+  const geometry::Intrinsics k{500, 500, 320, 240, 640, 480};
+  auto at = [&](double x) { return std::optional<geometry::Rigid3d>(geometry::Rigid3d(Eigen::Quaterniond(r), {x, 0, 1})); };
+  const SidePrediction unsure_left{shoe::Side::kLeft, 0.55f}, unsure_right{shoe::Side::kRight, 0.55f};
+  // The shoe at image right is the right foot, whatever an unsure classifier said.
+  auto d = DecideSides({unsure_right, unsure_right}, {at(-0.1), at(0.1)}, k, 2.0, 0.6);
+  EXPECT_EQ(d[0].side, shoe::Side::kLeft);
+  EXPECT_EQ(d[1].side, shoe::Side::kRight);
+  EXPECT_GT(d[0].confidence, 0.85f);
+  EXPECT_EQ(d[0].confidence, d[1].confidence);
+  // Turned around (toes down the image), the feet swap.
+  Eigen::Matrix3d turn = Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  auto turned = [&](double x) { return std::optional<geometry::Rigid3d>(geometry::Rigid3d(Eigen::Quaterniond(turn * r), {x, 0, 1})); };
+  d = DecideSides({unsure_left, unsure_left}, {turned(-0.1), turned(0.1)}, k, 2.0, 0.6);
+  EXPECT_EQ(d[0].side, shoe::Side::kRight);
+  EXPECT_EQ(d[1].side, shoe::Side::kLeft);
+  // Sure classifiers outvote the prior (crossed feet); off, apart, or without a pose,
+  // each shoe keeps its own decision.
+  const SidePrediction sure_left{shoe::Side::kLeft, 0.999f}, sure_right{shoe::Side::kRight, 0.999f};
+  d = DecideSides({sure_right, sure_left}, {at(-0.1), at(0.1)}, k, 2.0, 0.6);
+  EXPECT_EQ(d[0].side, shoe::Side::kRight);
+  EXPECT_EQ(d[1].side, shoe::Side::kLeft);
+  for (const auto& x : {DecideSides({unsure_right, unsure_right}, {at(-0.1), at(0.1)}, k, 0.0, 0.6),
+                        DecideSides({unsure_right, unsure_right}, {at(-0.5), at(0.5)}, k, 2.0, 0.6),
+                        DecideSides({unsure_right, unsure_right}, {std::nullopt, at(0.1)}, k, 2.0, 0.6)}) {
+    EXPECT_EQ(x[0].side, shoe::Side::kRight);
+    EXPECT_EQ(x[1].side, shoe::Side::kRight);
+    EXPECT_NEAR(x[0].confidence, 0.55f, 1e-6);
+  }
+}
+
 }  // namespace
 }  // namespace vton::core::pipeline
