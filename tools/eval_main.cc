@@ -161,10 +161,10 @@ int main(int argc, char** argv) {
   if (!clips.rows.empty()) {
     absl::PrintF("\nTable 4 on %d clips (Accel in px/s^2; ground truth's own Accel over the same frames):\n\n",
                  clips.clips);
-    absl::PrintF("| configuration | frames | recall | Accel | truth Accel | OPA mean / median | detector runs | ms/frame |\n");
-    absl::PrintF("|---|---|---|---|---|---|---|---|\n");
+    absl::PrintF("| configuration | frames | recall | side Acc | Accel | truth Accel | OPA mean / median | detector runs | ms/frame |\n");
+    absl::PrintF("|---|---|---|---|---|---|---|---|---|\n");
     for (const auto& r : clips.rows) {
-      absl::PrintF("| %s | %d | %.3f | %.0f | %.0f | %.2f / %.2f | %.0f %% | %.2f |\n", r.name, r.frames, r.recall,
+      absl::PrintF("| %s | %d | %.3f | %.3f | %.0f | %.0f | %.2f / %.2f | %.0f %% | %.2f |\n", r.name, r.frames, r.recall, r.side_acc,
                    r.accel_px_s2, r.accel_truth_px_s2, r.opa_mean_deg, r.opa_median_deg, 100 * r.detector_fraction,
                    r.ms_per_frame);
     }
@@ -198,10 +198,10 @@ int main(int argc, char** argv) {
       const auto& r = clips.rows[i];
       f << absl::StrFormat(
           "%s\n    {\"name\": \"%s\", \"smoothing\": %s, \"track_skips_detection\": %s, \"frames\": %d, "
-          "\"recall\": %.5f, \"accel_px_s2\": %.2f, \"accel_truth_px_s2\": %.2f, \"opa_mean_deg\": %.4f, "
+          "\"recall\": %.5f, \"side_acc\": %.5f, \"accel_px_s2\": %.2f, \"accel_truth_px_s2\": %.2f, \"opa_mean_deg\": %.4f, "
           "\"opa_median_deg\": %.4f, \"detector_fraction\": %.4f, \"ms_per_frame\": %.4f}",
           i ? "," : "", r.name, r.smoothing ? "true" : "false", r.track_skips_detection ? "true" : "false", r.frames,
-          r.recall, r.accel_px_s2, r.accel_truth_px_s2, r.opa_mean_deg, r.opa_median_deg, r.detector_fraction,
+          r.recall, r.side_acc, r.accel_px_s2, r.accel_truth_px_s2, r.opa_mean_deg, r.opa_median_deg, r.detector_fraction,
           r.ms_per_frame);
     }
     f << "],\n  \"timing\": [";

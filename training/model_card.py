@@ -32,7 +32,8 @@ metrics = {k: s[k] for k in ("ap50", "side_acc", "mpjpe_px_160", "leg_miou") if 
 ROWS = {
     "detector": [("detection AP50", "ap50", "{:.4f}", ">= 0.94")],
     "classifier": [("side Acc (true boxes)", "side_acc", "{:.4f}", ">= 0.99"),
-                   ("side Acc with the PnP fit of each side (pipeline)", "side_acc_with_pose", "{:.4f}", "")],
+                   ("side Acc with the PnP fit of each side's labelling", "side_acc_with_pose", "{:.4f}", ""),
+                   ("side Acc, the pipeline's (classifier + pair of feet, one frame)", "side_acc_pipeline", "{:.4f}", "")],
     "keypointloc": [("MPJPE, px in the 160 crop (visible)", "mpjpe_px_160", "{:.2f}", "reported"),
                     ("MPJPE, mm (recovered pose)", "mpjpe_mm", "{:.1f}", "reported"),
                     ("leg mIoU (in the crop)", "leg_miou", "{:.4f}", ">= 0.835"),

@@ -16,7 +16,7 @@ import torch.nn.functional as F
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from vton_train.dataset import SideData  # noqa: E402
-from vton_train.trainer import DEVICE, add_common_args, finish, fit  # noqa: E402
+from vton_train.trainer import DEVICE, add_common_args, finish, fit, keep_freed_memory  # noqa: E402
 from vton_train.models import SideClassifier, count_flops, count_parameters  # noqa: E402
 
 
@@ -38,6 +38,7 @@ def main():
     ap.add_argument("--crop-scale", type=float, default=1.35,
                     help="crop side in box sizes (core/inference SideClassifierOptions.crop_scale must match)")
     args = ap.parse_args()
+    keep_freed_memory()
     torch.set_num_threads(args.threads)
     torch.manual_seed(args.seed)
     os.makedirs(args.out, exist_ok=True)

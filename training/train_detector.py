@@ -18,7 +18,7 @@ import torch
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from vton_train.dataset import DetectionData  # noqa: E402
 from vton_train.detection import average_precision, decode  # noqa: E402
-from vton_train.trainer import DEVICE, add_common_args, finish, fit  # noqa: E402
+from vton_train.trainer import DEVICE, add_common_args, finish, fit, keep_freed_memory  # noqa: E402
 from vton_train.models import ShoeDetector, count_flops, count_parameters  # noqa: E402
 
 
@@ -49,6 +49,7 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     add_common_args(ap, steps=4500, batch=32, lr=0.002, width=0.75)
     args = ap.parse_args()
+    keep_freed_memory()
     torch.set_num_threads(args.threads)
     torch.manual_seed(args.seed)
     os.makedirs(args.out, exist_ok=True)

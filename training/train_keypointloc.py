@@ -25,7 +25,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from vton_train.dataset import KeyPointLocData  # noqa: E402
 from vton_train.keypoints import decode_heatmaps  # noqa: E402
 from vton_train.models import KeyPointLoc, count_flops, count_parameters  # noqa: E402
-from vton_train.trainer import DEVICE, add_common_args, finish, fit  # noqa: E402
+from vton_train.trainer import DEVICE, add_common_args, finish, fit, keep_freed_memory  # noqa: E402
 
 
 def losses(out, batch, fg_weight=0.0):
@@ -67,6 +67,7 @@ def main():
     ap.add_argument("--fg-weight", type=float, default=10.0,
                     help="heatmap pixels count (1 + w * G) times in eq. 4 (0 = the paper's plain sum)")
     args = ap.parse_args()
+    keep_freed_memory()
 
     torch.set_num_threads(args.threads)
     torch.manual_seed(args.seed)

@@ -259,6 +259,7 @@ absl::StatusOr<ClipMetrics> EvaluateClips(const std::vector<dataset::Dataset>& c
     std::vector<double> opa, frame_ms, det_ms, cls_ms, kp_ms, pose_ms;
     double accel_sum = 0, accel_truth_sum = 0, accel_weight = 0;
     int truth_shoes = 0, matched = 0, detector_runs = 0;
+    std::vector<int> side_right, side_truth;  // the tracker's side of each matched shoe
     for (size_t c = 0; c < clips.size(); ++c) {
       const auto& clip = clips[c];
       pipeline::SessionState session = (*p)->NewSession();
@@ -291,6 +292,8 @@ absl::StatusOr<ClipMetrics> EvaluateClips(const std::vector<dataset::Dataset>& c
           if (match[j] < 0) continue;
           ++matched;
           const auto& pred = r->shoes[match[j]];
+          side_right.push_back(pred.side.side == shoe::Side::kRight);
+          side_truth.push_back(im.shoes[j].side == shoe::Side::kRight);
           opa.push_back(pred.cam_from_model ? metrics::OpaDeg(*pred.cam_from_model, im.shoes[j].CamFromModel())
                                             : kFailedOpaDeg);
           tracks[im.shoes[j].track].push_back({int(f), pred.keypoints_px, im.shoes[j].keypoints_px});
@@ -316,6 +319,7 @@ absl::StatusOr<ClipMetrics> EvaluateClips(const std::vector<dataset::Dataset>& c
       }
     }
     row.recall = truth_shoes ? double(matched) / truth_shoes : 0;
+    if (!side_truth.empty()) row.side_acc = *metrics::Accuracy(side_right, side_truth);
     row.accel_px_s2 = accel_weight > 0 ? accel_sum / accel_weight : 0;
     row.accel_truth_px_s2 = accel_weight > 0 ? accel_truth_sum / accel_weight : 0;
     row.opa_mean_deg = Mean(opa);

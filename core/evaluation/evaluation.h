@@ -52,6 +52,7 @@ struct ClipRow {
   bool smoothing = true, track_skips_detection = true;
   int frames = 0;
   double recall = 0;            // ground-truth shoes matched by a predicted one (IoU >= 0.3)
+  double side_acc = 0;          // the emitted (filtered) side of the matched shoes
   double accel_px_s2 = 0;       // predicted keypoints, over matched runs of frames
   double accel_truth_px_s2 = 0; // the ground truth's own, over the same frames
   double opa_mean_deg = 0, opa_median_deg = 0;

@@ -120,9 +120,10 @@ absl::Status FramePipelineOptions::Validate() const {
   if (!(side_pose_sigma_px > 0)) {
     return absl::InvalidArgumentError(absl::StrCat("side_pose_sigma_px = ", side_pose_sigma_px, " (must be > 0)"));
   }
-  if (!(track_min_confidence >= 0 && track_min_confidence <= 1) || detect_every < 0) {
+  if (!(track_min_confidence >= 0 && track_min_confidence <= 1) || detect_every < 0 || detect_every_when_missing < 0) {
     return absl::InvalidArgumentError(absl::StrCat("track_min_confidence = ", track_min_confidence,
-                                                   ", detect_every = ", detect_every, " are invalid"));
+                                                   ", detect_every = ", detect_every, ", detect_every_when_missing = ",
+                                                   detect_every_when_missing, " are invalid"));
   }
   if (absl::Status s = pnp.Validate(); !s.ok()) return s;
   return tracker.Validate();
@@ -163,7 +164,10 @@ absl::StatusOr<FrameResult> FramePipeline::Process(const cv::Mat& frame, const g
   // 1. ROIs: tracked boxes, or the detector.
   std::vector<geometry::Box2f> rois = session->tracked_rois;
   std::vector<float> roi_scores = session->tracked_scores;
-  const bool forced = options_.detect_every > 0 && session->frames_since_detection >= options_.detect_every;
+  const bool missing = static_cast<int>(rois.size()) < options_.max_shoes && options_.detect_every_when_missing > 0 &&
+                       session->frames_since_detection >= options_.detect_every_when_missing;
+  const bool forced =
+      missing || (options_.detect_every > 0 && session->frames_since_detection >= options_.detect_every);
   if (!options_.track_skips_detection || rois.empty() || forced) {
     const auto t0 = std::chrono::steady_clock::now();
     auto dets = detector_->Run({frame});
@@ -270,6 +274,7 @@ absl::StatusOr<FrameResult> FramePipeline::Process(const cv::Mat& frame, const g
     o.keypoints_px = kps[i].keypoints_px;
     o.keypoint_confidences = kps[i].confidences;
     o.side_raw = sides[i].side;
+    o.side_confidence = sides[i].confidence;
     if (poses[i].ok()) {
       o.cam_from_model = poses[i]->cam_from_model;
       rms[i] = poses[i]->rms_reprojection_px;

@@ -35,7 +35,7 @@ struct FramePipelineOptions {
   int max_shoes = 2;
   // Tracking instead of detection: reuse the previous keypoints' box when their mean
   // confidence is at least this, and run the detector only every `detect_every` frames
-  // (0 = never forced) or when a track is lost.
+  // (0 = never forced), when no track is left, or (below) when a shoe is missing.
   bool track_skips_detection = true;
   // Left/right from geometry too: KeyPointLoc labels each crop as a left and as a right
   // shoe (twice the crops), PnP fits each labelling with its side's model, and the one
@@ -51,6 +51,9 @@ struct FramePipelineOptions {
   double pair_max_distance_m = 0.6;
   double track_min_confidence = 0.35;
   int detect_every = 15;
+  // With fewer tracked shoes than max_shoes (one foot not found yet, or lost), the
+  // detector runs at least every this many frames (0 = only by detect_every).
+  int detect_every_when_missing = 3;
   absl::Status Validate() const;
 };
 

@@ -5,6 +5,9 @@
 namespace vton::core::temporal {
 
 absl::Status SideFilterOptions::Validate() const {
+  if (!(min_confidence >= 0 && min_confidence <= 1)) {
+    return absl::InvalidArgumentError(absl::StrCat("side_min_confidence = ", min_confidence, " (must be in [0, 1])"));
+  }
   if (threshold < 1 || window < threshold || window > 1000) {
     return absl::InvalidArgumentError(absl::StrCat("side_window = ", window, ", side_threshold = ",
                                                    threshold,
@@ -18,7 +21,11 @@ void SideFilter::Reset() {
   current_ = {};
 }
 
-SideEstimate SideFilter::Update(shoe::Side raw) {
+SideEstimate SideFilter::Update(shoe::Side raw, float confidence) {
+  if (confidence < options_.min_confidence) {
+    if (history_.empty()) current_.side = raw;  // nothing better yet
+    return current_;
+  }
   history_.push_back(raw);
   while (static_cast<int>(history_.size()) > options_.window) history_.pop_front();
 

@@ -92,7 +92,7 @@ std::vector<TrackedShoe> ShoeTracker::Update(const std::vector<ShoeObservation>&
     s.box_px = options_.smoothing ? tr.box_smoother.Update(ob.box_px) : ob.box_px;
     if (ob.side_raw) {
       const shoe::Side before = s.side.side;
-      s.side = options_.smoothing ? tr.side_filter.Update(*ob.side_raw)
+      s.side = options_.smoothing ? tr.side_filter.Update(*ob.side_raw, ob.side_confidence)
                                   : SideEstimate{*ob.side_raw, true, 1.0f};
       // A different side means a different (mirrored) model: its pose history does not
       // carry over.

@@ -20,7 +20,8 @@ namespace vton::core::temporal {
 struct ShoeObservation {
   geometry::Box2f box_px;
   float score = 1;
-  std::optional<shoe::Side> side_raw;                   // classifier output
+  std::optional<shoe::Side> side_raw;                   // this frame's side decision
+  float side_confidence = 1;                            // its probability
   std::vector<Eigen::Vector2d> keypoints_px;            // empty or 40
   std::vector<double> keypoint_confidences;             // same size as keypoints_px
   std::optional<geometry::Rigid3d> cam_from_model;      // PnP output

@@ -100,6 +100,23 @@ TEST(SideFilter, UnsettledUntilARunReachesTheThreshold) {
   EXPECT_FALSE(SideFilterOptions({3, 5}).Validate().ok());  // window < threshold
 }
 
+TEST(SideFilter, UnsureGuessesAreNoEvidence) {
+  SideFilter f;  // window 12, threshold 5, min confidence 0.6
+  EXPECT_EQ(f.Update(Side::kRight, 0.52f).side, Side::kRight);  // nothing better yet: passed through
+  for (int i = 0; i < 5; ++i) f.Update(Side::kLeft, 0.9f);
+  ASSERT_TRUE(f.Update(Side::kLeft, 0.9f).settled);
+  // The other foot out of view: the classifier alone, coin flips near 0.5, for 8 frames.
+  for (int i = 0; i < 8; ++i) {
+    const SideEstimate e = f.Update(Side::kRight, 0.53f);
+    EXPECT_EQ(e.side, Side::kLeft) << i;
+  }
+  // Sure evidence still changes it.
+  SideEstimate e;
+  for (int i = 0; i < 7; ++i) e = f.Update(Side::kRight, 0.9f);
+  EXPECT_EQ(e.side, Side::kRight);
+  EXPECT_FALSE(SideFilterOptions({12, 5, 1.5f}).Validate().ok());
+}
+
 TEST(OneEuro, AlphaAndFirstSample) {
   // tau = 1 / (2 pi fc); alpha = 1 / (1 + tau / dt).
   EXPECT_NEAR(OneEuroAlpha(1.0, 1.0 / 30), 1.0 / (1.0 + 30.0 / (2 * M_PI)), 1e-12);

@@ -26,6 +26,20 @@ def add_common_args(ap, steps, batch, lr, width):
 
 DEVICE = "cuda" if torch.cuda.is_available() else "cpu"  # the same scripts on a GPU
 
+# glibc malloc hands big blocks (a batch's activations: tens of MB) back to the kernel on
+# free and faults them in, zeroed, on the next step. Measured on the 2-core CPU, same
+# KeyPointLoc run (batch 32), steps 7400-7600: 23 img/s with half the CPU time in the
+# kernel, 69 img/s with these settings (memory kept by the process instead).
+MALLOC_ENV = {"MALLOC_MMAP_THRESHOLD_": "4294967296", "MALLOC_TRIM_THRESHOLD_": "17179869184",
+              "MALLOC_TOP_PAD_": "1073741824"}
+
+
+def keep_freed_memory():
+    """Re-executes the running script once with MALLOC_ENV (glibc reads it at start-up)."""
+    if all(os.environ.get(k) for k in MALLOC_ENV):
+        return
+    os.execve(sys.executable, [sys.executable] + sys.argv, dict(os.environ, **MALLOC_ENV))
+
 
 def fit(model, data, args, loss_fn):
     """Trains on DEVICE until args.steps, resuming from OUT/checkpoint.pt. loss_fn(model,
