@@ -7,8 +7,10 @@
 #
 # usage: training/reproduce_models.sh [WORK_DIR]   (default: runs/)
 #   env STEPS_DET, STEPS_CLS, STEPS_KPL and TRAIN_IMAGES override the defaults, which are
-#   the shipped models' own. On the 2-core CPU machine they take about 90 minutes of
-#   training; a GPU, when present, is used by the same scripts.
+#   the shipped models' own. On the 2-core CPU machine they take about 2 hours of
+#   training; a GPU, when present, is used by the same scripts. (The shipped KeyPointLoc
+#   had its first 6500 steps with random mirroring, before left shoes were mirrored;
+#   this script mirrors them from the start.)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 work=${1:-runs}
@@ -27,11 +29,11 @@ seen_floors=wood,tile,concrete,photo
 train="$work/data/train/index.json"
 test="$work/data/test/index.json"
 $py training/train_keypointloc.py --train "$train" --val "$test" --out "$work/keypointloc" \
-    --steps "${STEPS_KPL:-6500}" --batch 32
+    --steps "${STEPS_KPL:-13500}" --batch 32
 $py training/train_detector.py --train "$train" --val "$test" --out "$work/detector" \
-    --steps "${STEPS_DET:-4500}" --batch 32
+    --steps "${STEPS_DET:-9000}" --batch 32
 $py training/train_classifier.py --train "$train" --val "$test" --out "$work/classifier" \
-    --steps "${STEPS_CLS:-1500}" --batch 64
+    --steps "${STEPS_CLS:-3000}" --batch 64 --width 0.5
 mkdir -p "$work/eval"
 for split in test unseen; do
   build/release/tools/vton-eval --data "$work/data/$split/index.json" --detector "$work/detector/detector.onnx" \

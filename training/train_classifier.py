@@ -2,7 +2,7 @@
 """Trains the left/right side classifier (paper sec. 3.3) and exports ONNX.
 
   /usr/bin/python3 training/train_classifier.py --train data/train/index.json \
-      [--val data/test/index.json] --out runs/classifier [--steps 1500] [--batch 64]
+      [--val data/test/index.json] --out runs/classifier [--steps 3000] [--batch 64]
 
 Resumes from OUT/checkpoint.pt, shows progress, writes OUT/loss.png, exports
 OUT/classifier.onnx (opset 10, dynamic batch) and checks it in OpenCV's DNN.
@@ -34,15 +34,18 @@ def accuracy(model, data, batch_size=64):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    add_common_args(ap, steps=1500, batch=64, lr=0.002, width=0.75)
+    add_common_args(ap, steps=3000, batch=64, lr=0.002, width=0.5)
     ap.add_argument("--crop-scale", type=float, default=1.35,
                     help="crop side in box sizes (core/inference SideClassifierOptions.crop_scale must match)")
+    ap.add_argument("--no-mirror-pairs", dest="mirror_pairs", action="store_false",
+                    help="plain batches (default: half the crops and their mirror images, labels flipped)")
     args = ap.parse_args()
     keep_freed_memory()
     torch.set_num_threads(args.threads)
     torch.manual_seed(args.seed)
     os.makedirs(args.out, exist_ok=True)
     data = SideData(args.train, augment=not args.no_augment, seed=args.seed, crop_scale=args.crop_scale)
+    data.mirror_pairs = args.mirror_pairs
     val = SideData(args.val, augment=False, crop_scale=args.crop_scale) if args.val else None
     model = SideClassifier(width=args.width)
     print(f"SideClassifier: {count_parameters(model) / 1e3:.1f} K parameters, "

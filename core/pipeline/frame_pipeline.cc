@@ -164,6 +164,7 @@ absl::StatusOr<FrameResult> FramePipeline::Process(const cv::Mat& frame, const g
   // 1. ROIs: tracked boxes, or the detector.
   std::vector<geometry::Box2f> rois = session->tracked_rois;
   std::vector<float> roi_scores = session->tracked_scores;
+  std::vector<std::optional<shoe::Side>> roi_sides = session->tracked_sides;
   const bool missing = static_cast<int>(rois.size()) < options_.max_shoes && options_.detect_every_when_missing > 0 &&
                        session->frames_since_detection >= options_.detect_every_when_missing;
   const bool forced =
@@ -177,10 +178,12 @@ absl::StatusOr<FrameResult> FramePipeline::Process(const cv::Mat& frame, const g
     session->frames_since_detection = 0;
     rois.clear();
     roi_scores.clear();
+    roi_sides.clear();
     for (const auto& d : (*dets)[0]) {
       if (static_cast<int>(rois.size()) < options_.max_shoes) {
         rois.push_back(d.box_px);
         roi_scores.push_back(d.score);
+        roi_sides.emplace_back();
       }
     }
   } else {
@@ -189,6 +192,7 @@ absl::StatusOr<FrameResult> FramePipeline::Process(const cv::Mat& frame, const g
   // 2. Side and 3. keypoints, each one batched call for all shoes of the frame.
   std::vector<inference::SidePrediction> sides;
   std::vector<inference::ShoeKeypoints> kps;
+  std::vector<shoe::Side> labelled;  // the side KeyPointLoc labelled each crop as
   if (!rois.empty()) {
     auto t0 = std::chrono::steady_clock::now();
     auto s = classifier_->Run(frame, rois);
@@ -198,9 +202,14 @@ absl::StatusOr<FrameResult> FramePipeline::Process(const cv::Mat& frame, const g
     t0 = std::chrono::steady_clock::now();
     // KeyPointLoc labels a crop as the side it is told; for side_from_pose, as both (one
     // batch: the left crops, then the right ones).
+    // A tracked ROI is labelled as its track's settled side unless the classifier is sure
+    // of the other, so that the frame's decision rarely needs a second KeyPointLoc call.
     std::vector<geometry::Box2f> boxes = rois;
-    std::vector<shoe::Side> as;
-    for (const auto& s : sides) as.push_back(s.side);
+    for (size_t i = 0; i < rois.size(); ++i) {
+      const bool sure = sides[i].confidence >= options_.tracker.side.min_confidence;
+      labelled.push_back(roi_sides[i] && !sure ? *roi_sides[i] : sides[i].side);
+    }
+    std::vector<shoe::Side> as = labelled;
     if (options_.side_from_pose) {
       boxes.insert(boxes.end(), rois.begin(), rois.end());
       as.assign(rois.size(), shoe::Side::kLeft);
@@ -230,7 +239,7 @@ absl::StatusOr<FrameResult> FramePipeline::Process(const cv::Mat& frame, const g
       poses[i] = std::move(right ? fits.right : fits.left);
       other[i] = std::move(right ? fits.left : fits.right);
     } else {
-      poses[i] = fit(sides[i].side, kps[i]);
+      poses[i] = fit(labelled[i], kps[i]);
     }
   }
   std::vector<std::optional<geometry::Rigid3d>> cams(n);
@@ -243,7 +252,7 @@ absl::StatusOr<FrameResult> FramePipeline::Process(const cv::Mat& frame, const g
   std::vector<size_t> turned;
   int64_t rerun_us = 0;
   for (size_t i = 0; i < n; ++i) {
-    if (decided[i].side != sides[i].side) turned.push_back(i);
+    if (decided[i].side != (options_.side_from_pose ? sides[i].side : labelled[i])) turned.push_back(i);
   }
   if (!turned.empty() && !options_.side_from_pose) {
     std::vector<geometry::Box2f> boxes;
@@ -286,6 +295,7 @@ absl::StatusOr<FrameResult> FramePipeline::Process(const cv::Mat& frame, const g
   // 5. Results, and the ROIs of the next frame from confident keypoints.
   session->tracked_rois.clear();
   session->tracked_scores.clear();
+  session->tracked_sides.clear();
   for (const auto& t : tracks) {
     if (!t.observed) continue;
     PipelineShoe s;
@@ -309,6 +319,7 @@ absl::StatusOr<FrameResult> FramePipeline::Process(const cv::Mat& frame, const g
                                  frame.cols, frame.rows)) {
         session->tracked_rois.push_back(*roi);
         session->tracked_scores.push_back(static_cast<float>(mean_conf));
+        session->tracked_sides.push_back(t.side.settled ? std::optional<shoe::Side>(t.side.side) : std::nullopt);
       }
     }
     result.shoes.push_back(std::move(s));

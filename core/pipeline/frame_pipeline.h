@@ -97,6 +97,7 @@ struct SessionState {
   temporal::ShoeTracker tracker;
   std::vector<geometry::Box2f> tracked_rois;  // from the last frame's keypoints
   std::vector<float> tracked_scores;          // their mean keypoint confidences
+  std::vector<std::optional<shoe::Side>> tracked_sides;  // their tracks' settled sides
   int frames_since_detection = 0;
   explicit SessionState(const temporal::TrackerOptions& o = {}) : tracker(o) {}
 };

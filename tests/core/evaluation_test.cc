@@ -18,15 +18,18 @@ namespace {
 const std::string kModels = VTON_SOURCE_DIR "/assets/models";
 
 // The guard: a little below what the shipped models measured on this set when they were
-// shipped (AP50 0.706, side Acc 0.443, MPJPE 10.38 px, leg mIoU 0.719, OPA mean 34.3 deg,
-// clip recall 1.0); retrain, re-measure, then move these. The side classifier is at chance
-// (see assets/models/classifier.md), so its guard only catches a broken model.
-constexpr double kGuardAp50 = 0.60;
+// shipped (AP50 0.777, side Acc 0.406 alone and 0.745 the pipeline's, MPJPE 8.04 px, leg
+// mIoU 0.725, OPA mean 15.2 deg; on the clip recall 1.0 and side Acc 1.0); retrain,
+// re-measure, then move these. The side classifier alone is at chance (see
+// assets/models/classifier.md), so its guard only catches a broken model.
+constexpr double kGuardAp50 = 0.70;
 constexpr double kGuardSideAcc = 0.30;
-constexpr double kGuardMpjpePx = 13.5;   // at most
-constexpr double kGuardLegMiou = 0.62;
-constexpr double kGuardOpaMean = 38.0;   // at most
-constexpr double kGuardClipRecall = 0.8;
+constexpr double kGuardPipelineSideAcc = 0.65;
+constexpr double kGuardMpjpePx = 9.5;    // at most
+constexpr double kGuardLegMiou = 0.67;
+constexpr double kGuardOpaMean = 19.0;   // at most
+constexpr double kGuardClipRecall = 0.9;
+constexpr double kGuardClipSideAcc = 0.9;
 
 std::string Env(const char* name) {
   const char* v = std::getenv(name);
@@ -93,13 +96,15 @@ TEST_F(ShippedEvaluation, ImageMetricsStayAboveTheGuard) {
   EXPECT_EQ(m->images, 60);
   EXPECT_GE(m->ap50, kGuardAp50);
   EXPECT_GE(m->side_acc, kGuardSideAcc);
+  EXPECT_GE(m->side_acc_pipeline, kGuardPipelineSideAcc);  // the pair of feet
   EXPECT_LE(m->mpjpe_px_160, kGuardMpjpePx);
   EXPECT_GE(m->leg_miou, kGuardLegMiou);
   EXPECT_LE(m->opa_mean_deg, kGuardOpaMean);
   ASSERT_EQ(m->ablation.size(), 3u);
   EXPECT_EQ(m->ablation[2].keypoints, 40);
-  // 40 keypoints beat 8 (Table 3's point), whatever the absolute figures.
-  EXPECT_LT(m->ablation[2].opa_mean_deg, m->ablation[0].opa_mean_deg);
+  // 40 keypoints beat 8 (Table 3's point), whatever the absolute figures. The median: on
+  // 106 shoes the mean swings with a few bad views (on the 714-shoe test split both agree).
+  EXPECT_LT(m->ablation[2].opa_median_deg, m->ablation[0].opa_median_deg);
 }
 
 TEST_F(ShippedEvaluation, TemporalModulesSmoothWithoutLosingThePose) {
@@ -116,6 +121,7 @@ TEST_F(ShippedEvaluation, TemporalModulesSmoothWithoutLosingThePose) {
   EXPECT_FALSE(raw.smoothing);
   EXPECT_EQ(raw.frames, 30);
   EXPECT_GE(raw.recall, kGuardClipRecall);
+  EXPECT_GE(smooth.side_acc, kGuardClipSideAcc);  // the side filter holds a track's side
   EXPECT_LT(smooth.accel_px_s2, raw.accel_px_s2);             // smoother ...
   EXPECT_LE(smooth.opa_mean_deg, raw.opa_mean_deg + 1.0);     // ... and no worse
   EXPECT_DOUBLE_EQ(raw.detector_fraction, 1.0);

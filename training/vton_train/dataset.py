@@ -198,11 +198,24 @@ class SideData(KeyPointLocData):
         self.CACHE_SPAN = self.CACHE_SPAN * f
         super().__init__(index_paths, size=size, augment=augment, seed=seed)
 
+    # batch(): half the crops, each with its mirror image (the other label) beside it, so
+    # that every batch holds only the difference between a shoe and its mirror image to
+    # learn from, the one thing that tells the sides apart.
+    mirror_pairs = False
+
     def sample(self, i):
         shoe = self.items[i][2]
         crop, _, _, flip = self._crop(i)
         label = 0 if shoe["side"] == "left" else 1
         return {"image": normalize(crop), "label": np.int64(1 - label if flip else label)}
+
+    def batch(self, indices):
+        if not (self.mirror_pairs and self.augment):
+            return super().batch(indices)
+        indices = list(indices)
+        samples = [self.sample(i) for i in indices[:max(1, len(indices) // 2)]]
+        samples += [{"image": s["image"][:, :, ::-1].copy(), "label": np.int64(1 - s["label"])} for s in samples]
+        return {k: np.stack([s[k] for s in samples]) for k in samples[0]}
 
 
 class DetectionData:

@@ -165,9 +165,13 @@ class ShoeDetector(nn.Module):
         return self.head(self.fuse(self.up(s3) + self.lat(s2)))
 
 
-def frame_budget(width=0.75):
+SHIPPED_WIDTHS = {"detector": 0.75, "classifier": 0.5, "keypointloc": 0.75}  # assets/models
+
+
+def frame_budget(widths=SHIPPED_WIDTHS):
     """(MFLOPs, parameters) of one frame with two shoes: the detector once, the side
     classifier and KeyPointLoc per shoe (DESIGN.md budget: 250 MFLOPs, 2.5 M)."""
-    det, cls, kpl = ShoeDetector(width), SideClassifier(width), KeyPointLoc(width=width)
+    det, cls = ShoeDetector(widths["detector"]), SideClassifier(widths["classifier"])
+    kpl = KeyPointLoc(width=widths["keypointloc"])
     mflops = (count_flops(det, (3, 128, 128)) + 2 * (count_flops(cls, (3, 96, 96)) + count_flops(kpl, (3, 160, 160)))) / 1e6
     return mflops, count_parameters(det) + count_parameters(cls) + count_parameters(kpl)

@@ -134,10 +134,12 @@ def finish(model, args, step, history, data, *, name, title, input_desc, input_s
     """After fit(): loss curve, ONNX export checked in OpenCV, held-out metrics (evaluate()
     returns (metrics dict, summary text)), OUT/summary.json. Returns the exit status."""
     from vton_train import write_summary
-    from vton_train.models import count_flops, count_parameters, frame_budget
-    mflops, params = frame_budget()
-    print(f"per frame with two shoes (all three networks, width 0.75): {mflops:.1f} MFLOPs, {params / 1e3:.0f} K "
-          f"parameters (budget 250 MFLOPs, 2.5 M)", flush=True)
+    from vton_train.models import SHIPPED_WIDTHS, count_flops, count_parameters, frame_budget
+    widths = dict(SHIPPED_WIDTHS, **{name: args.width})
+    mflops, params = frame_budget(widths)
+    print(f"per frame with two shoes (widths: detector {widths['detector']}, classifier {widths['classifier']}, "
+          f"KeyPointLoc {widths['keypointloc']}): {mflops:.1f} MFLOPs, {params / 1e3:.0f} K parameters "
+          f"(budget 250 MFLOPs, 2.5 M)", flush=True)
     plot_losses(history, os.path.join(args.out, "loss.png"))
     path = os.path.join(args.out, name + ".onnx")
     diff = export_onnx(model, path, input_shape, output_name)
