@@ -18,11 +18,11 @@ namespace {
 const std::string kModels = VTON_SOURCE_DIR "/assets/models";
 
 // The guard: a little below what the shipped models measured on this set when they were
-// shipped (AP50 0.777, side Acc 0.406 alone and 0.745 the pipeline's, MPJPE 8.04 px, leg
+// shipped (AP50 0.814, side Acc 0.406 alone and 0.745 the pipeline's, MPJPE 8.04 px, leg
 // mIoU 0.725, OPA mean 15.2 deg; on the clip recall 1.0 and side Acc 1.0); retrain,
 // re-measure, then move these. The side classifier alone is at chance (see
 // assets/models/classifier.md), so its guard only catches a broken model.
-constexpr double kGuardAp50 = 0.70;
+constexpr double kGuardAp50 = 0.74;
 constexpr double kGuardSideAcc = 0.30;
 constexpr double kGuardPipelineSideAcc = 0.65;
 constexpr double kGuardMpjpePx = 9.5;    // at most
