@@ -70,33 +70,41 @@ std::vector<inference::SidePrediction> DecideSides(const std::vector<inference::
     return std::log(p / (1 - p)) * (own[i].side == shoe::Side::kRight ? 1 : -1);
   };
   auto log_sigmoid = [](double x) { return x >= 0 ? -std::log1p(std::exp(-x)) : x - std::log1p(std::exp(x)); };
+  // Per shoe in front of the camera, in the image: its centre and its toe direction (10
+  // cm along model x).
+  struct Seen {
+    Eigen::Vector2d centre_px, toe_px;
+    double depth_m;
+  };
+  std::vector<std::optional<Seen>> seen(own.size());
+  for (size_t i = 0; i < own.size(); ++i) {
+    if (!poses[i] || poses[i]->translation.z() <= 0) continue;
+    const Eigen::Vector3d& t = poses[i]->translation;
+    const Eigen::Vector2d c = geometry::Project(k, t);
+    seen[i] = Seen{c, geometry::Project(k, t + 0.1 * (poses[i]->rotation * Eigen::Vector3d::UnitX())) - c, t.z()};
+  }
   std::vector<bool> paired(own.size(), false);
   for (;;) {  // the nearest unpaired pair first
     double best = max_distance_m;
     int a = -1, b = -1;
     for (size_t i = 0; i < own.size(); ++i) {
       for (size_t j = i + 1; j < own.size(); ++j) {
-        if (paired[i] || paired[j] || !poses[i] || !poses[j]) continue;
-        if (poses[i]->translation.z() <= 0 || poses[j]->translation.z() <= 0) continue;
+        if (paired[i] || paired[j] || !seen[i] || !seen[j]) continue;
         // Apart across the line of sight (monocular PnP's depth is its weakest axis).
-        const Eigen::Vector3d& ti = poses[i]->translation;
-        const Eigen::Vector3d& tj = poses[j]->translation;
-        const double d = (geometry::Project(k, ti) - geometry::Project(k, tj)).norm() / k.fx * 0.5 * (ti.z() + tj.z());
+        const double d =
+            (seen[i]->centre_px - seen[j]->centre_px).norm() / k.fx * 0.5 * (seen[i]->depth_m + seen[j]->depth_m);
         if (d < best) best = d, a = int(i), b = int(j);
       }
     }
     if (a < 0) return out;
     paired[a] = paired[b] = true;
-    // In the image: each toe direction (10 cm along model x), and the right-hand normal
-    // of their sum, (-y, x) with y down, which is the wearer's right seen from above.
-    auto project = [&](const Eigen::Vector3d& p) { return geometry::Project(k, p); };
-    const Eigen::Vector3d ta = poses[a]->translation, tb = poses[b]->translation;
-    const Eigen::Vector2d ua = project(ta + 0.1 * (poses[a]->rotation * Eigen::Vector3d::UnitX())) - project(ta);
-    const Eigen::Vector2d ub = project(tb + 0.1 * (poses[b]->rotation * Eigen::Vector3d::UnitX())) - project(tb);
+    // The right-hand normal of the summed toe directions, (-y, x) with y down, is the
+    // wearer's right seen from above.
+    const Eigen::Vector2d ua = seen[a]->toe_px, ub = seen[b]->toe_px;
     const Eigen::Vector2d f = ua + ub, r(-f.y(), f.x());
     const double px_per_5cm = 0.25 * (ua.norm() + ub.norm());
     if (r.norm() < 1e-6 || px_per_5cm < 1e-6) continue;
-    const double offset = (project(tb) - project(ta)).dot(r.normalized()) / px_per_5cm;
+    const double offset = (seen[b]->centre_px - seen[a]->centre_px).dot(r.normalized()) / px_per_5cm;
     const double e = pair_log_odds * std::clamp(offset, -1.0, 1.0);  // log-odds that b is right
     const double la = logit_right(a), lb = logit_right(b);
     const double a_left = log_sigmoid(-la) + log_sigmoid(lb) + log_sigmoid(e);
@@ -162,9 +170,14 @@ absl::StatusOr<FrameResult> FramePipeline::Process(const cv::Mat& frame, const g
   }
   FrameResult result;
   // 1. ROIs: tracked boxes, or the detector.
-  std::vector<geometry::Box2f> rois = session->tracked_rois;
-  std::vector<float> roi_scores = session->tracked_scores;
-  std::vector<std::optional<shoe::Side>> roi_sides = session->tracked_sides;
+  std::vector<geometry::Box2f> rois;
+  std::vector<float> roi_scores;
+  std::vector<std::optional<shoe::Side>> roi_sides;
+  for (const auto& t : session->tracked) {
+    rois.push_back(t.roi_px);
+    roi_scores.push_back(t.score);
+    roi_sides.push_back(t.side);
+  }
   const bool missing = static_cast<int>(rois.size()) < options_.max_shoes && options_.detect_every_when_missing > 0 &&
                        session->frames_since_detection >= options_.detect_every_when_missing;
   const bool forced =
@@ -234,6 +247,7 @@ absl::StatusOr<FrameResult> FramePipeline::Process(const cv::Mat& frame, const g
       SideFits fits = FitBothSides(model_left_, model_right_, kps[i], kps[n + i], sides[i], k, options_.pnp,
                                    options_.side_pose_sigma_px);
       sides[i] = fits.side;
+      labelled[i] = fits.side.side;
       const bool right = fits.side.side == shoe::Side::kRight;
       if (right) std::swap(kps[i], kps[n + i]);  // kps[i]: as the decided side, kps[n + i]: as the other
       poses[i] = std::move(right ? fits.right : fits.left);
@@ -252,7 +266,7 @@ absl::StatusOr<FrameResult> FramePipeline::Process(const cv::Mat& frame, const g
   std::vector<size_t> turned;
   int64_t rerun_us = 0;
   for (size_t i = 0; i < n; ++i) {
-    if (decided[i].side != (options_.side_from_pose ? sides[i].side : labelled[i])) turned.push_back(i);
+    if (decided[i].side != labelled[i]) turned.push_back(i);
   }
   if (!turned.empty() && !options_.side_from_pose) {
     std::vector<geometry::Box2f> boxes;
@@ -293,9 +307,7 @@ absl::StatusOr<FrameResult> FramePipeline::Process(const cv::Mat& frame, const g
   const auto tracks = session->tracker.Update(obs, time_s);
   result.times.pose_us = MicrosSince(t_pose) - rerun_us;
   // 5. Results, and the ROIs of the next frame from confident keypoints.
-  session->tracked_rois.clear();
-  session->tracked_scores.clear();
-  session->tracked_sides.clear();
+  session->tracked.clear();
   for (const auto& t : tracks) {
     if (!t.observed) continue;
     PipelineShoe s;
@@ -317,9 +329,8 @@ absl::StatusOr<FrameResult> FramePipeline::Process(const cv::Mat& frame, const g
     if (mean_conf >= options_.track_min_confidence) {
       if (auto roi = KeypointBox(t.keypoints_px, t.keypoint_confidences, 0.5 * options_.track_min_confidence,
                                  frame.cols, frame.rows)) {
-        session->tracked_rois.push_back(*roi);
-        session->tracked_scores.push_back(static_cast<float>(mean_conf));
-        session->tracked_sides.push_back(t.side.settled ? std::optional<shoe::Side>(t.side.side) : std::nullopt);
+        session->tracked.push_back({*roi, static_cast<float>(mean_conf),
+                                    t.side.settled ? std::optional<shoe::Side>(t.side.side) : std::nullopt});
       }
     }
     result.shoes.push_back(std::move(s));

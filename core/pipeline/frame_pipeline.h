@@ -95,9 +95,12 @@ std::vector<inference::SidePrediction> DecideSides(const std::vector<inference::
 
 struct SessionState {
   temporal::ShoeTracker tracker;
-  std::vector<geometry::Box2f> tracked_rois;  // from the last frame's keypoints
-  std::vector<float> tracked_scores;          // their mean keypoint confidences
-  std::vector<std::optional<shoe::Side>> tracked_sides;  // their tracks' settled sides
+  struct TrackedRoi {
+    geometry::Box2f roi_px;          // from the last frame's keypoints
+    float score = 0;                 // their mean keypoint confidence
+    std::optional<shoe::Side> side;  // the track's side, once settled
+  };
+  std::vector<TrackedRoi> tracked;
   int frames_since_detection = 0;
   explicit SessionState(const temporal::TrackerOptions& o = {}) : tracker(o) {}
 };

@@ -58,17 +58,28 @@ TEST(CropFromFrame, MatchesTheTrainingCrop) {
   EXPECT_NEAR(f(1, 1) * 70 + f(1, 2), 80.0, 1e-9);
 }
 
-TEST(KeyPointLoc, RunsTheTrainedModelBatched) {
-  const std::string model = Env("VTON_TEST_KEYPOINTLOC_ONNX"), index = Env("VTON_TEST_DATASET");
-  if (model.empty() || index.empty()) GTEST_SKIP() << "run through ctest (needs the smoke-trained model)";
-  auto kpl = KeyPointLoc::Create({model});
-  ASSERT_TRUE(kpl.ok()) << kpl.status();
-  auto ds = dataset::LoadDataset(index);
-  ASSERT_TRUE(ds.ok()) << ds.status();
+// The smoke-trained KeyPointLoc and the small synthetic set (ctest sets both paths).
+class TrainedKeyPointLoc : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    const std::string model = Env("VTON_TEST_KEYPOINTLOC_ONNX"), index = Env("VTON_TEST_DATASET");
+    if (model.empty() || index.empty()) GTEST_SKIP() << "run through ctest (needs the smoke-trained model)";
+    auto k = KeyPointLoc::Create({model});
+    ASSERT_TRUE(k.ok()) << k.status();
+    kpl = std::move(*k);
+    auto d = dataset::LoadDataset(index);
+    ASSERT_TRUE(d.ok()) << d.status();
+    ds = std::move(*d);
+  }
+  std::unique_ptr<KeyPointLoc> kpl;
+  dataset::Dataset ds;
+};
+
+TEST_F(TrainedKeyPointLoc, RunsBatched) {
   int checked = 0;
-  for (const auto& im : ds->images) {
+  for (const auto& im : ds.images) {
     if (im.shoes.empty()) continue;
-    const cv::Mat frame = cv::imread(ds->root + "/" + im.file, cv::IMREAD_COLOR);
+    const cv::Mat frame = cv::imread(ds.root + "/" + im.file, cv::IMREAD_COLOR);
     ASSERT_FALSE(frame.empty());
     std::vector<geometry::Box2f> boxes;
     std::vector<shoe::Side> sides;
@@ -76,7 +87,7 @@ TEST(KeyPointLoc, RunsTheTrainedModelBatched) {
       boxes.push_back(s.box_px);
       sides.push_back(s.side);
     }
-    auto batched = (*kpl)->Run(frame, boxes, sides);
+    auto batched = kpl->Run(frame, boxes, sides);
     ASSERT_TRUE(batched.ok()) << batched.status();
     ASSERT_EQ(batched->size(), boxes.size());
     for (size_t b = 0; b < boxes.size(); ++b) {
@@ -91,7 +102,7 @@ TEST(KeyPointLoc, RunsTheTrainedModelBatched) {
         EXPECT_LE(std::abs(p.y() - boxes[b].CenterY()), 0.5 * side + 1);
       }
       // A batch gives what one-by-one calls give.
-      auto single = (*kpl)->Run(frame, {boxes[b]}, {sides[b]});
+      auto single = kpl->Run(frame, {boxes[b]}, {sides[b]});
       ASSERT_TRUE(single.ok());
       for (int k = 0; k < 40; ++k) EXPECT_LT(((*single)[0].keypoints_px[k] - r.keypoints_px[k]).norm(), 1e-3);
     }
@@ -100,26 +111,20 @@ TEST(KeyPointLoc, RunsTheTrainedModelBatched) {
   EXPECT_GT(checked, 0);
 }
 
-TEST(KeyPointLoc, ALeftShoeIsTheMirroredFrameSeenAsARightOne) {
+TEST_F(TrainedKeyPointLoc, ALeftShoeIsTheMirroredFrameSeenAsARightOne) {
   // The network sees right shoes only: a box taken as left is cropped mirrored and its
   // keypoints and mask are mirrored back, so it gives what the mirrored frame's box taken
   // as right gives, mirrored (the box shifted so that the two crops sample the same pixels).
-  const std::string model = Env("VTON_TEST_KEYPOINTLOC_ONNX"), index = Env("VTON_TEST_DATASET");
-  if (model.empty() || index.empty()) GTEST_SKIP() << "run through ctest (needs the smoke-trained model)";
-  auto kpl = KeyPointLoc::Create({model});
-  ASSERT_TRUE(kpl.ok()) << kpl.status();
-  auto ds = dataset::LoadDataset(index);
-  ASSERT_TRUE(ds.ok()) << ds.status();
-  for (const auto& im : ds->images) {
+  for (const auto& im : ds.images) {
     if (im.shoes.empty()) continue;
-    const cv::Mat frame = cv::imread(ds->root + "/" + im.file, cv::IMREAD_COLOR);
+    const cv::Mat frame = cv::imread(ds.root + "/" + im.file, cv::IMREAD_COLOR);
     cv::Mat flipped;
     cv::flip(frame, flipped, 1);
     const geometry::Box2f b = im.shoes[0].box_px;
     const double s = CropFromFrame(b, 160, 1.35)(0, 0);  // crop pixels per frame pixel
     const geometry::Box2f fb{float(frame.cols - 1 - b.x - b.width + 1 / s), b.y, b.width, b.height};
-    auto as_left = (*kpl)->Run(frame, {b}, {shoe::Side::kLeft});
-    auto as_right = (*kpl)->Run(flipped, {fb}, {shoe::Side::kRight});
+    auto as_left = kpl->Run(frame, {b}, {shoe::Side::kLeft});
+    auto as_right = kpl->Run(flipped, {fb}, {shoe::Side::kRight});
     ASSERT_TRUE(as_left.ok() && as_right.ok());
     for (int k = 0; k < 40; ++k) {
       const Eigen::Vector2d p = (*as_left)[0].keypoints_px[k], q = (*as_right)[0].keypoints_px[k];
@@ -132,7 +137,7 @@ TEST(KeyPointLoc, ALeftShoeIsTheMirroredFrameSeenAsARightOne) {
     EXPECT_LE(cv::countNonZero((*as_left)[0].leg_mask != mask_back), 0.01 * b.width * b.height);
     return;
   }
-  FAIL() << "no image with a shoe in " << index;
+  FAIL() << "no image with a shoe in " << ds.root;
 }
 
 TEST(KeyPointLoc, BadInputIsAClearError) {

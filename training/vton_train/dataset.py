@@ -18,6 +18,11 @@ def normalize(bgr):
     return ((np.asarray(bgr, np.float32) / 255.0 - 0.5) / 0.25).transpose(2, 0, 1).copy()
 
 
+def stack(samples):
+    """A list of sample dicts -> one dict of stacked arrays (a batch)."""
+    return {k: np.stack([s[k] for s in samples]) for k in samples[0]}
+
+
 def load_index(path):
     """Returns (root folder, list of (image dict, shoe dict)) of a dataset index."""
     with open(path) as f:
@@ -177,8 +182,7 @@ class KeyPointLocData:
         }
 
     def batch(self, indices):
-        samples = [self.sample(i) for i in indices]
-        return {k: np.stack([s[k] for s in samples]) for k in samples[0]}
+        return stack([self.sample(i) for i in indices])
 
 
 class SideData(KeyPointLocData):
@@ -215,7 +219,7 @@ class SideData(KeyPointLocData):
         indices = list(indices)
         samples = [self.sample(i) for i in indices[:max(1, len(indices) // 2)]]
         samples += [{"image": s["image"][:, :, ::-1].copy(), "label": np.int64(1 - s["label"])} for s in samples]
-        return {k: np.stack([s[k] for s in samples]) for k in samples[0]}
+        return stack(samples)
 
 
 class DetectionData:
@@ -296,5 +300,4 @@ class DetectionData:
                 "count": np.int64(min(len(boxes), 4))}
 
     def batch(self, indices):
-        samples = [self.sample(i) for i in indices]
-        return {k: np.stack([s[k] for s in samples]) for k in samples[0]}
+        return stack([self.sample(i) for i in indices])
