@@ -14,6 +14,16 @@
 #define EGL_PLATFORM_SURFACELESS_MESA 0x31DD
 #endif
 
+#if defined(__SANITIZE_ADDRESS__)
+// Sanitizer builds only: shared libraries are never unloaded. eglTerminate unloads
+// Mesa's driver (swrast_dri.so); a few blocks it allocated while drawing are held only
+// by the driver's own globals, so once it is unmapped LeakSanitizer reports them at exit
+// as leaks from an "<unknown module>" (112 bytes, two cycles of 56) that no suppression
+// can name. Kept loaded, they stay reachable. This definition in the executable takes
+// the place of libc's (and of ASan's interceptor) for every library in the process.
+extern "C" int dlclose(void*) { return 0; }
+#endif
+
 namespace vton::render {
 namespace {
 
