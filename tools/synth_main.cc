@@ -227,9 +227,11 @@ int main(int argc, char** argv) {
   }
   const int workers = args.workers > 0 ? args.workers : std::max(1u, std::thread::hardware_concurrency());
   const std::string root = args.out + "/" + args.split;
-  absl::FPrintF(stderr, "vton-synth: %d images + %d clips x %d frames, %dx%d, seed %d, %zu shoes, %zu floors, %zu photos\n",
+  absl::FPrintF(stderr, "vton-synth: %d images + %d clips x %d frames, %dx%d, seed %d, %zu of %zu catalog shoes, %zu floors, "
+                "%zu photos\n",
                 args.count, args.clips, args.clip_frames, args.synth.width, args.synth.height, args.seed,
-                (*catalog).size(), (*synth)->floor_names().size(), args.synth.photo_paths.size());
+                (*synth)->usable_asset_count(), (*catalog).size(), (*synth)->floor_names().size(),
+                args.synth.photo_paths.size());
   const auto start = std::chrono::steady_clock::now();
   int images = 0, shoes = 0, visible = 0, keypoints = 0;
   auto tally = [&](const core::dataset::Dataset& d) {
