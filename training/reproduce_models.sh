@@ -7,10 +7,11 @@
 #
 # usage: training/reproduce_models.sh [WORK_DIR]   (default: runs/)
 #   env STEPS_DET, STEPS_CLS, STEPS_KPL and TRAIN_IMAGES override the defaults, which are
-#   the shipped models' own. On the 2-core CPU machine they take about 2.5 hours of
+#   the shipped models' own. On the 2-core CPU machine they take about 3.5 hours of
 #   training; a GPU, when present, is used by the same scripts. (The shipped KeyPointLoc
-#   had its first 6500 steps with random mirroring, before left shoes were mirrored;
-#   this script mirrors them from the start.)
+#   had its first 6500 steps with random mirroring, before left shoes were mirrored, and
+#   the shipped KeyPointLoc and detector were trained in two cosine schedules, 13500 +
+#   8000 and 15000 + 8000 steps; this script mirrors from the start, in one schedule.)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 work=${1:-runs}
@@ -29,9 +30,9 @@ seen_floors=wood,tile,concrete,photo
 train="$work/data/train/index.json"
 test="$work/data/test/index.json"
 $py training/train_keypointloc.py --train "$train" --val "$test" --out "$work/keypointloc" \
-    --steps "${STEPS_KPL:-13500}" --batch 32
+    --steps "${STEPS_KPL:-21500}" --batch 32
 $py training/train_detector.py --train "$train" --val "$test" --out "$work/detector" \
-    --steps "${STEPS_DET:-15000}" --batch 32
+    --steps "${STEPS_DET:-23000}" --batch 32
 $py training/train_classifier.py --train "$train" --val "$test" --out "$work/classifier" \
     --steps "${STEPS_CLS:-3000}" --batch 64 --width 0.5
 mkdir -p "$work/eval"

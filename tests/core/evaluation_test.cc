@@ -18,16 +18,16 @@ namespace {
 const std::string kModels = VTON_SOURCE_DIR "/assets/models";
 
 // The guard: a little below what the shipped models measured on this set when they were
-// shipped (AP50 0.814, side Acc 0.406 alone and 0.745 the pipeline's, MPJPE 8.04 px, leg
-// mIoU 0.725, OPA mean 15.2 deg; on the clip recall 1.0 and side Acc 1.0); retrain,
+// shipped (AP50 0.853, side Acc 0.462 alone and 0.726 the pipeline's, MPJPE 6.91 px, leg
+// mIoU 0.733, OPA mean 14.4 deg; on the clip recall 1.0 and side Acc 1.0); retrain,
 // re-measure, then move these. The side classifier alone is at chance (see
 // assets/models/classifier.md), so its guard only catches a broken model.
-constexpr double kGuardAp50 = 0.74;
+constexpr double kGuardAp50 = 0.80;
 constexpr double kGuardSideAcc = 0.30;
 constexpr double kGuardPipelineSideAcc = 0.65;
-constexpr double kGuardMpjpePx = 9.5;    // at most
-constexpr double kGuardLegMiou = 0.67;
-constexpr double kGuardOpaMean = 19.0;   // at most
+constexpr double kGuardMpjpePx = 8.0;    // at most
+constexpr double kGuardLegMiou = 0.69;
+constexpr double kGuardOpaMean = 17.5;   // at most
 constexpr double kGuardClipRecall = 0.9;
 constexpr double kGuardClipSideAcc = 0.9;
 

@@ -100,8 +100,17 @@ def count_flops(model, input_shape):
 
 
 class SideClassifier(nn.Module):
-    """Left/right classifier (paper sec. 3.3), MnasNet-style: inverted residual blocks with
-    5x5 depthwise kernels in the middle stages, global pooling, one linear layer.
+    """Left/right classifier (paper sec. 3.3), MnasNet-style: inverted residual blocks
+    shaped by measured latency on the target runtime, global pooling, one linear layer.
+
+    MnasNet searches kernel sizes and depths for the phone it runs on; this one is shaped
+    for OpenCV 4.6's DNN on one CPU thread, where depthwise convolutions are fast only as
+    3 x 3 on maps of about 18 px and up. Measured on the 2-core CPU: the three 5 x 5
+    depthwise layers of the earlier design took 0.37 of its 0.66 ms; a stride-1 3 x 3
+    depthwise layer took 0.083 ms with 60 channels on 12 x 12 and 0.137 ms on 16 x 16, but
+    0.023 ms with 48 channels on 24 x 24 and 0.019 ms with 60 on 18 x 18. So: 3 x 3
+    kernels only, the stride-1 blocks at 48 and 24 px, and only stride-2 blocks below
+    (in one run on a busy machine: 0.77 ms per crop before, 0.44 ms after, batch 1).
 
     In:  N x 3 x 96 x 96 (same normalization as KeyPointLoc).
     Out: N x 2 logits (0 = left, 1 = right).
@@ -115,10 +124,9 @@ class SideClassifier(nn.Module):
             InvertedResidual(c(16), c(16), 1, 1),
             InvertedResidual(c(16), c(24), 2, 3),                      # 24
             InvertedResidual(c(24), c(24), 1, 3),
-            InvertedResidual(c(24), c(40), 2, 3, kernel=5),                     # 12
-            InvertedResidual(c(40), c(40), 1, 3, kernel=5),
-            InvertedResidual(c(40), c(80), 2, 4),                      # 6
-            InvertedResidual(c(80), c(96), 1, 4, kernel=5),
+            InvertedResidual(c(24), c(40), 1, 3),
+            InvertedResidual(c(40), c(40), 2, 3),                      # 12
+            InvertedResidual(c(40), c(96), 2, 4),                      # 6
             conv_bn(c(96), c(192), 1))
         self.pool = nn.AdaptiveAvgPool2d(1)
         self.fc = nn.Linear(c(192), 2)
