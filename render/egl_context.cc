@@ -3,7 +3,6 @@
 #include <EGL/egl.h>
 #include <EGL/eglext.h>
 #include <GLES3/gl3.h>
-#include <dlfcn.h>
 #include <spdlog/spdlog.h>
 
 #include <vector>
@@ -16,13 +15,14 @@
 #endif
 
 #if defined(__SANITIZE_ADDRESS__)
-// Sanitizer builds only: shared libraries are never unloaded. eglTerminate unloads
-// Mesa's driver (swrast_dri.so); a few blocks it allocated while drawing are held only
-// by the driver's own globals, so once it is unmapped LeakSanitizer reports them at exit
-// as leaks from an "<unknown module>" (two 56-byte blocks that point at each other),
-// which no suppression can name. Kept loaded, they stay reachable. This definition in
-// the executable takes the place of libc's (and of ASan's interceptor) for every library
-// in the process.
+#include <dlfcn.h>
+// Sanitizer builds only: a program that links this file never unloads a shared library.
+// eglTerminate unloads Mesa's driver (swrast_dri.so); a few blocks it allocated while
+// drawing are held only by the driver's own globals, so once it is unmapped LeakSanitizer
+// reports them at exit as leaks from an "<unknown module>" (two 56-byte blocks that point
+// at each other), which no suppression can name. Kept loaded, they stay reachable. This
+// definition in the executable takes the place of libc's (and of ASan's interceptor) for
+// every library in the process.
 extern "C" int dlclose(void* /*handle*/) noexcept { return 0; }
 #endif
 

@@ -221,6 +221,10 @@ absl::StatusOr<std::unique_ptr<SynthRenderer>> SynthRenderer::Create(std::vector
   r->catalog_ = std::move(catalog);
   r->keypoints_ = std::move(keypoints);
   r->options_ = options;
+  for (const auto& id : options.assets) {
+    const bool known = std::any_of(r->catalog_.begin(), r->catalog_.end(), [&](const CatalogEntry& e) { return e.id == id; });
+    if (!known) return absl::InvalidArgumentError(absl::StrCat("synth: assets: '", id, "' is not a catalog id"));
+  }
   for (size_t i = 0; i < r->catalog_.size(); ++i) {
     const bool wanted = options.assets.empty() ||
                         std::find(options.assets.begin(), options.assets.end(), r->catalog_[i].id) != options.assets.end();

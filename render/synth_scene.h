@@ -111,7 +111,7 @@ class SynthRenderer {
 
   const std::vector<CatalogEntry>& catalog() const { return catalog_; }
   const std::vector<std::string>& floor_names() const { return floor_names_; }
-  // The catalog shoes scenes are drawn from (SynthOptions' asset filter applied).
+  // How many catalog shoes scenes are drawn from (after SynthOptions' asset filter).
   size_t usable_asset_count() const { return usable_assets_.size(); }
 
  private:

@@ -21,7 +21,8 @@ const std::string kModels = VTON_SOURCE_DIR "/assets/models";
 // shipped (AP50 0.853, side Acc 0.462 alone and 0.726 the pipeline's, MPJPE 6.91 px, leg
 // mIoU 0.733, OPA mean 14.4 deg; on the clip recall 1.0 and side Acc 1.0); retrain,
 // re-measure, then move these. The side classifier alone is at chance (see
-// assets/models/classifier.md), so its guard only catches a broken model.
+// assets/models/classifier.md), so its guard only catches a model that no longer runs
+// or gives garbage (a constant output still scores about 0.5).
 constexpr double kGuardAp50 = 0.80;
 constexpr double kGuardSideAcc = 0.30;
 constexpr double kGuardPipelineSideAcc = 0.65;

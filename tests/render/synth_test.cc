@@ -162,5 +162,21 @@ TEST_F(SynthTest, DatasetRoundTrip) {
   }
 }
 
+TEST_F(SynthTest, UnknownAssetIdIsNamed) {
+  auto catalog = LoadShoeCatalog(VTON_SOURCE_DIR "/assets/shoes/catalog.json");
+  ASSERT_TRUE(catalog.ok()) << catalog.status();
+  SynthOptions o;
+  o.width = 64;
+  o.height = 48;
+  o.assets = {"pump", "flip_flop"};
+  auto synth = SynthRenderer::Create(*catalog, *keypoints_, o);
+  ASSERT_FALSE(synth.ok());
+  EXPECT_NE(synth.status().message().find("'flip_flop'"), std::string::npos) << synth.status();
+  o.assets = {"pump"};
+  auto one = SynthRenderer::Create(*catalog, *keypoints_, o);
+  ASSERT_TRUE(one.ok()) << one.status();
+  EXPECT_EQ((*one)->usable_asset_count(), 1u);
+}
+
 }  // namespace
 }  // namespace vton::render
