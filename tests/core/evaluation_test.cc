@@ -18,7 +18,7 @@ namespace {
 const std::string kModels = VTON_SOURCE_DIR "/assets/models";
 
 // The guard: a little below what the shipped models measured on this set when they were
-// shipped (AP50 0.853, side Acc 0.462 alone and 0.726 the pipeline's, MPJPE 6.91 px, leg
+// shipped (AP50 0.853, side Acc 0.425 alone and 0.736 the pipeline's, MPJPE 6.91 px, leg
 // mIoU 0.733, OPA mean 14.4 deg; on the clip recall 1.0 and side Acc 1.0); retrain,
 // re-measure, then move these. The side classifier alone is at chance (see
 // assets/models/classifier.md), so its guard only catches a model that no longer runs

@@ -105,12 +105,13 @@ class SideClassifier(nn.Module):
 
     MnasNet searches kernel sizes and depths for the phone it runs on; this one is shaped
     for OpenCV 4.6's DNN on one CPU thread, where depthwise convolutions are fast only as
-    3 x 3 on maps of about 18 px and up. Measured on the 2-core CPU: the three 5 x 5
-    depthwise layers of the earlier design took 0.37 of its 0.66 ms; a stride-1 3 x 3
-    depthwise layer took 0.083 ms with 60 channels on 12 x 12 and 0.137 ms on 16 x 16, but
-    0.023 ms with 48 channels on 24 x 24 and 0.019 ms with 60 on 18 x 18. So: 3 x 3
-    kernels only, the stride-1 blocks at 48 and 24 px, and only stride-2 blocks below
-    (in one run on a busy machine: 0.77 ms per crop before, 0.44 ms after, batch 1).
+    3 x 3 on maps of about 18 px and up (measured on the 2-core CPU: the three 5 x 5
+    depthwise layers of an earlier design took 0.37 of its 0.66 ms; a stride-1 3 x 3
+    depthwise layer with 60 channels took 0.083 ms on 12 x 12 and 0.137 ms on 16 x 16, but
+    0.019 ms on 18 x 18). So: 3 x 3 kernels only; at 48 px only the stem and one
+    unexpanded stride-2 block (the 48 x 48 layers were the largest cost after that); the
+    stride-1 blocks at 24 px; only stride-2 blocks below. assets/models/classifier.md has
+    the timings.
 
     In:  N x 3 x 96 x 96 (same normalization as KeyPointLoc).
     Out: N x 2 logits (0 = left, 1 = right).
@@ -121,8 +122,7 @@ class SideClassifier(nn.Module):
         c = lambda n: max(8, int(n * width))  # noqa: E731
         self.features = nn.Sequential(
             conv_bn(3, c(16), 3, 2),                                   # 48
-            InvertedResidual(c(16), c(16), 1, 1),
-            InvertedResidual(c(16), c(24), 2, 3),                      # 24
+            InvertedResidual(c(16), c(24), 2, 1),                      # 24
             InvertedResidual(c(24), c(24), 1, 3),
             InvertedResidual(c(24), c(40), 1, 3),
             InvertedResidual(c(40), c(40), 2, 3),                      # 12
