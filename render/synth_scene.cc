@@ -230,7 +230,7 @@ absl::StatusOr<std::unique_ptr<SynthRenderer>> SynthRenderer::Create(std::vector
                         std::find(options.assets.begin(), options.assets.end(), r->catalog_[i].id) != options.assets.end();
     if (wanted) r->usable_assets_.push_back(static_cast<int>(i));
   }
-  if (r->usable_assets_.empty()) return absl::InvalidArgumentError("synth: none of the requested assets is in the catalog");
+  if (r->usable_assets_.empty()) return absl::InvalidArgumentError("synth: the catalog has no shoes");
   for (const auto& p : options.photo_paths) {
     cv::Mat img = cv::imread(p, cv::IMREAD_COLOR);
     if (img.empty()) return absl::InvalidArgumentError(absl::StrCat("synth: background photo '", p, "' cannot be read"));

@@ -170,14 +170,7 @@ absl::StatusOr<FrameResult> FramePipeline::Process(const cv::Mat& frame, const g
   }
   FrameResult result;
   // 1. ROIs: tracked boxes, or the detector.
-  std::vector<geometry::Box2f> rois;
-  std::vector<float> roi_scores;
-  std::vector<std::optional<shoe::Side>> roi_sides;
-  for (const auto& t : session->tracked) {
-    rois.push_back(t.roi_px);
-    roi_scores.push_back(t.score);
-    roi_sides.push_back(t.side);
-  }
+  std::vector<Roi> rois = session->tracked;
   const bool missing = static_cast<int>(rois.size()) < options_.max_shoes && options_.detect_every_when_missing > 0 &&
                        session->frames_since_detection >= options_.detect_every_when_missing;
   const bool forced =
@@ -190,14 +183,8 @@ absl::StatusOr<FrameResult> FramePipeline::Process(const cv::Mat& frame, const g
     result.detector_ran = true;
     session->frames_since_detection = 0;
     rois.clear();
-    roi_scores.clear();
-    roi_sides.clear();
     for (const auto& d : (*dets)[0]) {
-      if (static_cast<int>(rois.size()) < options_.max_shoes) {
-        rois.push_back(d.box_px);
-        roi_scores.push_back(d.score);
-        roi_sides.emplace_back();
-      }
+      if (static_cast<int>(rois.size()) < options_.max_shoes) rois.push_back({d.box_px, d.score, std::nullopt});
     }
   } else {
     ++session->frames_since_detection;
@@ -206,9 +193,11 @@ absl::StatusOr<FrameResult> FramePipeline::Process(const cv::Mat& frame, const g
   std::vector<inference::SidePrediction> sides;
   std::vector<inference::ShoeKeypoints> kps;
   std::vector<shoe::Side> labelled;  // the side KeyPointLoc labelled each crop as
+  std::vector<geometry::Box2f> roi_boxes;
+  for (const auto& r : rois) roi_boxes.push_back(r.box_px);
   if (!rois.empty()) {
     auto t0 = std::chrono::steady_clock::now();
-    auto s = classifier_->Run(frame, rois);
+    auto s = classifier_->Run(frame, roi_boxes);
     if (!s.ok()) return s.status();
     sides = std::move(*s);
     result.times.classify_us = MicrosSince(t0);
@@ -217,14 +206,14 @@ absl::StatusOr<FrameResult> FramePipeline::Process(const cv::Mat& frame, const g
     // batch: the left crops, then the right ones).
     // A tracked ROI is labelled as its track's settled side unless the classifier is sure
     // of the other, so that the frame's decision rarely needs a second KeyPointLoc call.
-    std::vector<geometry::Box2f> boxes = rois;
+    std::vector<geometry::Box2f> boxes = roi_boxes;
     for (size_t i = 0; i < rois.size(); ++i) {
       const bool sure = sides[i].confidence >= options_.tracker.side.min_confidence;
-      labelled.push_back(roi_sides[i] && !sure ? *roi_sides[i] : sides[i].side);
+      labelled.push_back(rois[i].side && !sure ? *rois[i].side : sides[i].side);
     }
     std::vector<shoe::Side> as = labelled;
     if (options_.side_from_pose) {
-      boxes.insert(boxes.end(), rois.begin(), rois.end());
+      boxes.insert(boxes.end(), roi_boxes.begin(), roi_boxes.end());
       as.assign(rois.size(), shoe::Side::kLeft);
       as.resize(2 * rois.size(), shoe::Side::kRight);
     }
@@ -271,7 +260,7 @@ absl::StatusOr<FrameResult> FramePipeline::Process(const cv::Mat& frame, const g
   if (!turned.empty() && !options_.side_from_pose) {
     std::vector<geometry::Box2f> boxes;
     std::vector<shoe::Side> as;
-    for (size_t i : turned) boxes.push_back(rois[i]), as.push_back(decided[i].side);
+    for (size_t i : turned) boxes.push_back(roi_boxes[i]), as.push_back(decided[i].side);
     const auto t0 = std::chrono::steady_clock::now();
     auto kp = keypointloc_->Run(frame, boxes, as);
     if (!kp.ok()) return kp.status();
@@ -292,8 +281,8 @@ absl::StatusOr<FrameResult> FramePipeline::Process(const cv::Mat& frame, const g
   for (size_t i = 0; i < n; ++i) {
     sides[i] = decided[i];
     temporal::ShoeObservation o;
-    o.box_px = rois[i];
-    o.score = roi_scores[i];
+    o.box_px = rois[i].box_px;
+    o.score = rois[i].score;
     o.keypoints_px = kps[i].keypoints_px;
     o.keypoint_confidences = kps[i].confidences;
     o.side_raw = sides[i].side;

@@ -93,14 +93,17 @@ std::vector<inference::SidePrediction> DecideSides(const std::vector<inference::
                                                    const geometry::Intrinsics& intrinsics, double pair_log_odds,
                                                    double max_distance_m);
 
+// Where one shoe is looked for in a frame: a detection, or a box around the previous
+// frame's keypoints (tracking).
+struct Roi {
+  geometry::Box2f box_px;
+  float score = 0;                 // the detector's score, or the keypoints' mean confidence
+  std::optional<shoe::Side> side;  // tracked: the track's side, once settled
+};
+
 struct SessionState {
   temporal::ShoeTracker tracker;
-  struct TrackedRoi {
-    geometry::Box2f roi_px;          // from the last frame's keypoints
-    float score = 0;                 // their mean keypoint confidence
-    std::optional<shoe::Side> side;  // the track's side, once settled
-  };
-  std::vector<TrackedRoi> tracked;
+  std::vector<Roi> tracked;  // the next frame's ROIs, from this frame's keypoints
   int frames_since_detection = 0;
   explicit SessionState(const temporal::TrackerOptions& o = {}) : tracker(o) {}
 };
