@@ -53,8 +53,8 @@ def main():
     torch.set_num_threads(args.threads)
     torch.manual_seed(args.seed)
     os.makedirs(args.out, exist_ok=True)
-    data = DetectionData(args.train, augment=not args.no_augment, seed=args.seed)
-    val = DetectionData(args.val, augment=False) if args.val else None
+    data = DetectionData(args.train, stride=ShoeDetector.STRIDE, augment=not args.no_augment, seed=args.seed)
+    val = DetectionData(args.val, stride=ShoeDetector.STRIDE, augment=False) if args.val else None
     model = ShoeDetector(width=args.width)
     print(f"ShoeDetector: {count_parameters(model) / 1e3:.1f} K parameters, "
           f"{count_flops(model, (3, 128, 128)) / 1e6:.1f} MFLOPs per 128x128 frame; {len(data)} training images",

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <opencv2/imgproc.hpp>
+#include <string>
 
 #include "absl/strings/str_cat.h"
 #include "core/inference/preprocess.h"
@@ -10,9 +11,9 @@
 namespace vton::core::inference {
 
 absl::Status DetectorOptions::Validate() const {
-  if (input_size < 16 || stride < 1 || input_size % stride || max_shoes < 1 || !(nms_iou > 0 && nms_iou <= 1) ||
+  if (input_size < 16 || max_shoes < 1 || !(nms_iou > 0 && nms_iou <= 1) ||
       !(score_threshold >= 0 && score_threshold < 1)) {
-    return absl::InvalidArgumentError(absl::StrCat("detector: input_size = ", input_size, ", stride = ", stride,
+    return absl::InvalidArgumentError(absl::StrCat("detector: input_size = ", input_size,
                                                    ", max_shoes = ", max_shoes, ", nms_iou = ", nms_iou,
                                                    ", score_threshold = ", score_threshold, " are invalid"));
   }
@@ -21,6 +22,7 @@ absl::Status DetectorOptions::Validate() const {
 
 std::vector<Detection> DecodeDetections(const cv::Mat& maps, const DetectorOptions& o) {
   const int g = maps.size[1];
+  const float stride = float(o.input_size) / g;
   auto at = [&](int c, int y, int x) { return maps.at<float>(c, y, x); };
   struct Peak {
     float score;
@@ -48,7 +50,7 @@ std::vector<Detection> DecodeDetections(const cv::Mat& maps, const DetectorOptio
   std::sort(peaks.begin(), peaks.end(), [](const Peak& a, const Peak& b) { return a.score > b.score; });
   std::vector<Detection> out;
   for (const Peak& p : peaks) {
-    const float cx = (p.x + at(1, p.y, p.x)) * o.stride, cy = (p.y + at(2, p.y, p.x)) * o.stride;
+    const float cx = (p.x + at(1, p.y, p.x)) * stride, cy = (p.y + at(2, p.y, p.x)) * stride;
     const float w = std::exp(at(3, p.y, p.x)) * 16, h = std::exp(at(4, p.y, p.x)) * 16;
     const Detection d{{cx - w / 2, cy - h / 2, w, h}, p.score};
     bool keep = true;
@@ -93,10 +95,13 @@ absl::StatusOr<std::vector<std::vector<Detection>>> ShoeDetector::Run(const std:
   }
   auto out = model_->Run(blob);
   if (!out.ok()) return out.status();
-  const int g = size / options_.stride;
-  if (out->dims != 4 || out->size[0] != static_cast<int>(frames.size()) || out->size[1] != 5 || out->size[2] != g ||
-      out->size[3] != g) {
-    return absl::InternalError("detector: model output has an unexpected shape");
+  const int g = out->dims == 4 ? out->size[2] : 0;
+  if (out->dims != 4 || out->size[0] != static_cast<int>(frames.size()) || out->size[1] != 5 || g < 1 ||
+      out->size[3] != g || size % g != 0) {
+    std::string shape;
+    for (int d = 0; d < out->dims; ++d) absl::StrAppend(&shape, d ? "x" : "", out->size[d]);
+    return absl::InternalError(absl::StrCat("detector: the model's output must be ", frames.size(),
+                                            "x5xGxG with G dividing ", size, ", got ", shape));
   }
   std::vector<std::vector<Detection>> result(frames.size());
   for (size_t i = 0; i < frames.size(); ++i) {

@@ -12,10 +12,11 @@ namespace vton::core::inference {
 
 // The shoe detector (paper sec. 3.2; training/train_detector.py): frames letterboxed to
 // 128 x 128 (top-left aligned), one network call for a batch of frames (several
-// sessions), decoded from its 16 x 16 centre heatmap, offsets and log sizes.
+// sessions), decoded from its centre heatmap, offsets and log sizes. The output grid G
+// (32 x 32 for the shipped model) sets the stride, input_size / G, so a model with
+// another head stride loads without a flag.
 struct DetectorOptions {
   int input_size = 128;
-  int stride = 8;
   float score_threshold = 0.3f;
   float nms_iou = 0.5f;
   int max_shoes = 4;
@@ -27,8 +28,8 @@ struct Detection {
   float score = 0;
 };
 
-// Decodes one image's N x 5 x G x G output slice (5 x G x G CV_32F) into input pixels:
-// 3 x 3 local maxima above the threshold, best first, box NMS.
+// Decodes one image's N x 5 x G x G output slice (5 x G x G CV_32F) into input pixels
+// (stride input_size / G): 3 x 3 local maxima above the threshold, best first, box NMS.
 std::vector<Detection> DecodeDetections(const cv::Mat& maps, const DetectorOptions& options);
 
 class ShoeDetector {

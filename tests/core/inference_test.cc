@@ -180,6 +180,21 @@ TEST(DecodeDetections, PeaksOffsetsSizesAndNms) {
   EXPECT_NEAR(d[1].box_px.CenterX(), 11.5 * 8, 1e-4);
   o.max_shoes = 1;
   EXPECT_EQ(DecodeDetections(maps, o).size(), 1u);
+
+  // The grid sets the stride: 32 x 32 on the 128 input is stride 4 (the shipped head).
+  const int fine_shape[] = {5, 32, 32};
+  cv::Mat fine(3, fine_shape, CV_32F, cv::Scalar(0));
+  for (int y = 0; y < 32; ++y) {
+    for (int x = 0; x < 32; ++x) fine.at<float>(0, y, x) = -6;
+  }
+  fine.at<float>(0, 10, 9) = 2.0f;
+  fine.at<float>(1, 10, 9) = 0.5f;
+  fine.at<float>(2, 10, 9) = 0.25f;
+  const auto f = DecodeDetections(fine, DetectorOptions{});
+  ASSERT_EQ(f.size(), 1u);
+  EXPECT_NEAR(f[0].box_px.CenterX(), 9.5 * 4, 1e-4);
+  EXPECT_NEAR(f[0].box_px.CenterY(), 10.25 * 4, 1e-4);
+  EXPECT_NEAR(f[0].box_px.width, 16, 1e-3);  // log size 0: 16 px
 }
 
 TEST(ShoeDetector, RunsTheTrainedModelOnFramesOfAnySize) {

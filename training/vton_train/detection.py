@@ -7,10 +7,12 @@ import numpy as np
 SCORE_THRESHOLD = 0.3
 
 
-def decode(out, stride=8, max_shoes=4, score_threshold=SCORE_THRESHOLD):
+def decode(out, input_size=128, max_shoes=4, score_threshold=SCORE_THRESHOLD):
     """N x 5 x G x G outputs -> per image a list of (x, y, w, h, score) in input pixels:
-    3x3 local maxima of the centre heatmap, then box NMS at IoU 0.5."""
+    3x3 local maxima of the centre heatmap, then box NMS at IoU 0.5. The stride is
+    input_size / G, as in core/inference/detector.cc."""
     n, _, g, _ = out.shape
+    stride = input_size / g
     heat = 1 / (1 + np.exp(-out[:, 0]))
     results = []
     for i in range(n):

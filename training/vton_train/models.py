@@ -37,6 +37,11 @@ class KeyPointLoc(nn.Module):
     In:  N x 3 x 160 x 160, BGR normalized as (x / 255 - 0.5) / 0.25.
     Out: N x 41 x 40 x 40: 40 keypoint heatmaps (paper eq. 4 targets) and one leg-mask
     logit map, at stride 4 of the crop.
+
+    The leg mask has a branch of its own off the shared decoder (two depthwise 3 x 3 +
+    pointwise layers, ~4 MFLOPs): with one 1 x 1 conv shared with the heatmaps' features
+    the mask stalled at mIoU 0.72 while the 40 x 40 grid itself allows 0.945 (the true
+    mask taken down to it and back up).
     """
 
     def __init__(self, num_keypoints=40, width=1.0):
@@ -57,11 +62,13 @@ class KeyPointLoc(nn.Module):
         self.lat2 = conv_bn(c(24), c(64), 1, act=False)
         self.dec2 = nn.Sequential(conv_bn(c(64), c(64), 3, groups=c(64)), conv_bn(c(64), c(48), 1))  # 40
         self.heatmaps = nn.Conv2d(c(48), num_keypoints, 1)
-        self.leg = nn.Conv2d(c(48), 1, 1)
+        self.leg = nn.Sequential(conv_bn(c(48), c(48), 3, groups=c(48)), conv_bn(c(48), c(32), 1),
+                                 conv_bn(c(32), c(32), 3, groups=c(32)), conv_bn(c(32), c(32), 1),
+                                 nn.Conv2d(c(32), 1, 1))
         # Heads start near their targets' background: heatmaps ~0, leg logit at a ~25 % prior.
         nn.init.normal_(self.heatmaps.weight, std=0.001)
         nn.init.zeros_(self.heatmaps.bias)
-        nn.init.constant_(self.leg.bias, -1.0)
+        nn.init.constant_(self.leg[-1].bias, -1.0)
 
     def forward(self, x):
         x = self.stage1(self.stem(x))
@@ -138,16 +145,22 @@ class SideClassifier(nn.Module):
 class ShoeDetector(nn.Module):
     """Shoe detector (paper sec. 3.2), 128 x 128 input, anchor-free (CenterNet-style) head.
 
-    Why anchor-free rather than FSSD: at most 4 shoes per frame, one 16 x 16 output map
-    holds them all; there are no anchor sizes to tune for shoes seen from 0.3 to 1.5 m,
-    decoding is a 3 x 3 peak search plus box NMS, and the graph exports to ONNX opset 10
-    without priors or concatenated multi-scale outputs.
+    Why anchor-free rather than FSSD: at most 4 shoes per frame, one output map holds them
+    all; there are no anchor sizes to tune for shoes seen from 0.3 to 1.5 m, decoding is a
+    3 x 3 peak search plus box NMS, and the graph exports to ONNX opset 10 without priors
+    or concatenated multi-scale outputs.
+
+    The head is at stride 4 (32 x 32), fed top-down from stride 16 through 8 and 4 as in
+    an FPN: at stride 8 most missed shoes were small (median 14 px of the 128 input, under
+    two cells) or badly placed (AP75 0.37), and two shoes side by side shared cells.
 
     In:  N x 3 x 128 x 128, the frame letterboxed (top-left aligned, grey padding),
          normalized like the other networks.
-    Out: N x 5 x 16 x 16: centre-heatmap logit, sub-cell offset (x, y), box size
+    Out: N x 5 x 32 x 32: centre-heatmap logit, sub-cell offset (x, y), box size
          (log of width and height in input pixels / 16).
     """
+
+    STRIDE = 4
 
     def __init__(self, width=1.0):
         super().__init__()
@@ -163,14 +176,18 @@ class ShoeDetector(nn.Module):
         self.up = nn.Upsample(scale_factor=2, mode="nearest")
         self.lat = conv_bn(c(40), c(96), 1, act=False)
         self.fuse = nn.Sequential(conv_bn(c(96), c(96), 3, groups=c(96)), conv_bn(c(96), c(64), 1))
-        self.head = nn.Conv2d(c(64), 5, 1)
+        self.lat4 = conv_bn(c(24), c(64), 1, act=False)
+        self.fuse4 = nn.Sequential(conv_bn(c(64), c(64), 3, groups=c(64)), conv_bn(c(64), c(32), 1))
+        self.head4 = nn.Conv2d(c(32), 5, 1)
         with torch.no_grad():  # CenterNet's prior: centre logits start at p = 0.1
-            self.head.bias[0] = -2.19
+            self.head4.bias[0] = -2.19
 
     def forward(self, x):
-        s2 = self.s2(self.s1(self.stem(x)))
+        s1 = self.s1(self.stem(x))
+        s2 = self.s2(s1)
         s3 = self.s3(s2)
-        return self.head(self.fuse(self.up(s3) + self.lat(s2)))
+        p8 = self.fuse(self.up(s3) + self.lat(s2))
+        return self.head4(self.fuse4(self.up(p8) + self.lat4(s1)))
 
 
 SHIPPED_WIDTHS = {"detector": 0.75, "classifier": 0.5, "keypointloc": 0.75}  # assets/models

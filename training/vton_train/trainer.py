@@ -22,6 +22,9 @@ def add_common_args(ap, steps, batch, lr, width):
     ap.add_argument("--log-every", type=int, default=50)
     ap.add_argument("--save-every", type=int, default=500)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--init", metavar="CHECKPOINT",
+                    help="warm start a new run: copy every tensor whose name and shape match from another "
+                         "run's checkpoint.pt (ignored when OUT already has a checkpoint to resume)")
 
 
 DEVICE = "cuda" if torch.cuda.is_available() else "cpu"  # the same scripts on a GPU
@@ -39,6 +42,20 @@ def keep_freed_memory():
     if all(os.environ.get(k) for k in MALLOC_ENV):
         return
     os.execve(sys.executable, [sys.executable] + sys.argv, dict(os.environ, **MALLOC_ENV))
+
+
+def warm_start(model, path):
+    """Copies the tensors of path's checkpoint whose names and shapes match model's; prints
+    what was copied and what starts fresh."""
+    source = torch.load(path, map_location="cpu")
+    source = source.get("model", source)
+    own = model.state_dict()
+    copied = {k: v for k, v in source.items() if k in own and own[k].shape == v.shape}
+    own.update(copied)
+    model.load_state_dict(own)
+    fresh = sorted({k.split(".")[0] for k in own if k not in copied})
+    print(f"warm start from {path}: {len(copied)} of {len(own)} tensors copied; new: {', '.join(fresh) or 'none'}",
+          flush=True)
 
 
 def fit(model, data, args, loss_fn):
@@ -65,6 +82,8 @@ def fit(model, data, args, loss_fn):
             sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=args.steps - step)
             print(f"extending the run from {trained_for} to {args.steps} steps: new cosine schedule from "
                   f"lr {0.5 * args.lr:g}", flush=True)
+    elif getattr(args, "init", None):
+        warm_start(model, args.init)
 
     def save():
         torch.save({"model": model.state_dict(), "optimizer": opt.state_dict(), "scheduler": sched.state_dict(),
