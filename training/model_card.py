@@ -68,7 +68,8 @@ lines += [
     f"- **Size:** {s['parameters'] / 1e3:.1f} K parameters, {s['mflops']:.1f} MFLOPs per input.",
     f"- **Trained on:** {', '.join(s['train'])} ({s['train_samples']} training samples: shoes for the crop "
     f"networks, frames for the detector), {s['steps']} steps of batch {s['batch']} "
-    f"({s['steps'] * s['batch']} samples drawn), by training/train_{name}.py.",
+    f"({s['steps'] * s['batch']} samples drawn), by training/train_{name}.py"
+    + (f", warm-started from {s['init']} (the tensors that match; the rest fresh)." if s.get("init") else "."),
     f"- **Final training loss:** {s['final_loss']:.4f}." if s.get("final_loss") is not None else None,
     f"- **Held-out metrics in PyTorch** ({', '.join(s.get('val', []))}): "
     + (", ".join(f"{k} = {v:.4f}" for k, v in metrics.items()) if metrics else "none") + ".",

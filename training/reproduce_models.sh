@@ -7,11 +7,13 @@
 #
 # usage: training/reproduce_models.sh [WORK_DIR]   (default: runs/)
 #   env STEPS_DET, STEPS_CLS, STEPS_KPL and TRAIN_IMAGES override the defaults, which are
-#   the shipped models' own. On the 2-core CPU machine they take about 3.5 hours of
-#   training; a GPU, when present, is used by the same scripts. (The shipped KeyPointLoc
-#   had its first 6500 steps with random mirroring, before left shoes were mirrored, and
-#   the shipped KeyPointLoc and detector were trained in two cosine schedules, 13500 +
-#   8000 and 15000 + 8000 steps; this script mirrors from the start, in one schedule.)
+#   the shipped models' total step counts. On the 2-core CPU machine they take about 5
+#   hours of training; a GPU, when present, is used by the same scripts. This script trains
+#   each network from scratch in one cosine schedule. The shipped ones were made in stages
+#   (their cards give them): the detector as 23000 steps with a stride-8 head, then 12000
+#   with the stride-4 head, warm-started (--init) from it; KeyPointLoc as 23000 steps with
+#   a one-layer leg head (the first 6500 with random mirroring), then 6000 with the leg
+#   branch, warm-started. Figures from this script's own runs have not been measured.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 work=${1:-runs}
@@ -30,9 +32,9 @@ seen_floors=wood,tile,concrete,photo
 train="$work/data/train/index.json"
 test="$work/data/test/index.json"
 $py training/train_keypointloc.py --train "$train" --val "$test" --out "$work/keypointloc" \
-    --steps "${STEPS_KPL:-21500}" --batch 32
+    --steps "${STEPS_KPL:-29000}" --batch 32
 $py training/train_detector.py --train "$train" --val "$test" --out "$work/detector" \
-    --steps "${STEPS_DET:-23000}" --batch 32
+    --steps "${STEPS_DET:-35000}" --batch 32
 $py training/train_classifier.py --train "$train" --val "$test" --out "$work/classifier" \
     --steps "${STEPS_CLS:-3000}" --batch 64 --width 0.5
 mkdir -p "$work/eval"

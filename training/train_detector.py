@@ -2,7 +2,7 @@
 """Trains the shoe detector (anchor-free, 128x128; see vton_train/models.py) and exports ONNX.
 
   /usr/bin/python3 training/train_detector.py --train data/train/index.json \
-      [--val data/test/index.json] --out runs/detector [--steps 23000] [--batch 32]
+      [--val data/test/index.json] --out runs/detector [--steps 35000] [--batch 32]
 
 Loss: penalty-reduced focal loss on the centre heatmap (CenterNet) + L1 on offsets and
 log sizes at the centres. Resumes from OUT/checkpoint.pt, shows progress, writes
@@ -47,7 +47,7 @@ def evaluate(model, data, batch_size=32):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    add_common_args(ap, steps=23000, batch=32, lr=0.002, width=0.75)
+    add_common_args(ap, steps=35000, batch=32, lr=0.002, width=0.75)
     args = ap.parse_args()
     keep_freed_memory()
     torch.set_num_threads(args.threads)

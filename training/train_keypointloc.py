@@ -2,7 +2,7 @@
 """Trains KeyPointLoc (paper sec. 3.4) on the DESIGN.md dataset format, exports ONNX.
 
   /usr/bin/python3 training/train_keypointloc.py --train data/train/index.json \
-      [--val data/test/index.json] --out runs/keypointloc [--steps 21500] [--batch 32]
+      [--val data/test/index.json] --out runs/keypointloc [--steps 29000] [--batch 32]
 
 Resumes from OUT/checkpoint.pt when it exists (same command again), shows progress,
 writes OUT/loss.png, exports OUT/keypointloc.onnx (opset 10, dynamic batch) and checks
@@ -63,7 +63,7 @@ def evaluate(model, data, batch_size=32):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    add_common_args(ap, steps=21500, batch=32, lr=2e-3, width=0.75)
+    add_common_args(ap, steps=29000, batch=32, lr=2e-3, width=0.75)
     ap.add_argument("--fg-weight", type=float, default=10.0,
                     help="heatmap pixels count (1 + w * G) times in eq. 4 (0 = the paper's plain sum)")
     args = ap.parse_args()

@@ -114,7 +114,9 @@ struct PipelineShoe {
   // confidence of the previous frame that placed the ROI (both in [0, 1]).
   float score = 0;
   temporal::SideEstimate side;
-  float side_confidence_raw = 0;  // this frame's probability of its side (classifier, + pose when on)
+  // This frame's probability of the side it decided, before the temporal filter: the
+  // classifier (+ pose when on), then the pair-of-feet prior (DecideSides).
+  float side_confidence_raw = 0;
   geometry::Box2f box_px;
   std::vector<Eigen::Vector2d> keypoints_px;
   std::vector<double> keypoint_confidences;

@@ -172,6 +172,7 @@ def finish(model, args, step, history, data, *, name, title, input_desc, input_s
     print(summary, flush=True)
     write_summary(args.out, model=name, input=input_desc, onnx=path, parameters=count_parameters(model),
                   mflops=count_flops(model, input_shape) / 1e6, steps=step, batch=args.batch, train=args.train,
+                  init=getattr(args, "init", None),
                   train_samples=len(data), final_loss=history[-1][1] if history else None,
                   opencv_max_diff=diff, **metrics)
     if diff > 1e-3:
