@@ -18,8 +18,8 @@ namespace {
 const std::string kModels = VTON_SOURCE_DIR "/assets/models";
 
 // The guard: a little below what the shipped models measured on this set when they were
-// shipped (AP50 0.853, side Acc 0.425 alone and 0.736 the pipeline's, MPJPE 6.91 px, leg
-// mIoU 0.733, OPA mean 14.4 deg; on the clip recall 1.0 and side Acc 1.0); retrain,
+// shipped (AP50 0.830, side Acc 0.425 alone and 0.736 the pipeline's, MPJPE 6.89 px, leg
+// mIoU 0.739, OPA mean 13.1 deg; on the clip recall 1.0 and side Acc 1.0); retrain,
 // re-measure, then move these. The side classifier alone is at chance (see
 // assets/models/classifier.md), so its guard only catches a model that no longer runs
 // or gives garbage (a constant output still scores about 0.5).
@@ -27,8 +27,8 @@ constexpr double kGuardAp50 = 0.80;
 constexpr double kGuardSideAcc = 0.30;
 constexpr double kGuardPipelineSideAcc = 0.65;
 constexpr double kGuardMpjpePx = 8.0;    // at most
-constexpr double kGuardLegMiou = 0.69;
-constexpr double kGuardOpaMean = 17.5;   // at most
+constexpr double kGuardLegMiou = 0.70;
+constexpr double kGuardOpaMean = 16.0;   // at most
 constexpr double kGuardClipRecall = 0.9;
 constexpr double kGuardClipSideAcc = 0.9;
 
@@ -51,7 +51,7 @@ TEST(ShippedModels, LoadAndRunWithAnyBatch) {
     const char* file;
     int size, channels, grid;
   };
-  for (const Net& n : {Net{"detector.onnx", 128, 5, 16}, Net{"classifier.onnx", 96, 2, 0},
+  for (const Net& n : {Net{"detector.onnx", 128, 5, 32}, Net{"classifier.onnx", 96, 2, 0},
                        Net{"keypointloc.onnx", 160, 41, 40}}) {
     const std::string path = kModels + "/" + n.file;
     ASSERT_TRUE(std::filesystem::exists(path)) << path;
