@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Reproduces the shipped models in assets/models/ from scratch: renders the synthetic
+# Retrains the shipped models in assets/models/ from scratch: renders the synthetic
 # datasets with fixed seeds, trains the three networks, evaluates them with vton-eval on
 # the held-out test split and on the "unseen" split (a catalog shoe and a floor family
 # never used in training), and writes the model cards. Resumable: run it again after an

@@ -39,7 +39,7 @@ class KeyPointLoc(nn.Module):
     logit map, at stride 4 of the crop.
 
     The leg mask has a branch of its own off the shared decoder (two depthwise 3 x 3 +
-    pointwise layers, ~4 MFLOPs): with one 1 x 1 conv shared with the heatmaps' features
+    pointwise layers, +6.3 MFLOPs): with one 1 x 1 conv shared with the heatmaps' features
     the mask stalled at mIoU 0.72 while the 40 x 40 grid itself allows 0.945 (the true
     mask taken down to it and back up).
     """

@@ -46,16 +46,21 @@ def keep_freed_memory():
 
 def warm_start(model, path):
     """Copies the tensors of path's checkpoint whose names and shapes match model's; prints
-    what was copied and what starts fresh."""
+    what was copied, what starts fresh and what of the source went unused. Raises when
+    nothing matches (the wrong network's checkpoint)."""
     source = torch.load(path, map_location="cpu")
     source = source.get("model", source)
     own = model.state_dict()
     copied = {k: v for k, v in source.items() if k in own and own[k].shape == v.shape}
+    if not copied:
+        raise SystemExit(f"--init {path}: no tensor matches this network by name and shape "
+                         f"(is it another network's checkpoint?)")
     own.update(copied)
     model.load_state_dict(own)
     fresh = sorted({k.split(".")[0] for k in own if k not in copied})
-    print(f"warm start from {path}: {len(copied)} of {len(own)} tensors copied; new: {', '.join(fresh) or 'none'}",
-          flush=True)
+    unused = sorted({k.split(".")[0] for k in source if k not in copied})
+    print(f"warm start from {path}: {len(copied)} of {len(own)} tensors copied; new: {', '.join(fresh) or 'none'}; "
+          f"unused from the source: {', '.join(unused) or 'none'}", flush=True)
 
 
 def fit(model, data, args, loss_fn):
@@ -82,6 +87,10 @@ def fit(model, data, args, loss_fn):
             sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=args.steps - step)
             print(f"extending the run from {trained_for} to {args.steps} steps: new cosine schedule from "
                   f"lr {0.5 * args.lr:g}", flush=True)
+        # A resumed run keeps the warm start it began with (summary.json records it).
+        if getattr(args, "init", None) and args.init != ck.get("args", {}).get("init"):
+            print(f"--init {args.init} ignored: resuming {ckpt}", flush=True)
+        args.init = ck.get("args", {}).get("init")
     elif getattr(args, "init", None):
         warm_start(model, args.init)
 
