@@ -1,9 +1,10 @@
 #!/usr/bin/env python3
 """A few training steps of KeyPointLoc, the side classifier and the detector on a tiny synthetic dataset lower the loss, resume
-from the checkpoint, and export an ONNX model that OpenCV's DNN loads and agrees with.
+from the checkpoint, warm-start a new run from another (--init), and export an ONNX model that OpenCV's DNN loads and agrees with.
 
 usage: train_smoke_test.py DATASET_INDEX WORK_DIR
 """
+import json
 import os
 import re
 import shutil
@@ -71,6 +72,24 @@ class OtherNetworksSmoke(unittest.TestCase):
 
     def test_detector(self):
         self.run_script(DETECTOR, "detector", 20, 8, "detector.onnx")
+
+    def test_warm_start(self):
+        """--init copies every matching tensor into a new run, and refuses another network's checkpoint."""
+        self.run_script(DETECTOR, "detector_stage1", 10, 4, "detector.onnx")
+        source = os.path.join(KeyPointLocSmoke.work + "_detector_stage1", "checkpoint.pt")
+        work = KeyPointLocSmoke.work + "_detector_stage2"
+        shutil.rmtree(work, ignore_errors=True)
+        base = ["--train", KeyPointLocSmoke.index, "--out", work, "--steps", "2", "--batch", "4", "--threads", "2",
+                "--init", source]
+        p = subprocess.run([sys.executable, DETECTOR] + base, capture_output=True, text=True, timeout=600)
+        self.assertEqual(p.returncode, 0, p.stdout + p.stderr)
+        self.assertRegex(p.stdout, r"warm start from .*: (\d+) of \1 tensors copied; new: none")
+        with open(os.path.join(work, "summary.json")) as f:
+            self.assertEqual(json.load(f)["init"], source)
+        wrong = subprocess.run([sys.executable, CLASSIFIER] + base[:3] + [work + "_cls"] + base[4:],
+                               capture_output=True, text=True, timeout=600)
+        self.assertNotEqual(wrong.returncode, 0)
+        self.assertIn("no tensor matches this network", wrong.stdout + wrong.stderr)
 
 
 if __name__ == "__main__":
