@@ -206,18 +206,20 @@ absl::StatusOr<FrameResult> FramePipeline::Process(const cv::Mat& frame, const g
     // batch: the left crops, then the right ones).
     // A tracked ROI is labelled as its track's settled side unless the classifier is sure
     // of the other, so that the frame's decision rarely needs a second KeyPointLoc call.
-    std::vector<geometry::Box2f> boxes = roi_boxes;
     for (size_t i = 0; i < rois.size(); ++i) {
       const bool sure = sides[i].confidence >= options_.tracker.side.min_confidence;
       labelled.push_back(rois[i].side && !sure ? *rois[i].side : sides[i].side);
     }
-    std::vector<shoe::Side> as = labelled;
+    std::vector<geometry::Box2f> both_boxes;
+    std::vector<shoe::Side> both_sides;
     if (options_.side_from_pose) {
-      boxes.insert(boxes.end(), roi_boxes.begin(), roi_boxes.end());
-      as.assign(rois.size(), shoe::Side::kLeft);
-      as.resize(2 * rois.size(), shoe::Side::kRight);
+      both_boxes = roi_boxes;
+      both_boxes.insert(both_boxes.end(), roi_boxes.begin(), roi_boxes.end());
+      both_sides.assign(rois.size(), shoe::Side::kLeft);
+      both_sides.resize(2 * rois.size(), shoe::Side::kRight);
     }
-    auto kp = keypointloc_->Run(frame, boxes, as);
+    auto kp = options_.side_from_pose ? keypointloc_->Run(frame, both_boxes, both_sides)
+                                      : keypointloc_->Run(frame, roi_boxes, labelled);
     if (!kp.ok()) return kp.status();
     kps = std::move(*kp);
     result.times.keypoints_us = MicrosSince(t0);

@@ -154,22 +154,30 @@ TEST(KeyPointLoc, BadInputIsAClearError) {
   EXPECT_NE(no_side.status().message().find("0 sides for 1 boxes"), std::string::npos) << no_side.status();
 }
 
-TEST(DecodeDetections, PeaksOffsetsSizesAndNms) {
-  const int shape[] = {5, 16, 16};
+// A detector output slice of G x G cells, all background (sigmoid ~ 0).
+cv::Mat BackgroundMaps(int g) {
+  const int shape[] = {5, g, g};
   cv::Mat maps(3, shape, CV_32F, cv::Scalar(0));
-  for (int y = 0; y < 16; ++y) {
-    for (int x = 0; x < 16; ++x) maps.at<float>(0, y, x) = -6;  // background: sigmoid ~ 0
+  for (int y = 0; y < g; ++y) {
+    for (int x = 0; x < g; ++x) maps.at<float>(0, y, x) = -6;
   }
-  auto put = [&](int x, int y, float logit, float ox, float oy, float w, float h) {
-    maps.at<float>(0, y, x) = logit;
-    maps.at<float>(1, y, x) = ox;
-    maps.at<float>(2, y, x) = oy;
-    maps.at<float>(3, y, x) = std::log(w / 16);
-    maps.at<float>(4, y, x) = std::log(h / 16);
-  };
-  put(4, 5, 3.0f, 0.25f, 0.5f, 40, 24);   // the best shoe
-  put(5, 5, 2.0f, 0.5f, 0.5f, 40, 24);    // a neighbour of it: not a local maximum
-  put(11, 9, 1.0f, 0.5f, 0.5f, 30, 20);   // a second shoe
+  return maps;
+}
+
+// One shoe at cell (x, y): centre logit, sub-cell offset, box size in input pixels.
+void PutShoe(cv::Mat& maps, int x, int y, float logit, float ox, float oy, float w, float h) {
+  maps.at<float>(0, y, x) = logit;
+  maps.at<float>(1, y, x) = ox;
+  maps.at<float>(2, y, x) = oy;
+  maps.at<float>(3, y, x) = std::log(w / 16);
+  maps.at<float>(4, y, x) = std::log(h / 16);
+}
+
+TEST(DecodeDetections, PeaksOffsetsSizesAndNms) {
+  cv::Mat maps = BackgroundMaps(16);
+  PutShoe(maps, 4, 5, 3.0f, 0.25f, 0.5f, 40, 24);   // the best shoe
+  PutShoe(maps, 5, 5, 2.0f, 0.5f, 0.5f, 40, 24);    // a neighbour of it: not a local maximum
+  PutShoe(maps, 11, 9, 1.0f, 0.5f, 0.5f, 30, 20);   // a second shoe
   DetectorOptions o;
   const auto d = DecodeDetections(maps, o);
   ASSERT_EQ(d.size(), 2u);
@@ -182,14 +190,8 @@ TEST(DecodeDetections, PeaksOffsetsSizesAndNms) {
   EXPECT_EQ(DecodeDetections(maps, o).size(), 1u);
 
   // The grid sets the stride: 32 x 32 on the 128 input is stride 4 (the shipped head).
-  const int fine_shape[] = {5, 32, 32};
-  cv::Mat fine(3, fine_shape, CV_32F, cv::Scalar(0));
-  for (int y = 0; y < 32; ++y) {
-    for (int x = 0; x < 32; ++x) fine.at<float>(0, y, x) = -6;
-  }
-  fine.at<float>(0, 10, 9) = 2.0f;
-  fine.at<float>(1, 10, 9) = 0.5f;
-  fine.at<float>(2, 10, 9) = 0.25f;
+  cv::Mat fine = BackgroundMaps(32);
+  PutShoe(fine, 9, 10, 2.0f, 0.5f, 0.25f, 16, 16);
   const auto f = DecodeDetections(fine, DetectorOptions{});
   ASSERT_EQ(f.size(), 1u);
   EXPECT_NEAR(f[0].box_px.CenterX(), 9.5 * 4, 1e-4);

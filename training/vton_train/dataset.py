@@ -226,7 +226,7 @@ class DetectionData:
     """Whole frames for the detector: letterboxed to size x size, with CenterNet targets
     on a (size / stride)^2 grid: Gaussian centre heatmap, offsets, log sizes."""
 
-    def __init__(self, index_paths, size=128, stride=4, augment=True, seed=0):
+    def __init__(self, index_paths, *, stride, size=128, augment=True, seed=0):
         self.size, self.stride, self.augment = size, stride, augment
         self.rng = np.random.default_rng(seed)
         self.images = []

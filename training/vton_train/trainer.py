@@ -88,10 +88,10 @@ def fit(model, data, args, loss_fn):
             print(f"extending the run from {trained_for} to {args.steps} steps: new cosine schedule from "
                   f"lr {0.5 * args.lr:g}", flush=True)
         # A resumed run keeps the warm start it began with (summary.json records it).
-        if getattr(args, "init", None) and args.init != ck.get("args", {}).get("init"):
+        if args.init and args.init != ck.get("args", {}).get("init"):
             print(f"--init {args.init} ignored: resuming {ckpt}", flush=True)
         args.init = ck.get("args", {}).get("init")
-    elif getattr(args, "init", None):
+    elif args.init:
         warm_start(model, args.init)
 
     def save():
@@ -181,7 +181,7 @@ def finish(model, args, step, history, data, *, name, title, input_desc, input_s
     print(summary, flush=True)
     write_summary(args.out, model=name, input=input_desc, onnx=path, parameters=count_parameters(model),
                   mflops=count_flops(model, input_shape) / 1e6, steps=step, batch=args.batch, train=args.train,
-                  init=getattr(args, "init", None),
+                  init=args.init,
                   train_samples=len(data), final_loss=history[-1][1] if history else None,
                   opencv_max_diff=diff, **metrics)
     if diff > 1e-3:
