@@ -13,7 +13,7 @@ LIBS=(libopencv-dev libeigen3-dev libabsl-dev libspdlog-dev libfmt-dev
       libgrpc++-dev libgrpc-dev protobuf-compiler protobuf-compiler-grpc libprotobuf-dev
       libtinygltf-dev nlohmann-json3-dev libgtest-dev libgmock-dev libbenchmark-dev)
 RENDER=(libegl-dev libgles-dev libegl-mesa0 libgl1-mesa-dri libgbm1)
-TRAIN=(python3 python3-numpy python3-torch python3-onnx python3-opencv libopenblas0-pthread)
+TRAIN=(python3 python3-numpy python3-scipy python3-torch python3-onnx python3-opencv libopenblas0-pthread)
 # Background pictures for vton-synth's domain randomization (CC BY-SA 3.0 / GPL-2+,
 # see /usr/share/doc/gnome-backgrounds/copyright).
 DATA=(gnome-backgrounds)

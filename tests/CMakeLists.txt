@@ -65,6 +65,10 @@ vton_add_test(core pipeline vton_core_pipeline vton_core_dataset opencv_imgcodec
 set_tests_properties(core.pipeline PROPERTIES FIXTURES_REQUIRED "synth_small;keypointloc_model"
   ENVIRONMENT "VTON_TEST_KEYPOINTLOC_ONNX=${VTON_SMOKE}/keypointloc.onnx;VTON_TEST_DETECTOR_ONNX=${VTON_SMOKE}_detector/detector.onnx;VTON_TEST_CLASSIFIER_ONNX=${VTON_SMOKE}_classifier/classifier.onnx;VTON_TEST_DATASET=${VTON_TEST_DS}/test/index.json")
 
+# The plausibility rules, and the pipeline on real photos (assets/real/ccp_eval) with the
+# shipped models.
+vton_add_test(core plausibility vton_core_pipeline vton_core_dataset opencv_imgcodecs)
+
 # A small fixed evaluation set (640x480, the training assets and floors, one clip): the
 # shipped models' regression guard, vton-eval and vton-infer end to end.
 set(VTON_EVAL_DS "${CMAKE_CURRENT_BINARY_DIR}/synth_eval")

@@ -13,6 +13,7 @@
 #include <string>
 
 #include "absl/strings/str_format.h"
+#include "absl/strings/str_cat.h"
 #include "core/evaluation/evaluation.h"
 
 using namespace vton::core;
@@ -144,20 +145,39 @@ int main(int argc, char** argv) {
   // The report.
   absl::PrintF("\nvton-eval on '%s': %d images, %d shoes\n\n", split->split, im->images, im->shoes);
   absl::PrintF("| metric (Tables 5/8) | value | target |\n|---|---|---|\n");
+  // A metric whose label the split lacks (real data: no side, keypoints or pose) says so.
+  auto row = [](const char* name, int labelled, const std::string& value, const char* target) {
+    absl::PrintF("| %s | %s | %s |\n", name, labelled > 0 ? value : std::string("not labelled"), target);
+  };
+  const int all = im->shoes;
   absl::PrintF("| detection AP50 | %.4f | >= 0.94 |\n", im->ap50);
-  absl::PrintF("| side Acc, classifier (true boxes) | %.4f | >= 0.99 |\n", im->side_acc);
-  absl::PrintF("| side Acc, classifier + PnP fit of each side's labelling | %.4f | |\n", im->side_acc_with_pose);
-  absl::PrintF("| side Acc, the pipeline's (%s + pair of feet) | %.4f | |\n",
-               o.pipeline.side_from_pose ? "classifier + PnP" : "classifier", im->side_acc_pipeline);
-  absl::PrintF("| KeyPointLoc MPJPE, px in the 160 crop (visible) | %.2f | reported |\n", im->mpjpe_px_160);
-  absl::PrintF("| MPJPE, mm in camera space (recovered pose) | %.1f | reported |\n", im->mpjpe_mm);
-  absl::PrintF("| leg mIoU (in the crop) | %.4f | >= 0.835 |\n", im->leg_miou);
-  absl::PrintF("| OPA mean / median, deg (the pipeline's side) | %.2f / %.2f | mean <= 15 |\n", im->opa_mean_deg,
-               im->opa_median_deg);
-  absl::PrintF("| OPA mean, deg (true side) | %.2f | |\n", im->opa_true_side_mean_deg);
-  absl::PrintF("| PnP failures (counted as 90 deg) | %d of %d | |\n", im->pnp_failures, im->shoes);
-  absl::PrintF("\n| Table 3: keypoints used by PnP | OPA mean | OPA median |\n|---|---|---|\n");
-  for (const auto& a : im->ablation) absl::PrintF("| %d | %.2f | %.2f |\n", a.keypoints, a.opa_mean_deg, a.opa_median_deg);
+  absl::PrintF("| detection recall / false positives per image, at the operating threshold %.2f | %.3f / %.3f | |\n",
+               o.pipeline.detector.score_threshold, im->recall, im->false_positives_per_image);
+  if (im->negative_images > 0) {
+    absl::PrintF("| false positives per image with no shoe (%d hard negatives) | %.3f | |\n", im->negative_images,
+                 im->false_positives_per_negative);
+  }
+  row("side Acc, classifier (true boxes)", im->side_shoes, absl::StrFormat("%.4f", im->side_acc), ">= 0.99");
+  row("side Acc, classifier + PnP fit of each side's labelling", im->side_shoes,
+      absl::StrFormat("%.4f", im->side_acc_with_pose), "");
+  row(o.pipeline.side_from_pose ? "side Acc, the pipeline's (classifier + PnP + pair of feet)"
+                                : "side Acc, the pipeline's (classifier + pair of feet)",
+      im->side_shoes, absl::StrFormat("%.4f", im->side_acc_pipeline), "");
+  row("KeyPointLoc MPJPE, px in the 160 crop (visible)", im->keypoint_shoes,
+      absl::StrFormat("%.2f", im->mpjpe_px_160), "reported");
+  row("MPJPE, mm in camera space (recovered pose)", im->pose_shoes, absl::StrFormat("%.1f", im->mpjpe_mm), "reported");
+  row("leg mIoU (in the crop)", im->mask_shoes, absl::StrFormat("%.4f", im->leg_miou), ">= 0.835");
+  row("OPA mean / median, deg (the pipeline's side)", im->pose_shoes,
+      absl::StrFormat("%.2f / %.2f", im->opa_mean_deg, im->opa_median_deg), "mean <= 15");
+  row("OPA mean, deg (true side)", im->pose_shoes, absl::StrFormat("%.2f", im->opa_true_side_mean_deg), "");
+  row("PnP failures (counted as 90 deg)", im->pose_shoes, absl::StrFormat("%d of %d", im->pnp_failures, all), "");
+  if (im->pose_shoes == 0) {
+    absl::PrintF("\nThis split has no pose labels: Table 3 is not measured.\n");
+  }
+  if (im->pose_shoes > 0) {
+    absl::PrintF("\n| Table 3: keypoints used by PnP | OPA mean | OPA median |\n|---|---|---|\n");
+    for (const auto& a : im->ablation) absl::PrintF("| %d | %.2f | %.2f |\n", a.keypoints, a.opa_mean_deg, a.opa_median_deg);
+  }
   if (!clips.rows.empty()) {
     absl::PrintF("\nTable 4 on %d clips (Accel in px/s^2; ground truth's own Accel over the same frames):\n\n",
                  clips.clips);
@@ -186,9 +206,14 @@ int main(int argc, char** argv) {
         "{\n  \"split\": \"%s\", \"images\": %d, \"shoes\": %d,\n  \"ap50\": %.5f, \"side_acc\": %.5f, "
         "\"side_acc_with_pose\": %.5f, \"side_acc_pipeline\": %.5f, "
         "\"mpjpe_px_160\": %.4f, \"mpjpe_mm\": %.3f, \"leg_miou\": %.5f,\n  \"opa_mean_deg\": %.4f, "
-        "\"opa_median_deg\": %.4f, \"opa_true_side_mean_deg\": %.4f, \"pnp_failures\": %d,\n  \"ablation\": [",
+        "\"opa_median_deg\": %.4f, \"opa_true_side_mean_deg\": %.4f, \"pnp_failures\": %d,\n  "
+        "\"recall\": %.5f, \"false_positives_per_image\": %.5f, \"negative_images\": %d, "
+        "\"false_positives_per_negative\": %.5f,\n  \"side_shoes\": %d, \"keypoint_shoes\": %d, \"pose_shoes\": %d, "
+        "\"mask_shoes\": %d,\n  \"ablation\": [",
         split->split, im->images, im->shoes, im->ap50, im->side_acc, im->side_acc_with_pose, im->side_acc_pipeline, im->mpjpe_px_160, im->mpjpe_mm, im->leg_miou,
-        im->opa_mean_deg, im->opa_median_deg, im->opa_true_side_mean_deg, im->pnp_failures);
+        im->opa_mean_deg, im->opa_median_deg, im->opa_true_side_mean_deg, im->pnp_failures, im->recall,
+        im->false_positives_per_image, im->negative_images, im->false_positives_per_negative, im->side_shoes,
+        im->keypoint_shoes, im->pose_shoes, im->mask_shoes);
     for (size_t i = 0; i < im->ablation.size(); ++i) {
       f << absl::StrFormat("%s{\"keypoints\": %d, \"opa_mean_deg\": %.4f, \"opa_median_deg\": %.4f}", i ? ", " : "",
                            im->ablation[i].keypoints, im->ablation[i].opa_mean_deg, im->ablation[i].opa_median_deg);

@@ -6,6 +6,12 @@
 //   vton-infer --images DIR | --video FILE --out results.json [--overlays OUTDIR]
 //              [--models DIR] [--hfov DEG | --intrinsics fx,fy,cx,cy]
 //              [--sequence] [--asset ID] [--variant NAME] [--no-track] [--threshold S]
+//              [--sheet FILE.jpg [--sheet-count N]] [--no-plausibility]
+//
+// Every shoe says whether its pose is drawn ("display": shown, held or hidden) and, when
+// not, why ("rejection", core/pipeline/plausibility.h). --sheet writes a contact sheet of
+// N overlays (default 24) spread evenly over the input: docs/real_overlays.jpg is one.
+// --no-plausibility draws every pose PnP finds (to see what the rules keep off screen).
 //
 // Photos in a folder are unrelated by default (each starts a fresh session); --sequence
 // treats them as consecutive frames at 30 fps. Without --intrinsics the camera is
@@ -16,6 +22,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <opencv2/videoio.hpp>
@@ -41,8 +48,10 @@ struct Args {
   std::string keypoints = VTON_SOURCE_DIR "/assets/keypoints/canonical_shoe_40.json";
   std::string asset = "materials_variants_shoe", variant;
   std::vector<double> intrinsics;  // fx, fy, cx, cy
+  std::string sheet;
+  int sheet_count = 24;
   double hfov = 60, threshold = -1;
-  bool sequence = false, track = true;
+  bool sequence = false, track = true, plausibility = true;
 };
 
 bool Parse(int argc, char** argv, Args* a, std::string* error) {
@@ -54,6 +63,10 @@ bool Parse(int argc, char** argv, Args* a, std::string* error) {
     }
     if (k == "--no-track") {
       a->track = false;
+      continue;
+    }
+    if (k == "--no-plausibility") {
+      a->plausibility = false;
       continue;
     }
     if (i + 1 >= argc) {
@@ -71,6 +84,14 @@ bool Parse(int argc, char** argv, Args* a, std::string* error) {
     else if (k == "--variant") a->variant = v;
     else if (k == "--hfov") a->hfov = std::atof(v.c_str());
     else if (k == "--threshold") a->threshold = std::atof(v.c_str());
+    else if (k == "--sheet") a->sheet = v;
+    else if (k == "--sheet-count") {
+      a->sheet_count = std::atoi(v.c_str());
+      if (a->sheet_count < 1 || a->sheet_count > 400) {
+        *error = "--sheet-count = '" + v + "' (expected 1..400)";
+        return false;
+      }
+    }
     else if (k == "--intrinsics") {
       for (absl::string_view s : absl::StrSplit(v, ',')) a->intrinsics.push_back(std::atof(std::string(s).c_str()));
       if (a->intrinsics.size() != 4) {
@@ -159,8 +180,11 @@ void DrawAnnotations(cv::Mat* img, const core::pipeline::FrameResult& r) {
       if (c >= 0.3) cv::circle(*img, p, 3, colour, -1, cv::LINE_AA);
       else cv::circle(*img, p, 3, colour * 0.5, 1, cv::LINE_AA);
     }
-    const std::string label =
-        absl::StrFormat("#%u %s %.2f%s", s.track_id, left ? "L" : "R", s.side_confidence_raw, s.cam_from_model ? "" : " no pose");
+    using core::pipeline::PoseDisplay;
+    const std::string label = absl::StrFormat(
+        "#%u %s %.2f%s%s", s.track_id, left ? "L" : "R", s.side_confidence_raw,
+        s.display == PoseDisplay::kShown ? "" : s.display == PoseDisplay::kHeld ? " held: " : " hidden: ",
+        s.display == PoseDisplay::kShown ? "" : core::pipeline::PoseRejectionName(s.rejection));
     cv::putText(*img, label, cv::Point(int(box.x), std::max(12, int(box.y) - 5)), cv::FONT_HERSHEY_SIMPLEX, 0.5,
                 cv::Scalar(0, 0, 0), 3, cv::LINE_AA);
     cv::putText(*img, label, cv::Point(int(box.x), std::max(12, int(box.y) - 5)), cv::FONT_HERSHEY_SIMPLEX, 0.5, colour,
@@ -170,6 +194,32 @@ void DrawAnnotations(cv::Mat* img, const core::pipeline::FrameResult& r) {
 
 std::string Num(double v) { return std::isfinite(v) ? absl::StrFormat("%.6g", v) : "null"; }
 
+// JSON string contents: quotes, backslashes and control characters escaped.
+std::string Escape(const std::string& s) {
+  std::string out;
+  for (char c : s) {
+    if (c == '"' || c == '\\') out += '\\', out += c;
+    else if (static_cast<unsigned char>(c) < 0x20) out += absl::StrFormat("\\u%04x", c);
+    else out += c;
+  }
+  return out;
+}
+
+// A contact sheet: tiles of 320 px width, 6 across.
+cv::Mat ContactSheet(const std::vector<cv::Mat>& tiles) {
+  constexpr int kW = 320, kH = 240, kCols = 6;
+  const int cols = std::min<int>(kCols, tiles.size());
+  const int rows = (static_cast<int>(tiles.size()) + cols - 1) / cols;
+  cv::Mat sheet(rows * kH, cols * kW, CV_8UC3, cv::Scalar(40, 40, 40));
+  for (size_t i = 0; i < tiles.size(); ++i) {
+    const double f = std::min(double(kW) / tiles[i].cols, double(kH) / tiles[i].rows);
+    cv::Mat small;
+    cv::resize(tiles[i], small, cv::Size(), f, f, cv::INTER_AREA);
+    small.copyTo(sheet(cv::Rect(int(i % cols) * kW, int(i / cols) * kH, small.cols, small.rows)));
+  }
+  return sheet;
+}
+
 std::string ShoeJson(const core::pipeline::PipelineShoe& s) {
   std::string j = absl::StrFormat(
       "{\"track\": %u, \"box\": [%s, %s, %s, %s], \"score\": %s, \"side\": \"%s\", \"side_settled\": %s, "
@@ -177,6 +227,10 @@ std::string ShoeJson(const core::pipeline::PipelineShoe& s) {
       s.track_id, Num(s.box_px.x), Num(s.box_px.y), Num(s.box_px.width), Num(s.box_px.height), Num(s.score),
       s.side.side == core::shoe::Side::kLeft ? "left" : "right", s.side.settled ? "true" : "false",
       Num(s.side.agreement), Num(s.side_confidence_raw), Num(s.reprojection_error_px));
+  j = j.substr(0, j.size() - std::string("\"keypoints\": [").size()) +
+      absl::StrFormat("\"display\": \"%s\", \"rejection\": \"%s\", \"rejection_detail\": \"%s\", \"keypoints\": [",
+                      core::pipeline::PoseDisplayName(s.display), core::pipeline::PoseRejectionName(s.rejection),
+                      Escape(s.rejection_detail));
   for (size_t k = 0; k < s.keypoints_px.size(); ++k) {
     j += absl::StrFormat("%s[%.2f, %.2f, %.3f]", k ? ", " : "", s.keypoints_px[k].x(), s.keypoints_px[k].y(),
                          s.keypoint_confidences[k]);
@@ -202,7 +256,8 @@ int main(int argc, char** argv) {
     absl::FPrintF(stderr,
                   "vton-infer: %s\nusage: %s --images DIR | --video FILE --out results.json [--overlays OUTDIR]\n"
                   "          [--models DIR] [--hfov DEG | --intrinsics fx,fy,cx,cy] [--sequence] [--asset ID]\n"
-                  "          [--variant NAME] [--no-track] [--threshold S]\n",
+                  "          [--variant NAME] [--no-track] [--threshold S] [--sheet FILE.jpg [--sheet-count N]]\n"
+                  "          [--no-plausibility]\n",
                   error, argv[0]);
     return 2;
   }
@@ -222,6 +277,7 @@ int main(int argc, char** argv) {
   po.keypointloc_model.path = args.models + "/keypointloc.onnx";
   po.track_skips_detection = args.track;
   if (args.threshold >= 0) po.detector.score_threshold = static_cast<float>(args.threshold);
+  po.plausibility.enabled = args.plausibility;
   auto pipeline = core::pipeline::FramePipeline::Create(po, *keypoints);
   if (!pipeline.ok()) {
     absl::FPrintF(stderr, "vton-infer: %s\n", pipeline.status().ToString());
@@ -229,8 +285,8 @@ int main(int argc, char** argv) {
   }
   std::unique_ptr<render::EglContext> egl;
   std::unique_ptr<render::TryOnCompositor> compositor;
-  if (!args.overlays.empty()) {
-    fs::create_directories(args.overlays);
+  if (!args.overlays.empty() || !args.sheet.empty()) {
+    if (!args.overlays.empty()) fs::create_directories(args.overlays);
     auto ctx = render::EglContext::Create();
     auto catalog = ctx.ok() ? render::LoadShoeCatalog(args.catalog) : ctx.status();
     if (!catalog.ok()) {
@@ -258,6 +314,15 @@ int main(int argc, char** argv) {
   const auto t_start = std::chrono::steady_clock::now();
   auto last_print = t_start;
   int frames = 0, shoes = 0, posed = 0, failed = 0;
+  std::map<std::string, int> displays, rejections;  // the summary's counts
+  std::vector<cv::Mat> sheet_tiles;
+  const int total = source->total();
+  // The frames the sheet takes: sheet_count of them spread evenly (all of a short input).
+  auto on_sheet = [&](int index) {
+    if (args.sheet.empty()) return false;
+    if (total <= 0 || total <= args.sheet_count) return static_cast<int>(sheet_tiles.size()) < args.sheet_count;
+    return index * args.sheet_count / total != (index + 1) * args.sheet_count / total;
+  };
   cv::Mat frame;
   std::string name;
   for (int index = 0; source->Next(&frame, &name, &error); ++index) {
@@ -295,8 +360,13 @@ int main(int argc, char** argv) {
     for (size_t i = 0; i < r->shoes.size(); ++i) frame_json += (i ? ", " : "") + ShoeJson(r->shoes[i]);
     out << frame_json << "]}";
     shoes += r->shoes.size();
-    for (const auto& s : r->shoes) posed += s.cam_from_model.has_value();
-    if (compositor) {
+    for (const auto& s : r->shoes) {
+      posed += s.cam_from_model.has_value();
+      ++displays[core::pipeline::PoseDisplayName(s.display)];
+      if (s.display != core::pipeline::PoseDisplay::kShown) ++rejections[core::pipeline::PoseRejectionName(s.rejection)];
+    }
+    const bool sheet_frame = on_sheet(index);
+    if (compositor && (!args.overlays.empty() || sheet_frame)) {
       std::vector<render::ShoeToDraw> draw;
       cv::Mat legs = cv::Mat::zeros(frame.size(), CV_8U);
       for (const auto& s : r->shoes) {
@@ -310,8 +380,10 @@ int main(int argc, char** argv) {
       }
       cv::Mat img = *composed;
       DrawAnnotations(&img, *r);
-      const std::string path = (fs::path(args.overlays) / (fs::path(name).stem().string() + ".png")).string();
-      if (!cv::imwrite(path, img)) {
+      if (sheet_frame) sheet_tiles.push_back(img.clone());
+      const std::string path =
+          args.overlays.empty() ? "" : (fs::path(args.overlays) / (fs::path(name).stem().string() + ".png")).string();
+      if (!path.empty() && !cv::imwrite(path, img)) {
         absl::FPrintF(stderr, "vton-infer: cannot write '%s'\n", path);
         return 1;
       }
@@ -330,11 +402,23 @@ int main(int argc, char** argv) {
     absl::FPrintF(stderr, "vton-infer: --out = '%s': write failed\n", args.out);
     return 1;
   }
+  if (!args.sheet.empty() && !sheet_tiles.empty()) {
+    if (!cv::imwrite(args.sheet, ContactSheet(sheet_tiles), {cv::IMWRITE_JPEG_QUALITY, 85})) {
+      absl::FPrintF(stderr, "vton-infer: --sheet = '%s': cannot write it\n", args.sheet);
+      return 1;
+    }
+    absl::FPrintF(stderr, "vton-infer: contact sheet of %zu frames: %s\n", sheet_tiles.size(), args.sheet);
+  }
   const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
   absl::FPrintF(stderr,
                 "vton-infer: %d frames (%d unreadable) in %.1f s (%.1f frames/s%s); %d shoes found, %d with a pose\n"
                 "            results: %s%s%s\n",
                 frames, failed, secs, frames / std::max(secs, 1e-9), compositor ? ", overlays included" : "", shoes,
-                posed, args.out, compositor ? "; overlays: " : "", args.overlays);
+                posed, args.out, args.overlays.empty() ? "" : "; overlays: ", args.overlays);
+  std::string why;
+  for (const auto& [reason, n] : rejections) why += absl::StrFormat("%s%s %d", why.empty() ? "" : ", ", reason, n);
+  absl::FPrintF(stderr, "            poses drawn: %d shown, %d held, %d hidden%s%s%s\n", displays["shown"],
+                displays["held"], displays["hidden"], why.empty() ? "" : " (not shown because: ", why,
+                why.empty() ? "" : ")");
   return frames > 0 ? 0 : 1;
 }

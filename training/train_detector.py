@@ -16,7 +16,7 @@ import sys
 import torch
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from vton_train.dataset import DetectionData  # noqa: E402
+from vton_train.dataset import DetectionData, ShoeCutouts  # noqa: E402
 from vton_train.detection import average_precision, decode  # noqa: E402
 from vton_train.trainer import DEVICE, add_common_args, finish, fit, keep_freed_memory  # noqa: E402
 from vton_train.models import ShoeDetector, count_flops, count_parameters  # noqa: E402
@@ -48,26 +48,43 @@ def evaluate(model, data, batch_size=32):
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     add_common_args(ap, steps=35000, batch=32, lr=0.002, width=0.75)
+    ap.add_argument("--strong", type=float, default=0.0, metavar="P",
+                    help="share of frames with strong photometric augmentation (sim-to-real)")
+    ap.add_argument("--text", type=float, default=0.0, metavar="P", help="share of frames with on-screen text drawn")
+    ap.add_argument("--cutouts", nargs="*", default=[], metavar="INDEX",
+                    help="datasets with shoe masks (real data): their shoes are pasted onto --paste of the frames")
+    ap.add_argument("--paste", type=float, default=0.0, metavar="P", help="share of frames that get pasted shoes")
     args = ap.parse_args()
+    for flag in ("strong", "text", "paste"):
+        if not 0 <= getattr(args, flag) <= 1:
+            ap.error(f"--{flag} must be in [0, 1], got {getattr(args, flag)}")
+    if args.paste > 0 and not args.cutouts:
+        ap.error("--paste needs --cutouts INDEX (a dataset with shoe masks)")
     keep_freed_memory()
     torch.set_num_threads(args.threads)
     torch.manual_seed(args.seed)
     os.makedirs(args.out, exist_ok=True)
-    data = DetectionData(args.train, stride=ShoeDetector.STRIDE, augment=not args.no_augment, seed=args.seed)
-    val = DetectionData(args.val, stride=ShoeDetector.STRIDE, augment=False) if args.val else None
+    cutouts = ShoeCutouts(args.cutouts, seed=args.seed) if args.cutouts else None
+    if cutouts is not None:
+        print(f"copy-paste: {len(cutouts)} real shoe cutouts from {', '.join(args.cutouts)}", flush=True)
+    data = DetectionData(args.train, stride=ShoeDetector.STRIDE, augment=not args.no_augment, seed=args.seed,
+                         strong=args.strong, text=args.text, cutouts=cutouts, paste=args.paste)
+    vals = [(p, DetectionData([p], stride=ShoeDetector.STRIDE, augment=False)) for p in args.val]
     model = ShoeDetector(width=args.width)
     print(f"ShoeDetector: {count_parameters(model) / 1e3:.1f} K parameters, "
           f"{count_flops(model, (3, 128, 128)) / 1e6:.1f} MFLOPs per 128x128 frame; {len(data)} training images",
           flush=True)
     step, history = fit(model, data, args, lambda m, b: (loss_fn(m(torch.from_numpy(b["image"]).to(DEVICE)).cpu(), b), ""))
 
-    def held_out():
-        ap50 = evaluate(model, val)
-        return {"ap50": ap50, "val_images": len(val)}, f"held-out AP50 {ap50:.4f}"
+    def held_out():  # AP50 per held-out split (synthetic and real are reported apart)
+        per = {p: evaluate(model, v) for p, v in vals}
+        first = next(iter(per.values()))
+        return ({"ap50": first, "ap50_by_split": per, "val_images": sum(len(v) for _, v in vals)},
+                "held-out AP50 " + ", ".join(f"{a:.4f} ({p})" for p, a in per.items()))
 
     return finish(model, args, step, history, data, name="detector", title="ShoeDetector",
                   input_desc="3x128x128 BGR letterboxed frame", input_shape=(3, 128, 128), output_name="maps",
-                  evaluate=held_out if val is not None else None)
+                  evaluate=held_out if vals else None)
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -80,15 +80,18 @@ absl::StatusOr<Dataset> LoadDataset(const std::string& path) {
         s.box_px = {float(box[0]), float(box[1]), float(box[2]), float(box[3])};
         std::string side;
         sh["side"] >> side;
-        if (side != "left" && side != "right") {
-          return absl::InvalidArgumentError(absl::StrCat(sw, ".side = '", side, "' (left or right)"));
+        if (side != "left" && side != "right" && side != "unknown") {
+          return absl::InvalidArgumentError(absl::StrCat(sw, ".side = '", side, "' (left, right or unknown)"));
         }
-        s.side = side == "left" ? shoe::Side::kLeft : shoe::Side::kRight;
+        s.side = side == "right" ? shoe::Side::kRight : shoe::Side::kLeft;
+        s.side_known = side != "unknown";
         if (!sh["track"].empty()) sh["track"] >> s.track;
         sh["asset"] >> s.asset;
         sh["variant"] >> s.variant;
         sh["hidden_by"] >> s.hidden_by;
+        s.has_pose = !sh["model"].empty() || !sh["view"].empty() || !sh["projection"].empty();
         for (const char* f : {"model", "view", "projection"}) {
+          if (!s.has_pose) break;
           auto m = Matrix(sh[f], absl::StrCat(sw, ".", f));
           if (!m.ok()) return m.status();
           (f[0] == 'm' ? s.model : f[0] == 'v' ? s.view : s.projection) = *m;
@@ -100,6 +103,7 @@ absl::StatusOr<Dataset> LoadDataset(const std::string& path) {
           s.keypoints_px.emplace_back(v[0], v[1]);
           s.visible.push_back(v[2] != 0);
         }
+        s.has_keypoints = !s.keypoints_px.empty();
         a.shoes.push_back(std::move(s));
         ++j;
       }
@@ -125,10 +129,14 @@ absl::Status SaveDataset(const Dataset& d, const std::string& path) {
     for (size_t j = 0; j < a.shoes.size(); ++j) {
       const ShoeAnnotation& s = a.shoes[j];
       out << absl::StrFormat(
-          "%s\n  {\"box\": [%.2f, %.2f, %.2f, %.2f], \"side\": \"%s\", \"track\": %d, \"asset\": \"%s\", \"variant\": \"%s\",\n"
-          "   \"model\": %s,\n   \"view\": %s,\n   \"projection\": %s,\n   \"hidden_by\": \"%s\",\n   \"keypoints\": [",
-          j ? "," : "", s.box_px.x, s.box_px.y, s.box_px.width, s.box_px.height, shoe::SideName(s.side), s.track,
-          Escape(s.asset), Escape(s.variant), Mat16(s.model), Mat16(s.view), Mat16(s.projection), Escape(s.hidden_by));
+          "%s\n  {\"box\": [%.2f, %.2f, %.2f, %.2f], \"side\": \"%s\", \"track\": %d, \"asset\": \"%s\", \"variant\": \"%s\",\n",
+          j ? "," : "", s.box_px.x, s.box_px.y, s.box_px.width, s.box_px.height,
+          s.side_known ? shoe::SideName(s.side) : "unknown", s.track, Escape(s.asset), Escape(s.variant));
+      if (s.has_pose) {
+        out << absl::StrFormat("   \"model\": %s,\n   \"view\": %s,\n   \"projection\": %s,\n", Mat16(s.model),
+                               Mat16(s.view), Mat16(s.projection));
+      }
+      out << absl::StrFormat("   \"hidden_by\": \"%s\",\n   \"keypoints\": [", Escape(s.hidden_by));
       for (size_t k = 0; k < s.keypoints_px.size(); ++k) {
         const bool finite = s.keypoints_px[k].allFinite();  // JSON has no inf / nan
         out << absl::StrFormat("%s[%.3f, %.3f, %d]", k ? ", " : "", finite ? s.keypoints_px[k].x() : 0.0,

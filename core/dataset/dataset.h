@@ -33,10 +33,18 @@ namespace vton::core::dataset {
 // annotation tool records them: view * model = gl_from_cv * cam_from_model and
 // projection = core/pose/gl_camera.h's GlProjection. The mask is the leg silhouette
 // (8-bit, 255 = leg) of the whole frame. Keypoints are in frame pixels (OpenCV).
+//
+// Real data labels what it can: a shoe's side may be "unknown", and "keypoints" and
+// the three matrices may be left out (no keypoints, no pose); an image may hold no shoe
+// (a hard negative) and may add "shoe_mask" (8-bit, 255 = shoe) and "source". The
+// evaluation measures each metric on the shoes that carry its label.
 
 struct ShoeAnnotation {
   geometry::Box2f box_px;
   shoe::Side side = shoe::Side::kLeft;
+  // What this shoe is labelled with: synthetic data has everything; real data may lack
+  // the side ("unknown"), the keypoints or the pose (the matrices).
+  bool side_known = true, has_keypoints = true, has_pose = true;
   int track = 0;             // identity across the frames of a clip
   std::string asset, variant;
   Eigen::Matrix4d model = Eigen::Matrix4d::Identity();       // world_from_model (GL)

@@ -109,6 +109,7 @@ absl::StatusOr<ImageMetrics> EvaluateImages(const dataset::Dataset& split, const
   double px_err = 0, mm_err = 0;
   int px_n = 0, mm_n = 0;
   std::vector<double> ious, opa, opa_true;
+  int found = 0, false_positives = 0, negative_false_positives = 0;
   std::vector<std::vector<double>> ablation(options.ablation_keypoints.size());
   const int n = options.max_images > 0 ? std::min<int>(options.max_images, split.images.size()) : split.images.size();
   for (int i = 0; i < n; ++i) {
@@ -124,13 +125,24 @@ absl::StatusOr<ImageMetrics> EvaluateImages(const dataset::Dataset& split, const
     ++m.images;
     auto d = (*det)->Run({*frame});
     if (!d.ok()) return d.status();
-    for (const auto& x : (*d)[0]) detections.push_back({i, x.box_px, x.score});
-    std::vector<geometry::Box2f> boxes;
+    std::vector<geometry::Box2f> boxes, operating;
+    for (const auto& x : (*d)[0]) {
+      detections.push_back({i, x.box_px, x.score});
+      if (x.score >= po.detector.score_threshold) operating.push_back(x.box_px);
+    }
     for (const auto& s : im.shoes) {
       truths.push_back({i, s.box_px, 1});
       boxes.push_back(s.box_px);
     }
-    if (boxes.empty()) continue;
+    const std::vector<int> matched = MatchBoxes(boxes, operating, 0.5f);
+    const int hits = static_cast<int>(std::count_if(matched.begin(), matched.end(), [](int p) { return p >= 0; }));
+    found += hits;
+    false_positives += static_cast<int>(operating.size()) - hits;
+    if (boxes.empty()) {
+      ++m.negative_images;
+      negative_false_positives += static_cast<int>(operating.size());
+      continue;
+    }
     auto sides = (*cls)->Run(*frame, boxes);
     if (!sides.ok()) return sides.status();
     // KeyPointLoc labels each crop as a left shoe and as a right one (one batch): the
@@ -150,10 +162,16 @@ absl::StatusOr<ImageMetrics> EvaluateImages(const dataset::Dataset& split, const
       const auto& s = im.shoes[j];
       const auto& as_left = (*kps)[j];
       const auto& as_right = (*kps)[n + j];
-      const auto& kp = s.side == shoe::Side::kLeft ? as_left : as_right;
+      // Told the true side, or the classifier's where the side is not labelled.
+      const shoe::Side told = s.side_known ? s.side : (*sides)[j].side;
+      const auto& kp = told == shoe::Side::kLeft ? as_left : as_right;
       ++m.shoes;
-      side_pred.push_back((*sides)[j].side == shoe::Side::kRight);
-      side_true.push_back(s.side == shoe::Side::kRight);
+      if (s.side_known) {
+        ++m.side_shoes;
+        side_pred.push_back((*sides)[j].side == shoe::Side::kRight);
+        side_true.push_back(s.side == shoe::Side::kRight);
+      }
+      if (s.has_keypoints) ++m.keypoint_shoes;
       const double to_crop = po.keypointloc.input_size /
                              (po.keypointloc.crop_scale * std::max<double>({s.box_px.width, s.box_px.height, 1.0}));
       for (size_t k = 0; k < s.keypoints_px.size() && k < kp.keypoints_px.size(); ++k) {
@@ -167,17 +185,21 @@ absl::StatusOr<ImageMetrics> EvaluateImages(const dataset::Dataset& split, const
           auto iou = metrics::MaskIoU(kp.leg_mask(roi), truth_mask(roi));
           if (!iou.ok()) return iou.status();
           ious.push_back(*iou);
+          ++m.mask_shoes;
         }
       }
-      const geometry::Rigid3d truth = s.CamFromModel();
-      const auto& model_true = s.side == shoe::Side::kLeft ? model_left : model_right;
       const pipeline::SideFits fits = pipeline::FitBothSides(model_left, model_right, as_left, as_right, (*sides)[j],
                                                              im.intrinsics, po.pnp, po.side_pose_sigma_px);
-      side_combined.push_back(fits.side.side == shoe::Side::kRight);
+      if (s.side_known) side_combined.push_back(fits.side.side == shoe::Side::kRight);
       own.push_back(po.side_from_pose ? fits.side : (*sides)[j]);
       const auto& fit_own = fits.For(own.back().side);
       own_pose.push_back(fit_own.ok() ? std::optional<geometry::Rigid3d>(fit_own->cam_from_model) : std::nullopt);
-      const auto& fit_true = fits.For(s.side);
+      image_fits.push_back(fits);
+      if (!s.has_pose) continue;
+      ++m.pose_shoes;
+      const geometry::Rigid3d truth = s.CamFromModel();
+      const auto& model_true = told == shoe::Side::kLeft ? model_left : model_right;
+      const auto& fit_true = fits.For(told);
       opa_true.push_back(fit_true.ok() ? metrics::OpaDeg(fit_true->cam_from_model, truth) : kFailedOpaDeg);
       if (fit_true.ok()) {
         mm_err += metrics::MpjpeMm(model_true, fit_true->cam_from_model, truth);
@@ -192,12 +214,12 @@ absl::StatusOr<ImageMetrics> EvaluateImages(const dataset::Dataset& split, const
         const std::vector<double> sub_conf(kp.confidences.begin(), kp.confidences.begin() + jn);
         ablation[a].push_back(PoseOpa(sub_model, sub_pts, sub_conf, im.intrinsics, po.pnp, truth));
       }
-      image_fits.push_back(fits);
     }
     // The pipeline's side: the frame's decision (pair prior), and its pose.
     const auto decided = pipeline::DecideSides(own, own_pose, im.intrinsics, po.pair_log_odds, po.pair_max_distance_m);
     for (size_t j = 0; j < n; ++j) {
-      side_final.push_back(decided[j].side == shoe::Side::kRight);
+      if (im.shoes[j].side_known) side_final.push_back(decided[j].side == shoe::Side::kRight);
+      if (!im.shoes[j].has_pose) continue;
       const auto& fit_used = image_fits[j].For(decided[j].side);
       opa.push_back(fit_used.ok() ? metrics::OpaDeg(fit_used->cam_from_model, im.shoes[j].CamFromModel())
                                   : kFailedOpaDeg);
@@ -207,11 +229,16 @@ absl::StatusOr<ImageMetrics> EvaluateImages(const dataset::Dataset& split, const
   auto ap = metrics::AveragePrecision(detections, truths, 0.5);
   if (!ap.ok()) return ap.status();
   m.ap50 = *ap;
-  auto acc = metrics::Accuracy(side_pred, side_true);
-  if (!acc.ok()) return acc.status();
-  m.side_acc = *acc;
-  m.side_acc_with_pose = *metrics::Accuracy(side_combined, side_true);
-  m.side_acc_pipeline = *metrics::Accuracy(side_final, side_true);
+  m.recall = static_cast<double>(found) / truths.size();
+  m.false_positives_per_image = static_cast<double>(false_positives) / std::max(1, m.images);
+  m.false_positives_per_negative = static_cast<double>(negative_false_positives) / std::max(1, m.negative_images);
+  if (m.side_shoes > 0) {
+    auto acc = metrics::Accuracy(side_pred, side_true);
+    if (!acc.ok()) return acc.status();
+    m.side_acc = *acc;
+    m.side_acc_with_pose = *metrics::Accuracy(side_combined, side_true);
+    m.side_acc_pipeline = *metrics::Accuracy(side_final, side_true);
+  }
   m.mpjpe_px_160 = px_n ? px_err / px_n : 0;
   m.mpjpe_mm = mm_n ? mm_err / mm_n : 0;
   m.leg_miou = Mean(ious);

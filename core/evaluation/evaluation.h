@@ -26,9 +26,17 @@ struct EvalOptions {
 
 // Per-image metrics. Detection runs on whole frames; the per-shoe stages run on the
 // ground-truth boxes so that each network is measured on its own (as in the paper).
+// Real data labels only some things (dataset.h): each metric is over the shoes that carry
+// its label, and the *_shoes counts say how many that was (0: not measured).
 struct ImageMetrics {
   int images = 0, shoes = 0;
+  int side_shoes = 0, keypoint_shoes = 0, pose_shoes = 0, mask_shoes = 0;
+  int negative_images = 0;      // images with no shoe (hard negatives)
   double ap50 = 0;              // detector, IoU 0.5, all-point interpolation
+  // At the detector's operating threshold (options.pipeline.detector.score_threshold):
+  double recall = 0;            // true boxes found at IoU 0.5
+  double false_positives_per_image = 0;  // detections matching no true box at IoU 0.5
+  double false_positives_per_negative = 0;  // the same, on the images with no shoe
   double side_acc = 0;          // classifier on ground-truth boxes
   double side_acc_with_pose = 0;  // classifier + PnP of both sides' labellings (CombineSide)
   double side_acc_pipeline = 0;   // the pipeline's side: its own evidence + the pair prior (DecideSides)

@@ -134,6 +134,7 @@ absl::Status FramePipelineOptions::Validate() const {
                                                    detect_every_when_missing, " are invalid"));
   }
   if (absl::Status s = pnp.Validate(); !s.ok()) return s;
+  if (absl::Status s = plausibility.Validate(); !s.ok()) return s;
   return tracker.Validate();
 }
 
@@ -280,6 +281,7 @@ absl::StatusOr<FrameResult> FramePipeline::Process(const cv::Mat& frame, const g
   }
   std::vector<temporal::ShoeObservation> obs;
   std::vector<double> rms(n, 0);
+  std::vector<PlausibilityVerdict> verdicts(n, {PoseRejection::kNoPose, "PnP found no pose"});
   for (size_t i = 0; i < n; ++i) {
     sides[i] = decided[i];
     temporal::ShoeObservation o;
@@ -290,8 +292,15 @@ absl::StatusOr<FrameResult> FramePipeline::Process(const cv::Mat& frame, const g
     o.side_raw = sides[i].side;
     o.side_confidence = sides[i].confidence;
     if (poses[i].ok()) {
-      o.cam_from_model = poses[i]->cam_from_model;
       rms[i] = poses[i]->rms_reprojection_px;
+      verdicts[i] = options_.plausibility.enabled
+                        ? CheckPose(poses[i]->cam_from_model, {rois[i].box_px, kps[i].confidences, rms[i]},
+                                    ModelPoints(sides[i].side), k, options_.plausibility)
+                        : PlausibilityVerdict{};
+      // An implausible pose does not reach the pose filter (it would drag it away).
+      if (verdicts[i].ok()) o.cam_from_model = poses[i]->cam_from_model;
+    } else {
+      verdicts[i].detail = std::string(poses[i].status().message());
     }
     obs.push_back(std::move(o));
   }
@@ -308,8 +317,8 @@ absl::StatusOr<FrameResult> FramePipeline::Process(const cv::Mat& frame, const g
     s.box_px = t.box_px;
     s.keypoints_px = t.keypoints_px;
     s.keypoint_confidences = t.keypoint_confidences;
-    s.cam_from_model = t.cam_from_model;
     const size_t i = static_cast<size_t>(t.observation);  // the observation this track took
+    ShowPlausiblePose(t, verdicts[i], k, session, &s);
     s.leg_mask = kps[i].leg_mask;
     s.reprojection_error_px = rms[i];
     s.side_confidence_raw = sides[i].confidence;
@@ -326,7 +335,45 @@ absl::StatusOr<FrameResult> FramePipeline::Process(const cv::Mat& frame, const g
     }
     result.shoes.push_back(std::move(s));
   }
+  // Held poses of tracks that ended go with them.
+  for (auto it = session->last_good.begin(); it != session->last_good.end();) {
+    const bool alive = std::any_of(tracks.begin(), tracks.end(), [&](const auto& t) { return t.track_id == it->first; });
+    it = alive ? std::next(it) : session->last_good.erase(it);
+  }
   return result;
+}
+
+void FramePipeline::ShowPlausiblePose(const temporal::TrackedShoe& t, const PlausibilityVerdict& raw,
+                                      const geometry::Intrinsics& k, SessionState* session, PipelineShoe* s) const {
+  const PlausibilityOptions& o = options_.plausibility;
+  const shoe::Side side = t.side.side;
+  PlausibilityVerdict verdict = raw;
+  // The filtered pose is what would be drawn: it must pass too (against the smoothed box).
+  if (verdict.ok() && t.cam_from_model && o.enabled) {
+    verdict = CheckPoseGeometry(*t.cam_from_model, t.box_px, ModelPoints(side), k, o);
+  }
+  if (verdict.ok() && t.cam_from_model) {
+    s->cam_from_model = t.cam_from_model;
+    s->display = PoseDisplay::kShown;
+    s->rejection = PoseRejection::kNone;
+    session->last_good[t.track_id] = {*t.cam_from_model, side, 0};
+    return;
+  }
+  s->rejection = verdict.ok() ? PoseRejection::kNoPose : verdict.rejection;
+  s->rejection_detail = verdict.detail;
+  s->cam_from_model.reset();
+  s->display = PoseDisplay::kHidden;
+  auto held = session->last_good.find(t.track_id);
+  if (held == session->last_good.end()) return;
+  GoodPose& g = held->second;
+  // A held pose is the last good one, still of the same side's model and still fitting
+  // this frame's box.
+  if (g.side == side && g.frames_held < o.hold_frames &&
+      CheckPoseGeometry(g.cam_from_model, t.box_px, ModelPoints(side), k, o).ok()) {
+    ++g.frames_held;
+    s->cam_from_model = g.cam_from_model;
+    s->display = PoseDisplay::kHeld;
+  }
 }
 
 }  // namespace vton::core::pipeline

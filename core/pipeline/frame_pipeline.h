@@ -1,6 +1,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <map>
 #include <memory>
 #include <opencv2/core/mat.hpp>
 #include <optional>
@@ -13,6 +14,7 @@
 #include "core/inference/detector.h"
 #include "core/inference/keypointloc.h"
 #include "core/inference/side_classifier.h"
+#include "core/pipeline/plausibility.h"
 #include "core/pose/solve_pnp.h"
 #include "core/shoe/canonical_keypoints.h"
 #include "core/temporal/tracker.h"
@@ -54,6 +56,9 @@ struct FramePipelineOptions {
   // With fewer tracked shoes than max_shoes (one foot not found yet, or lost), the
   // detector runs at least every this many frames (0 = only by detect_every).
   int detect_every_when_missing = 3;
+  // What a pose must pass to be drawn (plausibility.h); a failing pose is not given to
+  // the pose filter either.
+  PlausibilityOptions plausibility;
   absl::Status Validate() const;
 };
 
@@ -101,10 +106,18 @@ struct Roi {
   std::optional<shoe::Side> side;  // tracked: the track's side, once settled
 };
 
+// A track's last pose that passed the plausibility rules, for holding it briefly.
+struct GoodPose {
+  geometry::Rigid3d cam_from_model;
+  shoe::Side side = shoe::Side::kLeft;  // the model it was fitted with
+  int frames_held = 0;
+};
+
 struct SessionState {
   temporal::ShoeTracker tracker;
   std::vector<Roi> tracked;  // the next frame's ROIs, from this frame's keypoints
   int frames_since_detection = 0;
+  std::map<uint32_t, GoodPose> last_good;  // by track id
   explicit SessionState(const temporal::TrackerOptions& o = {}) : tracker(o) {}
 };
 
@@ -120,7 +133,13 @@ struct PipelineShoe {
   geometry::Box2f box_px;
   std::vector<Eigen::Vector2d> keypoints_px;
   std::vector<double> keypoint_confidences;
+  // The pose to draw the shoe with: this frame's (filtered) pose when it passed the
+  // plausibility rules (display kShown), the track's last good one (kHeld), or none
+  // (kHidden: do not draw this shoe). `rejection` says why a pose was not shown.
   std::optional<geometry::Rigid3d> cam_from_model;
+  PoseDisplay display = PoseDisplay::kHidden;
+  PoseRejection rejection = PoseRejection::kNoPose;
+  std::string rejection_detail;
   double reprojection_error_px = 0;
   cv::Mat leg_mask;  // CV_8U frame-sized
 };
@@ -143,9 +162,17 @@ class FramePipeline {
   // frame: CV_8UC3 BGR of the intrinsics' size; time in seconds (for the filters).
   absl::StatusOr<FrameResult> Process(const cv::Mat& frame_bgr, const geometry::Intrinsics& intrinsics,
                                       double time_s, SessionState* session);
+  // The model points that stand for the drawn shoe of a side (its 40 keypoints).
+  const std::vector<Eigen::Vector3d>& ModelPoints(shoe::Side side) const {
+    return side == shoe::Side::kLeft ? model_left_ : model_right_;
+  }
 
  private:
   FramePipeline() = default;
+  // Sets s's pose and display from this frame's verdict on the track's observation:
+  // shown, held (the last good pose), or hidden.
+  void ShowPlausiblePose(const temporal::TrackedShoe& t, const PlausibilityVerdict& raw, const geometry::Intrinsics& k,
+                         SessionState* session, PipelineShoe* s) const;
   FramePipelineOptions options_;
   shoe::CanonicalKeypoints keypoints_;
   std::vector<Eigen::Vector3d> model_left_, model_right_;  // keypoints per side, made once

@@ -156,6 +156,21 @@ TEST(ProtoRoundTrip, ResultCarriesWhatTheClientDraws) {
   EXPECT_EQ(s->gl_modelview_size(), 16);
 }
 
+TEST(ProtoRoundTrip, ShoeSaysWhetherToDrawItAndWhy) {
+  Result r;
+  Shoe* held = r.add_shoes();
+  held->set_display(POSE_DISPLAY_HELD);
+  held->set_rejection(POSE_REJECTION_TOO_CLOSE);
+  held->set_rejection_detail("depth 0.080 m < 0.20 m");
+  Shoe* hidden = r.add_shoes();
+  hidden->set_display(POSE_DISPLAY_HIDDEN);
+  hidden->set_rejection(POSE_REJECTION_REPROJECTION);
+  ExpectRoundTrip(r);
+  // A shoe from an older server (no display field) reads as UNSPECIFIED, not as SHOWN.
+  EXPECT_EQ(Shoe().display(), POSE_DISPLAY_UNSPECIFIED);
+  EXPECT_EQ(r.shoes(0).rejection_detail(), "depth 0.080 m < 0.20 m");
+}
+
 TEST(ProtoRoundTrip, ServiceHasTheRpcs) {
   const auto* service = TryOn::service_full_name();
   EXPECT_STREQ(service, "vton.v1.TryOn");

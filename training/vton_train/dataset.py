@@ -222,12 +222,136 @@ class SideData(KeyPointLocData):
         return stack(samples)
 
 
+def strong_photometric(x, rng):
+    """Photometric augmentation much stronger than the renderer's, against the sim-to-real
+    gap: gamma, colour gains and offsets, hue and saturation, grey, low light, blur
+    (lens or motion), sensor noise and JPEG. x: H x W x 3 uint8 BGR -> uint8."""
+    x = x.astype(np.float32)
+    x = 255.0 * (x / 255.0) ** rng.uniform(0.6, 1.6)
+    x = x * rng.uniform(0.6, 1.4, 3) + rng.uniform(-30, 30, 3)
+    x = np.clip(x, 0, 255).astype(np.uint8)
+    if rng.random() < 0.5:  # hue and saturation
+        hsv = cv2.cvtColor(x, cv2.COLOR_BGR2HSV).astype(np.int32)
+        hsv[..., 0] = (hsv[..., 0] + rng.integers(0, 180)) % 180
+        hsv[..., 1] = np.clip(hsv[..., 1] * rng.uniform(0.3, 1.4), 0, 255)
+        x = cv2.cvtColor(hsv.astype(np.uint8), cv2.COLOR_HSV2BGR)
+    if rng.random() < 0.15:
+        x = cv2.cvtColor(cv2.cvtColor(x, cv2.COLOR_BGR2GRAY), cv2.COLOR_GRAY2BGR)
+    if rng.random() < 0.2:  # low light: dark, then the sensor's noise on top
+        x = (x.astype(np.float32) * rng.uniform(0.25, 0.6)).astype(np.uint8)
+    r = rng.random()
+    if r < 0.25:
+        x = cv2.GaussianBlur(x, (0, 0), rng.uniform(0.4, 1.3))
+    elif r < 0.35:
+        k = int(rng.integers(3, 7))
+        kernel = np.zeros((k, k), np.float32)
+        kernel[k // 2] = 1.0 / k
+        m = cv2.getRotationMatrix2D((k / 2 - 0.5, k / 2 - 0.5), rng.uniform(0, 180), 1.0)
+        kernel = cv2.warpAffine(kernel, m, (k, k))
+        x = cv2.filter2D(x, -1, kernel / max(kernel.sum(), 1e-6))
+    if rng.random() < 0.5:
+        x = np.clip(x + rng.normal(0, rng.uniform(1, 8), x.shape), 0, 255).astype(np.uint8)
+    if rng.random() < 0.3:
+        ok, enc = cv2.imencode(".jpg", x, [cv2.IMWRITE_JPEG_QUALITY, int(rng.integers(25, 90))])
+        x = cv2.imdecode(enc, cv2.IMREAD_COLOR)
+    return x
+
+
+def overlay_text(x, rng):
+    """On-screen text (captions, watermarks, UI) drawn over a frame: a hard negative the
+    real footage has and the renders do not."""
+    for _ in range(int(rng.integers(1, 4))):
+        n = int(rng.integers(2, 12))
+        text = "".join(chr(int(c)) for c in rng.integers(33, 127, n))
+        colour = tuple(int(c) for c in (rng.integers(0, 256, 3) if rng.random() < 0.5 else [255] * 3))
+        scale = rng.uniform(0.25, 0.9)
+        org = (int(rng.integers(0, x.shape[1] - 10)), int(rng.integers(10, x.shape[0])))
+        cv2.putText(x, text, org, int(rng.choice([0, 1, 2, 3, 4, 6])), scale, colour, int(rng.integers(1, 3)),
+                    cv2.LINE_AA)
+    return x
+
+
+class ShoeCutouts:
+    """Real shoes cut out by their masks (images with a "shoe_mask", dataset.h), for
+    pasting onto other frames (copy-paste augmentation): BGR crop and alpha per shoe,
+    at most `size` px on the long side."""
+
+    def __init__(self, index_paths, limit=2000, size=64, seed=0):
+        self.items = []
+        rng = np.random.default_rng(seed)
+        entries = []
+        for p in index_paths:
+            with open(p) as f:
+                index = json.load(f)
+            root = os.path.dirname(os.path.abspath(p))
+            entries += [(root, im) for im in index["images"] if im.get("shoe_mask") and im["shoes"]]
+        for k in rng.permutation(len(entries))[:limit]:
+            root, im = entries[k]
+            img = cv2.imread(os.path.join(root, im["file"]), cv2.IMREAD_COLOR)
+            mask = cv2.imread(os.path.join(root, im["shoe_mask"]), cv2.IMREAD_GRAYSCALE)
+            if img is None or mask is None:
+                continue
+            for shoe in im["shoes"]:
+                x, y, w, h = [int(round(v)) for v in shoe["box"]]
+                if w < 8 or h < 8:
+                    continue
+                a = mask[y:y + h, x:x + w]
+                if a.mean() < 40:  # the box holds little of the mask (a merged or cut shoe)
+                    continue
+                f = min(1.0, size / max(w, h))
+                self.items.append((cv2.resize(img[y:y + h, x:x + w], None, fx=f, fy=f, interpolation=cv2.INTER_AREA),
+                                   cv2.resize(a, None, fx=f, fy=f, interpolation=cv2.INTER_AREA)))
+        if not self.items:
+            raise ValueError(f"no shoe with a shoe_mask in {index_paths}")
+
+    def __len__(self):
+        return len(self.items)
+
+    def paste(self, x, boxes, rng, count):
+        """Pastes `count` random shoes onto x (H x W x 3 uint8, in place) where they do not
+        cover a box of `boxes` (input px, x y w h) much; appends their boxes."""
+        for _ in range(count):
+            bgr, alpha = self.items[int(rng.integers(len(self.items)))]
+            side = rng.uniform(8, 44)  # long side in the 128 input
+            f = side / max(bgr.shape[:2])
+            if rng.random() < 0.5:
+                bgr, alpha = bgr[:, ::-1], alpha[:, ::-1]
+            bgr = cv2.resize(bgr, None, fx=f, fy=f, interpolation=cv2.INTER_AREA if f < 1 else cv2.INTER_LINEAR)
+            alpha = cv2.resize(alpha, (bgr.shape[1], bgr.shape[0]), interpolation=cv2.INTER_LINEAR)
+            h, w = alpha.shape
+            if h < 4 or w < 4 or h >= x.shape[0] or w >= x.shape[1]:
+                continue
+            px, py = int(rng.integers(0, x.shape[1] - w)), int(rng.integers(0, x.shape[0] - h))
+            new = [px, py, w, h]
+            if any(_overlap(new, b) > 0.3 for b in boxes):
+                continue
+            a = (alpha.astype(np.float32) / 255.0)[..., None]
+            region = x[py:py + h, px:px + w].astype(np.float32)
+            x[py:py + h, px:px + w] = (a * bgr + (1 - a) * region).astype(np.uint8)
+            ys, xs = np.nonzero(alpha > 127)
+            if len(xs):
+                boxes.append([px + xs.min(), py + ys.min(), xs.max() - xs.min() + 1, ys.max() - ys.min() + 1])
+
+
+def _overlap(a, b):
+    """Intersection over the smaller box's area."""
+    ix = max(0.0, min(a[0] + a[2], b[0] + b[2]) - max(a[0], b[0]))
+    iy = max(0.0, min(a[1] + a[3], b[1] + b[3]) - max(a[1], b[1]))
+    return ix * iy / max(1e-6, min(a[2] * a[3], b[2] * b[3]))
+
+
 class DetectionData:
     """Whole frames for the detector: letterboxed to size x size, with CenterNet targets
-    on a (size / stride)^2 grid: Gaussian centre heatmap, offsets, log sizes."""
+    on a (size / stride)^2 grid: Gaussian centre heatmap, offsets, log sizes.
 
-    def __init__(self, index_paths, *, stride, size=128, augment=True, seed=0):
+    Sim-to-real options: `strong` photometric augmentation (strong_photometric, on a
+    share of the frames), on-screen `text` on a share, and `cutouts` (ShoeCutouts): real
+    shoes pasted onto a share of the frames with their boxes."""
+
+    def __init__(self, index_paths, *, stride, size=128, augment=True, seed=0, strong=0.0, text=0.0,
+                 cutouts=None, paste=0.0):
         self.size, self.stride, self.augment = size, stride, augment
+        self.strong, self.text, self.cutouts, self.paste = strong, text, cutouts, paste
         self.rng = np.random.default_rng(seed)
         self.images = []
         for p in index_paths:
@@ -260,25 +384,19 @@ class DetectionData:
     def sample(self, i):
         root, im = self.images[i]
         small, s0 = self._small(i)
+        r = self.rng
         m = np.array([[s0, 0, 0], [0, s0, 0]], np.float64)  # frame -> letterbox
         a = np.array([[1, 0, 0], [0, 1, 0]], np.float64)    # letterbox -> input
-        flip = bool(self.augment and self.rng.random() < 0.5)
+        flip = bool(self.augment and r.random() < 0.5)
         if self.augment:  # scale jitter and shift, mirror
-            a = a * self.rng.uniform(0.8, 1.2)
-            a[:, 2] += self.rng.uniform(-0.1, 0.1, 2) * self.size
+            a = a * r.uniform(0.8, 1.2)
+            a[:, 2] += r.uniform(-0.1, 0.1, 2) * self.size
         if flip:
             a = np.array([[-1, 0, self.size - 1], [0, 1, 0]], np.float64) @ np.vstack([a, [0, 0, 1]])
         x = cv2.warpAffine(small, a, (self.size, self.size), flags=cv2.INTER_LINEAR,
                            borderMode=cv2.BORDER_CONSTANT, borderValue=(114, 114, 114))
         m = a @ np.vstack([m, [0, 0, 1]])  # frame -> input, for the boxes
-        if self.augment:
-            x = np.clip(x.astype(np.float32) * self.rng.uniform(0.75, 1.25, 3) + self.rng.uniform(-20, 20), 0, 255)
-        g = self.size // self.stride
-        heat = np.zeros((g, g), np.float32)
-        reg = np.zeros((4, g, g), np.float32)
-        mask = np.zeros((g, g), np.float32)
         boxes = []
-        ys, xs = np.mgrid[0:g, 0:g].astype(np.float32)
         for shoe in im["shoes"]:
             bx, by, bw, bh = shoe["box"]
             corners = np.array([[bx, by, 1], [bx + bw, by, 1], [bx, by + bh, 1], [bx + bw, by + bh, 1]]) @ m.T
@@ -288,6 +406,23 @@ class DetectionData:
             if x1 - x0 < 2 or y1 - y0 < 2:
                 continue
             boxes.append([x0, y0, x1 - x0, y1 - y0])
+        if self.augment:
+            if self.cutouts is not None and len(boxes) < 4 and r.random() < self.paste:
+                self.cutouts.paste(x, boxes, r, int(r.integers(1, 5 - len(boxes))))
+            if r.random() < self.text:
+                x = overlay_text(x, r)
+            if r.random() < self.strong:
+                x = strong_photometric(x, r).astype(np.float32)
+            else:
+                x = np.clip(x.astype(np.float32) * r.uniform(0.75, 1.25, 3) + r.uniform(-20, 20), 0, 255)
+        boxes = boxes[:4]
+        g = self.size // self.stride
+        heat = np.zeros((g, g), np.float32)
+        reg = np.zeros((4, g, g), np.float32)
+        mask = np.zeros((g, g), np.float32)
+        ys, xs = np.mgrid[0:g, 0:g].astype(np.float32)
+        for x0, y0, bw, bh in boxes:
+            x1, y1 = x0 + bw, y0 + bh
             cx, cy = (x0 + x1) / 2 / self.stride, (y0 + y1) / 2 / self.stride
             sigma = max(0.5, 0.15 * max(x1 - x0, y1 - y0) / self.stride)
             heat = np.maximum(heat, np.exp(-((xs - cx + 0.5) ** 2 + (ys - cy + 0.5) ** 2) / (2 * sigma ** 2)))
@@ -297,7 +432,7 @@ class DetectionData:
             heat[iy, ix] = 1
         return {"image": normalize(x), "heat": heat, "reg": reg, "mask": mask,
                 "boxes": np.array(boxes + [[0, 0, 0, 0]] * (4 - len(boxes)), np.float32)[:4],
-                "count": np.int64(min(len(boxes), 4))}
+                "count": np.int64(len(boxes))}
 
     def batch(self, indices):
         return stack([self.sample(i) for i in indices])

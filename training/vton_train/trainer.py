@@ -22,6 +22,9 @@ def add_common_args(ap, steps, batch, lr, width):
     ap.add_argument("--log-every", type=int, default=50)
     ap.add_argument("--save-every", type=int, default=500)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--freeze-bn", action="store_true",
+                    help="keep every BatchNorm's statistics as they are (a warm start from a shipped ONNX model "
+                         "made by vton_train.from_onnx has identity batch norms)")
     ap.add_argument("--init", metavar="CHECKPOINT",
                     help="warm start a new run: copy every tensor whose name and shape match from another "
                          "run's checkpoint.pt (ignored when OUT already has a checkpoint to resume)")
@@ -99,6 +102,11 @@ def fit(model, data, args, loss_fn):
                     "step": step, "history": history, "args": vars(args)}, ckpt + ".tmp")
         os.replace(ckpt + ".tmp", ckpt)
 
+    model.train()
+    if args.freeze_bn:
+        for mod in model.modules():
+            if isinstance(mod, torch.nn.BatchNorm2d):
+                mod.eval()
     rng = np.random.default_rng(args.seed + step)
     data.rng = np.random.default_rng(args.seed + 7919 + step)  # fresh augmentations after a resume
     t0, seen, running, extra = time.time(), 0, [], ""

@@ -1,0 +1,164 @@
+// The plausibility rules (core/pipeline/plausibility.h): each rule on synthesized poses,
+// and the pipeline on real photos (assets/real/ccp_eval) with the shipped models, where
+// without the rules implausible poses reach the screen and with them none does.
+#include "core/pipeline/plausibility.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <opencv2/imgcodecs.hpp>
+
+#include "core/dataset/dataset.h"
+#include "core/pipeline/frame_pipeline.h"
+#include "core/shoe/canonical_keypoints.h"
+
+namespace vton::core::pipeline {
+namespace {
+
+class PlausibilityTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    auto kps = shoe::LoadCanonicalKeypoints(VTON_SOURCE_DIR "/assets/keypoints/canonical_shoe_40.json");
+    ASSERT_TRUE(kps.ok()) << kps.status();
+    model_ = kps->PositionsFor(shoe::Side::kRight);
+    auto k = geometry::Intrinsics::FromHorizontalFov(60, 640, 480);
+    ASSERT_TRUE(k.ok());
+    k_ = *k;
+  }
+  // A shoe seen side-on from above at `depth_m`, and the box of its projection.
+  geometry::Rigid3d PoseAt(double depth_m) const {
+    const Eigen::Matrix3d r = Eigen::AngleAxisd(-1.0, Eigen::Vector3d::UnitX()).toRotationMatrix();
+    return geometry::Rigid3d::FromRotationMatrix(r, Eigen::Vector3d(0.02, 0.05, depth_m));
+  }
+  geometry::Box2f BoxOf(const geometry::Rigid3d& cam_from_model) const {
+    float x0 = 1e9f, y0 = 1e9f, x1 = -1e9f, y1 = -1e9f;
+    for (const auto& p : model_) {
+      const Eigen::Vector2d u = geometry::Project(k_, cam_from_model * p);
+      x0 = std::min<float>(x0, u.x()), y0 = std::min<float>(y0, u.y());
+      x1 = std::max<float>(x1, u.x()), y1 = std::max<float>(y1, u.y());
+    }
+    return {x0, y0, x1 - x0, y1 - y0};
+  }
+  PoseEvidence Evidence(const geometry::Box2f& box, double rms = 2.0, double conf = 0.8) const {
+    return {box, std::vector<double>(40, conf), rms};
+  }
+  std::vector<Eigen::Vector3d> model_;
+  geometry::Intrinsics k_;
+  PlausibilityOptions o_;
+};
+
+TEST_F(PlausibilityTest, AFairPoseAtEveryUsualDepthPasses) {
+  for (double z : {0.3, 0.6, 1.0, 1.5, 2.5}) {
+    const auto pose = PoseAt(z);
+    const auto v = CheckPose(pose, Evidence(BoxOf(pose)), model_, k_, o_);
+    EXPECT_TRUE(v.ok()) << "depth " << z << ": " << PoseRejectionName(v.rejection) << " " << v.detail;
+  }
+}
+
+TEST_F(PlausibilityTest, EachRuleRejectsWhatItShould) {
+  const auto pose = PoseAt(0.8);
+  const auto box = BoxOf(pose);
+  // A pose 10 cm from the lens (the "shoe larger than the picture" failure).
+  EXPECT_EQ(CheckPose(PoseAt(0.1), Evidence(box), model_, k_, o_).rejection, PoseRejection::kTooClose);
+  EXPECT_EQ(CheckPose(PoseAt(6.0), Evidence(box), model_, k_, o_).rejection, PoseRejection::kTooFar);
+  // The right depth for a box 4x larger is the wrong one for this box.
+  EXPECT_EQ(CheckPose(PoseAt(3.2), Evidence(box), model_, k_, o_).rejection, PoseRejection::kDepthMismatch);
+  // A nearer pose than the box allows: drawn larger than 1.5x the box.
+  const auto near = PoseAt(0.45);
+  const auto v = CheckPose(near, Evidence(box), model_, k_, o_);
+  EXPECT_EQ(v.rejection, PoseRejection::kTooLarge) << PoseRejectionName(v.rejection) << " " << v.detail;
+  EXPECT_EQ(CheckPose(pose, Evidence(box, 40.0), model_, k_, o_).rejection, PoseRejection::kReprojection);
+  EXPECT_EQ(CheckPose(pose, Evidence(box, 2.0, 0.1), model_, k_, o_).rejection, PoseRejection::kTooFewKeypoints);
+  EXPECT_FALSE(CheckPose(pose, Evidence(box, std::nan("")), model_, k_, o_).ok());
+}
+
+TEST_F(PlausibilityTest, ABoxCutByTheBorderOnlyBoundsDepthFromAbove) {
+  const auto pose = PoseAt(0.5);
+  geometry::Box2f box = BoxOf(pose);
+  // Cut to its left third at the frame's left edge: the box says "far", the pose is near.
+  box = {0.0f, box.y, box.width / 3, box.height};
+  EXPECT_NE(CheckPoseGeometry(pose, box, model_, k_, o_).rejection, PoseRejection::kDepthMismatch);
+}
+
+TEST_F(PlausibilityTest, OptionsAreValidated) {
+  EXPECT_TRUE(o_.Validate().ok());
+  PlausibilityOptions bad = o_;
+  bad.min_depth_m = 5;
+  EXPECT_FALSE(bad.Validate().ok());
+  bad = o_;
+  bad.max_render_to_box = 0.5;
+  EXPECT_NE(bad.Validate().message().find("max_render_to_box"), std::string::npos);
+}
+
+// Real photos that used to fail: CCP street photos framed as phone views of feet. With
+// the shipped models and the rules off, some poses shown break the rules (a shoe metres
+// away or centimetres from the lens, drawn far larger than its box); with the rules on,
+// every pose shown or held passes them and the rest are hidden with a reason.
+class RealFramesTest : public PlausibilityTest {
+ protected:
+  struct Count {
+    int shoes = 0, shown = 0, held = 0, hidden = 0, shown_breaking_rules = 0;
+  };
+  Count Run(bool rules) {
+    FramePipelineOptions po;
+    po.detector_model.path = VTON_SOURCE_DIR "/assets/models/detector.onnx";
+    po.classifier_model.path = VTON_SOURCE_DIR "/assets/models/classifier.onnx";
+    po.keypointloc_model.path = VTON_SOURCE_DIR "/assets/models/keypointloc.onnx";
+    po.plausibility.enabled = rules;
+    auto kps = shoe::LoadCanonicalKeypoints(VTON_SOURCE_DIR "/assets/keypoints/canonical_shoe_40.json");
+    auto p = FramePipeline::Create(po, *kps);
+    EXPECT_TRUE(p.ok()) << p.status();
+    auto ds = dataset::LoadDataset(VTON_SOURCE_DIR "/assets/real/ccp_eval/index.json");
+    EXPECT_TRUE(ds.ok()) << ds.status();
+    Count c;
+    if (!p.ok() || !ds.ok()) return c;
+    const PlausibilityOptions rules_on;
+    for (size_t i = 0; i < ds->images.size(); i += 2) {  // every other photo: ~100
+      const auto& im = ds->images[i];
+      const cv::Mat frame = cv::imread(ds->root + "/" + im.file, cv::IMREAD_COLOR);
+      SessionState session = (*p)->NewSession();
+      auto r = (*p)->Process(frame, im.intrinsics, 0.0, &session);
+      EXPECT_TRUE(r.ok()) << im.file << ": " << r.status();
+      if (!r.ok()) continue;
+      for (const auto& s : r->shoes) {
+        ++c.shoes;
+        if (s.display == PoseDisplay::kHidden) {
+          ++c.hidden;
+          EXPECT_FALSE(s.cam_from_model.has_value()) << im.file;
+          EXPECT_NE(s.rejection, PoseRejection::kNone) << im.file;
+          continue;
+        }
+        (s.display == PoseDisplay::kShown ? c.shown : c.held)++;
+        EXPECT_TRUE(s.cam_from_model.has_value()) << im.file;
+        if (!s.cam_from_model) continue;
+        const auto& model = (*p)->ModelPoints(s.side.side);
+        const bool ok = s.display == PoseDisplay::kShown
+                            ? CheckPose(*s.cam_from_model, {s.box_px, s.keypoint_confidences, s.reprojection_error_px},
+                                        model, im.intrinsics, rules_on)
+                                  .ok()
+                            : CheckPoseGeometry(*s.cam_from_model, s.box_px, model, im.intrinsics, rules_on).ok();
+        c.shown_breaking_rules += !ok;
+      }
+    }
+    return c;
+  }
+};
+
+TEST_F(RealFramesTest, NoImplausiblePoseReachesTheScreen) {
+  const Count off = Run(false);
+  const Count on = Run(true);
+  // The same frames, the same shoes.
+  EXPECT_EQ(off.shoes, on.shoes);
+  ASSERT_GT(on.shoes, 100);
+  // Without the rules, real frames do put implausible poses on screen (what users saw).
+  EXPECT_GT(off.shown_breaking_rules, 10) << "the rules would not be tested by these frames";
+  // With them, none, and the others are still drawn.
+  EXPECT_EQ(on.shown_breaking_rules, 0);
+  EXPECT_GT(on.shown, on.shoes / 4);
+  EXPECT_EQ(on.shown + on.held + on.hidden, on.shoes);
+  std::printf("real frames: %d shoes; rules off: %d of %d shown poses break them; rules on: %d shown, %d hidden\n",
+              on.shoes, off.shown_breaking_rules, off.shown, on.shown, on.hidden);
+}
+
+}  // namespace
+}  // namespace vton::core::pipeline

@@ -1,0 +1,95 @@
+"""Turns a shipped ONNX model back into a PyTorch checkpoint, to warm-start from it.
+
+The shipped models are ONNX files whose batch norms the export folded into the
+convolutions, so their weights no longer carry the PyTorch names. This maps the ONNX
+graph's convolutions, in execution order, onto the network's convolutions in the order
+its forward pass runs them (checked shape by shape), puts each folded bias into the
+following BatchNorm's bias, and makes every BatchNorm the identity (mean 0, variance
+1 - eps, scale 1). A run that starts from it must keep its batch norms' statistics
+frozen (--freeze-bn), or batch statistics would replace the identity at the first step.
+
+  /usr/bin/python3 -m vton_train.from_onnx detector assets/models/detector.onnx runs/shipped_detector.pt
+"""
+import sys
+
+import numpy as np
+import onnx
+import onnx.numpy_helper
+import torch
+import torch.nn as nn
+
+
+def convs_in_forward_order(model, input_shape):
+    order = []
+    hooks = [m.register_forward_hook(lambda mod, i, o: order.append(mod))
+             for m in model.modules() if isinstance(m, nn.Conv2d)]
+    model.eval()
+    with torch.no_grad():
+        model(torch.zeros(1, *input_shape))
+    for h in hooks:
+        h.remove()
+    return order
+
+
+def load_onnx_into(model, onnx_path, input_shape):
+    """Copies onnx_path's weights into model (in place); returns the number of convolutions."""
+    graph = onnx.load(onnx_path).graph
+    weights = {i.name: onnx.numpy_helper.to_array(i) for i in graph.initializer}
+    onnx_convs = [n for n in graph.node if n.op_type == "Conv"]
+    torch_convs = convs_in_forward_order(model, input_shape)
+    if len(onnx_convs) != len(torch_convs):
+        raise SystemExit(f"{onnx_path}: {len(onnx_convs)} convolutions, the network has {len(torch_convs)}")
+    bn_after = {}
+    for mod in model.modules():  # conv -> the BatchNorm that follows it in a Sequential
+        if isinstance(mod, nn.Sequential):
+            kids = list(mod)
+            for a, b in zip(kids, kids[1:]):
+                if isinstance(a, nn.Conv2d) and isinstance(b, nn.BatchNorm2d):
+                    bn_after[a] = b
+    with torch.no_grad():
+        for k, (node, conv) in enumerate(zip(onnx_convs, torch_convs)):
+            w = weights[node.input[1]]
+            if tuple(w.shape) != tuple(conv.weight.shape):
+                raise SystemExit(f"{onnx_path}: convolution {k} is {w.shape}, the network's is {tuple(conv.weight.shape)}")
+            conv.weight.copy_(torch.from_numpy(np.array(w)))
+            b = weights[node.input[2]] if len(node.input) > 2 else np.zeros(w.shape[0], np.float32)
+            if conv.bias is not None:
+                conv.bias.copy_(torch.from_numpy(np.array(b)))
+            elif conv in bn_after:
+                bn = bn_after[conv]
+                bn.weight.fill_(1)
+                bn.bias.copy_(torch.from_numpy(np.array(b)))
+                bn.running_mean.zero_()
+                bn.running_var.fill_(1 - bn.eps)
+            elif np.abs(b).max() > 0:
+                raise SystemExit(f"{onnx_path}: convolution {k} has a bias but neither a bias nor a BatchNorm here")
+    return len(onnx_convs)
+
+
+def main():
+    from vton_train.models import KeyPointLoc, ShoeDetector, SideClassifier, SHIPPED_WIDTHS
+    if len(sys.argv) != 4 or sys.argv[1] not in ("detector", "classifier", "keypointloc"):
+        sys.exit("usage: python3 -m vton_train.from_onnx detector|classifier|keypointloc MODEL.onnx OUT.pt")
+    name, src, out = sys.argv[1:]
+    make, shape = {"detector": (ShoeDetector, (3, 128, 128)), "classifier": (SideClassifier, (3, 96, 96)),
+                   "keypointloc": (KeyPointLoc, (3, 160, 160))}[name]
+    model = make(width=SHIPPED_WIDTHS[name])
+    n = load_onnx_into(model, src, shape)
+    # Check: the rebuilt network computes what the ONNX file does.
+    import cv2
+    x = torch.randn(2, *shape)
+    net = cv2.dnn.readNetFromONNX(src)
+    net.setInput(x.numpy())
+    model.eval()
+    with torch.no_grad():
+        diff = float(np.abs(net.forward() - model(x).numpy()).max())
+    if diff > 1e-3:
+        raise SystemExit(f"{src}: the rebuilt network differs from the ONNX file (max |diff| {diff:.2e})")
+    torch.save({"model": model.state_dict(), "source_onnx": src}, out)
+    print(f"{src}: {n} convolutions -> {out} (identity batch norms; fine-tune with --freeze-bn); "
+          f"max |diff| vs OpenCV {diff:.1e}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
