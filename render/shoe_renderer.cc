@@ -18,11 +18,14 @@ layout(location = 2) in vec2 a_uv;
 uniform mat4 u_modelview;
 uniform mat4 u_projection;
 uniform mat3 u_normal_matrix;
+uniform mat4 u_mark_from_mesh;
 out vec3 v_pos;
 out vec3 v_nrm;
 out vec2 v_uv;
+out vec3 v_mark;
 void main() {
   vec4 p = u_modelview * vec4(a_pos, 1.0);
+  v_mark = (u_mark_from_mesh * vec4(a_pos, 1.0)).xyz;
   v_pos = p.xyz;
   v_nrm = normalize(u_normal_matrix * a_nrm);
   v_uv = a_uv;
@@ -37,6 +40,12 @@ precision highp float;
 in vec3 v_pos;
 in vec3 v_nrm;
 in vec2 v_uv;
+in vec3 v_mark;
+uniform bool u_mark;
+uniform vec3 u_mark_rgb;
+uniform float u_mark_lateral;
+uniform vec4 u_mark_segment;
+uniform float u_mark_half_width;
 uniform sampler2D u_base;
 uniform sampler2D u_normal;
 uniform sampler2D u_occl;
@@ -61,6 +70,12 @@ void main() {
   vec4 tex = texture(u_base, v_uv);
   vec3 albedo = pow(tex.rgb, vec3(2.2)) * u_base_factor.rgb;  // the glTF factor is linear
   float base_alpha = tex.a * u_base_factor.a;
+  // The side mark (SideMark): a stripe on the shoe's outer side, in canonical space.
+  if (u_mark && v_mark.z * u_mark_lateral > 0.018) {
+    vec2 a = u_mark_segment.xy, b = u_mark_segment.zw, q = v_mark.xy - a;
+    float t = clamp(dot(q, b - a) / dot(b - a, b - a), 0.0, 1.0);
+    if (length(q - t * (b - a)) < u_mark_half_width * (1.0 - 0.6 * t)) albedo = pow(u_mark_rgb, vec3(2.2));
+  }
   vec3 n = normalize(v_nrm);
   if (!gl_FrontFacing) n = -n;
   if (u_has_normal) {
@@ -446,7 +461,7 @@ void ShoeRenderer::DrawContactShadow(const Eigen::Matrix4d& modelview, const Eig
 
 void ShoeRenderer::DrawShoe(const GpuShoe& shoe, int variant, const Eigen::Matrix4d& modelview,
                             const Eigen::Matrix4d& projection, const Lighting& light,
-                            const Eigen::Vector4f& tint, unsigned base_texture_override) {
+                            const Eigen::Vector4f& tint, unsigned base_texture_override, const SideMark& mark) {
   glEnable(GL_DEPTH_TEST);
   glDepthFunc(GL_LEQUAL);
   glEnable(GL_BLEND);
@@ -469,6 +484,14 @@ void ShoeRenderer::DrawShoe(const GpuShoe& shoe, int variant, const Eigen::Matri
   const Eigen::Vector2f vp = Viewport();
   glUniform2f(glGetUniformLocation(shoe_prog_, "u_viewport"), vp.x(), vp.y());
   BindTex(shoe_prog_, "u_mask", 4, occ_tex_);
+  glUniform1i(glGetUniformLocation(shoe_prog_, "u_mark"), mark.enabled);
+  const Eigen::Matrix4f mark_from_mesh = mark.canonical_from_mesh.cast<float>();
+  glUniformMatrix4fv(glGetUniformLocation(shoe_prog_, "u_mark_from_mesh"), 1, GL_FALSE, mark_from_mesh.data());
+  glUniform3f(glGetUniformLocation(shoe_prog_, "u_mark_rgb"), mark.rgb.x(), mark.rgb.y(), mark.rgb.z());
+  glUniform1f(glGetUniformLocation(shoe_prog_, "u_mark_lateral"), mark.side == core::shoe::Side::kRight ? 1.0f : -1.0f);
+  glUniform4f(glGetUniformLocation(shoe_prog_, "u_mark_segment"), mark.from_xy.x(), mark.from_xy.y(), mark.to_xy.x(),
+              mark.to_xy.y());
+  glUniform1f(glGetUniformLocation(shoe_prog_, "u_mark_half_width"), mark.half_width_m);
   for (const auto& p : shoe.prims_) {
     int mi = p.material;
     if (auto it = p.variant_materials.find(variant); it != p.variant_materials.end()) mi = it->second;

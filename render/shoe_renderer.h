@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "absl/status/statusor.h"
+#include "core/shoe/shoe_model.h"
 #include "render/shoe_asset.h"
 
 namespace vton::render {
@@ -20,6 +21,19 @@ struct Lighting {
   Eigen::Vector3f ground_rgb{0.22f, 0.20f, 0.18f};    // ... and from below
   Eigen::Vector3f up{0.0f, 1.0f, 0.0f};               // world up in the camera frame
   float exposure = 1.0f;
+};
+
+// A side cue for synthetic data: real shoes differ between feet mostly by what is on
+// their outer side (a logo, a stripe), which the procedural shoes lack. The mark is a
+// tapering stripe from from_xy to to_xy (canonical model space x toe, y up, metres) on
+// the outer side (+z for a right shoe, -z for a left one, DESIGN.md), in rgb.
+struct SideMark {
+  bool enabled = false;
+  core::shoe::Side side = core::shoe::Side::kRight;
+  Eigen::Matrix4d canonical_from_mesh = Eigen::Matrix4d::Identity();  // the drawn side's canonical space
+  Eigen::Vector2f from_xy{-0.09f, 0.05f}, to_xy{0.05f, 0.025f};
+  float half_width_m = 0.008f;
+  Eigen::Vector3f rgb{1, 1, 1};
 };
 
 // A shoe asset uploaded to the GPU of the current context (VAOs, buffers, textures).
@@ -85,7 +99,8 @@ class ShoeRenderer {
   // base-colour texture (domain randomization; defaults = as authored).
   void DrawShoe(const GpuShoe& shoe, int variant, const Eigen::Matrix4d& modelview,
                 const Eigen::Matrix4d& projection, const Lighting& lighting,
-                const Eigen::Vector4f& tint = Eigen::Vector4f::Ones(), unsigned base_texture_override = 0);
+                const Eigen::Vector4f& tint = Eigen::Vector4f::Ones(), unsigned base_texture_override = 0,
+                const SideMark& mark = {});
   // Label pass: every fragment gets R = id / 255 and, in G (high byte) and B (low
   // byte), its distance along the view axis in millimetres (0..65535). Decode with
   // DecodeLabel(). Draw into a target without multisampling so labels are not blended.

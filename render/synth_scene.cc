@@ -306,7 +306,21 @@ void SynthRenderer::SampleCommon(std::mt19937_64& rng, SceneParams* s) const {
     }
     // Texture changes: now and then the shoe wears a random procedural pattern, so the
     // networks cannot rely on the catalog's surfaces.
-    if (Chance(rng, 0.2)) shoe.pattern = static_cast<int>(rng() % floors_.size());
+    // Real photographs as textures too: real shoes' surfaces are as varied as photos.
+    if (Chance(rng, 0.2)) {
+      shoe.pattern = static_cast<int>(rng() % floors_.size());
+    } else if (!photos_.empty() && Chance(rng, 0.15)) {
+      shoe.pattern_photo = static_cast<int>(rng() % photos_.size());
+    }
+    // Real shoes carry what tells the feet apart on their outer side (a logo, a stripe):
+    // most synthetic ones get such a mark, in a colour of its own.
+    if (Chance(rng, 0.75)) {
+      shoe.mark.enabled = true;
+      shoe.mark.rgb = Chance(rng, 0.3) ? Eigen::Vector3f::Constant(Chance(rng, 0.5) ? 0.95f : 0.05f) : RandomRgb(rng);
+      shoe.mark.from_xy = Eigen::Vector2f(float(U(rng, -0.11, -0.06)), float(U(rng, 0.03, 0.065)));
+      shoe.mark.to_xy = Eigen::Vector2f(float(U(rng, 0.0, 0.07)), float(U(rng, 0.012, 0.04)));
+      shoe.mark.half_width_m = float(U(rng, 0.005, 0.012));
+    }
   }
   // Legs: both in the same socks and trousers.
   LegParams leg;
@@ -482,8 +496,14 @@ absl::StatusOr<RawRender> SynthRenderer::Render(const SceneParams& s) {
     renderer_->DrawContactShadow(view * ground.ToMatrix4(), proj, 0.36f, 0.14f, strength);
   }
   for (const auto& shoe : s.shoes) {
-    renderer_->DrawShoe(*shoes_[shoe.asset], shoe.variant, view * shoe_model(shoe), proj, light, shoe.tint,
-                        shoe.pattern >= 0 ? floors_[shoe.pattern]->base_texture() : 0);
+    SideMark mark = shoe.mark;
+    mark.side = shoe.side;
+    mark.canonical_from_mesh = TryOnCompositor::ModelMatrix(catalog_[shoe.asset], shoe.side, /*cover_scale=*/1.0);
+    const unsigned texture = shoe.pattern >= 0         ? floors_[shoe.pattern]->base_texture()
+                             : shoe.pattern_photo >= 0 ? background_textures_[shoe.pattern_photo]
+                                                       : 0;
+    renderer_->DrawShoe(*shoes_[shoe.asset], shoe.variant, view * shoe_model(shoe), proj, light, shoe.tint, texture,
+                        mark);
     for (const LegSegment& seg : LegSegments(shoe)) {
       renderer_->DrawShoe(*leg_cone_, -1, view * seg.world_from_segment, proj, light,
                           Eigen::Vector4f(seg.rgb.x(), seg.rgb.y(), seg.rgb.z(), 1));

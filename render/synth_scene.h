@@ -56,6 +56,8 @@ struct ShoeInScene {
   int variant = 0;
   Eigen::Vector4f tint = Eigen::Vector4f::Ones();
   int pattern = -1;     // >= 0: the shoe's textures replaced by this floor's pattern
+  int pattern_photo = -1;  // >= 0: ... or by this background photograph
+  SideMark mark;        // the outer-side cue (canonical_from_mesh is set at draw time)
   core::geometry::Rigid3d world_from_model;
   LegParams leg;
 };

@@ -55,6 +55,11 @@ add_test(NAME training.smoke COMMAND /usr/bin/python3
 set_tests_properties(training.smoke PROPERTIES FIXTURES_REQUIRED synth_small TIMEOUT 900
   FIXTURES_SETUP keypointloc_model)
 
+# Real data (assets/real/ccp_eval) in the training code, and shipped ONNX -> PyTorch.
+add_test(NAME training.real_data COMMAND /usr/bin/python3
+  "${PROJECT_SOURCE_DIR}/tests/training/real_data_test.py" "${CMAKE_CURRENT_BINARY_DIR}/real_data")
+set_tests_properties(training.real_data PROPERTIES TIMEOUT 300)
+
 # The networks in C++ over OpenCV DNN, with the models the smoke training exported.
 vton_add_test(core inference vton_core_inference vton_core_dataset opencv_imgcodecs opencv_imgproc)
 set(VTON_SMOKE "${CMAKE_CURRENT_BINARY_DIR}/keypointloc_smoke")

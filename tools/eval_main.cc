@@ -171,6 +171,12 @@ int main(int argc, char** argv) {
       absl::StrFormat("%.2f / %.2f", im->opa_mean_deg, im->opa_median_deg), "mean <= 15");
   row("OPA mean, deg (true side)", im->pose_shoes, absl::StrFormat("%.2f", im->opa_true_side_mean_deg), "");
   row("PnP failures (counted as 90 deg)", im->pose_shoes, absl::StrFormat("%d of %d", im->pnp_failures, all), "");
+  {
+    std::string why;
+    for (const auto& [reason, n] : im->pipeline_rejections) why += absl::StrFormat("%s%s %d", why.empty() ? "" : ", ", reason, n);
+    absl::PrintF("| the pipeline on each image: shoes found / poses drawn / hidden by the plausibility rules | %d / %d / %d%s | |\n",
+                 im->pipeline_shoes, im->pipeline_shown, im->pipeline_hidden, why.empty() ? "" : " (" + why + ")");
+  }
   if (im->pose_shoes == 0) {
     absl::PrintF("\nThis split has no pose labels: Table 3 is not measured.\n");
   }
@@ -209,11 +215,11 @@ int main(int argc, char** argv) {
         "\"opa_median_deg\": %.4f, \"opa_true_side_mean_deg\": %.4f, \"pnp_failures\": %d,\n  "
         "\"recall\": %.5f, \"false_positives_per_image\": %.5f, \"negative_images\": %d, "
         "\"false_positives_per_negative\": %.5f,\n  \"side_shoes\": %d, \"keypoint_shoes\": %d, \"pose_shoes\": %d, "
-        "\"mask_shoes\": %d,\n  \"ablation\": [",
+        "\"mask_shoes\": %d,\n  \"pipeline_shoes\": %d, \"pipeline_shown\": %d, \"pipeline_hidden\": %d,\n  \"ablation\": [",
         split->split, im->images, im->shoes, im->ap50, im->side_acc, im->side_acc_with_pose, im->side_acc_pipeline, im->mpjpe_px_160, im->mpjpe_mm, im->leg_miou,
         im->opa_mean_deg, im->opa_median_deg, im->opa_true_side_mean_deg, im->pnp_failures, im->recall,
         im->false_positives_per_image, im->negative_images, im->false_positives_per_negative, im->side_shoes,
-        im->keypoint_shoes, im->pose_shoes, im->mask_shoes);
+        im->keypoint_shoes, im->pose_shoes, im->mask_shoes, im->pipeline_shoes, im->pipeline_shown, im->pipeline_hidden);
     for (size_t i = 0; i < im->ablation.size(); ++i) {
       f << absl::StrFormat("%s{\"keypoints\": %d, \"opa_mean_deg\": %.4f, \"opa_median_deg\": %.4f}", i ? ", " : "",
                            im->ablation[i].keypoints, im->ablation[i].opa_mean_deg, im->ablation[i].opa_median_deg);

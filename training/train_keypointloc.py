@@ -64,6 +64,8 @@ def evaluate(model, data, batch_size=32):
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     add_common_args(ap, steps=29000, batch=32, lr=2e-3, width=0.75)
+    ap.add_argument("--strong", type=float, default=0.0, metavar="P",
+                    help="share of crops with strong photometric augmentation (sim-to-real)")
     ap.add_argument("--fg-weight", type=float, default=10.0,
                     help="heatmap pixels count (1 + w * G) times in eq. 4 (0 = the paper's plain sum)")
     args = ap.parse_args()
@@ -72,8 +74,8 @@ def main():
     torch.set_num_threads(args.threads)
     torch.manual_seed(args.seed)
     os.makedirs(args.out, exist_ok=True)
-    data = KeyPointLocData(args.train, augment=not args.no_augment, seed=args.seed)
-    val = KeyPointLocData(args.val, augment=False) if args.val else None
+    data = KeyPointLocData(args.train, augment=not args.no_augment, seed=args.seed, strong=args.strong)
+    vals = [(p, KeyPointLocData([p], augment=False)) for p in args.val]
     model = KeyPointLoc(width=args.width)
     print(f"KeyPointLoc: {count_parameters(model) / 1e3:.1f} K parameters, "
           f"{count_flops(model, (3, 160, 160)) / 1e6:.1f} MFLOPs per 160x160 crop; "
@@ -85,14 +87,16 @@ def main():
         return loss, f" (keyp {lk:.3f}, seg {ls:.3f})"
 
     step, history = fit(model, data, args, step_loss)
-    def held_out():
-        mpjpe, miou = evaluate(model, val)
-        return ({"mpjpe_px_160": mpjpe, "leg_miou": miou, "val_shoes": len(val)},
-                f"held-out MPJPE {mpjpe:.2f} px (160 crop), leg mIoU {miou:.3f}")
+    def held_out():  # per held-out split (synthetic and real apart; real has no keypoints)
+        per = {p: evaluate(model, v) for p, v in vals}
+        mpjpe, miou = next(iter(per.values()))
+        return ({"mpjpe_px_160": mpjpe, "leg_miou": miou, "val_shoes": sum(len(v) for _, v in vals),
+                 "by_split": {p: {"mpjpe_px_160": a, "leg_iou": b} for p, (a, b) in per.items()}},
+                "held-out " + "; ".join(f"MPJPE {a:.2f} px, leg IoU {b:.3f} ({p})" for p, (a, b) in per.items()))
 
     return finish(model, args, step, history, data, name="keypointloc", title="KeyPointLoc",
                   input_desc="3x160x160 BGR crop", input_shape=(3, 160, 160), output_name="maps",
-                  evaluate=held_out if val is not None else None)
+                  evaluate=held_out if vals else None)
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -103,6 +103,8 @@ absl::StatusOr<ImageMetrics> EvaluateImages(const dataset::Dataset& split, const
     }
   }
 
+  auto pipe = pipeline::FramePipeline::Create(po, keypoints);
+  if (!pipe.ok()) return pipe.status();
   ImageMetrics m;
   std::vector<metrics::ScoredBox> detections, truths;
   std::vector<int> side_pred, side_true, side_combined, side_final;
@@ -123,6 +125,17 @@ absl::StatusOr<ImageMetrics> EvaluateImages(const dataset::Dataset& split, const
       truth_mask = *mk;
     }
     ++m.images;
+    pipeline::SessionState session = (*pipe)->NewSession();
+    auto run = (*pipe)->Process(*frame, im.intrinsics, 0.0, &session);
+    if (!run.ok()) return run.status();
+    for (const auto& s : run->shoes) {
+      ++m.pipeline_shoes;
+      m.pipeline_shown += s.display != pipeline::PoseDisplay::kHidden;
+      if (s.display == pipeline::PoseDisplay::kHidden) {
+        ++m.pipeline_hidden;
+        ++m.pipeline_rejections[pipeline::PoseRejectionName(s.rejection)];
+      }
+    }
     auto d = (*det)->Run({*frame});
     if (!d.ok()) return d.status();
     std::vector<geometry::Box2f> boxes, operating;

@@ -1,5 +1,6 @@
 #pragma once
 
+#include <map>
 #include <string>
 #include <vector>
 
@@ -52,6 +53,11 @@ struct ImageMetrics {
     double opa_mean_deg = 0, opa_median_deg = 0;
   };
   std::vector<Ablation> ablation;  // Table 3 (true side, the first J keypoints)
+  // The whole pipeline on each image (a fresh session each): what it would draw. Every
+  // shoe it finds is shown, held or hidden by the plausibility rules, hidden ones with
+  // a reason (PoseRejectionName -> count).
+  int pipeline_shoes = 0, pipeline_shown = 0, pipeline_hidden = 0;
+  std::map<std::string, int> pipeline_rejections;
 };
 
 // Temporal metrics on clips (Table 4 style), one row per pipeline configuration.

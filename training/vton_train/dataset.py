@@ -33,8 +33,12 @@ def load_index(path):
     items = []
     for image in index["images"]:
         for shoe in image["shoes"]:
-            if len(shoe["keypoints"]) != NUM_KEYPOINTS:
-                raise ValueError(f"{path}: {image['file']}: {len(shoe['keypoints'])} keypoints, expected 40")
+            # Real data may lack keypoints (dataset.h): such a shoe teaches the leg mask only.
+            n = len(shoe.get("keypoints", []))
+            if n not in (0, NUM_KEYPOINTS):
+                raise ValueError(f"{path}: {image['file']}: {n} keypoints, expected 40 (or none)")
+            if shoe.get("side") not in ("left", "right", "unknown"):
+                raise ValueError(f"{path}: {image['file']}: side {shoe.get('side')!r} (left, right or unknown)")
             items.append((image, shoe))
     return root, items
 
@@ -69,8 +73,9 @@ def gaussian_heatmaps(points, valid, size, sigma):
 class KeyPointLocData:
     """Samples for KeyPointLoc from one or more dataset indexes (numpy, no torch)."""
 
-    def __init__(self, index_paths, size=160, stride=4, sigma=1.5, augment=True, seed=0):
+    def __init__(self, index_paths, size=160, stride=4, sigma=1.5, augment=True, seed=0, strong=0.0):
         self.size, self.stride, self.sigma, self.augment = size, stride, sigma, augment
+        self.strong = strong  # share of crops with strong_photometric (sim-to-real)
         self.rng = np.random.default_rng(seed)
         self.items = []
         for p in index_paths:
@@ -133,8 +138,10 @@ class KeyPointLocData:
         cached, cached_mask, to_cache = self._cached_crop(i)
         shoe = self.items[i][2]
         r = self.rng
-        if self.mirror == "left":
+        if self.mirror == "left" and shoe["side"] != "unknown":
             flip = shoe["side"] == "left"
+        elif self.mirror == "left":  # no side label (and so no keypoints): a free mirror
+            flip = bool(self.augment and r.random() < 0.5)
         else:
             flip = bool(self.augment and r.random() < 0.5)
         if self.augment:
@@ -152,16 +159,21 @@ class KeyPointLocData:
         if cached_mask is not None:
             mask = cv2.warpAffine(cached_mask, from_cache, (self.size, self.size), flags=cv2.INTER_LINEAR)
         if self.augment:
-            crop = np.clip(crop * r.uniform(0.75, 1.25, 3) + r.uniform(-20, 20), 0, 255)
+            if r.random() < self.strong:
+                crop = strong_photometric(crop.astype(np.uint8), r).astype(np.float32)
+            else:
+                crop = np.clip(crop * r.uniform(0.75, 1.25, 3) + r.uniform(-20, 20), 0, 255)
         return crop, mask, m, flip
 
     def sample(self, i):
         shoe = self.items[i][2]
         crop, crop_mask, m, _ = self._crop(i)
-        kps = np.asarray(shoe["keypoints"], np.float32)
+        labelled = len(shoe.get("keypoints", [])) == NUM_KEYPOINTS
+        kps = np.asarray(shoe["keypoints"], np.float32) if labelled else np.zeros((NUM_KEYPOINTS, 3), np.float32)
         pts = np.c_[kps[:, :2], np.ones(NUM_KEYPOINTS)] @ m.T  # crop pixels
         visible = kps[:, 2] > 0
         inside = (pts[:, 0] >= 0) & (pts[:, 0] < self.size) & (pts[:, 1] >= 0) & (pts[:, 1] < self.size)
+        inside &= labelled
         hm_size = self.size // self.stride
         # Heatmap pixel centres: crop pixel c maps to (c + 0.5) / stride - 0.5.
         hm_pts = (pts + 0.5) / self.stride - 0.5
@@ -201,6 +213,9 @@ class SideData(KeyPointLocData):
         self.scale_range = (self.scale_range[0] * f, self.scale_range[1] * f)
         self.CACHE_SPAN = self.CACHE_SPAN * f
         super().__init__(index_paths, size=size, augment=augment, seed=seed)
+        self.items = [it for it in self.items if it[2]["side"] != "unknown"]  # no label to learn
+        if not self.items:
+            raise ValueError(f"no shoe with a known side in {index_paths}")
 
     # batch(): half the crops, each with its mirror image (the other label) beside it, so
     # that every batch holds only the difference between a shoe and its mirror image to
