@@ -313,13 +313,14 @@ void SynthRenderer::SampleCommon(std::mt19937_64& rng, SceneParams* s) const {
       shoe.pattern_photo = static_cast<int>(rng() % photos_.size());
     }
     // Real shoes carry what tells the feet apart on their outer side (a logo, a stripe):
-    // most synthetic ones get such a mark, in a colour of its own.
-    if (Chance(rng, 0.75)) {
+    // most synthetic ones (90 %) get such a mark, in a colour of its own.
+    // As large as real logos (a swoosh or three stripes span half the shoe and ~3 cm).
+    if (Chance(rng, 0.9)) {
       shoe.mark.enabled = true;
-      shoe.mark.rgb = Chance(rng, 0.3) ? Eigen::Vector3f::Constant(Chance(rng, 0.5) ? 0.95f : 0.05f) : RandomRgb(rng);
-      shoe.mark.from_xy = Eigen::Vector2f(float(U(rng, -0.11, -0.06)), float(U(rng, 0.03, 0.065)));
-      shoe.mark.to_xy = Eigen::Vector2f(float(U(rng, 0.0, 0.07)), float(U(rng, 0.012, 0.04)));
-      shoe.mark.half_width_m = float(U(rng, 0.005, 0.012));
+      shoe.mark.rgb = Chance(rng, 0.5) ? Eigen::Vector3f::Constant(Chance(rng, 0.5) ? 0.95f : 0.05f) : RandomRgb(rng);
+      shoe.mark.from_xy = Eigen::Vector2f(float(U(rng, -0.12, -0.07)), float(U(rng, 0.035, 0.07)));
+      shoe.mark.to_xy = Eigen::Vector2f(float(U(rng, 0.02, 0.08)), float(U(rng, 0.015, 0.04)));
+      shoe.mark.half_width_m = float(U(rng, 0.01, 0.02));
     }
   }
   // Legs: both in the same socks and trousers.

@@ -2,10 +2,12 @@
 """Copies a trained model into assets/models/ with its model card (Markdown).
 
   /usr/bin/python3 training/model_card.py RUN_DIR [--assets assets/models]
-      [--eval EVAL.json] [--eval-unseen EVAL.json] [--notes TEXT]
+      [--eval EVAL.json] [--eval-unseen EVAL.json] [--eval-real EVAL.json] [--notes TEXT]
 
 Reads RUN_DIR/summary.json (written by the train_*.py scripts) and, when given, the
-vton-eval --json reports of the test and unseen splits (C++ pipeline, OpenCV DNN).
+vton-eval --json reports of the test, unseen and real splits (C++ pipeline, OpenCV DNN).
+The real split (assets/real/ccp_eval) labels boxes and leg masks only: the figures it
+cannot measure say "not labelled".
 """
 import argparse
 import json
@@ -18,6 +20,7 @@ ap.add_argument("--assets", default=os.path.join(os.path.dirname(os.path.dirname
                                                   "assets", "models"))
 ap.add_argument("--eval", help="vton-eval --json report on the test split")
 ap.add_argument("--eval-unseen", help="vton-eval --json report on the unseen split")
+ap.add_argument("--eval-real", help="vton-eval --json report on the real split (assets/real/ccp_eval)")
 ap.add_argument("--notes", default="", help="Markdown appended to the card (text, or @FILE)")
 ap.add_argument("--status", default="", help="Markdown put first, after the title (text, or @FILE)")
 args = ap.parse_args()
@@ -30,7 +33,9 @@ metrics = {k: s[k] for k in ("ap50", "side_acc", "mpjpe_px_160", "leg_miou") if 
 
 # Which vton-eval figures belong to which network (targets from issue 4 / DESIGN.md).
 ROWS = {
-    "detector": [("detection AP50", "ap50", "{:.4f}", ">= 0.94")],
+    "detector": [("detection AP50", "ap50", "{:.4f}", ">= 0.94 (real: >= 0.6)"),
+                 ("recall at the operating threshold", "recall", "{:.3f}", ""),
+                 ("false positives per image at the operating threshold", "false_positives_per_image", "{:.3f}", "")],
     "classifier": [("side Acc (true boxes)", "side_acc", "{:.4f}", ">= 0.99"),
                    ("side Acc with the PnP fit of each side's labelling", "side_acc_with_pose", "{:.4f}", ""),
                    ("side Acc, the pipeline's (classifier + pair of feet, one frame)", "side_acc_pipeline", "{:.4f}", "")],
@@ -50,7 +55,19 @@ def load(path):
         return json.load(f)
 
 
-test, unseen = load(args.eval), load(args.eval_unseen)
+test, unseen, real = load(args.eval), load(args.eval_unseen), load(args.eval_real)
+# The label each figure needs (vton-eval's *_shoes counts; 0 = the split lacks it).
+NEEDS = {"side_acc": "side_shoes", "side_acc_with_pose": "side_shoes", "side_acc_pipeline": "side_shoes",
+         "mpjpe_px_160": "keypoint_shoes", "mpjpe_mm": "pose_shoes", "leg_miou": "mask_shoes",
+         "opa_mean_deg": "pose_shoes", "opa_median_deg": "pose_shoes"}
+
+
+def cell(report, key, fmt):
+    if not report or key not in report:
+        return "–"
+    if report.get(NEEDS.get(key, ""), 1) == 0:
+        return "not labelled"
+    return fmt.format(report[key])
 
 
 def text(arg):
@@ -78,13 +95,15 @@ lines += [
 ]
 if test:
     lines += ["", "## Measured by vton-eval (C++ pipeline, OpenCV DNN)", "",
-              "| metric | test split | unseen split | target |", "|---|---|---|---|"]
+              "| metric | synthetic test split | synthetic unseen split | real photos (CCP eval) | target |",
+              "|---|---|---|---|---|"]
     for label, key, fmt, target in ROWS.get(name, []):
-        u = fmt.format(unseen[key]) if unseen and key in unseen else "–"
-        lines.append(f"| {label} | {fmt.format(test[key])} | {u} | {target} |")
+        lines.append(f"| {label} | {cell(test, key, fmt)} | {cell(unseen, key, fmt)} | {cell(real, key, fmt)} | {target} |")
     lines += ["", f"Test split: {test['images']} images, {test['shoes']} shoes"
               + (f"; unseen split (a catalog shoe and a floor family never trained on): {unseen['images']} images, "
-                 f"{unseen['shoes']} shoes." if unseen else ".")]
+                 f"{unseen['shoes']} shoes" if unseen else "")
+              + (f"; real split (`assets/real/ccp_eval`, real street photos framed as phone views of the feet, "
+                 f"never trained on): {real['images']} images, {real['shoes']} shoes" if real else "") + "."]
     if name == "keypointloc" and test.get("ablation"):
         lines += ["", "Table 3 (PnP on the first J keypoints, true side): "
                   + ", ".join(f"J = {a['keypoints']}: OPA mean {a['opa_mean_deg']:.2f} deg" for a in test["ablation"])

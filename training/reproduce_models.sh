@@ -14,6 +14,13 @@
 #   with the stride-4 head, warm-started (--init) from it; KeyPointLoc as 23000 steps with
 #   a one-layer leg head (the first 6500 with random mirroring), then 6000 with the leg
 #   branch, warm-started. Figures from this script's own runs have not been measured.
+#
+#   env CCP_DIR: a checkout of github.com/bearpaw/clothing-co-parsing (Apache-2.0; 138 MB).
+#   With it, the real training frames are made (convert_ccp.py) and the detector gets its
+#   sim-to-real stage (real frames mixed in, strong photometric augmentation, on-screen
+#   text, pasted real shoes; STEPS_DET_REAL steps, default 1500), as the shipped one did;
+#   every model is also measured on the real split assets/real/ccp_eval. Without it the
+#   script says so and the detector stays synthetic-only.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 work=${1:-runs}
@@ -36,14 +43,30 @@ $py training/train_keypointloc.py --train "$train" --val "$test" --out "$work/ke
 $py training/train_detector.py --train "$train" --val "$test" --out "$work/detector" \
     --steps "${STEPS_DET:-35000}" --batch 32
 $py training/train_classifier.py --train "$train" --val "$test" --out "$work/classifier" \
-    --steps "${STEPS_CLS:-3000}" --batch 64 --width 0.5
+    --steps "${STEPS_CLS:-12000}" --batch 64 --width 0.5
+detector="$work/detector"
+splits="test unseen"
+if [ -n "${CCP_DIR:-}" ]; then
+  real="$work/data/ccp/train/index.json"
+  [ -f "$real" ] || $py training/convert_ccp.py --ccp "$CCP_DIR" --out "$work/data/ccp" --splits train
+  $py training/train_detector.py --train "$train" "$real" "$real" --val "$test" assets/real/ccp_eval/index.json \
+      --out "$work/detector_real" --init "$work/detector/checkpoint.pt" --steps "${STEPS_DET_REAL:-1500}" \
+      --lr 0.001 --cutouts "$real" --paste 0.3 --strong 0.6 --text 0.15
+  detector="$work/detector_real"
+else
+  echo "reproduce_models: CCP_DIR not set: no real training data; the detector stays synthetic-only"
+fi
 mkdir -p "$work/eval"
-for split in test unseen; do
-  build/release/tools/vton-eval --data "$work/data/$split/index.json" --detector "$work/detector/detector.onnx" \
+for split in $splits; do
+  build/release/tools/vton-eval --data "$work/data/$split/index.json" --detector "$detector/detector.onnx" \
       --classifier "$work/classifier/classifier.onnx" --keypointloc "$work/keypointloc/keypointloc.onnx" \
       --json "$work/eval/$split.json" | tee "$work/eval/$split.md"
 done
-for m in detector classifier keypointloc; do
-  $py training/model_card.py "$work/$m" --eval "$work/eval/test.json" --eval-unseen "$work/eval/unseen.json"
+build/release/tools/vton-eval --data assets/real/ccp_eval/index.json --detector "$detector/detector.onnx" \
+    --classifier "$work/classifier/classifier.onnx" --keypointloc "$work/keypointloc/keypointloc.onnx" \
+    --no-clips --json "$work/eval/real.json" | tee "$work/eval/real.md"
+for run in "$detector" "$work/classifier" "$work/keypointloc"; do
+  $py training/model_card.py "$run" --eval "$work/eval/test.json" --eval-unseen "$work/eval/unseen.json" \
+      --eval-real "$work/eval/real.json"
 done
 echo "reproduce_models: done; models and cards in assets/models/, evaluation in $work/eval/"

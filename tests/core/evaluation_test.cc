@@ -18,12 +18,14 @@ namespace {
 const std::string kModels = VTON_SOURCE_DIR "/assets/models";
 
 // The guard: a little below what the shipped models measured on this set when they were
-// shipped (AP50 0.830, side Acc 0.425 alone and 0.736 the pipeline's, MPJPE 6.89 px, leg
-// mIoU 0.739, OPA mean 13.1 deg; on the clip recall 1.0 and side Acc 1.0); retrain,
-// re-measure, then move these. The side classifier alone is at chance (see
+// shipped (AP50 0.807, side Acc 0.604 alone and 0.830 the pipeline's, MPJPE 6.57 px, leg
+// mIoU 0.732, OPA mean 11.5 deg; on the clip recall 1.0 and side Acc 1.0; on the real
+// split AP50 0.591, false positives 0.95 per image); retrain, re-measure, then move these. The side classifier alone is at chance (see
 // assets/models/classifier.md), so its guard only catches a model that no longer runs
 // or gives garbage (a constant output still scores about 0.5).
-constexpr double kGuardAp50 = 0.80;
+constexpr double kGuardAp50 = 0.77;
+constexpr double kGuardRealAp50 = 0.55;
+constexpr double kGuardRealFalsePositives = 1.2;  // per image, at most
 constexpr double kGuardSideAcc = 0.30;
 constexpr double kGuardPipelineSideAcc = 0.65;
 constexpr double kGuardMpjpePx = 8.0;    // at most
@@ -106,6 +108,24 @@ TEST_F(ShippedEvaluation, ImageMetricsStayAboveTheGuard) {
   // 40 keypoints beat 8 (Table 3's point), whatever the absolute figures. The median: on
   // 106 shoes the mean swings with a few bad views (on the 714-shoe test split both agree).
   EXPECT_LT(m->ablation[2].opa_median_deg, m->ablation[0].opa_median_deg);
+}
+
+// Real photos (assets/real/ccp_eval, never trained on): what the sim-to-real stage bought
+// must not be lost (the previous, synthetic-only detector had AP50 0.286 and 1.78 false
+// positives per image here). Only boxes and leg masks are labelled.
+TEST_F(ShippedEvaluation, RealPhotosStayAboveTheGuard) {
+  auto real = dataset::LoadDataset(VTON_SOURCE_DIR "/assets/real/ccp_eval/index.json");
+  ASSERT_TRUE(real.ok()) << real.status();
+  EvalOptions o = ShippedOptions();
+  auto m = EvaluateImages(*real, keypoints_, o);
+  ASSERT_TRUE(m.ok()) << m.status();
+  EXPECT_EQ(m->shoes, 358);
+  EXPECT_EQ(m->side_shoes, 0);
+  EXPECT_EQ(m->pose_shoes, 0);
+  EXPECT_EQ(m->mask_shoes, 358);
+  EXPECT_GE(m->ap50, kGuardRealAp50);
+  EXPECT_LE(m->false_positives_per_image, kGuardRealFalsePositives);
+  EXPECT_EQ(m->pipeline_shown + m->pipeline_hidden, m->pipeline_shoes);
 }
 
 TEST_F(ShippedEvaluation, TemporalModulesSmoothWithoutLosingThePose) {

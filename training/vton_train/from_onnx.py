@@ -8,7 +8,14 @@ following BatchNorm's bias, and makes every BatchNorm the identity (mean 0, vari
 1 - eps, scale 1). A run that starts from it must keep its batch norms' statistics
 frozen (--freeze-bn), or batch statistics would replace the identity at the first step.
 
-  /usr/bin/python3 -m vton_train.from_onnx detector assets/models/detector.onnx runs/shipped_detector.pt
+With --calibrate INDEX (the detector's training data) the batch norms are instead
+re-calibrated so that training with live batch statistics starts from the same function:
+each BatchNorm's input mean m and variance v are measured on 512 frames, and it becomes
+weight sqrt(v + eps), bias m + b, running statistics (m, v): in training mode
+(x - m_batch) / s_batch * sqrt(v + eps) + m + b ~ x + b, the folded layer.
+
+  /usr/bin/python3 -m vton_train.from_onnx detector assets/models/detector.onnx runs/shipped_detector.pt \
+      [--calibrate data/train/index.json]
 """
 import sys
 
@@ -66,15 +73,56 @@ def load_onnx_into(model, onnx_path, input_shape):
     return len(onnx_convs)
 
 
+def calibrate_batch_norms(model, images):
+    """Re-calibrates the identity batch norms of load_onnx_into (see the module text) on
+    images (N x 3 x H x W); the function in eval mode is unchanged."""
+    stats = {}
+    hooks = []
+    for mod in model.modules():
+        if isinstance(mod, nn.BatchNorm2d):
+            def hook(m, inp, out):
+                x = inp[0].detach()
+                stats[m] = (x.mean(dim=(0, 2, 3)), x.var(dim=(0, 2, 3), unbiased=False))
+            hooks.append(mod.register_forward_hook(hook))
+    model.eval()
+    with torch.no_grad():
+        model(images)
+        for h in hooks:
+            h.remove()
+        for m, (mean, var) in stats.items():
+            b = m.bias.clone()  # the folded bias; the identity's scale is 1 and mean 0
+            m.running_mean.copy_(mean)
+            m.running_var.copy_(var)
+            m.weight.copy_(torch.sqrt(var + m.eps))
+            m.bias.copy_(mean + b)
+    return len(stats)
+
+
 def main():
     from vton_train.models import KeyPointLoc, ShoeDetector, SideClassifier, SHIPPED_WIDTHS
-    if len(sys.argv) != 4 or sys.argv[1] not in ("detector", "classifier", "keypointloc"):
-        sys.exit("usage: python3 -m vton_train.from_onnx detector|classifier|keypointloc MODEL.onnx OUT.pt")
-    name, src, out = sys.argv[1:]
+    argv = sys.argv[1:]
+    calibrate = None
+    if "--calibrate" in argv:
+        k = argv.index("--calibrate")
+        calibrate = argv[k + 1] if k + 1 < len(argv) else None
+        del argv[k:k + 2]
+    if len(argv) != 3 or argv[0] not in ("detector", "classifier", "keypointloc") or ("--calibrate" in sys.argv and not calibrate):
+        sys.exit("usage: python3 -m vton_train.from_onnx detector|classifier|keypointloc MODEL.onnx OUT.pt "
+                 "[--calibrate INDEX]")
+    name, src, out = argv
     make, shape = {"detector": (ShoeDetector, (3, 128, 128)), "classifier": (SideClassifier, (3, 96, 96)),
                    "keypointloc": (KeyPointLoc, (3, 160, 160))}[name]
     model = make(width=SHIPPED_WIDTHS[name])
     n = load_onnx_into(model, src, shape)
+    if calibrate:
+        from vton_train.dataset import DetectionData, KeyPointLocData
+        if name == "detector":
+            data = DetectionData([calibrate], stride=ShoeDetector.STRIDE, augment=False)
+        else:
+            data = KeyPointLocData([calibrate], size=shape[1], augment=False)
+        idx = np.random.default_rng(0).permutation(len(data))[:512]
+        k = calibrate_batch_norms(model, torch.from_numpy(data.batch(idx)["image"]))
+        print(f"re-calibrated {k} batch norms on {len(idx)} samples of {calibrate} (train with live batch norms)")
     # Check: the rebuilt network computes what the ONNX file does.
     import cv2
     x = torch.randn(2, *shape)
@@ -86,8 +134,8 @@ def main():
     if diff > 1e-3:
         raise SystemExit(f"{src}: the rebuilt network differs from the ONNX file (max |diff| {diff:.2e})")
     torch.save({"model": model.state_dict(), "source_onnx": src}, out)
-    print(f"{src}: {n} convolutions -> {out} (identity batch norms; fine-tune with --freeze-bn); "
-          f"max |diff| vs OpenCV {diff:.1e}")
+    kind = "re-calibrated batch norms" if calibrate else "identity batch norms; fine-tune with --freeze-bn"
+    print(f"{src}: {n} convolutions -> {out} ({kind}); max |diff| vs OpenCV {diff:.1e}")
     return 0
 
 
