@@ -13,7 +13,6 @@
 #include <string>
 
 #include "absl/strings/str_format.h"
-#include "absl/strings/str_cat.h"
 #include "core/evaluation/evaluation.h"
 
 using namespace vton::core;

@@ -31,6 +31,7 @@
 
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_split.h"
+#include "core/dataset/dataset.h"
 #include "core/pipeline/frame_pipeline.h"
 #include "render/catalog.h"
 #include "render/compositor.h"
@@ -194,17 +195,6 @@ void DrawAnnotations(cv::Mat* img, const core::pipeline::FrameResult& r) {
 
 std::string Num(double v) { return std::isfinite(v) ? absl::StrFormat("%.6g", v) : "null"; }
 
-// JSON string contents: quotes, backslashes and control characters escaped.
-std::string Escape(const std::string& s) {
-  std::string out;
-  for (char c : s) {
-    if (c == '"' || c == '\\') out += '\\', out += c;
-    else if (static_cast<unsigned char>(c) < 0x20) out += absl::StrFormat("\\u%04x", c);
-    else out += c;
-  }
-  return out;
-}
-
 // A contact sheet: tiles of 320 px width, 6 across.
 cv::Mat ContactSheet(const std::vector<cv::Mat>& tiles) {
   constexpr int kW = 320, kH = 240, kCols = 6;
@@ -230,7 +220,7 @@ std::string ShoeJson(const core::pipeline::PipelineShoe& s) {
   j = j.substr(0, j.size() - std::string("\"keypoints\": [").size()) +
       absl::StrFormat("\"display\": \"%s\", \"rejection\": \"%s\", \"rejection_detail\": \"%s\", \"keypoints\": [",
                       core::pipeline::PoseDisplayName(s.display), core::pipeline::PoseRejectionName(s.rejection),
-                      Escape(s.rejection_detail));
+                      core::dataset::JsonEscape(s.rejection_detail));
   for (size_t k = 0; k < s.keypoints_px.size(); ++k) {
     j += absl::StrFormat("%s[%.2f, %.2f, %.3f]", k ? ", " : "", s.keypoints_px[k].x(), s.keypoints_px[k].y(),
                          s.keypoint_confidences[k]);

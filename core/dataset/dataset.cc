@@ -26,8 +26,15 @@ absl::StatusOr<Eigen::Matrix4d> Matrix(const cv::FileNode& n, const std::string&
   return m;
 }
 
-// JSON string contents: quotes, backslashes and control characters escaped.
-std::string Escape(const std::string& s) {
+std::string Mat16(const Eigen::Matrix4d& m) {
+  std::string s = "[";
+  for (int k = 0; k < 16; ++k) s += absl::StrFormat("%s%.9g", k ? ", " : "", m(k % 4, k / 4));
+  return s + "]";
+}
+
+}  // namespace
+
+std::string JsonEscape(const std::string& s) {
   std::string out;
   for (char c : s) {
     if (c == '"' || c == '\\') out += '\\', out += c;
@@ -36,14 +43,6 @@ std::string Escape(const std::string& s) {
   }
   return out;
 }
-
-std::string Mat16(const Eigen::Matrix4d& m) {
-  std::string s = "[";
-  for (int k = 0; k < 16; ++k) s += absl::StrFormat("%s%.9g", k ? ", " : "", m(k % 4, k / 4));
-  return s + "]";
-}
-
-}  // namespace
 
 absl::StatusOr<Dataset> LoadDataset(const std::string& path) {
   try {
@@ -125,18 +124,18 @@ absl::Status SaveDataset(const Dataset& d, const std::string& path) {
     out << absl::StrFormat(
         "{\"file\": \"%s\", \"mask\": \"%s\", \"width\": %d, \"height\": %d, \"intrinsics\": [%.6f, %.6f, %.6f, %.6f],\n "
         "\"shoes\": [",
-        Escape(a.file), Escape(a.mask), a.width, a.height, a.intrinsics.fx, a.intrinsics.fy, a.intrinsics.cx, a.intrinsics.cy);
+        JsonEscape(a.file), JsonEscape(a.mask), a.width, a.height, a.intrinsics.fx, a.intrinsics.fy, a.intrinsics.cx, a.intrinsics.cy);
     for (size_t j = 0; j < a.shoes.size(); ++j) {
       const ShoeAnnotation& s = a.shoes[j];
       out << absl::StrFormat(
           "%s\n  {\"box\": [%.2f, %.2f, %.2f, %.2f], \"side\": \"%s\", \"track\": %d, \"asset\": \"%s\", \"variant\": \"%s\",\n",
           j ? "," : "", s.box_px.x, s.box_px.y, s.box_px.width, s.box_px.height,
-          s.side_known ? shoe::SideName(s.side) : "unknown", s.track, Escape(s.asset), Escape(s.variant));
+          s.side_known ? shoe::SideName(s.side) : "unknown", s.track, JsonEscape(s.asset), JsonEscape(s.variant));
       if (s.has_pose) {
         out << absl::StrFormat("   \"model\": %s,\n   \"view\": %s,\n   \"projection\": %s,\n", Mat16(s.model),
                                Mat16(s.view), Mat16(s.projection));
       }
-      out << absl::StrFormat("   \"hidden_by\": \"%s\",\n   \"keypoints\": [", Escape(s.hidden_by));
+      out << absl::StrFormat("   \"hidden_by\": \"%s\",\n   \"keypoints\": [", JsonEscape(s.hidden_by));
       for (size_t k = 0; k < s.keypoints_px.size(); ++k) {
         const bool finite = s.keypoints_px[k].allFinite();  // JSON has no inf / nan
         out << absl::StrFormat("%s[%.3f, %.3f, %d]", k ? ", " : "", finite ? s.keypoints_px[k].x() : 0.0,

@@ -74,6 +74,9 @@ struct Dataset {
 };
 
 absl::StatusOr<Dataset> LoadDataset(const std::string& index_path);
+// JSON string contents: quotes, backslashes and control characters escaped (the index
+// writer's, shared with the tools that write JSON by hand).
+std::string JsonEscape(const std::string& s);
 absl::Status SaveDataset(const Dataset& dataset, const std::string& index_path);
 
 }  // namespace vton::core::dataset

@@ -100,16 +100,14 @@ def calibrate_batch_norms(model, images):
 
 def main():
     from vton_train.models import KeyPointLoc, ShoeDetector, SideClassifier, SHIPPED_WIDTHS
-    argv = sys.argv[1:]
-    calibrate = None
-    if "--calibrate" in argv:
-        k = argv.index("--calibrate")
-        calibrate = argv[k + 1] if k + 1 < len(argv) else None
-        del argv[k:k + 2]
-    if len(argv) != 3 or argv[0] not in ("detector", "classifier", "keypointloc") or ("--calibrate" in sys.argv and not calibrate):
-        sys.exit("usage: python3 -m vton_train.from_onnx detector|classifier|keypointloc MODEL.onnx OUT.pt "
-                 "[--calibrate INDEX]")
-    name, src, out = argv
+    import argparse
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("network", choices=["detector", "classifier", "keypointloc"])
+    ap.add_argument("onnx")
+    ap.add_argument("out")
+    ap.add_argument("--calibrate", metavar="INDEX", help="re-fit the batch norms on this dataset (live batch norms)")
+    args = ap.parse_args()
+    name, src, out, calibrate = args.network, args.onnx, args.out, args.calibrate
     make, shape = {"detector": (ShoeDetector, (3, 128, 128)), "classifier": (SideClassifier, (3, 96, 96)),
                    "keypointloc": (KeyPointLoc, (3, 160, 160))}[name]
     model = make(width=SHIPPED_WIDTHS[name])
