@@ -48,7 +48,7 @@ target_link_libraries(vton_core_inference
   PRIVATE opencv_dnn opencv_imgproc absl::strings vton_warnings)
 target_link_libraries(vton_core INTERFACE vton_core_inference)
 
-add_library(vton_core_pipeline STATIC pipeline/frame_pipeline.cc pipeline/plausibility.cc)
+add_library(vton_core_pipeline STATIC pipeline/frame_pipeline.cc pipeline/shoe_session.cc pipeline/plausibility.cc)
 target_link_libraries(vton_core_pipeline
   PUBLIC vton_core_inference vton_core_pose vton_core_temporal vton_core_shoe
   PRIVATE absl::strings vton_warnings)

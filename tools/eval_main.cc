@@ -24,7 +24,7 @@ struct Args {
   std::string keypoints = VTON_SOURCE_DIR "/assets/keypoints/canonical_shoe_40.json";
   int max_images = 0;
   bool clips = true, timing = true, side_from_pose = false;
-  double pair_log_odds = vton::core::pipeline::FramePipelineOptions().pair_log_odds;
+  double pair_log_odds = vton::core::pipeline::FramePipelineOptions().session.pair_log_odds;
 };
 
 bool Parse(int argc, char** argv, Args* a) {
@@ -92,8 +92,8 @@ int main(int argc, char** argv) {
   o.pipeline.detector_model.path = args.detector;
   o.pipeline.classifier_model.path = args.classifier;
   o.pipeline.keypointloc_model.path = args.keypointloc;
-  o.pipeline.side_from_pose = args.side_from_pose;
-  o.pipeline.pair_log_odds = args.pair_log_odds;
+  o.pipeline.session.side_from_pose = args.side_from_pose;
+  o.pipeline.session.pair_log_odds = args.pair_log_odds;
   if (absl::Status s = o.pipeline.Validate(); !s.ok()) {
     absl::FPrintF(stderr, "vton-eval: %s\n", s.ToString());
     return 2;
@@ -159,7 +159,7 @@ int main(int argc, char** argv) {
   row("side Acc, classifier (true boxes)", im->side_shoes, absl::StrFormat("%.4f", im->side_acc), ">= 0.99");
   row("side Acc, classifier + PnP fit of each side's labelling", im->side_shoes,
       absl::StrFormat("%.4f", im->side_acc_with_pose), "");
-  row(o.pipeline.side_from_pose ? "side Acc, the pipeline's (classifier + PnP + pair of feet)"
+  row(o.pipeline.session.side_from_pose ? "side Acc, the pipeline's (classifier + PnP + pair of feet)"
                                 : "side Acc, the pipeline's (classifier + pair of feet)",
       im->side_shoes, absl::StrFormat("%.4f", im->side_acc_pipeline), "");
   row("KeyPointLoc MPJPE, px in the 160 crop (visible)", im->keypoint_shoes,

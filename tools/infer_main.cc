@@ -265,9 +265,9 @@ int main(int argc, char** argv) {
   po.detector_model.path = args.models + "/detector.onnx";
   po.classifier_model.path = args.models + "/classifier.onnx";
   po.keypointloc_model.path = args.models + "/keypointloc.onnx";
-  po.track_skips_detection = args.track;
+  po.session.track_skips_detection = args.track;
   if (args.threshold >= 0) po.detector.score_threshold = static_cast<float>(args.threshold);
-  po.plausibility.enabled = args.plausibility;
+  po.session.plausibility.enabled = args.plausibility;
   auto pipeline = core::pipeline::FramePipeline::Create(po, *keypoints);
   if (!pipeline.ok()) {
     absl::FPrintF(stderr, "vton-infer: %s\n", pipeline.status().ToString());
@@ -293,7 +293,7 @@ int main(int argc, char** argv) {
   }
 
   const bool one_session = source->is_video() || args.sequence;
-  core::pipeline::SessionState session = (*pipeline)->NewSession();
+  core::pipeline::ShoeSession session = (*pipeline)->NewSession();
   std::ofstream out(args.out);
   if (!out) {
     absl::FPrintF(stderr, "vton-infer: --out = '%s': cannot write it\n", args.out);
@@ -361,7 +361,7 @@ int main(int argc, char** argv) {
       cv::Mat legs = cv::Mat::zeros(frame.size(), CV_8U);
       for (const auto& s : r->shoes) {
         if (s.cam_from_model) draw.push_back({args.asset, args.variant, s.side.side, *s.cam_from_model});
-        if (!s.leg_mask.empty()) legs |= s.leg_mask;
+        s.leg_mask.PasteInto(&legs);
       }
       auto composed = compositor->Composite(frame, k, draw, legs);
       if (!composed.ok()) {

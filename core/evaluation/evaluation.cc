@@ -125,7 +125,7 @@ absl::StatusOr<ImageMetrics> EvaluateImages(const dataset::Dataset& split, const
       truth_mask = *mk;
     }
     ++m.images;
-    pipeline::SessionState session = (*pipe)->NewSession();
+    pipeline::ShoeSession session = (*pipe)->NewSession();
     auto run = (*pipe)->Process(*frame, im.intrinsics, 0.0, &session);
     if (!run.ok()) return run.status();
     for (const auto& s : run->shoes) {
@@ -195,16 +195,16 @@ absl::StatusOr<ImageMetrics> EvaluateImages(const dataset::Dataset& split, const
       if (!truth_mask.empty()) {
         const cv::Rect roi = CropFootprint(s.box_px, po.keypointloc, frame->size());
         if (roi.area() > 0) {
-          auto iou = metrics::MaskIoU(kp.leg_mask(roi), truth_mask(roi));
+          auto iou = metrics::MaskIoU(kp.leg_mask.InFrame(frame->size())(roi), truth_mask(roi));
           if (!iou.ok()) return iou.status();
           ious.push_back(*iou);
           ++m.mask_shoes;
         }
       }
       const pipeline::SideFits fits = pipeline::FitBothSides(model_left, model_right, as_left, as_right, (*sides)[j],
-                                                             im.intrinsics, po.pnp, po.side_pose_sigma_px);
+                                                             im.intrinsics, po.session.pnp, po.session.side_pose_sigma_px);
       if (s.side_known) side_combined.push_back(fits.side.side == shoe::Side::kRight);
-      own.push_back(po.side_from_pose ? fits.side : (*sides)[j]);
+      own.push_back(po.session.side_from_pose ? fits.side : (*sides)[j]);
       const auto& fit_own = fits.For(own.back().side);
       own_pose.push_back(fit_own.ok() ? std::optional<geometry::Rigid3d>(fit_own->cam_from_model) : std::nullopt);
       image_fits.push_back(fits);
@@ -225,11 +225,11 @@ absl::StatusOr<ImageMetrics> EvaluateImages(const dataset::Dataset& split, const
         const std::vector<Eigen::Vector3d> sub_model(model_true.begin(), model_true.begin() + jn);
         const std::vector<Eigen::Vector2d> sub_pts(kp.keypoints_px.begin(), kp.keypoints_px.begin() + jn);
         const std::vector<double> sub_conf(kp.confidences.begin(), kp.confidences.begin() + jn);
-        ablation[a].push_back(PoseOpa(sub_model, sub_pts, sub_conf, im.intrinsics, po.pnp, truth));
+        ablation[a].push_back(PoseOpa(sub_model, sub_pts, sub_conf, im.intrinsics, po.session.pnp, truth));
       }
     }
     // The pipeline's side: the frame's decision (pair prior), and its pose.
-    const auto decided = pipeline::DecideSides(own, own_pose, im.intrinsics, po.pair_log_odds, po.pair_max_distance_m);
+    const auto decided = pipeline::DecideSides(own, own_pose, im.intrinsics, po.session.pair_log_odds, po.session.pair_max_distance_m);
     for (size_t j = 0; j < n; ++j) {
       if (im.shoes[j].side_known) side_final.push_back(decided[j].side == shoe::Side::kRight);
       if (!im.shoes[j].has_pose) continue;
@@ -288,8 +288,8 @@ absl::StatusOr<ClipMetrics> EvaluateClips(const std::vector<dataset::Dataset>& c
   }
   for (const Config& cfg : configs) {
     pipeline::FramePipelineOptions po = options.pipeline;
-    po.tracker.smoothing = cfg.smoothing;
-    po.track_skips_detection = cfg.skip;
+    po.session.tracker.smoothing = cfg.smoothing;
+    po.session.track_skips_detection = cfg.skip;
     auto p = pipeline::FramePipeline::Create(po, keypoints);
     if (!p.ok()) return p.status();
     ClipRow row;
@@ -302,7 +302,7 @@ absl::StatusOr<ClipMetrics> EvaluateClips(const std::vector<dataset::Dataset>& c
     std::vector<int> side_right, side_truth;  // the tracker's side of each matched shoe
     for (size_t c = 0; c < clips.size(); ++c) {
       const auto& clip = clips[c];
-      pipeline::SessionState session = (*p)->NewSession();
+      pipeline::ShoeSession session = (*p)->NewSession();
       // Per ground-truth track: (frame, predicted keypoints, true keypoints).
       struct Sample {
         int frame;

@@ -57,73 +57,94 @@ absl::StatusOr<std::unique_ptr<KeyPointLoc>> KeyPointLoc::Create(const OnnxModel
   return k;
 }
 
+void LegMaskCrop::PasteInto(cv::Mat* frame_mask) const {
+  if (empty() || footprint_px.area() <= 0) return;
+  const cv::Matx23d& t = heatmap_from_frame;
+  cv::Matx23d hm_from_roi = t;  // ROI pixel (x, y) is frame (x + x0, y + y0)
+  hm_from_roi(0, 2) += t(0, 0) * footprint_px.x + t(0, 1) * footprint_px.y;
+  hm_from_roi(1, 2) += t(1, 0) * footprint_px.x + t(1, 1) * footprint_px.y;
+  cv::Mat prob;
+  cv::warpAffine(logits, prob, cv::Mat(hm_from_roi), footprint_px.size(), cv::INTER_LINEAR | cv::WARP_INVERSE_MAP,
+                 cv::BORDER_CONSTANT, cv::Scalar(-100));
+  (*frame_mask)(footprint_px).setTo(255, prob > 0);
+}
+
+cv::Mat LegMaskCrop::InFrame(cv::Size frame_size) const {
+  cv::Mat m = cv::Mat::zeros(frame_size, CV_8U);
+  PasteInto(&m);
+  return m;
+}
+
+cv::Matx23d KeyPointLoc::CropTransform(const CropRow& row) const {
+  return CropFromFrame(row.box_px, options_.input_size, options_.crop_scale, row.side == shoe::Side::kLeft);
+}
+
 absl::StatusOr<std::vector<ShoeKeypoints>> KeyPointLoc::Run(const cv::Mat& frame,
                                                             const std::vector<geometry::Box2f>& boxes,
                                                             const std::vector<shoe::Side>& sides) {
-  if (frame.empty() || frame.type() != CV_8UC3) {
-    return absl::InvalidArgumentError(absl::StrCat("keypointloc: frame must be 8-bit BGR, got type ", frame.type()));
-  }
   if (sides.size() != boxes.size()) {
     return absl::InvalidArgumentError(
         absl::StrCat("keypointloc: ", sides.size(), " sides for ", boxes.size(), " boxes (one each)"));
   }
-  if (boxes.empty()) return std::vector<ShoeKeypoints>{};
-  const int n = static_cast<int>(boxes.size()), size = options_.input_size;
+  std::vector<CropRow> rows;
+  for (size_t i = 0; i < boxes.size(); ++i) rows.push_back({&frame, boxes[i], sides[i]});
+  return Run(rows);
+}
+
+absl::StatusOr<std::vector<ShoeKeypoints>> KeyPointLoc::Run(const std::vector<CropRow>& rows) {
+  if (absl::Status s = ValidateRows(rows, "keypointloc"); !s.ok()) return s;
+  if (rows.empty()) return std::vector<ShoeKeypoints>{};
+  const int n = static_cast<int>(rows.size()), size = options_.input_size;
+  std::vector<const cv::Mat*> frames;
   std::vector<cv::Matx23d> transforms;
-  for (int i = 0; i < n; ++i) {
-    const geometry::Box2f& b = boxes[i];
-    if (!std::isfinite(b.x) || !std::isfinite(b.y) || !(b.width > 0) || !(b.height > 0)) {
-      return absl::InvalidArgumentError(absl::StrCat("keypointloc: boxes[", i, "] = (", b.x, ", ", b.y, ", ",
-                                                     b.width, ", ", b.height, ") is invalid"));
-    }
-    transforms.push_back(CropFromFrame(b, size, options_.crop_scale, sides[i] == shoe::Side::kLeft));
+  for (const CropRow& r : rows) {
+    frames.push_back(r.frame);
+    transforms.push_back(CropTransform(r));
   }
-  const cv::Mat blob = WarpToBlob(frame, transforms, size, cv::INTER_LINEAR);
-  auto out = model_->Run(blob);
+  auto out = model_->Run(WarpToBlob(frames, transforms, size, cv::INTER_LINEAR));
   if (!out.ok()) return out.status();
   const int k = options_.num_keypoints, hm = size / options_.stride;
   if (out->dims != 4 || out->size[0] != n || out->size[1] != k + 1 || out->size[2] != hm || out->size[3] != hm) {
     return absl::InternalError(absl::StrCat("keypointloc: model output has an unexpected shape (expected ", n, "x",
                                             k + 1, "x", hm, "x", hm, ")"));
   }
-  std::vector<ShoeKeypoints> results(n);
+  std::vector<ShoeKeypoints> results;
   for (int i = 0; i < n; ++i) {
-    const int shape[] = {k, hm, hm};
-    const cv::Mat heat(3, shape, CV_32F, out->ptr<float>(i, 0));
-    std::vector<Eigen::Vector2d> pts;
-    DecodeHeatmaps(heat, &pts, &results[i].confidences);
-    cv::Matx23d inv;
-    cv::invertAffineTransform(transforms[i], inv);
-    for (const auto& p : pts) {
-      // Heatmap pixel h -> crop pixel (h + 0.5) * stride - 0.5 -> frame pixel.
-      const double cx = (p.x() + 0.5) * options_.stride - 0.5, cy = (p.y() + 0.5) * options_.stride - 0.5;
-      results[i].keypoints_px.emplace_back(inv(0, 0) * cx + inv(0, 1) * cy + inv(0, 2),
-                                           inv(1, 0) * cx + inv(1, 1) * cy + inv(1, 2));
-    }
-    // Leg logits > 0 -> frame pixels through the heatmap_from_frame transform, warped
-    // only over the crop's footprint in the frame (not the whole frame, per shoe).
-    const cv::Mat logits(hm, hm, CV_32F, out->ptr<float>(i, k));
-    cv::Matx23d hm_from_frame = transforms[i] * (1.0 / options_.stride);
-    hm_from_frame(0, 2) += 0.5 / options_.stride - 0.5;
-    hm_from_frame(1, 2) += 0.5 / options_.stride - 0.5;
-    // The crop's square in the frame (mirrored or not): from its corner nearest the origin.
-    const double side = size / std::abs(transforms[i](0, 0));  // crop side in frame pixels
-    const double x0 = std::min(inv(0, 2), inv(0, 0) * (size - 1) + inv(0, 2)), y0 = inv(1, 2);
-    const cv::Rect footprint = cv::Rect(static_cast<int>(std::floor(x0)), static_cast<int>(std::floor(y0)),
-                                        static_cast<int>(std::ceil(side)) + 2, static_cast<int>(std::ceil(side)) + 2) &
-                               cv::Rect(0, 0, frame.cols, frame.rows);
-    results[i].leg_mask = cv::Mat::zeros(frame.size(), CV_8U);
-    if (footprint.area() > 0) {
-      cv::Matx23d hm_from_roi = hm_from_frame;  // ROI pixel (x, y) is frame (x + x0, y + y0)
-      hm_from_roi(0, 2) += hm_from_frame(0, 0) * footprint.x + hm_from_frame(0, 1) * footprint.y;
-      hm_from_roi(1, 2) += hm_from_frame(1, 0) * footprint.x + hm_from_frame(1, 1) * footprint.y;
-      cv::Mat prob;
-      cv::warpAffine(logits, prob, cv::Mat(hm_from_roi), footprint.size(), cv::INTER_LINEAR | cv::WARP_INVERSE_MAP,
-                     cv::BORDER_CONSTANT, cv::Scalar(-100));
-      results[i].leg_mask(footprint).setTo(255, prob > 0);
-    }
+    const int shape[] = {k + 1, hm, hm};
+    results.push_back(Decode(cv::Mat(3, shape, CV_32F, out->ptr<float>(i, 0)), transforms[i], frames[i]->size()));
   }
   return results;
+}
+
+ShoeKeypoints KeyPointLoc::Decode(const cv::Mat& row, const cv::Matx23d& crop_from_frame, cv::Size frame_size) const {
+  const int k = options_.num_keypoints, hm = options_.input_size / options_.stride, size = options_.input_size;
+  ShoeKeypoints result;
+  const int shape[] = {k, hm, hm};
+  const cv::Mat heat(3, shape, CV_32F, const_cast<float*>(row.ptr<float>(0)));
+  std::vector<Eigen::Vector2d> pts;
+  DecodeHeatmaps(heat, &pts, &result.confidences);
+  cv::Matx23d inv;
+  cv::invertAffineTransform(crop_from_frame, inv);
+  for (const auto& p : pts) {
+    // Heatmap pixel h -> crop pixel (h + 0.5) * stride - 0.5 -> frame pixel.
+    const double cx = (p.x() + 0.5) * options_.stride - 0.5, cy = (p.y() + 0.5) * options_.stride - 0.5;
+    result.keypoints_px.emplace_back(inv(0, 0) * cx + inv(0, 1) * cy + inv(0, 2),
+                                     inv(1, 0) * cx + inv(1, 1) * cy + inv(1, 2));
+  }
+  // The leg logits stay in the crop (copied out of the batch's output), with the
+  // heatmap_from_frame transform and the crop's footprint in the frame.
+  LegMaskCrop& leg = result.leg_mask;
+  cv::Mat(hm, hm, CV_32F, const_cast<float*>(row.ptr<float>(k))).copyTo(leg.logits);
+  leg.heatmap_from_frame = crop_from_frame * (1.0 / options_.stride);
+  leg.heatmap_from_frame(0, 2) += 0.5 / options_.stride - 0.5;
+  leg.heatmap_from_frame(1, 2) += 0.5 / options_.stride - 0.5;
+  // The crop's square in the frame (mirrored or not): from its corner nearest the origin.
+  const double side = size / std::abs(crop_from_frame(0, 0));  // crop side in frame pixels
+  const double x0 = std::min(inv(0, 2), inv(0, 0) * (size - 1) + inv(0, 2)), y0 = inv(1, 2);
+  leg.footprint_px = cv::Rect(static_cast<int>(std::floor(x0)), static_cast<int>(std::floor(y0)),
+                              static_cast<int>(std::ceil(side)) + 2, static_cast<int>(std::ceil(side)) + 2) &
+                     cv::Rect(0, 0, frame_size.width, frame_size.height);
+  return result;
 }
 
 }  // namespace vton::core::inference

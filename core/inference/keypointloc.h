@@ -8,6 +8,7 @@
 #include "absl/status/statusor.h"
 #include "core/geometry/box.h"
 #include "core/inference/onnx_model.h"
+#include "core/inference/preprocess.h"
 #include "core/shoe/shoe_model.h"
 
 namespace vton::core::inference {
@@ -25,10 +26,23 @@ struct KeyPointLocOptions {
   absl::Status Validate() const;
 };
 
+// KeyPointLoc's leg silhouette of one crop, kept in crop space (its heatmap grid) until
+// someone needs it in frame pixels: a server encodes masks only for clients that ask.
+struct LegMaskCrop {
+  cv::Mat logits;                  // heatmap-sized CV_32F leg logits (> 0 = leg)
+  cv::Matx23d heatmap_from_frame;  // frame pixel -> heatmap pixel
+  cv::Rect footprint_px;           // the crop's square in the frame, clipped to it
+  bool empty() const { return logits.empty(); }
+  // Sets 255 where the crop sees leg, inside the footprint, in a CV_8U frame-sized mask.
+  void PasteInto(cv::Mat* frame_mask) const;
+  // A fresh CV_8U mask of the frame's size (255 = leg, 0 elsewhere).
+  cv::Mat InFrame(cv::Size frame_size) const;
+};
+
 struct ShoeKeypoints {
   std::vector<Eigen::Vector2d> keypoints_px;  // frame pixels
   std::vector<double> confidences;            // heatmap peaks in [0, 1]
-  cv::Mat leg_mask;                           // CV_8U frame-sized, 255 = leg (in the crop area)
+  LegMaskCrop leg_mask;
 };
 
 // 2x3 affine crop_from_frame for a box (the same as dataset.py's crop_transform),
@@ -44,10 +58,16 @@ class KeyPointLoc {
  public:
   static absl::StatusOr<std::unique_ptr<KeyPointLoc>> Create(const OnnxModelOptions& model,
                                                              const KeyPointLocOptions& options = {});
-  // One batched network call for all boxes of a frame (CV_8UC3 BGR); sides[i] is the
-  // side box i is taken for (the classifier's): keypoint k is that side's keypoint k.
+  // One batched network call for all rows, from any number of frames; rows[i].side is
+  // the side its box is taken for: keypoint k is that side's keypoint k.
+  absl::StatusOr<std::vector<ShoeKeypoints>> Run(const std::vector<CropRow>& rows);
+  // All boxes of one frame (CV_8UC3 BGR), box i taken for sides[i].
   absl::StatusOr<std::vector<ShoeKeypoints>> Run(const cv::Mat& frame_bgr, const std::vector<geometry::Box2f>& boxes_px,
                                                  const std::vector<shoe::Side>& sides);
+  // The crop of a row (mirrored for a left shoe) and the decoding of one output row:
+  // what Run does around the network, for any batch.
+  cv::Matx23d CropTransform(const CropRow& row) const;
+  ShoeKeypoints Decode(const cv::Mat& output_row, const cv::Matx23d& crop_from_frame, cv::Size frame_size) const;
 
  private:
   KeyPointLoc() = default;

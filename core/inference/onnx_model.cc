@@ -14,7 +14,6 @@ struct OnnxModel::Impl {
 
 absl::Status OnnxModelOptions::Validate() const {
   if (path.empty()) return absl::InvalidArgumentError("model path is empty");
-  if (threads < 1) return absl::InvalidArgumentError(absl::StrCat("model threads = ", threads, " (must be >= 1)"));
   return absl::OkStatus();
 }
 

@@ -15,11 +15,12 @@ enum class Backend { kOpenCvDnn };
 struct OnnxModelOptions {
   std::string path;          // .onnx file
   Backend backend = Backend::kOpenCvDnn;
-  int threads = 1;           // OpenCV's own thread count is process-wide; see Create
   absl::Status Validate() const;
 };
 
-// A loaded network: NCHW float32 in, its first output out. Not thread-safe (OpenCV's
+// A loaded network: NCHW float32 in, its first output out. OpenCV's thread count is
+// process-wide (cv::setNumThreads), so it is not a model option: each program sets it
+// once at start (the server from its configuration). Not thread-safe (OpenCV's
 // Net keeps per-call state): one instance per worker thread; the file is read once per
 // instance.
 class OnnxModel {

@@ -1,15 +1,41 @@
 #include "core/inference/preprocess.h"
 
+#include <cmath>
 #include <opencv2/imgproc.hpp>
+
+#include "absl/strings/str_cat.h"
 
 namespace vton::core::inference {
 
+absl::Status ValidateRows(const std::vector<CropRow>& rows, const char* who) {
+  for (size_t i = 0; i < rows.size(); ++i) {
+    const CropRow& r = rows[i];
+    if (r.frame == nullptr || r.frame->empty() || r.frame->type() != CV_8UC3) {
+      return absl::InvalidArgumentError(absl::StrCat(who, ": rows[", i, "].frame must be 8-bit BGR, got ",
+                                                     r.frame == nullptr ? "none" : absl::StrCat("type ", r.frame->type())));
+    }
+    const geometry::Box2f& b = r.box_px;
+    if (!std::isfinite(b.x) || !std::isfinite(b.y) || !std::isfinite(b.width) || !std::isfinite(b.height) ||
+        !(b.width > 0) || !(b.height > 0)) {
+      return absl::InvalidArgumentError(absl::StrCat(who, ": rows[", i, "].box_px = (", b.x, ", ", b.y, ", ", b.width,
+                                                     ", ", b.height, ") is invalid (no area or not finite)"));
+    }
+  }
+  return absl::OkStatus();
+}
+
+
 cv::Mat WarpToBlob(const cv::Mat& frame, const std::vector<cv::Matx23d>& transforms, int size, int interpolation) {
+  return WarpToBlob(std::vector<const cv::Mat*>(transforms.size(), &frame), transforms, size, interpolation);
+}
+
+cv::Mat WarpToBlob(const std::vector<const cv::Mat*>& frames, const std::vector<cv::Matx23d>& transforms, int size,
+                   int interpolation) {
   const int shape[] = {static_cast<int>(transforms.size()), 3, size, size};
   cv::Mat blob(4, shape, CV_32F);
   for (size_t i = 0; i < transforms.size(); ++i) {
     cv::Mat crop, f;
-    cv::warpAffine(frame, crop, cv::Mat(transforms[i]), {size, size}, interpolation, cv::BORDER_CONSTANT,
+    cv::warpAffine(*frames[i], crop, cv::Mat(transforms[i]), {size, size}, interpolation, cv::BORDER_CONSTANT,
                    cv::Scalar(114, 114, 114));
     crop.convertTo(f, CV_32F, 1.0 / (255.0 * 0.25), -0.5 / 0.25);
     std::vector<cv::Mat> planes(3);

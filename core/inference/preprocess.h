@@ -3,12 +3,33 @@
 #include <opencv2/core/mat.hpp>
 #include <vector>
 
+#include "absl/status/status.h"
+#include "core/geometry/box.h"
+#include "core/shoe/shoe_model.h"
+
 namespace vton::core::inference {
+
+// One row of a crop network's batch: a box of a frame (CV_8UC3 BGR, kept alive by the
+// caller until the batch has run) and, for KeyPointLoc, the side the box is taken for.
+// Rows of one batch may come from any number of frames and sessions.
+struct CropRow {
+  const cv::Mat* frame = nullptr;
+  geometry::Box2f box_px;
+  shoe::Side side = shoe::Side::kRight;
+};
+
+// Checks the rows of a batch (frames 8-bit BGR, boxes finite with an area); `who` names
+// the network in the error.
+absl::Status ValidateRows(const std::vector<CropRow>& rows, const char* who);
 
 // Network input of the project's models (training/vton_train/dataset.py): each 2x3
 // `input_from_frame` warps the BGR frame to size x size (grey 114 outside the frame),
 // normalized as (x / 255 - 0.5) / 0.25, stacked into an N x 3 x size x size CV_32F blob.
 cv::Mat WarpToBlob(const cv::Mat& frame_bgr, const std::vector<cv::Matx23d>& input_from_frame, int size,
                    int interpolation);
+// The same with row i taken from frames[i]: one batch of crops from any number of frames
+// (and sessions).
+cv::Mat WarpToBlob(const std::vector<const cv::Mat*>& frames_bgr, const std::vector<cv::Matx23d>& input_from_frame,
+                   int size, int interpolation);
 
 }  // namespace vton::core::inference

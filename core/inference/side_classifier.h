@@ -7,6 +7,7 @@
 #include "absl/status/statusor.h"
 #include "core/geometry/box.h"
 #include "core/inference/onnx_model.h"
+#include "core/inference/preprocess.h"
 #include "core/shoe/shoe_model.h"
 
 namespace vton::core::inference {
@@ -27,7 +28,12 @@ class SideClassifier {
  public:
   static absl::StatusOr<std::unique_ptr<SideClassifier>> Create(const OnnxModelOptions& model,
                                                                 const SideClassifierOptions& options = {});
+  // One network call for all rows (their `side` is not used).
+  absl::StatusOr<std::vector<SidePrediction>> Run(const std::vector<CropRow>& rows);
+  // All boxes of one frame.
   absl::StatusOr<std::vector<SidePrediction>> Run(const cv::Mat& frame_bgr, const std::vector<geometry::Box2f>& boxes_px);
+  // The decoding of the network's output (N x 2 logits), for any batch.
+  static std::vector<SidePrediction> Decode(const cv::Mat& logits, size_t rows);
 
  private:
   SideClassifier() = default;

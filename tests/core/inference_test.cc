@@ -94,7 +94,8 @@ TEST_F(TrainedKeyPointLoc, RunsBatched) {
       const ShoeKeypoints& r = (*batched)[b];
       ASSERT_EQ(r.keypoints_px.size(), 40u);
       ASSERT_EQ(r.confidences.size(), 40u);
-      EXPECT_EQ(r.leg_mask.size(), frame.size());
+      EXPECT_FALSE(r.leg_mask.empty());
+      EXPECT_EQ(r.leg_mask.InFrame(frame.size()).size(), frame.size());
       // Every keypoint lies inside its crop (the crop is 1.35 x the box).
       const double side = 1.35 * std::max(boxes[b].width, boxes[b].height);
       for (const auto& p : r.keypoints_px) {
@@ -137,8 +138,8 @@ TEST_F(TrainedKeyPointLoc, ALeftShoeIsTheMirroredFrameSeenAsARightOne) {
     }
     EXPECT_GE(same_place, 34) << "of 40 keypoints where the mirrored frame's are";
     cv::Mat mask_back;
-    cv::flip((*as_right)[0].leg_mask, mask_back, 1);
-    EXPECT_LE(cv::countNonZero((*as_left)[0].leg_mask != mask_back), 0.01 * b.width * b.height);
+    cv::flip((*as_right)[0].leg_mask.InFrame(frame.size()), mask_back, 1);
+    EXPECT_LE(cv::countNonZero((*as_left)[0].leg_mask.InFrame(frame.size()) != mask_back), 0.01 * b.width * b.height);
     return;
   }
   FAIL() << "no image with a shoe in " << ds.root;
@@ -152,7 +153,7 @@ TEST(KeyPointLoc, BadInputIsAClearError) {
   ASSERT_TRUE(kpl.ok());
   const cv::Mat frame(100, 100, CV_8UC3, cv::Scalar::all(0));
   auto r = (*kpl)->Run(frame, {{10, 10, 0, 20}}, {shoe::Side::kRight});
-  EXPECT_NE(r.status().message().find("boxes[0]"), std::string::npos) << r.status();
+  EXPECT_NE(r.status().message().find("rows[0].box_px"), std::string::npos) << r.status();
   EXPECT_FALSE((*kpl)->Run(cv::Mat(100, 100, CV_8UC1), {{10, 10, 20, 20}}, {shoe::Side::kRight}).ok());
   auto no_side = (*kpl)->Run(frame, {{10, 10, 20, 20}}, {});
   EXPECT_NE(no_side.status().message().find("0 sides for 1 boxes"), std::string::npos) << no_side.status();
@@ -247,7 +248,7 @@ TEST(SideClassifier, RunsTheTrainedModel) {
     }
     break;
   }
-  EXPECT_NE((*cls)->Run(cv::Mat(50, 50, CV_8UC3), {{0, 0, 0, 5}}).status().message().find("boxes[0]"),
+  EXPECT_NE((*cls)->Run(cv::Mat(50, 50, CV_8UC3), {{0, 0, 0, 5}}).status().message().find("rows[0].box_px"),
             std::string::npos);
 }
 

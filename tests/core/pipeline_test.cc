@@ -6,6 +6,8 @@
 
 #include <cstdlib>
 #include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+#include <optional>
 
 #include "core/dataset/dataset.h"
 
@@ -38,11 +40,11 @@ class PipelineTest : public ::testing::Test {
 };
 
 TEST_F(PipelineTest, DetectsThenTracksFromKeypoints) {
-  options_.track_min_confidence = 0.0;  // trust any track so the tracking path runs
-  options_.detect_every = 3;
+  options_.session.track_min_confidence = 0.0;  // trust any track so the tracking path runs
+  options_.session.detect_every = 3;
   auto p = FramePipeline::Create(options_, keypoints_);
   ASSERT_TRUE(p.ok()) << p.status();
-  SessionState session = (*p)->NewSession();
+  ShoeSession session = (*p)->NewSession();
   const auto& im = dataset_.images[0];
   const cv::Mat frame = cv::imread(dataset_.root + "/" + im.file, cv::IMREAD_COLOR);
   std::vector<bool> ran;
@@ -53,7 +55,7 @@ TEST_F(PipelineTest, DetectsThenTracksFromKeypoints) {
     ASSERT_LE(r->shoes.size(), 2u);
     for (const auto& s : r->shoes) {
       EXPECT_EQ(s.keypoints_px.size(), 40u);
-      EXPECT_EQ(s.leg_mask.size(), frame.size());
+      EXPECT_EQ(s.leg_mask.InFrame(frame.size()).size(), frame.size());
     }
     if (r->detector_ran) {
       EXPECT_GT(r->times.detect_us, 0);
@@ -70,10 +72,10 @@ TEST_F(PipelineTest, DetectsThenTracksFromKeypoints) {
 }
 
 TEST_F(PipelineTest, DetectionEveryFrameWhenTrackingIsOff) {
-  options_.track_skips_detection = false;
+  options_.session.track_skips_detection = false;
   auto p = FramePipeline::Create(options_, keypoints_);
   ASSERT_TRUE(p.ok());
-  SessionState session = (*p)->NewSession();
+  ShoeSession session = (*p)->NewSession();
   const auto& im = dataset_.images[1];
   const cv::Mat frame = cv::imread(dataset_.root + "/" + im.file, cv::IMREAD_COLOR);
   for (int f = 0; f < 3; ++f) {
@@ -86,7 +88,7 @@ TEST_F(PipelineTest, DetectionEveryFrameWhenTrackingIsOff) {
 TEST_F(PipelineTest, BadFramesAreClearErrorsAndTheSessionGoesOn) {
   auto p = FramePipeline::Create(options_, keypoints_);
   ASSERT_TRUE(p.ok());
-  SessionState session = (*p)->NewSession();
+  ShoeSession session = (*p)->NewSession();
   const auto& im = dataset_.images[0];
   auto bad = (*p)->Process(cv::Mat(10, 10, CV_8UC3), im.intrinsics, 0, &session);
   EXPECT_EQ(bad.status().code(), absl::StatusCode::kInvalidArgument);
@@ -94,8 +96,105 @@ TEST_F(PipelineTest, BadFramesAreClearErrorsAndTheSessionGoesOn) {
   const cv::Mat frame = cv::imread(dataset_.root + "/" + im.file, cv::IMREAD_COLOR);
   EXPECT_TRUE((*p)->Process(frame, im.intrinsics, 1 / 30.0, &session).ok());
   FramePipelineOptions o = options_;
-  o.max_shoes = 9;
+  o.session.max_shoes = 9;
   EXPECT_NE(FramePipeline::Create(o, keypoints_).status().message().find("max_shoes = 9"), std::string::npos);
+}
+
+// What a server does: several sessions' frames through the two rounds together (one
+// detector batch for the sessions that need it, then one classifier batch and one
+// KeyPointLoc batch with every session's crops). It must give each session exactly what
+// the synchronous driver gives it alone.
+TEST_F(PipelineTest, SessionsBatchedTogetherGetTheDriversResults) {
+  options_.session.track_min_confidence = 0.0;  // the smoke models: let tracking run
+  options_.session.detect_every = 4;
+  auto driver = FramePipeline::Create(options_, keypoints_);
+  ASSERT_TRUE(driver.ok()) << driver.status();
+  auto det = inference::ShoeDetector::Create(options_.detector_model, options_.detector);
+  auto cls = inference::SideClassifier::Create(options_.classifier_model, options_.classifier);
+  auto kpl = inference::KeyPointLoc::Create(options_.keypointloc_model, options_.keypointloc);
+  ASSERT_TRUE(det.ok() && cls.ok() && kpl.ok());
+  constexpr int kSessions = 3, kFrames = 9;
+  // Each session films its own image, drifting a few pixels a frame.
+  std::vector<std::vector<cv::Mat>> frames(kSessions);
+  std::vector<geometry::Intrinsics> ks;
+  for (int s = 0; s < kSessions; ++s) {
+    const auto& im = dataset_.images[s % dataset_.images.size()];
+    const cv::Mat base = cv::imread(dataset_.root + "/" + im.file, cv::IMREAD_COLOR);
+    ASSERT_FALSE(base.empty());
+    ks.push_back(im.intrinsics);
+    for (int f = 0; f < kFrames; ++f) {
+      cv::Mat shifted;
+      const cv::Matx23d t(1, 0, 2.0 * f * (s + 1), 0, 1, -1.5 * f);
+      cv::warpAffine(base, shifted, cv::Mat(t), base.size(), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
+      frames[s].push_back(shifted);
+    }
+  }
+  std::vector<ShoeSession> alone, together;
+  for (int s = 0; s < kSessions; ++s) {
+    alone.push_back((*driver)->NewSession());
+    together.push_back((*driver)->NewSession());
+    ASSERT_TRUE(together.back().SetIntrinsics(ks[s]).ok());
+  }
+  int detector_batches = 0, shoes_compared = 0;
+  for (int f = 0; f < kFrames; ++f) {
+    // Round 1: one detector batch for the sessions that need it.
+    std::vector<cv::Mat> det_frames;
+    std::vector<int> det_session;
+    for (int s = 0; s < kSessions; ++s) {
+      if (together[s].NeedsDetection()) det_frames.push_back(frames[s][f]), det_session.push_back(s);
+    }
+    std::vector<std::optional<std::vector<inference::Detection>>> dets(kSessions);
+    if (!det_frames.empty()) {
+      auto d = (*det)->Run(det_frames);
+      ASSERT_TRUE(d.ok()) << d.status();
+      for (size_t j = 0; j < det_session.size(); ++j) dets[det_session[j]] = (*d)[j];
+      ++detector_batches;
+    }
+    std::vector<FramePlan> plans;
+    std::vector<inference::CropRow> cls_rows, kp_rows;
+    for (int s = 0; s < kSessions; ++s) {
+      auto plan = together[s].Plan(frames[s][f], dets[s] ? &*dets[s] : nullptr);
+      ASSERT_TRUE(plan.ok()) << plan.status();
+      cls_rows.insert(cls_rows.end(), plan->classifier_rows.begin(), plan->classifier_rows.end());
+      kp_rows.insert(kp_rows.end(), plan->keypoint_rows.begin(), plan->keypoint_rows.end());
+      plans.push_back(std::move(*plan));
+    }
+    // Round 2: one classifier batch and one KeyPointLoc batch for all sessions.
+    auto sides = (*cls)->Run(cls_rows);
+    auto kps = (*kpl)->Run(kp_rows);
+    ASSERT_TRUE(sides.ok() && kps.ok());
+    size_t c0 = 0, k0 = 0;
+    for (int s = 0; s < kSessions; ++s) {
+      const FramePlan& plan = plans[s];
+      std::vector<inference::SidePrediction> my_sides(sides->begin() + c0, sides->begin() + c0 + plan.classifier_rows.size());
+      std::vector<inference::ShoeKeypoints> my_kps(kps->begin() + k0, kps->begin() + k0 + plan.keypoint_rows.size());
+      c0 += plan.classifier_rows.size(), k0 += plan.keypoint_rows.size();
+      auto batched = together[s].Finish(plan, my_sides, std::move(my_kps), f / 30.0);
+      auto reference = (*driver)->Process(frames[s][f], ks[s], f / 30.0, &alone[s]);
+      ASSERT_TRUE(batched.ok() && reference.ok());
+      EXPECT_EQ(batched->detector_ran, reference->detector_ran) << "session " << s << " frame " << f;
+      ASSERT_EQ(batched->shoes.size(), reference->shoes.size()) << "session " << s << " frame " << f;
+      for (size_t i = 0; i < reference->shoes.size(); ++i) {
+        const PipelineShoe &a = batched->shoes[i], &b = reference->shoes[i];
+        EXPECT_EQ(a.track_id, b.track_id);
+        EXPECT_EQ(a.side.side, b.side.side);
+        EXPECT_EQ(a.display, b.display);
+        ASSERT_EQ(a.keypoints_px.size(), b.keypoints_px.size());
+        for (size_t j = 0; j < a.keypoints_px.size(); ++j) {
+          EXPECT_NEAR((a.keypoints_px[j] - b.keypoints_px[j]).norm(), 0.0, 1e-3) << "keypoint " << j;
+        }
+        ASSERT_EQ(a.cam_from_model.has_value(), b.cam_from_model.has_value());
+        if (a.cam_from_model) {
+          EXPECT_NEAR((a.cam_from_model->translation - b.cam_from_model->translation).norm(), 0.0, 1e-6);
+        }
+        EXPECT_EQ(cv::countNonZero(a.leg_mask.InFrame(frames[s][f].size()) != b.leg_mask.InFrame(frames[s][f].size())),
+                  0);
+        ++shoes_compared;
+      }
+    }
+  }
+  EXPECT_GT(shoes_compared, 0);
+  EXPECT_LT(detector_batches, kFrames) << "tracking should have skipped the detector on some frames";
 }
 
 TEST(CombineSide, PoseEvidenceOverrulesAnUnsureClassifier) {

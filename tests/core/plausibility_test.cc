@@ -104,7 +104,7 @@ class RealFramesTest : public PlausibilityTest {
     po.detector_model.path = VTON_SOURCE_DIR "/assets/models/detector.onnx";
     po.classifier_model.path = VTON_SOURCE_DIR "/assets/models/classifier.onnx";
     po.keypointloc_model.path = VTON_SOURCE_DIR "/assets/models/keypointloc.onnx";
-    po.plausibility.enabled = rules;
+    po.session.plausibility.enabled = rules;
     auto kps = shoe::LoadCanonicalKeypoints(VTON_SOURCE_DIR "/assets/keypoints/canonical_shoe_40.json");
     auto p = FramePipeline::Create(po, *kps);
     EXPECT_TRUE(p.ok()) << p.status();
@@ -116,7 +116,7 @@ class RealFramesTest : public PlausibilityTest {
     for (size_t i = 0; i < ds->images.size(); i += 2) {  // every other photo: ~100
       const auto& im = ds->images[i];
       const cv::Mat frame = cv::imread(ds->root + "/" + im.file, cv::IMREAD_COLOR);
-      SessionState session = (*p)->NewSession();
+      ShoeSession session = (*p)->NewSession();
       auto r = (*p)->Process(frame, im.intrinsics, 0.0, &session);
       EXPECT_TRUE(r.ok()) << im.file << ": " << r.status();
       if (!r.ok()) continue;

@@ -223,17 +223,52 @@ class SideData(KeyPointLocData):
     mirror_pairs = False
 
     def sample(self, i):
-        shoe = self.items[i][2]
-        crop, _, _, flip = self._crop(i)
+        image, shoe = self.items[i][1], self.items[i][2]
+        crop, _, m, flip = self._crop(i)
         label = 0 if shoe["side"] == "left" else 1
-        return {"image": normalize(crop), "label": np.int64(1 - label if flip else label)}
+        outer, toe = self.parts(image, shoe, m)
+        return {"image": normalize(crop), "label": np.int64(1 - label if flip else label),
+                "outer": np.float32(outer), "toe": np.float32(toe), "parts_known": np.float32(outer >= 0)}
+
+    @staticmethod
+    def parts(image, shoe, crop_from_frame):
+        """The two things a crop shows that together tell the feet apart, from the
+        pose label: (outer side facing the camera, toe turned clockwise from the shoe's
+        up direction in the crop), each 1.0 or 0.0; (-1, -1) without a pose.
+
+        Shoe model space (DESIGN.md): +x toe, +y up, w = x cross y the wearer's right; a
+        right shoe's outer side is +w, a left one's -w. In the image (y down) the turn
+        from up to toe is cross2d(up, toe) = ((up x toe) . z_cam) = -(w . z_cam), which
+        for a shoe in front of the camera has the sign of w . (camera - shoe): so for a
+        right shoe the two parts agree, for a left one they differ, and side = XNOR of
+        them (exact under orthographic projection). Mirroring the crop flips the turn and
+        the side and keeps the outer part."""
+        if not all(k in shoe for k in ("model", "view")) or "intrinsics" not in image:
+            return -1.0, -1.0
+        gl_from_cv = np.diag([1.0, -1.0, -1.0, 1.0])
+        cam = gl_from_cv @ np.array(shoe["view"], np.float64).reshape(4, 4).T @ \
+            np.array(shoe["model"], np.float64).reshape(4, 4).T
+        fx, fy, cx, cy = image["intrinsics"]
+        pts = cam[:3, :3] @ np.array([[0, 0, 0], [0.12, 0, 0], [-0.12, 0, 0], [0, 0.1, 0]], np.float64).T
+        pts = pts + cam[:3, 3:4]
+        if (pts[2] <= 1e-3).any():
+            return -1.0, -1.0
+        px = np.stack([fx * pts[0] / pts[2] + cx, fy * pts[1] / pts[2] + cy, np.ones(4)], 0)
+        c = crop_from_frame @ px  # 2 x 4: origin, toe, heel, up in crop pixels
+        toe_v, up_v = c[:, 1] - c[:, 2], c[:, 3] - c[:, 0]
+        turn = up_v[0] * toe_v[1] - up_v[1] * toe_v[0]
+        w = np.cross(cam[:3, 0], cam[:3, 1])
+        outer_normal = w if shoe["side"] == "right" else -w
+        to_camera = -(cam[:3, :3] @ np.array([0, 0.04, 0]) + cam[:3, 3])
+        return float(outer_normal @ to_camera > 0), float(turn > 0)
 
     def batch(self, indices):
         if not (self.mirror_pairs and self.augment):
             return super().batch(indices)
         indices = list(indices)
         samples = [self.sample(i) for i in indices[:max(1, len(indices) // 2)]]
-        samples += [{"image": s["image"][:, :, ::-1].copy(), "label": np.int64(1 - s["label"])} for s in samples]
+        samples += [dict(s, image=s["image"][:, :, ::-1].copy(), label=np.int64(1 - s["label"]),
+                         toe=np.float32(1 - s["toe"]) if s["parts_known"] else s["toe"]) for s in samples]
         return stack(samples)
 
 

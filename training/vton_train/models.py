@@ -122,10 +122,19 @@ class SideClassifier(nn.Module):
 
     In:  N x 3 x 96 x 96 (same normalization as KeyPointLoc).
     Out: N x 2 logits (0 = left, 1 = right).
+
+    Factored (the shipped design): a crop shows which foot a shoe is for only through
+    two things at once, which side of the shoe faces the camera (the outer side carries
+    the logo) and which way the toe turns from the shoe's up direction in the image; the
+    side is their XNOR (see SideData.parts). Learnt as one label, that XOR is slow to find
+    (the loss sat at ln 2 for 9000 steps). So the head predicts the two parts, each taught
+    by its own label, and composes them: p(right) = p_o p_t + (1 - p_o)(1 - p_t), given
+    out as logits log(1 - p), log(p) so that a softmax downstream gives p back.
     """
 
-    def __init__(self, width=1.0):
+    def __init__(self, width=1.0, factored=False):
         super().__init__()
+        self.factored = factored
         c = lambda n: max(8, int(n * width))  # noqa: E731
         self.features = nn.Sequential(
             conv_bn(3, c(16), 3, 2),                                   # 48
@@ -138,8 +147,23 @@ class SideClassifier(nn.Module):
         self.pool = nn.AdaptiveAvgPool2d(1)
         self.fc = nn.Linear(c(192), 2)
 
-    def forward(self, x):
+    def parts(self, x):
+        """Factored head: N x 2 logits of (outer side facing the camera, toe turned
+        clockwise from up in the image)."""
         return self.fc(torch.flatten(self.pool(self.features(x)), 1))
+
+    def forward(self, x):
+        z = self.parts(x)
+        return self.compose(z) if self.factored else z
+
+    @staticmethod
+    def compose(z):
+        """The side logits from the two part logits (see the class comment)."""
+        p = torch.sigmoid(z)
+        po, pt = p[:, 0:1], p[:, 1:2]
+        right = po * pt + (1 - po) * (1 - pt)
+        eps = 1e-6
+        return torch.log(torch.cat([1 - right, right], 1) * (1 - 2 * eps) + eps)
 
 
 class ShoeDetector(nn.Module):

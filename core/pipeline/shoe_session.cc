@@ -1,0 +1,351 @@
+#include "core/pipeline/shoe_session.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <numeric>
+
+#include "absl/strings/str_cat.h"
+
+namespace vton::core::pipeline {
+namespace {
+
+int64_t MicrosSince(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration_cast<std::chrono::microseconds>(std::chrono::steady_clock::now() - t0).count();
+}
+
+// The box of the confident keypoints (the next frame's ROI), or nothing.
+std::optional<geometry::Box2f> KeypointBox(const std::vector<Eigen::Vector2d>& pts, const std::vector<double>& conf,
+                                           double min_conf, int width, int height) {
+  double x0 = 1e18, y0 = 1e18, x1 = -1e18, y1 = -1e18;
+  int n = 0;
+  for (size_t i = 0; i < pts.size(); ++i) {
+    if (conf[i] < min_conf) continue;
+    x0 = std::min(x0, pts[i].x()), y0 = std::min(y0, pts[i].y());
+    x1 = std::max(x1, pts[i].x()), y1 = std::max(y1, pts[i].y());
+    ++n;
+  }
+  if (n < 6 || x1 - x0 < 4 || y1 - y0 < 4) return std::nullopt;
+  x0 = std::max(0.0, x0), y0 = std::max(0.0, y0), x1 = std::min<double>(width, x1), y1 = std::min<double>(height, y1);
+  if (x1 <= x0 || y1 <= y0) return std::nullopt;
+  return geometry::Box2f{float(x0), float(y0), float(x1 - x0), float(y1 - y0)};
+}
+
+}  // namespace
+
+inference::SidePrediction CombineSide(const inference::SidePrediction& classifier, std::optional<double> rms_left,
+                                      std::optional<double> rms_right, double sigma_px) {
+  const double p = std::clamp<double>(classifier.confidence, 1e-4, 1 - 1e-4);
+  const double p_right = classifier.side == shoe::Side::kRight ? p : 1 - p;
+  const double fail = 4 * sigma_px;
+  const double l = rms_left.value_or(fail), r = rms_right.value_or(fail);
+  const double logit = std::log(p_right / (1 - p_right)) +
+                       std::clamp((l * l - r * r) / (2 * sigma_px * sigma_px), -8.0, 8.0);
+  const double q = 1 / (1 + std::exp(-logit));
+  return q >= 0.5 ? inference::SidePrediction{shoe::Side::kRight, float(q)}
+                  : inference::SidePrediction{shoe::Side::kLeft, float(1 - q)};
+}
+
+SideFits FitBothSides(const std::vector<Eigen::Vector3d>& model_left, const std::vector<Eigen::Vector3d>& model_right,
+                      const inference::ShoeKeypoints& as_left, const inference::ShoeKeypoints& as_right,
+                      const inference::SidePrediction& classifier, const geometry::Intrinsics& k,
+                      const pose::PnpOptions& pnp, double sigma_px) {
+  SideFits f{pose::SolvePnp(model_left, as_left.keypoints_px, as_left.confidences, k, pnp),
+             pose::SolvePnp(model_right, as_right.keypoints_px, as_right.confidences, k, pnp), classifier};
+  auto rms = [](const absl::StatusOr<pose::PnpResult>& r) {
+    return r.ok() ? std::optional<double>(r->rms_reprojection_px) : std::nullopt;
+  };
+  f.side = CombineSide(classifier, rms(f.left), rms(f.right), sigma_px);
+  return f;
+}
+
+std::vector<inference::SidePrediction> DecideSides(const std::vector<inference::SidePrediction>& own,
+                                                   const std::vector<std::optional<geometry::Rigid3d>>& poses,
+                                                   const geometry::Intrinsics& k, double pair_log_odds,
+                                                   double max_distance_m) {
+  std::vector<inference::SidePrediction> out = own;
+  if (pair_log_odds <= 0) return out;
+  auto logit_right = [&](size_t i) {
+    const double p = std::clamp<double>(own[i].confidence, 1e-4, 1 - 1e-4);
+    return std::log(p / (1 - p)) * (own[i].side == shoe::Side::kRight ? 1 : -1);
+  };
+  auto log_sigmoid = [](double x) { return x >= 0 ? -std::log1p(std::exp(-x)) : x - std::log1p(std::exp(x)); };
+  // Per shoe in front of the camera, in the image: its centre and its toe direction (10
+  // cm along model x).
+  struct Seen {
+    Eigen::Vector2d centre_px, toe_px;
+    double depth_m;
+  };
+  std::vector<std::optional<Seen>> seen(own.size());
+  for (size_t i = 0; i < own.size(); ++i) {
+    if (!poses[i] || poses[i]->translation.z() <= 0) continue;
+    const Eigen::Vector3d& t = poses[i]->translation;
+    const Eigen::Vector2d c = geometry::Project(k, t);
+    seen[i] = Seen{c, geometry::Project(k, t + 0.1 * (poses[i]->rotation * Eigen::Vector3d::UnitX())) - c, t.z()};
+  }
+  std::vector<bool> paired(own.size(), false);
+  for (;;) {  // the nearest unpaired pair first
+    double best = max_distance_m;
+    int a = -1, b = -1;
+    for (size_t i = 0; i < own.size(); ++i) {
+      for (size_t j = i + 1; j < own.size(); ++j) {
+        if (paired[i] || paired[j] || !seen[i] || !seen[j]) continue;
+        // Apart across the line of sight (monocular PnP's depth is its weakest axis).
+        const double d =
+            (seen[i]->centre_px - seen[j]->centre_px).norm() / k.fx * 0.5 * (seen[i]->depth_m + seen[j]->depth_m);
+        if (d < best) best = d, a = int(i), b = int(j);
+      }
+    }
+    if (a < 0) return out;
+    paired[a] = paired[b] = true;
+    // The right-hand normal of the summed toe directions, (-y, x) with y down, is the
+    // wearer's right seen from above.
+    const Eigen::Vector2d ua = seen[a]->toe_px, ub = seen[b]->toe_px;
+    const Eigen::Vector2d f = ua + ub, r(-f.y(), f.x());
+    const double px_per_5cm = 0.25 * (ua.norm() + ub.norm());
+    if (r.norm() < 1e-6 || px_per_5cm < 1e-6) continue;
+    const double offset = (seen[b]->centre_px - seen[a]->centre_px).dot(r.normalized()) / px_per_5cm;
+    const double e = pair_log_odds * std::clamp(offset, -1.0, 1.0);  // log-odds that b is right
+    const double la = logit_right(a), lb = logit_right(b);
+    const double a_left = log_sigmoid(-la) + log_sigmoid(lb) + log_sigmoid(e);
+    const double a_right = log_sigmoid(la) + log_sigmoid(-lb) + log_sigmoid(-e);
+    const double p_a_left = 1 / (1 + std::exp(a_right - a_left));
+    const bool left = p_a_left >= 0.5;
+    const float conf = static_cast<float>(left ? p_a_left : 1 - p_a_left);
+    out[a] = {left ? shoe::Side::kLeft : shoe::Side::kRight, conf};
+    out[b] = {left ? shoe::Side::kRight : shoe::Side::kLeft, conf};
+  }
+}
+
+absl::Status SessionPolicy::Validate() const {
+  if (max_shoes < 1 || max_shoes > 4) {
+    return absl::InvalidArgumentError(absl::StrCat("max_shoes = ", max_shoes, " (must be 1..4)"));
+  }
+  if (!(pair_log_odds >= 0) || !(pair_max_distance_m > 0)) {
+    return absl::InvalidArgumentError(absl::StrCat("pair_log_odds = ", pair_log_odds, ", pair_max_distance_m = ",
+                                                   pair_max_distance_m, " (must be >= 0 and > 0)"));
+  }
+  if (!(side_pose_sigma_px > 0)) {
+    return absl::InvalidArgumentError(absl::StrCat("side_pose_sigma_px = ", side_pose_sigma_px, " (must be > 0)"));
+  }
+  if (!(track_min_confidence >= 0 && track_min_confidence <= 1) || detect_every < 0 || detect_every_when_missing < 0) {
+    return absl::InvalidArgumentError(absl::StrCat("track_min_confidence = ", track_min_confidence,
+                                                   ", detect_every = ", detect_every, ", detect_every_when_missing = ",
+                                                   detect_every_when_missing, " are invalid"));
+  }
+  if (absl::Status s = pnp.Validate(); !s.ok()) return s;
+  if (absl::Status s = plausibility.Validate(); !s.ok()) return s;
+  return tracker.Validate();
+}
+
+
+ShoeModelPoints::ShoeModelPoints(const shoe::CanonicalKeypoints& keypoints)
+    : left(keypoints.PositionsFor(shoe::Side::kLeft)), right(keypoints.PositionsFor(shoe::Side::kRight)) {}
+
+ShoeSession::ShoeSession(const SessionPolicy& policy, std::shared_ptr<const ShoeModelPoints> models)
+    : policy_(policy), models_(std::move(models)), tracker_(policy.tracker) {}
+
+absl::Status ShoeSession::SetIntrinsics(const geometry::Intrinsics& k) {
+  if (absl::Status s = k.Validate(); !s.ok()) return s;
+  intrinsics_ = k;
+  has_intrinsics_ = true;
+  return absl::OkStatus();
+}
+
+bool ShoeSession::NeedsDetection() const {
+  const bool missing = static_cast<int>(tracked_.size()) < policy_.max_shoes && policy_.detect_every_when_missing > 0 &&
+                       frames_since_detection_ >= policy_.detect_every_when_missing;
+  const bool forced = missing || (policy_.detect_every > 0 && frames_since_detection_ >= policy_.detect_every);
+  return !policy_.track_skips_detection || tracked_.empty() || forced;
+}
+
+absl::StatusOr<FramePlan> ShoeSession::Plan(const cv::Mat& frame, const std::vector<inference::Detection>* detections) {
+  const geometry::Intrinsics& k = intrinsics_;
+  if (!has_intrinsics_) return absl::FailedPreconditionError("session: no intrinsics set before the first frame");
+  if (frame.empty() || frame.type() != CV_8UC3 || frame.cols != k.width || frame.rows != k.height) {
+    return absl::InvalidArgumentError(absl::StrCat("frame is ", frame.cols, "x", frame.rows, " type ", frame.type(),
+                                                   "; expected 8-bit BGR ", k.width, "x", k.height));
+  }
+  FramePlan plan;
+  if (detections != nullptr) {
+    plan.detector_ran = true;
+    frames_since_detection_ = 0;
+    for (const auto& d : *detections) {
+      if (static_cast<int>(plan.rois.size()) < policy_.max_shoes) plan.rois.push_back({d.box_px, d.score, std::nullopt});
+    }
+  } else {
+    ++frames_since_detection_;
+    plan.rois = tracked_;
+  }
+  for (const Roi& r : plan.rois) {
+    plan.classifier_rows.push_back({&frame, r.box_px});
+    std::array<int, 2> rows{-1, -1};
+    auto add = [&](shoe::Side s) {
+      rows[s == shoe::Side::kLeft ? 0 : 1] = static_cast<int>(plan.keypoint_rows.size());
+      plan.keypoint_rows.push_back({&frame, r.box_px, s});
+    };
+    if (r.side && !policy_.side_from_pose) {
+      add(*r.side);
+    } else {
+      add(shoe::Side::kLeft);
+      add(shoe::Side::kRight);
+    }
+    plan.keypoint_row.push_back(rows);
+  }
+  return plan;
+}
+
+absl::StatusOr<FrameResult> ShoeSession::Finish(const FramePlan& plan,
+                                                const std::vector<inference::SidePrediction>& classified,
+                                                std::vector<inference::ShoeKeypoints> keypoints, double time_s) {
+  const geometry::Intrinsics& k = intrinsics_;
+  const size_t n = plan.rois.size();
+  if (classified.size() != n || keypoints.size() != plan.keypoint_rows.size()) {
+    return absl::InvalidArgumentError(absl::StrCat("session: ", classified.size(), " side predictions and ",
+                                                   keypoints.size(), " keypoint sets for a plan of ", n, " ROIs and ",
+                                                   plan.keypoint_rows.size(), " keypoint crops"));
+  }
+  const auto t_pose = std::chrono::steady_clock::now();
+  FrameResult result;
+  result.detector_ran = plan.detector_ran;
+  std::vector<inference::SidePrediction> sides = classified;
+  auto fit = [&](shoe::Side s, const inference::ShoeKeypoints& kp) {
+    return pose::SolvePnp(models_->For(s), kp.keypoints_px, kp.confidences, k, policy_.pnp);
+  };
+  auto row_of = [&](size_t i, shoe::Side s) { return plan.keypoint_row[i][s == shoe::Side::kLeft ? 0 : 1]; };
+  // The side each ROI's keypoints are labelled as (its only crop's, or the classifier's
+  // when it has both), and the pose of that labelling.
+  std::vector<shoe::Side> labelled(n);
+  std::vector<absl::StatusOr<pose::PnpResult>> poses(n, absl::UnknownError("no pose"));
+  // side_from_pose: the other side's fit, already made.
+  std::vector<std::optional<absl::StatusOr<pose::PnpResult>>> other(n);
+  for (size_t i = 0; i < n; ++i) {
+    const int l = row_of(i, shoe::Side::kLeft), r = row_of(i, shoe::Side::kRight);
+    if (policy_.side_from_pose) {
+      SideFits fits = FitBothSides(models_->left, models_->right, keypoints[l], keypoints[r], sides[i], k, policy_.pnp,
+                                   policy_.side_pose_sigma_px);
+      sides[i] = fits.side;
+      labelled[i] = fits.side.side;
+      const bool right = labelled[i] == shoe::Side::kRight;
+      poses[i] = std::move(right ? fits.right : fits.left);
+      other[i] = std::move(right ? fits.left : fits.right);
+    } else {
+      labelled[i] = l >= 0 && r >= 0 ? sides[i].side : (l >= 0 ? shoe::Side::kLeft : shoe::Side::kRight);
+      poses[i] = fit(labelled[i], keypoints[row_of(i, labelled[i])]);
+    }
+  }
+  std::vector<std::optional<geometry::Rigid3d>> cams(n);
+  for (size_t i = 0; i < n; ++i) {
+    if (poses[i].ok()) cams[i] = poses[i]->cam_from_model;
+  }
+  const auto decided = DecideSides(sides, cams, k, policy_.pair_log_odds, policy_.pair_max_distance_m);
+  // A shoe the pair turned over takes its crop labelled as the decided side, when it has
+  // one (an untracked ROI has both); a tracked ROI keeps its track's labelling this
+  // frame, and the decision goes to the side filter as evidence.
+  std::vector<size_t> kp_index(n);
+  for (size_t i = 0; i < n; ++i) {
+    kp_index[i] = static_cast<size_t>(row_of(i, labelled[i]));
+    if (decided[i].side == labelled[i] || row_of(i, decided[i].side) < 0) continue;
+    labelled[i] = decided[i].side;
+    kp_index[i] = static_cast<size_t>(row_of(i, labelled[i]));
+    poses[i] = other[i] ? std::move(*other[i]) : fit(labelled[i], keypoints[kp_index[i]]);
+  }
+  std::vector<temporal::ShoeObservation> obs;
+  std::vector<double> rms(n, 0);
+  std::vector<PlausibilityVerdict> verdicts(n, {PoseRejection::kNoPose, "PnP found no pose"});
+  for (size_t i = 0; i < n; ++i) {
+    sides[i] = decided[i];
+    const inference::ShoeKeypoints& kp = keypoints[kp_index[i]];
+    temporal::ShoeObservation o;
+    o.box_px = plan.rois[i].box_px;
+    o.score = plan.rois[i].score;
+    o.keypoints_px = kp.keypoints_px;
+    o.keypoint_confidences = kp.confidences;
+    o.side_raw = sides[i].side;
+    o.side_confidence = sides[i].confidence;
+    if (poses[i].ok()) {
+      rms[i] = poses[i]->rms_reprojection_px;
+      verdicts[i] = policy_.plausibility.enabled
+                        ? CheckPose(poses[i]->cam_from_model, {plan.rois[i].box_px, kp.confidences, rms[i]},
+                                    models_->For(labelled[i]), k, policy_.plausibility)
+                        : PlausibilityVerdict{};
+      // An implausible pose does not reach the pose filter (it would drag it away).
+      if (verdicts[i].ok()) o.cam_from_model = poses[i]->cam_from_model;
+    } else {
+      verdicts[i].detail = std::string(poses[i].status().message());
+    }
+    obs.push_back(std::move(o));
+  }
+  const auto tracks = tracker_.Update(obs, time_s);
+  result.times.pose_us = MicrosSince(t_pose);
+  // Results, and the ROIs of the next frame from confident keypoints.
+  tracked_.clear();
+  for (const auto& t : tracks) {
+    if (!t.observed) continue;
+    PipelineShoe s;
+    s.track_id = t.track_id;
+    s.score = t.score;
+    s.side = t.side;
+    s.box_px = t.box_px;
+    s.keypoints_px = t.keypoints_px;
+    s.keypoint_confidences = t.keypoint_confidences;
+    const size_t i = static_cast<size_t>(t.observation);  // the observation this track took
+    ShowPlausiblePose(t, verdicts[i], &s);
+    s.leg_mask = std::move(keypoints[kp_index[i]].leg_mask);
+    s.reprojection_error_px = rms[i];
+    s.side_confidence_raw = sides[i].confidence;
+    const double mean_conf = t.keypoint_confidences.empty()
+                                 ? 0.0
+                                 : std::accumulate(t.keypoint_confidences.begin(), t.keypoint_confidences.end(), 0.0) /
+                                       t.keypoint_confidences.size();
+    if (mean_conf >= policy_.track_min_confidence) {
+      if (auto roi = KeypointBox(t.keypoints_px, t.keypoint_confidences, 0.5 * policy_.track_min_confidence, k.width,
+                                 k.height)) {
+        tracked_.push_back({*roi, static_cast<float>(mean_conf),
+                            t.side.settled ? std::optional<shoe::Side>(t.side.side) : std::nullopt});
+      }
+    }
+    result.shoes.push_back(std::move(s));
+  }
+  // Held poses of tracks that ended go with them.
+  for (auto it = last_good_.begin(); it != last_good_.end();) {
+    const bool alive = std::any_of(tracks.begin(), tracks.end(), [&](const auto& t) { return t.track_id == it->first; });
+    it = alive ? std::next(it) : last_good_.erase(it);
+  }
+  return result;
+}
+
+void ShoeSession::ShowPlausiblePose(const temporal::TrackedShoe& t, const PlausibilityVerdict& raw, PipelineShoe* s) {
+  const geometry::Intrinsics& k = intrinsics_;
+  const PlausibilityOptions& o = policy_.plausibility;
+  const shoe::Side side = t.side.side;
+  PlausibilityVerdict verdict = raw;
+  // The filtered pose is what would be drawn: it must pass too (against the smoothed box).
+  if (verdict.ok() && t.cam_from_model && o.enabled) {
+    verdict = CheckPoseGeometry(*t.cam_from_model, t.box_px, models_->For(side), k, o);
+  }
+  if (verdict.ok() && t.cam_from_model) {
+    s->cam_from_model = t.cam_from_model;
+    s->display = PoseDisplay::kShown;
+    s->rejection = PoseRejection::kNone;
+    last_good_[t.track_id] = {*t.cam_from_model, side, 0};
+    return;
+  }
+  s->rejection = verdict.ok() ? PoseRejection::kNoPose : verdict.rejection;
+  s->rejection_detail = verdict.detail;
+  s->cam_from_model.reset();
+  s->display = PoseDisplay::kHidden;
+  auto held = last_good_.find(t.track_id);
+  if (held == last_good_.end()) return;
+  GoodPose& g = held->second;
+  // A held pose is the last good one, still of the same side's model and still fitting
+  // this frame's box.
+  if (g.side == side && g.frames_held < o.hold_frames &&
+      CheckPoseGeometry(g.cam_from_model, t.box_px, models_->For(side), k, o).ok()) {
+    ++g.frames_held;
+    s->cam_from_model = g.cam_from_model;
+    s->display = PoseDisplay::kHeld;
+  }
+}
+
+}  // namespace vton::core::pipeline

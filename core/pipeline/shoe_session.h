@@ -1,0 +1,210 @@
+#pragma once
+
+#include <Eigen/Core>
+#include <array>
+#include <map>
+#include <memory>
+#include <opencv2/core/mat.hpp>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "absl/status/statusor.h"
+#include "core/geometry/box.h"
+#include "core/geometry/camera.h"
+#include "core/geometry/rigid3.h"
+#include "core/inference/detector.h"
+#include "core/inference/keypointloc.h"
+#include "core/inference/preprocess.h"
+#include "core/inference/side_classifier.h"
+#include "core/pipeline/plausibility.h"
+#include "core/pose/solve_pnp.h"
+#include "core/shoe/canonical_keypoints.h"
+#include "core/temporal/tracker.h"
+
+namespace vton::core::pipeline {
+
+// The per-session half of the pipeline (DESIGN.md's data flow), with no network in it:
+// the tracker and its filters, the intrinsics, the last good poses, and the session's
+// own policy. A frame goes through at most two dependent network rounds, which the
+// caller runs (batched across sessions by a server, one frame at a time by
+// FramePipeline):
+//
+//   round 1  NeedsDetection() ? the detector on the frame : nothing (tracking)
+//            Plan(frame, detections or null) -> the frame's ROIs and its crop rows
+//   round 2  the side classifier on plan.classifier_rows and KeyPointLoc on
+//            plan.keypoint_rows, together (neither needs the other's output)
+//            Finish(plan, sides, keypoints, time) -> PnP, the side decision, the
+//            tracker, the plausibility rules, the next frame's ROIs.
+//
+// KeyPointLoc must be told which side a crop is for before the classifier has spoken: a
+// ROI tracked with a settled side gets one crop as that side; any other gets two (as
+// left and as right), and Finish keeps the one of the side it decides. Not thread-safe:
+// one frame of a session at a time.
+
+// What a session decides for itself (the server fills it from SessionConfig).
+struct SessionPolicy {
+  int max_shoes = 2;
+  temporal::TrackerOptions tracker;  // matching and the temporal filters (smoothing)
+  // Tracking instead of detection: reuse the previous keypoints' box when their mean
+  // confidence is at least track_min_confidence, and run the detector only every
+  // `detect_every` frames (0 = never forced), when no track is left, or when fewer
+  // shoes than max_shoes are tracked, at least every detect_every_when_missing frames.
+  bool track_skips_detection = true;
+  double track_min_confidence = 0.35;
+  int detect_every = 15;
+  int detect_every_when_missing = 3;
+  // Left/right from geometry too: every crop is labelled as both sides, PnP fits each
+  // labelling with its side's model, and the one that reprojects better adds evidence
+  // to the classifier (CombineSide).
+  bool side_from_pose = false;
+  double side_pose_sigma_px = 3.0;
+  // The pair prior (DecideSides): two shoes within pair_max_distance_m of each other are
+  // one person's feet, one left and one right, the right one on the wearer's right. Its
+  // weight is the log-odds of uncrossed feet (log(0.88 / 0.12) for the synthetic data's
+  // 12 % crossed); 0 = off.
+  double pair_log_odds = 2.0;
+  double pair_max_distance_m = 0.6;
+  pose::PnpOptions pnp;
+  // What a pose must pass to be drawn (plausibility.h); a failing pose is not given to
+  // the pose filter either.
+  PlausibilityOptions plausibility;
+  absl::Status Validate() const;
+};
+
+// The side of a shoe from the classifier and from PnP of each side's labelling with that
+// side's model. A mirrored model cannot fit a real shoe's keypoints by a rigid motion, so
+// the reprojection RMS (px) of each side's fit is evidence: as log-odds of "right",
+//   log(p_right / p_left) + clamp((rms_left^2 - rms_right^2) / (2 sigma^2), +-8),
+// with a failed fit counting as rms = 4 sigma. Returns the side and its probability.
+inference::SidePrediction CombineSide(const inference::SidePrediction& classifier, std::optional<double> rms_left,
+                                      std::optional<double> rms_right, double sigma_px);
+
+// PnP of one shoe's keypoints as labelled for each side (KeyPointLoc run as that side)
+// with that side's model, and CombineSide of the two fits.
+struct SideFits {
+  absl::StatusOr<pose::PnpResult> left, right;
+  inference::SidePrediction side;  // the combined decision
+  const absl::StatusOr<pose::PnpResult>& For(shoe::Side s) const { return s == shoe::Side::kLeft ? left : right; }
+};
+SideFits FitBothSides(const std::vector<Eigen::Vector3d>& model_left, const std::vector<Eigen::Vector3d>& model_right,
+                      const inference::ShoeKeypoints& as_left, const inference::ShoeKeypoints& as_right,
+                      const inference::SidePrediction& classifier, const geometry::Intrinsics& intrinsics,
+                      const pose::PnpOptions& pnp, double sigma_px);
+
+// Left/right for the shoes of one frame: each shoe's own evidence (`own`: classifier, and
+// PnP when side_from_pose) and the pair prior. Shoes are paired nearest first (at most
+// max_distance_m apart across the line of sight); a pair takes the better of "a left, b right" and "a right, b
+// left", scoring each shoe's own log-odds plus the pair's. The pair's, in the image:
+// with f the sum of the two toe directions (PnP's model x, projected), the wearer's
+// right seen from above is f turned a quarter clockwise, and b's offset from a along it,
+// d, gives log-odds pair_log_odds * clamp(d / 5 cm, -1, 1) that b is the right foot.
+// A crop rarely shows which foot a shoe is for; two feet side by side nearly always do,
+// and the toe direction holds whichever side KeyPointLoc and PnP took (a shoe and its
+// mirror image point the same way). The camera is above the floor. Unpaired shoes keep
+// their own decision. Returns one decision per shoe, its probability that of the pair's.
+std::vector<inference::SidePrediction> DecideSides(const std::vector<inference::SidePrediction>& own,
+                                                   const std::vector<std::optional<geometry::Rigid3d>>& cam_from_model,
+                                                   const geometry::Intrinsics& intrinsics, double pair_log_odds,
+                                                   double max_distance_m);
+
+// The canonical model's 40 keypoints for each side (the same for every session).
+struct ShoeModelPoints {
+  std::vector<Eigen::Vector3d> left, right;
+  explicit ShoeModelPoints(const shoe::CanonicalKeypoints& keypoints);
+  const std::vector<Eigen::Vector3d>& For(shoe::Side side) const { return side == shoe::Side::kLeft ? left : right; }
+};
+
+// Where one shoe is looked for in a frame: a detection, or a box around the previous
+// frame's keypoints (tracking).
+struct Roi {
+  geometry::Box2f box_px;
+  float score = 0;                 // the detector's score, or the keypoints' mean confidence
+  std::optional<shoe::Side> side;  // tracked: the track's side, once settled
+};
+
+// A track's last pose that passed the plausibility rules, for holding it briefly.
+struct GoodPose {
+  geometry::Rigid3d cam_from_model;
+  shoe::Side side = shoe::Side::kLeft;  // the model it was fitted with
+  int frames_held = 0;
+};
+
+struct PipelineShoe {
+  uint32_t track_id = 0;
+  // The detector's score on frames it ran; on tracked frames the mean keypoint
+  // confidence of the previous frame that placed the ROI (both in [0, 1]).
+  float score = 0;
+  temporal::SideEstimate side;
+  // This frame's probability of the side it decided, before the temporal filter: the
+  // classifier (+ pose when on), then the pair-of-feet prior (DecideSides).
+  float side_confidence_raw = 0;
+  geometry::Box2f box_px;
+  std::vector<Eigen::Vector2d> keypoints_px;
+  std::vector<double> keypoint_confidences;
+  // The pose to draw the shoe with: this frame's (filtered) pose when it passed the
+  // plausibility rules (display kShown), the track's last good one (kHeld), or none
+  // (kHidden: do not draw this shoe). `rejection` says why a pose was not shown.
+  std::optional<geometry::Rigid3d> cam_from_model;
+  PoseDisplay display = PoseDisplay::kHidden;
+  PoseRejection rejection = PoseRejection::kNoPose;
+  std::string rejection_detail;
+  double reprojection_error_px = 0;
+  // In crop space; leg_mask.InFrame(size) or PasteInto() when frame pixels are needed.
+  inference::LegMaskCrop leg_mask;
+};
+
+struct StageTimes {
+  int64_t detect_us = 0, classify_us = 0, keypoints_us = 0, pose_us = 0;
+};
+
+struct FrameResult {
+  std::vector<PipelineShoe> shoes;
+  bool detector_ran = false;
+  StageTimes times;
+};
+
+// What round 2 of one frame needs, from Plan(); the frame must outlive it.
+struct FramePlan {
+  bool detector_ran = false;
+  std::vector<Roi> rois;
+  std::vector<inference::CropRow> classifier_rows;  // one per ROI, in ROI order
+  std::vector<inference::CropRow> keypoint_rows;    // one or two per ROI
+  // keypoint_rows' index of ROI i's crop taken as a left [0] / right [1] shoe, or -1.
+  std::vector<std::array<int, 2>> keypoint_row;
+};
+
+class ShoeSession {
+ public:
+  ShoeSession(const SessionPolicy& policy, std::shared_ptr<const ShoeModelPoints> models);
+  // Before the first frame, and whenever the camera changes (validated).
+  absl::Status SetIntrinsics(const geometry::Intrinsics& k);
+  const geometry::Intrinsics& intrinsics() const { return intrinsics_; }
+  const SessionPolicy& policy() const { return policy_; }
+
+  // Round 1: does this frame need the detector?
+  bool NeedsDetection() const;
+  // The frame's ROIs (the detections, best first, when the detector ran; else the
+  // tracked ones) and the crops round 2 takes. frame: CV_8UC3 BGR of the intrinsics'
+  // size (checked).
+  absl::StatusOr<FramePlan> Plan(const cv::Mat& frame_bgr, const std::vector<inference::Detection>* detections);
+  // After round 2: sides[i] for plan.classifier_rows[i], keypoints[j] for
+  // plan.keypoint_rows[j]; time in seconds (for the filters). Fills times.pose_us.
+  absl::StatusOr<FrameResult> Finish(const FramePlan& plan, const std::vector<inference::SidePrediction>& sides,
+                                     std::vector<inference::ShoeKeypoints> keypoints, double time_s);
+
+ private:
+  // Sets s's pose and display from this frame's verdict on the track's observation:
+  // shown, held (the last good pose), or hidden.
+  void ShowPlausiblePose(const temporal::TrackedShoe& t, const PlausibilityVerdict& raw, PipelineShoe* s);
+  SessionPolicy policy_;
+  std::shared_ptr<const ShoeModelPoints> models_;
+  geometry::Intrinsics intrinsics_;
+  bool has_intrinsics_ = false;
+  temporal::ShoeTracker tracker_;
+  std::vector<Roi> tracked_;  // the next frame's ROIs, from this frame's keypoints
+  int frames_since_detection_ = 0;
+  std::map<uint32_t, GoodPose> last_good_;  // by track id
+};
+
+}  // namespace vton::core::pipeline
