@@ -40,6 +40,7 @@ add_subdirectory(proto)
 add_subdirectory(core)
 add_subdirectory(render)
 add_subdirectory(tools)
+add_subdirectory(server)
 
 if(VTON_BUILD_TESTS)
   find_package(GTest CONFIG REQUIRED)
