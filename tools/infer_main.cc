@@ -229,8 +229,12 @@ std::string ShoeJson(const core::pipeline::PipelineShoe& s) {
   if (s.cam_from_model) {
     const auto& q = s.cam_from_model->rotation;
     const auto& t = s.cam_from_model->translation;
-    j += absl::StrFormat("{\"rotation_wxyz\": [%.6f, %.6f, %.6f, %.6f], \"translation_m\": [%.5f, %.5f, %.5f]}", q.w(),
-                         q.x(), q.y(), q.z(), t.x(), t.y(), t.z());
+    const auto& v = s.pose_velocity.linear_mps;
+    const auto& w = s.pose_velocity.angular_radps;
+    j += absl::StrFormat(
+        "{\"rotation_wxyz\": [%.6f, %.6f, %.6f, %.6f], \"translation_m\": [%.5f, %.5f, %.5f], "
+        "\"linear_velocity_mps\": [%.4f, %.4f, %.4f], \"angular_velocity_radps\": [%.4f, %.4f, %.4f]}",
+        q.w(), q.x(), q.y(), q.z(), t.x(), t.y(), t.z(), v.x(), v.y(), v.z(), w.x(), w.y(), w.z());
   } else {
     j += "null";
   }

@@ -327,6 +327,7 @@ void ShoeSession::ShowPlausiblePose(const temporal::TrackedShoe& t, const Plausi
   if (verdict.ok() && t.cam_from_model) {
     s->cam_from_model = t.cam_from_model;
     s->display = PoseDisplay::kShown;
+    s->pose_velocity = t.pose_velocity;
     s->rejection = PoseRejection::kNone;
     last_good_[t.track_id] = {*t.cam_from_model, side, 0};
     return;

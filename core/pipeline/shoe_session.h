@@ -149,6 +149,8 @@ struct PipelineShoe {
   PoseDisplay display = PoseDisplay::kHidden;
   PoseRejection rejection = PoseRejection::kNoPose;
   std::string rejection_detail;
+  // How fast the drawn pose moves (the pose filter's; zero for a held pose or none).
+  temporal::PoseVelocity pose_velocity;
   double reprojection_error_px = 0;
   // In crop space; leg_mask.InFrame(size) or PasteInto() when frame pixels are needed.
   inference::LegMaskCrop leg_mask;

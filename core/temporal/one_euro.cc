@@ -58,6 +58,7 @@ absl::Status PoseFilterOptions::Validate() const {
 void PoseFilter::Reset() {
   initialized_ = false;
   translation_.Reset();
+  velocity_ = {};
 }
 
 geometry::Rigid3d PoseFilter::Filter(const geometry::Rigid3d& cam_from_model, double time_s) {
@@ -69,6 +70,7 @@ geometry::Rigid3d PoseFilter::Filter(const geometry::Rigid3d& cam_from_model, do
     angular_speed_ = 0;
     t_ = time_s;
     last_ = geometry::Rigid3d(q_, t);
+    velocity_ = {};
     return last_;
   }
   const double dt = time_s - t_;
@@ -78,7 +80,14 @@ geometry::Rigid3d PoseFilter::Filter(const geometry::Rigid3d& cam_from_model, do
   const double angle = geometry::AngleAxisFromQuaternion(q_.conjugate() * q).norm();
   angular_speed_ += OneEuroAlpha(options_.rotation.d_cutoff, dt) * (angle / dt - angular_speed_);
   const double cutoff = options_.rotation.min_cutoff + options_.rotation.beta * angular_speed_;
+  const Eigen::Quaterniond q_before = q_;
   q_ = q_.slerp(OneEuroAlpha(cutoff, dt), q).normalized();
+  // Velocity of the output (not of the raw input, which a lagging filter would
+  // overstate): R_now = exp(w dt) R_before, so w dt = log(R_now R_before^-1).
+  const Eigen::Vector3d w = geometry::AngleAxisFromQuaternion(q_ * q_before.conjugate()) / dt;
+  const Eigen::Vector3d v = (t - last_.translation) / dt;
+  velocity_.linear_mps += OneEuroAlpha(options_.translation.d_cutoff, dt) * (v - velocity_.linear_mps);
+  velocity_.angular_radps += OneEuroAlpha(options_.rotation.d_cutoff, dt) * (w - velocity_.angular_radps);
   last_ = geometry::Rigid3d(q_, t);
   return last_;
 }

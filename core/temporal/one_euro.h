@@ -55,6 +55,15 @@ struct PoseFilterOptions {
   absl::Status Validate() const;
 };
 
+// How fast a filtered pose moves, in the camera frame: metres per second and an angular
+// velocity vector (axis times rad/s), such that over a short dt the pose becomes
+// R' = exp(angular dt) R, t' = t + linear dt. A client extrapolates a shoe to display
+// time with it.
+struct PoseVelocity {
+  Eigen::Vector3d linear_mps = Eigen::Vector3d::Zero();
+  Eigen::Vector3d angular_radps = Eigen::Vector3d::Zero();
+};
+
 // 1€ filter on a rigid pose: translation per component; rotation on the quaternion
 // manifold -- the speed is the angular velocity |log(q_prev^-1 q)| / dt, and the
 // estimate moves toward the new rotation by slerp with the 1€ alpha.
@@ -64,6 +73,9 @@ class PoseFilter {
       : options_(options), translation_(3, options.translation) {}
   geometry::Rigid3d Filter(const geometry::Rigid3d& cam_from_model, double time_s);
   void Reset();
+  // The filtered pose's velocity: the difference of consecutive outputs over their time
+  // step, low-passed at the derivative cutoffs (zero after the first pose).
+  const PoseVelocity& velocity() const { return velocity_; }
 
  private:
   PoseFilterOptions options_;
@@ -73,6 +85,7 @@ class PoseFilter {
   double angular_speed_ = 0;  // filtered, rad/s
   double t_ = 0;
   geometry::Rigid3d last_;
+  PoseVelocity velocity_;
 };
 
 }  // namespace vton::core::temporal

@@ -111,6 +111,8 @@ std::vector<TrackedShoe> ShoeTracker::Update(const std::vector<ShoeObservation>&
     if (ob.cam_from_model) {
       s.cam_from_model =
           options_.smoothing ? tr.pose_filter.Filter(*ob.cam_from_model, time_s) : *ob.cam_from_model;
+      // Unsmoothed poses carry no velocity (zero): there is no filter to estimate it.
+      s.pose_velocity = options_.smoothing ? tr.pose_filter.velocity() : PoseVelocity{};
     }
   }
 

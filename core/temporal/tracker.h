@@ -40,6 +40,7 @@ struct TrackedShoe {
   std::vector<Eigen::Vector2d> keypoints_px;    // 1€-filtered
   std::vector<double> keypoint_confidences;
   std::optional<geometry::Rigid3d> cam_from_model;  // 1€-filtered on SE(3)
+  PoseVelocity pose_velocity;                       // of the filtered pose (PoseFilter)
 };
 
 struct TrackerOptions {

@@ -176,5 +176,40 @@ TEST(PoseFilter, RotationStaysOnTheManifoldAndConverges) {
   EXPECT_LT(geometry::RotationErrorDeg(g.Filter(flipped, 1.0 / 30).rotation, b.rotation), 1e-9);
 }
 
+// A shoe moving steadily (0.3 m/s sideways, turning at 1 rad/s about the camera's y):
+// the filter's velocity converges to the motion, in the camera frame, so that a client
+// extrapolating with it lands where the shoe will be; a still shoe has none; Reset()
+// forgets it.
+TEST(PoseFilter, VelocityConvergesToASteadyMotionAndExtrapolates) {
+  PoseFilter f;
+  const Eigen::Vector3d v(0.3, 0, 0), w(0, 1.0, 0);
+  const Eigen::Quaterniond r0 = geometry::QuaternionFromAngleAxis({0.2, 0, 0});
+  auto pose_at = [&](double t) {
+    return geometry::Rigid3d(geometry::QuaternionFromAngleAxis(w * t) * r0, Eigen::Vector3d(0, 0, 1) + v * t);
+  };
+  EXPECT_EQ(f.Filter(pose_at(0), 0).translation, pose_at(0).translation);
+  EXPECT_EQ(f.velocity().linear_mps, Eigen::Vector3d::Zero());
+  geometry::Rigid3d out;
+  const double dt = 1.0 / 30;
+  for (int i = 1; i <= 90; ++i) out = f.Filter(pose_at(i * dt), i * dt);
+  EXPECT_NEAR((f.velocity().linear_mps - v).norm(), 0.0, 0.02) << f.velocity().linear_mps.transpose();
+  EXPECT_NEAR((f.velocity().angular_radps - w).norm(), 0.0, 0.05) << f.velocity().angular_radps.transpose();
+  // 50 ms ahead with the velocity: as far from the filter's output then as the filter's
+  // own lag, within a few millimetres and a fraction of a degree.
+  const double ahead = 0.05;
+  const geometry::Rigid3d predicted(geometry::QuaternionFromAngleAxis(f.velocity().angular_radps * ahead) * out.rotation,
+                                    out.translation + f.velocity().linear_mps * ahead);
+  const geometry::Rigid3d next = f.Filter(pose_at(90 * dt + ahead), 90 * dt + ahead);
+  EXPECT_LT((predicted.translation - next.translation).norm(), 0.005);
+  EXPECT_LT(geometry::RotationErrorDeg(predicted.rotation, next.rotation), 0.5);
+  // Still: the velocity decays to nothing.
+  const geometry::Rigid3d still = pose_at(3.0);
+  for (int i = 0; i < 150; ++i) f.Filter(still, 3.1 + i * dt);
+  EXPECT_LT(f.velocity().linear_mps.norm(), 0.005);
+  EXPECT_LT(f.velocity().angular_radps.norm(), 0.02);
+  f.Reset();
+  EXPECT_EQ(f.velocity().angular_radps, Eigen::Vector3d::Zero());
+}
+
 }  // namespace
 }  // namespace vton::core::temporal

@@ -162,6 +162,10 @@ TEST(ProtoRoundTrip, ShoeSaysWhetherToDrawItAndWhy) {
   held->set_display(POSE_DISPLAY_HELD);
   held->set_rejection(POSE_REJECTION_TOO_CLOSE);
   held->set_rejection_detail("depth 0.080 m < 0.20 m");
+  Shoe* moving = r.add_shoes();  // the pose velocity, for drawing at display time
+  moving->set_display(POSE_DISPLAY_SHOWN);
+  moving->mutable_linear_velocity()->set_x(0.3);
+  moving->mutable_angular_velocity()->set_y(-1.25);
   Shoe* hidden = r.add_shoes();
   hidden->set_display(POSE_DISPLAY_HIDDEN);
   hidden->set_rejection(POSE_REJECTION_REPROJECTION);
@@ -169,6 +173,8 @@ TEST(ProtoRoundTrip, ShoeSaysWhetherToDrawItAndWhy) {
   // A shoe from an older server (no display field) reads as UNSPECIFIED, not as SHOWN.
   EXPECT_EQ(Shoe().display(), POSE_DISPLAY_UNSPECIFIED);
   EXPECT_EQ(r.shoes(0).rejection_detail(), "depth 0.080 m < 0.20 m");
+  EXPECT_DOUBLE_EQ(r.shoes(1).linear_velocity().x(), 0.3);
+  EXPECT_DOUBLE_EQ(r.shoes(1).angular_velocity().y(), -1.25);
 }
 
 TEST(ProtoRoundTrip, ServiceHasTheRpcs) {
