@@ -18,7 +18,7 @@ namespace {
 const std::string kModels = VTON_SOURCE_DIR "/assets/models";
 
 // The guard: a little below what the shipped models measured on this set when they were
-// shipped (AP50 0.856, side Acc 0.755 alone and 0.783 the pipeline's, MPJPE 6.57 px, leg
+// shipped (AP50 0.856, side Acc 0.755 alone and 0.811 the pipeline's, MPJPE 6.57 px, leg
 // mIoU 0.732, OPA mean 11.5 deg; on the clip recall 1.0 and side Acc 1.0; on the real
 // split AP50 0.597, false positives 0.80 per image); retrain, re-measure, then move these.
 // The side classifier alone (factored head, assets/models/classifier.md) is 0.686 on the
@@ -27,7 +27,7 @@ constexpr double kGuardAp50 = 0.82;
 constexpr double kGuardRealAp50 = 0.57;
 constexpr double kGuardRealFalsePositives = 1.0;  // per image, at most
 constexpr double kGuardSideAcc = 0.62;
-constexpr double kGuardPipelineSideAcc = 0.70;
+constexpr double kGuardPipelineSideAcc = 0.72;
 constexpr double kGuardMpjpePx = 8.0;    // at most
 constexpr double kGuardLegMiou = 0.70;
 constexpr double kGuardOpaMean = 16.0;   // at most
