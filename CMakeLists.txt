@@ -24,6 +24,7 @@ find_package(spdlog CONFIG REQUIRED)
 find_package(Protobuf REQUIRED)
 find_package(gRPC CONFIG REQUIRED)
 find_package(Threads REQUIRED)
+find_package(nlohmann_json 3 CONFIG REQUIRED)
 
 # Warnings as errors for project code only: vton_add_flags() is called per target.
 add_library(vton_warnings INTERFACE)

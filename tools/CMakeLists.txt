@@ -34,5 +34,5 @@ target_compile_definitions(vton-eval PRIVATE VTON_SOURCE_DIR="${VTON_SOURCE_DIR}
 
 add_executable(vton-infer infer_main.cc)
 target_link_libraries(vton-infer PRIVATE vton_core vton_render opencv_imgcodecs opencv_imgproc opencv_videoio
-  absl::str_format absl::strings vton_warnings)
+  absl::str_format absl::strings nlohmann_json::nlohmann_json vton_warnings)
 target_compile_definitions(vton-infer PRIVATE VTON_SOURCE_DIR="${VTON_SOURCE_DIR}")

@@ -19,10 +19,12 @@
 // main camera), principal point at the centre.
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <opencv2/videoio.hpp>
@@ -193,7 +195,6 @@ void DrawAnnotations(cv::Mat* img, const core::pipeline::FrameResult& r) {
   }
 }
 
-std::string Num(double v) { return std::isfinite(v) ? absl::StrFormat("%.6g", v) : "null"; }
 
 // A contact sheet: tiles of 320 px width, 6 across.
 cv::Mat ContactSheet(const std::vector<cv::Mat>& tiles) {
@@ -210,35 +211,47 @@ cv::Mat ContactSheet(const std::vector<cv::Mat>& tiles) {
   return sheet;
 }
 
-std::string ShoeJson(const core::pipeline::PipelineShoe& s) {
-  std::string j = absl::StrFormat(
-      "{\"track\": %u, \"box\": [%s, %s, %s, %s], \"score\": %s, \"side\": \"%s\", \"side_settled\": %s, "
-      "\"side_agreement\": %s, \"side_confidence\": %s, \"reprojection_error_px\": %s, \"keypoints\": [",
-      s.track_id, Num(s.box_px.x), Num(s.box_px.y), Num(s.box_px.width), Num(s.box_px.height), Num(s.score),
-      s.side.side == core::shoe::Side::kLeft ? "left" : "right", s.side.settled ? "true" : "false",
-      Num(s.side.agreement), Num(s.side_confidence_raw), Num(s.reprojection_error_px));
-  j = j.substr(0, j.size() - std::string("\"keypoints\": [").size()) +
-      absl::StrFormat("\"display\": \"%s\", \"rejection\": \"%s\", \"rejection_detail\": \"%s\", \"keypoints\": [",
-                      core::pipeline::PoseDisplayName(s.display), core::pipeline::PoseRejectionName(s.rejection),
-                      core::dataset::JsonEscape(s.rejection_detail));
+// Rounded to `digits` decimals; NaN and infinities become null (JSON has no such numbers).
+nlohmann::json Rounded(double v, int digits) {
+  if (!std::isfinite(v)) return nullptr;
+  const double f = std::pow(10.0, digits);
+  return std::round(v * f) / f;
+}
+
+nlohmann::json ShoeJson(const core::pipeline::PipelineShoe& s) {
+  nlohmann::json j = {
+      {"track", s.track_id},
+      {"box", {Rounded(s.box_px.x, 2), Rounded(s.box_px.y, 2), Rounded(s.box_px.width, 2), Rounded(s.box_px.height, 2)}},
+      {"score", Rounded(s.score, 4)},
+      {"side", s.side.side == core::shoe::Side::kLeft ? "left" : "right"},
+      {"side_settled", s.side.settled},
+      {"side_agreement", Rounded(s.side.agreement, 4)},
+      {"side_confidence", Rounded(s.side_confidence_raw, 4)},
+      {"reprojection_error_px", Rounded(s.reprojection_error_px, 3)},
+      {"display", core::pipeline::PoseDisplayName(s.display)},
+      {"rejection", core::pipeline::PoseRejectionName(s.rejection)},
+      {"rejection_detail", s.rejection_detail},
+  };
+  nlohmann::json kps = nlohmann::json::array();
   for (size_t k = 0; k < s.keypoints_px.size(); ++k) {
-    j += absl::StrFormat("%s[%.2f, %.2f, %.3f]", k ? ", " : "", s.keypoints_px[k].x(), s.keypoints_px[k].y(),
-                         s.keypoint_confidences[k]);
+    kps.push_back({Rounded(s.keypoints_px[k].x(), 2), Rounded(s.keypoints_px[k].y(), 2),
+                   Rounded(s.keypoint_confidences[k], 3)});
   }
-  j += "], \"cam_from_model\": ";
+  j["keypoints"] = std::move(kps);
+  j["cam_from_model"] = nullptr;
   if (s.cam_from_model) {
     const auto& q = s.cam_from_model->rotation;
     const auto& t = s.cam_from_model->translation;
     const auto& v = s.pose_velocity.linear_mps;
     const auto& w = s.pose_velocity.angular_radps;
-    j += absl::StrFormat(
-        "{\"rotation_wxyz\": [%.6f, %.6f, %.6f, %.6f], \"translation_m\": [%.5f, %.5f, %.5f], "
-        "\"linear_velocity_mps\": [%.4f, %.4f, %.4f], \"angular_velocity_radps\": [%.4f, %.4f, %.4f]}",
-        q.w(), q.x(), q.y(), q.z(), t.x(), t.y(), t.z(), v.x(), v.y(), v.z(), w.x(), w.y(), w.z());
-  } else {
-    j += "null";
+    j["cam_from_model"] = {
+        {"rotation_wxyz", {Rounded(q.w(), 6), Rounded(q.x(), 6), Rounded(q.y(), 6), Rounded(q.z(), 6)}},
+        {"translation_m", {Rounded(t.x(), 5), Rounded(t.y(), 5), Rounded(t.z(), 5)}},
+        {"linear_velocity_mps", {Rounded(v.x(), 4), Rounded(v.y(), 4), Rounded(v.z(), 4)}},
+        {"angular_velocity_radps", {Rounded(w.x(), 4), Rounded(w.y(), 4), Rounded(w.z(), 4)}},
+    };
   }
-  return j + "}";
+  return j;
 }
 
 }  // namespace
@@ -303,8 +316,11 @@ int main(int argc, char** argv) {
     absl::FPrintF(stderr, "vton-infer: --out = '%s': cannot write it\n", args.out);
     return 1;
   }
-  out << absl::StrFormat("{\"format\": \"vton-infer/1\", \"source\": \"%s\", \"fps\": %s, \"frames\": [",
-                         source->is_video() ? args.video : args.images, one_session ? Num(source->fps()) : "null");
+  // Written as it goes (a frame per line), each piece built by nlohmann/json, so names and
+  // error texts with quotes or backslashes still give valid JSON.
+  out << "{\"format\": \"vton-infer/1\", \"source\": "
+      << nlohmann::json(source->is_video() ? args.video : args.images).dump()
+      << ", \"fps\": " << (one_session ? Rounded(source->fps(), 6) : nlohmann::json(nullptr)).dump() << ", \"frames\": [";
   const auto t_start = std::chrono::steady_clock::now();
   auto last_print = t_start;
   int frames = 0, shoes = 0, posed = 0, failed = 0;
@@ -320,10 +336,12 @@ int main(int argc, char** argv) {
   cv::Mat frame;
   std::string name;
   for (int index = 0; source->Next(&frame, &name, &error); ++index) {
-    std::string frame_json = absl::StrFormat("%s\n  {\"frame\": %d, \"name\": \"%s\"", index ? "," : "", index, name);
+    nlohmann::json frame_json = {{"frame", index}, {"name", name}};
+    const char* separator = index ? ",\n  " : "\n  ";
     if (!error.empty()) {  // a bad file is reported and skipped; the run goes on
       absl::FPrintF(stderr, "vton-infer: %s (skipped)\n", error);
-      out << frame_json << absl::StrFormat(", \"error\": \"%s\"}", error);
+      frame_json["error"] = error;
+      out << separator << frame_json.dump();
       ++failed;
       continue;
     }
@@ -342,17 +360,19 @@ int main(int argc, char** argv) {
     auto r = (*pipeline)->Process(frame, k, index / source->fps(), &session);
     if (!r.ok()) {
       absl::FPrintF(stderr, "vton-infer: %s: %s (skipped)\n", name, r.status().message());
-      out << frame_json << absl::StrFormat(", \"error\": \"%s\"}", std::string(r.status().message()));
+      frame_json["error"] = std::string(r.status().message());
+      out << separator << frame_json.dump();
       ++failed;
       continue;
     }
     ++frames;
-    frame_json += absl::StrFormat(", \"width\": %d, \"height\": %d, \"intrinsics\": [%s, %s, %s, %s], "
-                                  "\"detector_ran\": %s, \"shoes\": [",
-                                  frame.cols, frame.rows, Num(k.fx), Num(k.fy), Num(k.cx), Num(k.cy),
-                                  r->detector_ran ? "true" : "false");
-    for (size_t i = 0; i < r->shoes.size(); ++i) frame_json += (i ? ", " : "") + ShoeJson(r->shoes[i]);
-    out << frame_json << "]}";
+    frame_json["width"] = frame.cols;
+    frame_json["height"] = frame.rows;
+    frame_json["intrinsics"] = {Rounded(k.fx, 4), Rounded(k.fy, 4), Rounded(k.cx, 4), Rounded(k.cy, 4)};
+    frame_json["detector_ran"] = r->detector_ran;
+    frame_json["shoes"] = nlohmann::json::array();
+    for (const auto& shoe : r->shoes) frame_json["shoes"].push_back(ShoeJson(shoe));
+    out << separator << frame_json.dump();
     shoes += r->shoes.size();
     for (const auto& s : r->shoes) {
       posed += s.cam_from_model.has_value();

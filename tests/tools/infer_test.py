@@ -88,7 +88,23 @@ def main():
     assert res["frames"][0]["intrinsics"] == [300, 300, 159.5, 119.5]
     assert res["frames"][0]["detector_ran"], "the first frame of a video must run the detector"
 
-    # 3. Bad input: clear errors naming the flag.
+    # 3. Names with quotes and backslashes (a photo, an unreadable file, the folder) still
+    # give valid JSON that carries them unchanged.
+    odd = os.path.join(out, 'odd "folder"')
+    os.makedirs(odd)
+    shutil.copy(sorted(glob.glob(os.path.join(dataset, "images", "*.jpg")))[0], os.path.join(odd, 'a "quoted" \\ name.jpg'))
+    with open(os.path.join(odd, 'b "broken".jpg'), "wb") as f:
+        f.write(b"not a jpeg")
+    p = run([infer, "--images", odd, "--out", os.path.join(out, "odd.json")] + extra)
+    assert p.returncode == 0, "vton-infer on odd names failed"
+    with open(os.path.join(out, "odd.json")) as f:
+        res = json.load(f)
+    assert res["source"] == odd, res["source"]
+    assert [fr["name"] for fr in res["frames"]] == ['a "quoted" \\ name.jpg', 'b "broken".jpg'], res["frames"]
+    check_frames(res, 2, expect_errors=1)
+    assert 'b "broken".jpg' in res["frames"][1]["error"], res["frames"][1]["error"]
+
+    # 4. Bad input: clear errors naming the flag.
     p = run([infer, "--video", os.path.join(out, "missing.mp4"), "--out", os.path.join(out, "x.json")] + extra)
     assert p.returncode != 0 and "--video" in p.stdout and "missing.mp4" in p.stdout
     p = run([infer, "--images", photos, "--out", os.path.join(out, "x.json"), "--intrinsics", "1,2"] + extra)
