@@ -29,7 +29,7 @@ target_link_libraries(vton-annotate-view PRIVATE vton_core vton_core_dataset ope
   absl::str_format vton_warnings)
 
 add_executable(vton-eval eval_main.cc)
-target_link_libraries(vton-eval PRIVATE vton_core absl::str_format vton_warnings)
+target_link_libraries(vton-eval PRIVATE vton_core absl::str_format nlohmann_json::nlohmann_json vton_warnings)
 target_compile_definitions(vton-eval PRIVATE VTON_SOURCE_DIR="${VTON_SOURCE_DIR}")
 
 add_executable(vton-infer infer_main.cc)

@@ -8,8 +8,10 @@
 //             [--side-from-pose] [--pair-log-odds X]   (the pipeline's side options)
 //   Clips are read from DIR/clips/clip_*/index.json (vton-synth --clips).
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <fstream>
+#include <nlohmann/json.hpp>
 #include <string>
 
 #include "absl/strings/str_format.h"
@@ -206,41 +208,41 @@ int main(int argc, char** argv) {
     }
   }
   if (!args.json.empty()) {
+    // Built with nlohmann/json: a metric a split cannot measure (NaN) is null, and the
+    // split's name is escaped.
+    auto num = [](double v) { return std::isfinite(v) ? nlohmann::ordered_json(v) : nlohmann::ordered_json(nullptr); };
+    nlohmann::ordered_json j = {
+        {"split", split->split}, {"images", im->images}, {"shoes", im->shoes}, {"ap50", num(im->ap50)},
+        {"side_acc", num(im->side_acc)}, {"side_acc_with_pose", num(im->side_acc_with_pose)},
+        {"side_acc_pipeline", num(im->side_acc_pipeline)}, {"mpjpe_px_160", num(im->mpjpe_px_160)},
+        {"mpjpe_mm", num(im->mpjpe_mm)}, {"leg_miou", num(im->leg_miou)}, {"opa_mean_deg", num(im->opa_mean_deg)},
+        {"opa_median_deg", num(im->opa_median_deg)}, {"opa_true_side_mean_deg", num(im->opa_true_side_mean_deg)},
+        {"pnp_failures", im->pnp_failures}, {"recall", num(im->recall)},
+        {"false_positives_per_image", num(im->false_positives_per_image)}, {"negative_images", im->negative_images},
+        {"false_positives_per_negative", num(im->false_positives_per_negative)}, {"side_shoes", im->side_shoes},
+        {"keypoint_shoes", im->keypoint_shoes}, {"pose_shoes", im->pose_shoes}, {"mask_shoes", im->mask_shoes},
+        {"pipeline_shoes", im->pipeline_shoes}, {"pipeline_shown", im->pipeline_shown},
+        {"pipeline_hidden", im->pipeline_hidden}};
+    j["ablation"] = nlohmann::ordered_json::array();
+    for (const auto& a : im->ablation) {
+      j["ablation"].push_back(
+          {{"keypoints", a.keypoints}, {"opa_mean_deg", num(a.opa_mean_deg)}, {"opa_median_deg", num(a.opa_median_deg)}});
+    }
+    j["clips"] = nlohmann::ordered_json::array();
+    for (const auto& r : clips.rows) {
+      j["clips"].push_back({{"name", r.name}, {"smoothing", r.smoothing}, {"track_skips_detection", r.track_skips_detection},
+                            {"frames", r.frames}, {"recall", num(r.recall)}, {"side_acc", num(r.side_acc)},
+                            {"accel_px_s2", num(r.accel_px_s2)}, {"accel_truth_px_s2", num(r.accel_truth_px_s2)},
+                            {"opa_mean_deg", num(r.opa_mean_deg)}, {"opa_median_deg", num(r.opa_median_deg)},
+                            {"detector_fraction", num(r.detector_fraction)}, {"ms_per_frame", num(r.ms_per_frame)}});
+    }
+    j["timing"] = nlohmann::ordered_json::array();
+    for (const auto& t : timing) {
+      j["timing"].push_back({{"network", t.network}, {"batch", t.batch}, {"ms_per_call", num(t.ms_per_call)},
+                             {"ms_per_image", num(t.ms_per_image)}});
+    }
     std::ofstream f(args.json);
-    f << absl::StrFormat(
-        "{\n  \"split\": \"%s\", \"images\": %d, \"shoes\": %d,\n  \"ap50\": %.5f, \"side_acc\": %.5f, "
-        "\"side_acc_with_pose\": %.5f, \"side_acc_pipeline\": %.5f, "
-        "\"mpjpe_px_160\": %.4f, \"mpjpe_mm\": %.3f, \"leg_miou\": %.5f,\n  \"opa_mean_deg\": %.4f, "
-        "\"opa_median_deg\": %.4f, \"opa_true_side_mean_deg\": %.4f, \"pnp_failures\": %d,\n  "
-        "\"recall\": %.5f, \"false_positives_per_image\": %.5f, \"negative_images\": %d, "
-        "\"false_positives_per_negative\": %.5f,\n  \"side_shoes\": %d, \"keypoint_shoes\": %d, \"pose_shoes\": %d, "
-        "\"mask_shoes\": %d,\n  \"pipeline_shoes\": %d, \"pipeline_shown\": %d, \"pipeline_hidden\": %d,\n  \"ablation\": [",
-        split->split, im->images, im->shoes, im->ap50, im->side_acc, im->side_acc_with_pose, im->side_acc_pipeline, im->mpjpe_px_160, im->mpjpe_mm, im->leg_miou,
-        im->opa_mean_deg, im->opa_median_deg, im->opa_true_side_mean_deg, im->pnp_failures, im->recall,
-        im->false_positives_per_image, im->negative_images, im->false_positives_per_negative, im->side_shoes,
-        im->keypoint_shoes, im->pose_shoes, im->mask_shoes, im->pipeline_shoes, im->pipeline_shown, im->pipeline_hidden);
-    for (size_t i = 0; i < im->ablation.size(); ++i) {
-      f << absl::StrFormat("%s{\"keypoints\": %d, \"opa_mean_deg\": %.4f, \"opa_median_deg\": %.4f}", i ? ", " : "",
-                           im->ablation[i].keypoints, im->ablation[i].opa_mean_deg, im->ablation[i].opa_median_deg);
-    }
-    f << "],\n  \"clips\": [";
-    for (size_t i = 0; i < clips.rows.size(); ++i) {
-      const auto& r = clips.rows[i];
-      f << absl::StrFormat(
-          "%s\n    {\"name\": \"%s\", \"smoothing\": %s, \"track_skips_detection\": %s, \"frames\": %d, "
-          "\"recall\": %.5f, \"side_acc\": %.5f, \"accel_px_s2\": %.2f, \"accel_truth_px_s2\": %.2f, \"opa_mean_deg\": %.4f, "
-          "\"opa_median_deg\": %.4f, \"detector_fraction\": %.4f, \"ms_per_frame\": %.4f}",
-          i ? "," : "", r.name, r.smoothing ? "true" : "false", r.track_skips_detection ? "true" : "false", r.frames,
-          r.recall, r.side_acc, r.accel_px_s2, r.accel_truth_px_s2, r.opa_mean_deg, r.opa_median_deg, r.detector_fraction,
-          r.ms_per_frame);
-    }
-    f << "],\n  \"timing\": [";
-    for (size_t i = 0; i < timing.size(); ++i) {
-      f << absl::StrFormat("%s{\"network\": \"%s\", \"batch\": %d, \"ms_per_call\": %.4f, \"ms_per_image\": %.4f}",
-                           i ? ", " : "", timing[i].network, timing[i].batch, timing[i].ms_per_call,
-                           timing[i].ms_per_image);
-    }
-    f << "]\n}\n";
+    f << j.dump(2) << "\n";
     if (!f) {
       absl::FPrintF(stderr, "vton-eval: cannot write '%s'\n", args.json);
       return 1;

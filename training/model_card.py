@@ -67,6 +67,8 @@ def cell(report, key, fmt):
         return "–"
     if report.get(NEEDS.get(key, ""), 1) == 0:
         return "not labelled"
+    if report[key] is None:  # vton-eval writes null for a figure it could not measure
+        return "–"
     return fmt.format(report[key])
 
 
