@@ -30,12 +30,12 @@ def accuracy(model, data, batch_size=64):
     with torch.no_grad():
         for s in range(0, len(data), batch_size):
             b = data.batch(range(s, min(len(data), s + batch_size)))
-            x = torch.from_numpy(b["image"])
-            pred = model(x).argmax(1).numpy()
+            z = model.parts(torch.from_numpy(b["image"]))
+            pred = (model.compose(z) if model.factored else z).argmax(1).numpy()
             correct += int((pred == b["label"]).sum())
             if model.factored:
                 k = b["parts_known"] > 0
-                z = model.parts(x).numpy()[k] > 0
+                z = z.numpy()[k] > 0
                 parts[0] += int((z[:, 0] == (b["outer"][k] > 0.5)).sum())
                 parts[1] += int((z[:, 1] == (b["toe"][k] > 0.5)).sum())
                 known += int(k.sum())

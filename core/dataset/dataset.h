@@ -75,7 +75,7 @@ struct Dataset {
 
 absl::StatusOr<Dataset> LoadDataset(const std::string& index_path);
 // JSON string contents: quotes, backslashes and control characters escaped (the index
-// writer's, shared with the tools that write JSON by hand).
+// writer's; core/ has no JSON library, the tools use nlohmann/json).
 std::string JsonEscape(const std::string& s);
 absl::Status SaveDataset(const Dataset& dataset, const std::string& index_path);
 

@@ -44,15 +44,12 @@ absl::StatusOr<std::unique_ptr<FramePipeline>> FramePipeline::Create(const Frame
 absl::StatusOr<FrameResult> FramePipeline::Process(const cv::Mat& frame, const geometry::Intrinsics& k, double time_s,
                                                    ShoeSession* session) {
   if (absl::Status s = session->SetIntrinsics(k); !s.ok()) return s;
+  if (absl::Status s = session->CheckFrame(frame); !s.ok()) return s;
   // Round 1: the detector, when the session asks for it.
   std::vector<inference::Detection> detections;
   int64_t detect_us = 0;
   const bool detect = session->NeedsDetection();
   if (detect) {
-    if (frame.empty() || frame.type() != CV_8UC3 || frame.cols != k.width || frame.rows != k.height) {
-      return absl::InvalidArgumentError(absl::StrCat("frame is ", frame.cols, "x", frame.rows, " type ", frame.type(),
-                                                     "; expected 8-bit BGR ", k.width, "x", k.height));
-    }
     const auto t0 = std::chrono::steady_clock::now();
     auto dets = detector_->Run({frame});
     if (!dets.ok()) return dets.status();

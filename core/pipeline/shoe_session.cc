@@ -159,13 +159,18 @@ bool ShoeSession::NeedsDetection() const {
   return !policy_.track_skips_detection || tracked_.empty() || forced;
 }
 
-absl::StatusOr<FramePlan> ShoeSession::Plan(const cv::Mat& frame, const std::vector<inference::Detection>* detections) {
+absl::Status ShoeSession::CheckFrame(const cv::Mat& frame) const {
   const geometry::Intrinsics& k = intrinsics_;
   if (!has_intrinsics_) return absl::FailedPreconditionError("session: no intrinsics set before the first frame");
   if (frame.empty() || frame.type() != CV_8UC3 || frame.cols != k.width || frame.rows != k.height) {
     return absl::InvalidArgumentError(absl::StrCat("frame is ", frame.cols, "x", frame.rows, " type ", frame.type(),
                                                    "; expected 8-bit BGR ", k.width, "x", k.height));
   }
+  return absl::OkStatus();
+}
+
+absl::StatusOr<FramePlan> ShoeSession::Plan(const cv::Mat& frame, const std::vector<inference::Detection>* detections) {
+  if (absl::Status s = CheckFrame(frame); !s.ok()) return s;
   FramePlan plan;
   if (detections != nullptr) {
     plan.detector_ran = true;

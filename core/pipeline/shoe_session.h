@@ -184,6 +184,9 @@ class ShoeSession {
   const geometry::Intrinsics& intrinsics() const { return intrinsics_; }
   const SessionPolicy& policy() const { return policy_; }
 
+  // The frame a Plan() takes: CV_8UC3 BGR of the intrinsics' size (the error says what
+  // it got); a caller checks before spending the detector on it.
+  absl::Status CheckFrame(const cv::Mat& frame_bgr) const;
   // Round 1: does this frame need the detector?
   bool NeedsDetection() const;
   // The frame's ROIs (the detections, best first, when the detector ran; else the

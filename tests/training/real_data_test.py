@@ -71,15 +71,21 @@ class RealData(unittest.TestCase):
         with self.assertRaisesRegex(ValueError, "no shoe with a known side"):
             SideData([self.index])
 
-    def test_shipped_detector_back_to_pytorch(self):
+    def shipped_back_to_pytorch(self, network):
         import subprocess
-        out = os.path.join(self.work, "detector.pt")
-        p = subprocess.run([sys.executable, "-m", "vton_train.from_onnx", "detector",
-                            os.path.join(ROOT, "assets", "models", "detector.onnx"), out],
+        out = os.path.join(self.work, network + ".pt")
+        p = subprocess.run([sys.executable, "-m", "vton_train.from_onnx", network,
+                            os.path.join(ROOT, "assets", "models", network + ".onnx"), out],
                            cwd=os.path.join(ROOT, "training"), capture_output=True, text=True, timeout=300)
         self.assertEqual(p.returncode, 0, p.stdout + p.stderr)
         self.assertIn("max |diff| vs OpenCV", p.stdout)
         self.assertTrue(os.path.exists(out))
+
+    def test_shipped_detector_back_to_pytorch(self):
+        self.shipped_back_to_pytorch("detector")
+
+    def test_shipped_classifier_back_to_pytorch(self):  # the factored head and its linear layer
+        self.shipped_back_to_pytorch("classifier")
 
 
 if __name__ == "__main__":

@@ -70,6 +70,17 @@ def load_onnx_into(model, onnx_path, input_shape):
                 bn.running_var.fill_(1 - bn.eps)
             elif np.abs(b).max() > 0:
                 raise SystemExit(f"{onnx_path}: convolution {k} has a bias but neither a bias nor a BatchNorm here")
+        # Fully connected layers (the side classifier's head): Gemm nodes in order.
+        gemms = [n for n in graph.node if n.op_type == "Gemm"]
+        linears = [m for m in model.modules() if isinstance(m, nn.Linear)]
+        if len(gemms) != len(linears):
+            raise SystemExit(f"{onnx_path}: {len(gemms)} Gemm nodes, the network has {len(linears)} linear layers")
+        for node, lin in zip(gemms, linears):
+            w = np.array(weights[node.input[1]])
+            trans_b = next((a.i for a in node.attribute if a.name == "transB"), 0)
+            lin.weight.copy_(torch.from_numpy(w if trans_b else w.T))
+            if lin.bias is not None and len(node.input) > 2:
+                lin.bias.copy_(torch.from_numpy(np.array(weights[node.input[2]])))
     return len(onnx_convs)
 
 
@@ -110,7 +121,9 @@ def main():
     name, src, out, calibrate = args.network, args.onnx, args.out, args.calibrate
     make, shape = {"detector": (ShoeDetector, (3, 128, 128)), "classifier": (SideClassifier, (3, 96, 96)),
                    "keypointloc": (KeyPointLoc, (3, 160, 160))}[name]
-    model = make(width=SHIPPED_WIDTHS[name])
+    # A factored side classifier (models.SideClassifier) ends in the composition's Log.
+    factored = name == "classifier" and any(n.op_type == "Log" for n in onnx.load(src).graph.node)
+    model = make(width=SHIPPED_WIDTHS[name], **({"factored": True} if factored else {}))
     n = load_onnx_into(model, src, shape)
     if calibrate:
         from vton_train.dataset import DetectionData, KeyPointLocData
