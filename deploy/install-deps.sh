@@ -11,13 +11,16 @@ set -euo pipefail
 BUILD=(cmake ninja-build g++ pkg-config git clang-format)
 LIBS=(libopencv-dev libeigen3-dev libabsl-dev libspdlog-dev libfmt-dev
       libgrpc++-dev libgrpc-dev protobuf-compiler protobuf-compiler-grpc libprotobuf-dev
-      libtinygltf-dev nlohmann-json3-dev libgtest-dev libgmock-dev libbenchmark-dev)
+      libtinygltf-dev nlohmann-json3-dev libgtest-dev libgmock-dev libbenchmark-dev
+      libcli11-dev libyaml-cpp-dev libcpp-httplib-dev)
 RENDER=(libegl-dev libgles-dev libegl-mesa0 libgl1-mesa-dri libgbm1)
+# The wire-contract test talks to the server from Python (code generated from the proto).
+WIRE=(python3-grpcio python3-protobuf)
 TRAIN=(python3 python3-numpy python3-scipy python3-torch python3-onnx python3-opencv libopenblas0-pthread)
 # Background pictures for vton-synth's domain randomization (CC BY-SA 3.0 / GPL-2+,
 # see /usr/share/doc/gnome-backgrounds/copyright).
 DATA=(gnome-backgrounds)
-PACKAGES=("${BUILD[@]}" "${LIBS[@]}" "${RENDER[@]}" "${TRAIN[@]}" "${DATA[@]}")
+PACKAGES=("${BUILD[@]}" "${LIBS[@]}" "${RENDER[@]}" "${WIRE[@]}" "${TRAIN[@]}" "${DATA[@]}")
 
 missing=()
 for p in "${PACKAGES[@]}"; do

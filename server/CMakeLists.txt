@@ -1,4 +1,23 @@
-# server/: the gRPC try-on service (DESIGN.md). So far: the dynamic batcher (header-only).
+# server/: the gRPC try-on service (DESIGN.md "Serving shape"). Libraries, so that the
+# tests link what they test; vton-server is a thin main over them.
 add_library(vton_server_batcher INTERFACE)
 target_include_directories(vton_server_batcher INTERFACE ${PROJECT_SOURCE_DIR})
 target_link_libraries(vton_server_batcher INTERFACE absl::status absl::statusor absl::strings Threads::Threads)
+
+find_package(CLI11 CONFIG REQUIRED)
+find_package(yaml-cpp CONFIG REQUIRED)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
+
+add_library(vton_server STATIC
+  metrics.cc session_config.cc result_encoder.cc render_thread.cc engine.cc stream_session.cc service.cc
+  http_endpoint.cc config.cc)
+target_include_directories(vton_server PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(vton_server
+  PUBLIC vton_server_batcher vton_core vton_render vton_proto gRPC::grpc++ absl::status absl::statusor
+  PRIVATE CLI11::CLI11 yaml-cpp PkgConfig::HTTPLIB spdlog::spdlog opencv_imgcodecs opencv_imgproc absl::strings
+          vton_warnings)
+target_compile_definitions(vton_server PRIVATE VTON_SOURCE_DIR="${VTON_SOURCE_DIR}")
+
+add_executable(vton-server main.cc)
+target_link_libraries(vton-server PRIVATE vton_server gRPC::grpc++_reflection spdlog::spdlog opencv_core vton_warnings)

@@ -1,0 +1,195 @@
+#include "server/config.h"
+
+#include <unistd.h>
+
+#include <CLI/CLI.hpp>
+#include <fstream>
+#include <sstream>
+
+#include "absl/strings/str_cat.h"
+#include "yaml-cpp/yaml.h"
+
+namespace vton::server {
+namespace {
+
+// CLI11's config reader for YAML: a flat map whose keys are the long flag names
+// (`max-sessions: 16`); a list gives a flag several values.
+class YamlConfig : public CLI::Config {
+ public:
+  std::string to_config(const CLI::App* app, bool default_also, bool, std::string) const override {
+    std::ostringstream out;
+    for (const CLI::Option* opt : app->get_options()) {
+      if (opt->get_lnames().empty() || opt->get_configurable() == false) continue;
+      const std::string name = opt->get_lnames()[0];
+      if (name == "help" || name == "config") continue;
+      std::string value = opt->count() ? opt->results().back() : (default_also ? opt->get_default_str() : "");
+      if (value.empty() && !default_also) continue;
+      out << name << ": " << (value.empty() ? "\"\"" : value) << "\n";
+    }
+    return out.str();
+  }
+
+  std::vector<CLI::ConfigItem> from_config(std::istream& input) const override {
+    YAML::Node root;
+    try {
+      root = YAML::Load(input);
+    } catch (const YAML::Exception& e) {
+      throw CLI::ConversionError(absl::StrCat("--config: not valid YAML: ", e.what()));
+    }
+    std::vector<CLI::ConfigItem> items;
+    if (root.IsNull()) return items;
+    if (!root.IsMap()) throw CLI::ConversionError("--config: the YAML file must be a map of flag names to values");
+    for (const auto& kv : root) {
+      CLI::ConfigItem item;
+      item.name = kv.first.as<std::string>();
+      if (kv.second.IsSequence()) {
+        for (const auto& v : kv.second) item.inputs.push_back(v.as<std::string>());
+      } else if (kv.second.IsScalar()) {
+        item.inputs.push_back(kv.second.as<std::string>());
+      } else if (kv.second.IsNull()) {
+        item.inputs.push_back("");
+      } else {
+        throw CLI::ConversionError(absl::StrCat("--config: key '", item.name, "' must be a value or a list"));
+      }
+      items.push_back(std::move(item));
+    }
+    return items;
+  }
+};
+
+std::string HostName() {
+  char buf[256] = {};
+  if (gethostname(buf, sizeof(buf) - 1) != 0 || !buf[0]) return "vton-server";
+  return buf;
+}
+
+}  // namespace
+
+absl::Status ServerConfig::Validate() const {
+  if (listen.empty()) return absl::InvalidArgumentError("--listen is empty: give host:port");
+  if (cv_threads < 0) return absl::InvalidArgumentError(absl::StrCat("--cv-threads = ", cv_threads, ": must be >= 0"));
+  if (tls_cert.empty() != tls_key.empty()) {
+    return absl::InvalidArgumentError("--tls-cert and --tls-key go together (both or neither)");
+  }
+  if (service.max_sessions < 1) {
+    return absl::InvalidArgumentError(absl::StrCat("--max-sessions = ", service.max_sessions, ": must be >= 1"));
+  }
+  if (service.limits.max_frame_bytes < 1024) {
+    return absl::InvalidArgumentError(absl::StrCat("--max-frame-bytes = ", service.limits.max_frame_bytes, ": must be >= 1024"));
+  }
+  if (service.limits.max_frame_pixels < 32 * 32) {
+    return absl::InvalidArgumentError(absl::StrCat("--max-frame-pixels = ", service.limits.max_frame_pixels, ": must be >= 1024"));
+  }
+  if (service.idle_timeout_s < 0 || drain_timeout_s < 0 || keepalive_time_s <= 0 || keepalive_timeout_s <= 0) {
+    return absl::InvalidArgumentError("--idle-timeout-s and --drain-timeout-s must be >= 0, the keepalive times > 0");
+  }
+  return engine.Validate();
+}
+
+absl::StatusOr<ServerConfig> ParseServerConfig(int argc, char** argv, int* exit_code) {
+  ServerConfig c;
+  const std::string assets = VTON_SOURCE_DIR "/assets";
+  std::string models = assets + "/models";
+  c.engine.catalog = assets + "/shoes/catalog.json";
+  c.engine.keypoints = assets + "/keypoints/canonical_shoe_40.json";
+  bool no_batching = false;
+  CLI::App app{
+      "vton-server: the VTONShoes try-on service (gRPC, proto/vton/v1/tryon.proto).\n"
+      "With no flags it serves the shipped models and catalog on 127.0.0.1:50051."};
+  app.config_formatter(std::make_shared<YamlConfig>());
+  app.set_config("--config", "", "YAML file of flag names and values (deploy/vton-server.yaml); flags win");
+  app.allow_config_extras(false);
+  app.get_formatter()->column_width(36);
+
+  auto* net = "Network";
+  app.add_option("--listen", c.listen, "gRPC address host:port (port 0: any free port)")->capture_default_str()->group(net);
+  app.add_option("--metrics-listen", c.metrics_listen, "HTTP address of /metrics, /healthz, /readyz (\"\" = off)")
+      ->capture_default_str()->group(net);
+  app.add_option("--server-id", c.server_id, "this replica's name in results and logs (default: host name)")->group(net);
+  app.add_option("--keepalive-time-s", c.keepalive_time_s, "HTTP/2 keepalive ping interval")->capture_default_str()->group(net);
+  app.add_option("--keepalive-timeout-s", c.keepalive_timeout_s, "keepalive ping timeout")->capture_default_str()->group(net);
+  app.add_option("--tls-cert", c.tls_cert, "PEM certificate chain (with --tls-key: TLS)")->check(CLI::ExistingFile)->group(net);
+  app.add_option("--tls-key", c.tls_key, "PEM private key")->check(CLI::ExistingFile)->group(net);
+  app.add_option("--auth-tokens", c.auth_tokens_file, "file of accepted bearer tokens, one per line")
+      ->check(CLI::ExistingFile)->group(net);
+
+  auto* lim = "Limits";
+  app.add_option("--max-sessions", c.service.max_sessions, "sessions held at once; more get RESOURCE_EXHAUSTED")
+      ->capture_default_str()->group(lim);
+  app.add_option("--max-frame-bytes", c.service.limits.max_frame_bytes, "largest JPEG accepted")->capture_default_str()->group(lim);
+  app.add_option("--max-frame-pixels", c.service.limits.max_frame_pixels, "largest frame_width x frame_height")
+      ->capture_default_str()->group(lim);
+  app.add_option("--idle-timeout-s", c.service.idle_timeout_s, "end a stream silent this long (0 = never)")
+      ->capture_default_str()->group(lim);
+  app.add_option("--drain-timeout-s", c.drain_timeout_s, "on SIGTERM, how long open streams may take to end")
+      ->capture_default_str()->group(lim);
+
+  auto* eng = "Engine";
+  app.add_option("--models", models, "folder of detector.onnx, classifier.onnx, keypointloc.onnx")
+      ->capture_default_str()->check(CLI::ExistingDirectory)->group(eng);
+  app.add_option("--catalog", c.engine.catalog, "shoe catalog (ListAssets)")->capture_default_str()
+      ->check(CLI::ExistingFile)->group(eng);
+  app.add_option("--keypoints", c.engine.keypoints, "canonical 40 keypoints")->capture_default_str()
+      ->check(CLI::ExistingFile)->group(eng);
+  app.add_option("--workers", c.engine.workers, "worker threads (0 = one per core)")->capture_default_str()->group(eng);
+  app.add_option("--cv-threads", c.cv_threads, "OpenCV threads per network call (cv::setNumThreads)")
+      ->capture_default_str()->group(eng);
+  app.add_option("--detector-batch", c.engine.detector_batch.max_batch_size, "largest detector batch (frames)")
+      ->capture_default_str()->group(eng);
+  app.add_option("--detector-delay-us", c.engine.detector_batch.max_queue_delay_us, "longest wait for a detector batch")
+      ->capture_default_str()->group(eng);
+  app.add_option("--classifier-batch", c.engine.classifier_batch.max_batch_size, "largest classifier batch (crops)")
+      ->capture_default_str()->group(eng);
+  app.add_option("--classifier-delay-us", c.engine.classifier_batch.max_queue_delay_us, "longest wait for a classifier batch")
+      ->capture_default_str()->group(eng);
+  app.add_option("--keypointloc-batch", c.engine.keypointloc_batch.max_batch_size, "largest KeyPointLoc batch (crops)")
+      ->capture_default_str()->group(eng);
+  app.add_option("--keypointloc-delay-us", c.engine.keypointloc_batch.max_queue_delay_us,
+                 "longest wait for a KeyPointLoc batch")->capture_default_str()->group(eng);
+  app.add_flag("--no-batching", no_batching, "every network call takes one request (batch 1, no wait)")->group(eng);
+  app.add_option("--track-skips-detection", c.service.policy.track_skips_detection,
+                 "reuse confident tracks instead of running the detector")->capture_default_str()->group(eng);
+  app.add_option("--render", c.engine.render, "start the render thread (EGL) for rendered_frame sessions")
+      ->capture_default_str()->group(eng);
+  app.add_option("--log-level", c.log_level, "trace, debug, info, warn, error")->capture_default_str()
+      ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error"}))->group("Logging");
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    // CLI11 prints the usage (exit 0) or the error naming the flag and its value (exit 2).
+    *exit_code = app.exit(e) == 0 ? 0 : 2;
+    return absl::InvalidArgumentError("");
+  }
+  *exit_code = 0;
+  c.engine.detector_model = models + "/detector.onnx";
+  c.engine.classifier_model = models + "/classifier.onnx";
+  c.engine.keypointloc_model = models + "/keypointloc.onnx";
+  if (no_batching) {
+    for (auto* b : {&c.engine.detector_batch, &c.engine.classifier_batch, &c.engine.keypointloc_batch}) {
+      b->max_batch_size = 1;
+      b->max_queue_delay_us = 0;
+    }
+  }
+  if (c.server_id.empty()) c.server_id = HostName();
+  c.service.server_id = c.server_id;
+  if (!c.auth_tokens_file.empty()) {
+    std::ifstream in(c.auth_tokens_file);
+    std::string line;
+    while (std::getline(in, line)) {
+      while (!line.empty() && (line.back() == '\r' || line.back() == ' ')) line.pop_back();
+      if (!line.empty() && line[0] != '#') c.service.bearer_tokens.insert(line);
+    }
+    if (c.service.bearer_tokens.empty()) {
+      *exit_code = 2;
+      return absl::InvalidArgumentError(absl::StrCat("--auth-tokens = '", c.auth_tokens_file, "': no token in it"));
+    }
+  }
+  if (absl::Status s = c.Validate(); !s.ok()) {
+    *exit_code = 2;
+    return s;
+  }
+  return c;
+}
+
+}  // namespace vton::server

@@ -1,0 +1,83 @@
+#pragma once
+
+#include <functional>
+#include <memory>
+#include <opencv2/core/mat.hpp>
+#include <string>
+#include <vector>
+
+#include "absl/status/statusor.h"
+#include "core/inference/detector.h"
+#include "core/inference/keypointloc.h"
+#include "core/inference/side_classifier.h"
+#include "core/pipeline/shoe_session.h"
+#include "render/catalog.h"
+#include "server/batcher.h"
+#include "server/metrics.h"
+#include "server/render_thread.h"
+#include "server/worker_pool.h"
+
+namespace vton::server {
+
+// What is shared by every session of a server: the three networks, each behind its
+// dynamic batcher (one thread per network owns it), the worker pool that runs the
+// sessions' CPU work, the render thread, the catalog and the canonical model points.
+// Sessions hand work in and get callbacks; nothing here blocks the caller.
+struct EngineOptions {
+  std::string detector_model, classifier_model, keypointloc_model;  // .onnx paths
+  std::string keypoints;  // assets/keypoints/canonical_keypoints.json
+  std::string catalog;    // assets/shoes/catalog.json
+  core::inference::DetectorOptions detector;
+  core::inference::SideClassifierOptions classifier;
+  core::inference::KeyPointLocOptions keypointloc;
+  BatcherOptions detector_batch{"detector", 8, 2000};
+  BatcherOptions classifier_batch{"classifier", 16, 1000};
+  BatcherOptions keypointloc_batch{"keypointloc", 16, 1000};
+  int workers = 0;      // 0 = one per hardware thread
+  bool render = true;   // start the render thread (EGL); false: rendered_frame is refused
+  absl::Status Validate() const;
+};
+
+class Engine {
+ public:
+  static absl::StatusOr<std::unique_ptr<Engine>> Create(const EngineOptions& options, Metrics* metrics);
+  ~Engine();
+
+  // CPU work of a session, on the worker pool.
+  void Post(std::function<void()> task) { workers_->Post(std::move(task)); }
+  // Batched network calls. The frame must stay alive until the callback has run; the
+  // callbacks run on the batcher's thread and should only Post() the continuation.
+  using DetectDone = std::function<void(absl::StatusOr<std::vector<core::inference::Detection>>)>;
+  void Detect(cv::Mat frame_bgr, DetectDone done);
+  void Classify(core::inference::CropRow row, std::function<void(absl::StatusOr<core::inference::SidePrediction>)> done);
+  void Keypoints(core::inference::CropRow row, std::function<void(absl::StatusOr<core::inference::ShoeKeypoints>)> done);
+  // Server-side rendering (kiosks); UNAVAILABLE when the server has no renderer.
+  void Render(RenderJob job, RenderThread::Callback done);
+  bool render_available() const { return render_ != nullptr; }
+  const std::string& render_error() const { return render_error_; }
+
+  const std::vector<render::CatalogEntry>& catalog() const { return catalog_; }
+  std::shared_ptr<const core::pipeline::ShoeModelPoints> model_points() const { return model_points_; }
+  const EngineOptions& options() const { return options_; }
+  int workers() const { return workers_->size(); }
+
+  // Finishes every queued network call and render, then stops the threads.
+  void Stop();
+
+ private:
+  Engine() = default;
+  EngineOptions options_;
+  std::vector<render::CatalogEntry> catalog_;
+  std::shared_ptr<const core::pipeline::ShoeModelPoints> model_points_;
+  std::unique_ptr<core::inference::ShoeDetector> detector_;
+  std::unique_ptr<core::inference::SideClassifier> classifier_;
+  std::unique_ptr<core::inference::KeyPointLoc> keypointloc_;
+  std::unique_ptr<DynamicBatcher<cv::Mat, std::vector<core::inference::Detection>>> detect_batcher_;
+  std::unique_ptr<DynamicBatcher<core::inference::CropRow, core::inference::SidePrediction>> classify_batcher_;
+  std::unique_ptr<DynamicBatcher<core::inference::CropRow, core::inference::ShoeKeypoints>> keypoint_batcher_;
+  std::unique_ptr<RenderThread> render_;
+  std::string render_error_;
+  std::unique_ptr<WorkerPool> workers_;
+};
+
+}  // namespace vton::server

@@ -1,0 +1,132 @@
+// vton-server: the VTONShoes try-on service. `vton-server --help` lists the flags;
+// deploy/vton-server.yaml documents the same keys for --config.
+#include <signal.h>
+
+#include <chrono>
+#include <cstdio>
+#include <fstream>
+#include <opencv2/core/utility.hpp>
+#include <sstream>
+
+#include "absl/strings/str_cat.h"
+#include "grpcpp/ext/proto_server_reflection_plugin.h"
+#include "grpcpp/grpcpp.h"
+#include "grpcpp/health_check_service_interface.h"
+#include "server/config.h"
+#include "server/engine.h"
+#include "server/http_endpoint.h"
+#include "server/metrics.h"
+#include "server/service.h"
+#include "spdlog/spdlog.h"
+
+namespace {
+
+std::string ReadFile(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  using namespace vton::server;
+  // SIGTERM and SIGINT are taken by sigwait below, never by a thread at random.
+  sigset_t signals;
+  sigemptyset(&signals);
+  sigaddset(&signals, SIGTERM);
+  sigaddset(&signals, SIGINT);
+  pthread_sigmask(SIG_BLOCK, &signals, nullptr);
+
+  int exit_code = 0;
+  auto config = ParseServerConfig(argc, argv, &exit_code);
+  if (!config.ok()) {
+    if (!config.status().message().empty() && exit_code != 0) {
+      std::fprintf(stderr, "vton-server: %s\n", std::string(config.status().message()).c_str());
+    }
+    return exit_code;
+  }
+  spdlog::set_level(spdlog::level::from_str(config->log_level));
+  spdlog::set_pattern("%Y-%m-%dT%H:%M:%S.%e %^%l%$ [vton-server] %v");
+  cv::setNumThreads(config->cv_threads);
+
+  Metrics metrics;
+  ServerMetrics server_metrics(&metrics);
+  const auto t_load = std::chrono::steady_clock::now();
+  auto engine = Engine::Create(config->engine, &metrics);
+  if (!engine.ok()) {
+    std::fprintf(stderr, "vton-server: %s\n", engine.status().ToString().c_str());
+    return 1;
+  }
+  spdlog::info("models loaded in {:.2f} s; {} workers; batches: detector {} / {} us, classifier {} / {} us, "
+               "KeyPointLoc {} / {} us; rendering: {}",
+               std::chrono::duration<double>(std::chrono::steady_clock::now() - t_load).count(),
+               (*engine)->workers(), config->engine.detector_batch.max_batch_size,
+               config->engine.detector_batch.max_queue_delay_us, config->engine.classifier_batch.max_batch_size,
+               config->engine.classifier_batch.max_queue_delay_us, config->engine.keypointloc_batch.max_batch_size,
+               config->engine.keypointloc_batch.max_queue_delay_us,
+               (*engine)->render_available() ? "on" : (*engine)->render_error());
+  TryOnService service(engine->get(), &server_metrics, config->service);
+
+  grpc::EnableDefaultHealthCheckService(true);
+  grpc::reflection::InitProtoReflectionServerBuilderPlugin();
+  grpc::ServerBuilder builder;
+  std::shared_ptr<grpc::ServerCredentials> creds = grpc::InsecureServerCredentials();
+  if (!config->tls_cert.empty()) {
+    grpc::SslServerCredentialsOptions ssl;
+    ssl.pem_key_cert_pairs.push_back({ReadFile(config->tls_key), ReadFile(config->tls_cert)});
+    creds = grpc::SslServerCredentials(ssl);
+  }
+  int port = 0;
+  builder.AddListeningPort(config->listen, creds, &port);
+  builder.RegisterService(&service);
+  builder.SetMaxReceiveMessageSize(static_cast<int>(config->service.limits.max_frame_bytes + (64 << 10)));
+  builder.AddChannelArgument(GRPC_ARG_KEEPALIVE_TIME_MS, static_cast<int>(config->keepalive_time_s * 1000));
+  builder.AddChannelArgument(GRPC_ARG_KEEPALIVE_TIMEOUT_MS, static_cast<int>(config->keepalive_timeout_s * 1000));
+  builder.AddChannelArgument(GRPC_ARG_HTTP2_MIN_RECV_PING_INTERVAL_WITHOUT_DATA_MS, 5000);
+  builder.AddChannelArgument(GRPC_ARG_KEEPALIVE_PERMIT_WITHOUT_CALLS, 1);
+  std::unique_ptr<grpc::Server> server = builder.BuildAndStart();
+  if (!server || port == 0) {
+    std::fprintf(stderr, "vton-server: --listen = '%s': cannot listen there\n", config->listen.c_str());
+    return 1;
+  }
+  server->GetHealthCheckService()->SetServingStatus("vton.v1.TryOn", true);
+  const std::string host = config->listen.substr(0, config->listen.rfind(':'));
+
+  std::unique_ptr<HttpEndpoint> http;
+  if (!config->metrics_listen.empty()) {
+    auto h = HttpEndpoint::Start(config->metrics_listen,
+                                 {[&metrics] { return metrics.RenderText(); }, [&service] { return !service.draining(); }});
+    if (!h.ok()) {
+      std::fprintf(stderr, "vton-server: %s\n", std::string(h.status().message()).c_str());
+      return 1;
+    }
+    http = std::move(*h);
+  }
+  std::printf("vton-server: listening on %s:%d (%s%s); server id '%s'\n", host.c_str(), port,
+              config->tls_cert.empty() ? "plaintext" : "TLS",
+              config->service.bearer_tokens.empty() ? "" : ", bearer tokens required", config->server_id.c_str());
+  if (http) std::printf("vton-server: metrics on http://%s:%d/metrics (also /healthz, /readyz)\n", http->host().c_str(), http->port());
+  std::printf("vton-server: stop with Ctrl-C or SIGTERM (drains open sessions)\n");
+  std::fflush(stdout);
+
+  int sig = 0;
+  sigwait(&signals, &sig);
+  const auto t_drain = std::chrono::steady_clock::now();
+  spdlog::info("{}: draining {} sessions (at most {} s)", sig == SIGTERM ? "SIGTERM" : "SIGINT", service.sessions(),
+               config->drain_timeout_s);
+  server->GetHealthCheckService()->SetServingStatus("vton.v1.TryOn", false);
+  service.BeginDrain();
+  const bool drained = service.WaitForSessions(std::chrono::milliseconds(static_cast<int64_t>(config->drain_timeout_s * 1000)));
+  server->Shutdown(std::chrono::system_clock::now() + std::chrono::seconds(1));
+  (*engine)->Stop();
+  http.reset();
+  std::printf("vton-server: stopped after %.2f s of draining (%s); %.0f sessions served, %.0f frames received, "
+              "%.0f results sent, %.0f dropped\n",
+              std::chrono::duration<double>(std::chrono::steady_clock::now() - t_drain).count(),
+              drained ? "every stream ended cleanly" : "some streams were cut at the deadline",
+              server_metrics.sessions_total->value(), server_metrics.frames_received->value(),
+              server_metrics.results_sent->value(), server_metrics.frames_dropped->value());
+  return 0;
+}

@@ -1,0 +1,134 @@
+#include "server/result_encoder.h"
+
+#include <opencv2/imgcodecs.hpp>
+
+#include "absl/strings/str_cat.h"
+#include "core/pose/gl_camera.h"
+
+namespace vton::server {
+namespace {
+
+v1::PoseDisplay ToProto(core::pipeline::PoseDisplay d) {
+  switch (d) {
+    case core::pipeline::PoseDisplay::kShown: return v1::POSE_DISPLAY_SHOWN;
+    case core::pipeline::PoseDisplay::kHeld: return v1::POSE_DISPLAY_HELD;
+    case core::pipeline::PoseDisplay::kHidden: return v1::POSE_DISPLAY_HIDDEN;
+  }
+  return v1::POSE_DISPLAY_UNSPECIFIED;
+}
+
+v1::PoseRejection ToProto(core::pipeline::PoseRejection r) {
+  using R = core::pipeline::PoseRejection;
+  switch (r) {
+    case R::kNone: return v1::POSE_REJECTION_NONE;
+    case R::kNoPose: return v1::POSE_REJECTION_NO_POSE;
+    case R::kTooFewKeypoints: return v1::POSE_REJECTION_TOO_FEW_KEYPOINTS;
+    case R::kReprojection: return v1::POSE_REJECTION_REPROJECTION;
+    case R::kTooClose: return v1::POSE_REJECTION_TOO_CLOSE;
+    case R::kTooFar: return v1::POSE_REJECTION_TOO_FAR;
+    case R::kDepthMismatch: return v1::POSE_REJECTION_DEPTH_MISMATCH;
+    case R::kTooLarge: return v1::POSE_REJECTION_TOO_LARGE;
+  }
+  return v1::POSE_REJECTION_NONE;
+}
+
+void SetVector(const Eigen::Vector3d& v, v1::Vector3* out) {
+  out->set_x(v.x());
+  out->set_y(v.y());
+  out->set_z(v.z());
+}
+
+}  // namespace
+
+void EncodeShoe(const core::pipeline::PipelineShoe& s, const core::geometry::Intrinsics& k,
+                const v1::OutputOptions& outputs, v1::Shoe* out) {
+  out->set_track_id(s.track_id);
+  out->set_side(s.side.side == core::shoe::Side::kLeft ? v1::SIDE_LEFT : v1::SIDE_RIGHT);
+  out->set_side_confidence(s.side.settled ? s.side.agreement : s.side_confidence_raw);
+  out->set_score(s.score);
+  auto* box = out->mutable_box();
+  box->set_x(s.box_px.x);
+  box->set_y(s.box_px.y);
+  box->set_width(s.box_px.width);
+  box->set_height(s.box_px.height);
+  out->set_reprojection_error_px(static_cast<float>(s.reprojection_error_px));
+  out->set_display(ToProto(s.display));
+  out->set_rejection(ToProto(s.rejection));
+  out->set_rejection_detail(s.rejection_detail);
+  if (outputs.keypoints()) {
+    for (size_t i = 0; i < s.keypoints_px.size(); ++i) {
+      auto* kp = out->add_keypoints();
+      kp->set_u(static_cast<float>(s.keypoints_px[i].x()));
+      kp->set_v(static_cast<float>(s.keypoints_px[i].y()));
+      kp->set_confidence(static_cast<float>(s.keypoint_confidences[i]));
+    }
+  }
+  if (outputs.pose() && s.cam_from_model) {
+    const auto& q = s.cam_from_model->rotation;
+    auto* rot = out->mutable_cam_from_model()->mutable_rotation();
+    rot->set_w(q.w());
+    rot->set_x(q.x());
+    rot->set_y(q.y());
+    rot->set_z(q.z());
+    SetVector(s.cam_from_model->translation, out->mutable_cam_from_model()->mutable_translation());
+    const core::pose::GlClipPlanes clip;
+    for (float v : core::pose::ColumnMajor(core::pose::GlModelview(*s.cam_from_model))) out->add_gl_modelview(v);
+    for (float v : core::pose::ColumnMajor(core::pose::GlProjection(k, clip))) out->add_gl_projection(v);
+    out->set_gl_near(static_cast<float>(clip.near_m));
+    out->set_gl_far(static_cast<float>(clip.far_m));
+    SetVector(s.pose_velocity.linear_mps, out->mutable_linear_velocity());
+    SetVector(s.pose_velocity.angular_radps, out->mutable_angular_velocity());
+  }
+  if (outputs.leg_mask() && !s.leg_mask.empty()) {
+    const cv::Mat mask = s.leg_mask.InFrame(cv::Size(k.width, k.height));
+    auto* lm = out->mutable_leg_mask();
+    lm->set_width(mask.cols);
+    lm->set_height(mask.rows);
+    if (outputs.mask_encoding() == v1::MASK_ENCODING_PNG) {
+      std::vector<uchar> png;
+      cv::imencode(".png", mask, png, {cv::IMWRITE_PNG_COMPRESSION, 1});
+      lm->set_png(png.data(), png.size());
+    } else {
+      for (uint32_t run : EncodeRle(mask)) lm->add_rle(run);
+    }
+  }
+}
+
+std::vector<uint32_t> EncodeRle(const cv::Mat& mask) {
+  std::vector<uint32_t> runs;
+  bool value = false;
+  uint32_t run = 0;
+  for (int r = 0; r < mask.rows; ++r) {
+    const uchar* row = mask.ptr<uchar>(r);
+    for (int c = 0; c < mask.cols; ++c) {
+      if ((row[c] != 0) != value) {
+        runs.push_back(run);
+        run = 0;
+        value = !value;
+      }
+      ++run;
+    }
+  }
+  runs.push_back(run);
+  return runs;
+}
+
+absl::StatusOr<cv::Mat> DecodeRle(const std::vector<uint32_t>& rle, int width, int height) {
+  uint64_t total = 0;
+  for (uint32_t r : rle) total += r;
+  if (width <= 0 || height <= 0 || total != static_cast<uint64_t>(width) * height) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("leg_mask.rle sums to ", total, ", not width x height = ", width, " x ", height));
+  }
+  cv::Mat mask(height, width, CV_8U);
+  uchar* p = mask.data;  // continuous
+  bool value = false;
+  for (uint32_t r : rle) {
+    std::fill(p, p + r, value ? 255 : 0);
+    p += r;
+    value = !value;
+  }
+  return mask;
+}
+
+}  // namespace vton::server

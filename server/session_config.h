@@ -1,0 +1,51 @@
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "absl/status/statusor.h"
+#include "core/geometry/camera.h"
+#include "core/pipeline/shoe_session.h"
+#include "render/catalog.h"
+#include "vton/v1/tryon.pb.h"
+
+namespace vton::server {
+
+// What the server allows a session and a frame (ServerConfig fills it).
+struct FrameLimits {
+  int64_t max_frame_bytes = 2 << 20;          // JPEG bytes of one frame
+  int64_t max_frame_pixels = 1920 * 1080;     // frame_width * frame_height
+  int min_frame_side = 32, max_frame_side = 4096;
+};
+
+// A SessionConfig checked and turned into what the session runs with.
+struct SessionSetup {
+  core::pipeline::SessionPolicy policy;
+  core::geometry::Intrinsics intrinsics;
+  v1::SessionConfig effective;  // the config with every default filled in (SessionAccepted)
+  int render_width = 0, render_height = 0;
+  int jpeg_quality = 85;
+  std::string asset_id, variant;  // the resolved catalog shoe (variant never empty)
+};
+
+// Checks a client's SessionConfig against the server's limits and catalog, fills its
+// defaults and maps it onto the session policy (smoothing, max_shoes). `base` is the
+// server's default policy. Errors are INVALID_ARGUMENT naming the field and its value
+// (`config.frame_width = 0: must be 32..4096`); an unknown asset or variant is
+// NOT_FOUND; a rendered frame on a server without a renderer is FAILED_PRECONDITION.
+absl::StatusOr<SessionSetup> ValidateSessionConfig(const v1::SessionConfig& config, const FrameLimits& limits,
+                                                   const std::vector<render::CatalogEntry>& catalog,
+                                                   bool render_available,
+                                                   const core::pipeline::SessionPolicy& base);
+
+// The size of a JPEG from its frame header (SOFn), without decoding it, and whether it
+// ends with the end-of-image marker. Errors name `frame.jpeg` and say what is wrong
+// (empty, not a JPEG, no frame header).
+struct JpegInfo {
+  int width = 0, height = 0;
+  bool complete = false;  // ends with FF D9 (a truncated upload does not)
+};
+absl::StatusOr<JpegInfo> ReadJpegInfo(const std::string& bytes);
+
+}  // namespace vton::server

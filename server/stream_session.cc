@@ -1,0 +1,355 @@
+#include "server/stream_session.h"
+
+#include <atomic>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "absl/strings/str_cat.h"
+#include "server/result_encoder.h"
+
+namespace vton::server {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+int64_t Us(Clock::time_point a, Clock::time_point b) {
+  return std::chrono::duration_cast<std::chrono::microseconds>(b - a).count();
+}
+
+uint32_t Clamp32(int64_t us) { return static_cast<uint32_t>(std::clamp<int64_t>(us, 0, UINT32_MAX)); }
+
+}  // namespace
+
+ServerMetrics::ServerMetrics(Metrics* m) : registry(m) {
+  frames_received = m->GetCounter("vton_frames_received_total", "Frames received from clients");
+  frames_dropped = m->GetCounter("vton_frames_dropped_total",
+                                 "Frames skipped by flow control (a newer frame replaced them in the queue)");
+  results_sent = m->GetCounter("vton_results_sent_total", "Results written to clients");
+  sessions_active = m->GetGauge("vton_sessions", "Sessions open now");
+  sessions_total = m->GetCounter("vton_sessions_total", "Sessions accepted since start");
+  auto stage = [m](const char* name) {
+    return m->GetHistogram("vton_stage_seconds", "Server wall time per frame and stage", Metrics::LatencyBuckets(),
+                           {{"stage", name}});
+  };
+  queue = stage("queue");
+  decode = stage("decode");
+  detect = stage("detect");
+  classify = stage("classify");
+  keypoints = stage("keypoints");
+  pose = stage("pose");
+  render = stage("render");
+  encode = stage("encode");
+  total = stage("total");
+}
+
+Metrics::Counter* ServerMetrics::FrameStatus(v1::FrameStatusCode code) {
+  return registry->GetCounter("vton_frames_processed_total", "Frames answered, by FrameStatusCode",
+                              {{"status", v1::FrameStatusCode_Name(code)}});
+}
+
+Metrics::Counter* ServerMetrics::StreamEnd(const std::string& grpc_code) {
+  return registry->GetCounter("vton_streams_ended_total", "Session streams ended, by gRPC status code",
+                              {{"code", grpc_code}});
+}
+
+struct StreamSession::Job {
+  v1::Frame frame;
+  Clock::time_point received;
+  std::optional<uint64_t> previous_sequence;  // set when this frame's sequence went backwards
+  cv::Mat image;
+  core::pipeline::FramePlan plan;
+  std::vector<core::inference::SidePrediction> sides;
+  std::vector<core::inference::ShoeKeypoints> keypoints;
+  std::atomic<int> pending{0};
+  std::mutex mu;  // error, classify/keypoint times (batcher threads)
+  absl::Status error;
+  Clock::time_point round_start;
+  int64_t classify_us = 0, keypoints_us = 0;
+  core::pipeline::FrameResult result;
+  v1::Result out;
+};
+
+StreamSession::StreamSession(Engine* engine, ServerMetrics* metrics, SessionSetup setup, FrameLimits limits,
+                             ResultSink* sink)
+    : engine_(engine),
+      metrics_(metrics),
+      setup_(std::move(setup)),
+      limits_(limits),
+      sink_(sink),
+      shoe_(setup_.policy, engine->model_points()) {
+  (void)shoe_.SetIntrinsics(setup_.intrinsics);  // validated by ValidateSessionConfig
+}
+
+void StreamSession::OnFrame(v1::Frame frame) {
+  auto job = std::make_shared<Job>();
+  job->received = Clock::now();
+  metrics_->frames_received->Add();
+  std::shared_ptr<Job> start;
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    ++received_;
+    if (detached_) return;
+    if (last_sequence_ && frame.sequence() <= *last_sequence_) {
+      job->previous_sequence = *last_sequence_;
+    } else {
+      last_sequence_ = frame.sequence();
+    }
+    job->frame = std::move(frame);
+    if (!in_flight_) {
+      in_flight_ = true;
+      start = std::move(job);
+    } else {
+      if (queued_) {
+        ++dropped_;
+        metrics_->frames_dropped->Add();
+      }
+      queued_ = std::move(job);
+    }
+  }
+  if (start) Start(std::move(start));
+}
+
+void StreamSession::Start(std::shared_ptr<Job> job) {
+  sink_->Hold();
+  engine_->Post([self = shared_from_this(), job] { self->Decode(job); });
+}
+
+void StreamSession::OnResultWritten() {
+  std::shared_ptr<Job> next;
+  std::function<void()> idle;
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    if (queued_ && !detached_) {
+      next = std::move(queued_);
+    } else {
+      in_flight_ = false;
+      idle = std::move(on_idle_);
+      on_idle_ = nullptr;
+    }
+  }
+  if (next) Start(std::move(next));
+  sink_->Release();  // the finished frame's hold (after Start took the next one's)
+  if (idle) idle();
+}
+
+void StreamSession::Detach() {
+  std::function<void()> idle;
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    detached_ = true;
+    queued_.reset();
+    if (!in_flight_) {
+      idle = std::move(on_idle_);
+      on_idle_ = nullptr;
+    }
+  }
+  if (idle) idle();
+}
+
+bool StreamSession::Idle() const {
+  std::lock_guard<std::mutex> lock(mu_);
+  return !in_flight_ && !queued_;
+}
+
+void StreamSession::NotifyWhenIdle(std::function<void()> done) {
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    if (in_flight_ || queued_) {
+      on_idle_ = std::move(done);
+      return;
+    }
+  }
+  done();
+}
+
+uint64_t StreamSession::frames_received() const {
+  std::lock_guard<std::mutex> lock(mu_);
+  return received_;
+}
+
+uint64_t StreamSession::frames_dropped() const {
+  std::lock_guard<std::mutex> lock(mu_);
+  return dropped_;
+}
+
+void StreamSession::Fail(std::shared_ptr<Job> job, v1::FrameStatusCode code, const std::string& message) {
+  job->out.mutable_status()->set_code(code);
+  job->out.mutable_status()->set_message(message);
+  job->out.clear_shoes();
+  job->out.clear_rendered_jpeg();
+  Emit(std::move(job));
+}
+
+void StreamSession::Decode(std::shared_ptr<Job> job) {
+  const auto t0 = Clock::now();
+  job->out.set_sequence(job->frame.sequence());
+  job->out.set_capture_time_us(job->frame.capture_time_us());
+  job->out.mutable_timings()->set_queue_us(Clamp32(Us(job->received, t0)));
+  metrics_->queue->Observe(Us(job->received, t0) * 1e-6);
+  if (job->previous_sequence) {
+    return Fail(job, v1::FRAME_OUT_OF_ORDER,
+                absl::StrCat("frame.sequence = ", job->frame.sequence(), ": not greater than the previous frame's ",
+                             *job->previous_sequence));
+  }
+  const std::string& jpeg = job->frame.jpeg();
+  if (static_cast<int64_t>(jpeg.size()) > limits_.max_frame_bytes) {
+    return Fail(job, v1::FRAME_TOO_LARGE,
+                absl::StrCat("frame.jpeg is ", jpeg.size(), " bytes: over the server's limit of ",
+                             limits_.max_frame_bytes));
+  }
+  auto info = ReadJpegInfo(jpeg);
+  if (!info.ok()) return Fail(job, v1::FRAME_DECODE_ERROR, std::string(info.status().message()));
+  const int w = setup_.intrinsics.width, h = setup_.intrinsics.height;
+  if (info->width != w || info->height != h) {
+    return Fail(job, v1::FRAME_SIZE_MISMATCH,
+                absl::StrCat("frame.jpeg is ", info->width, "x", info->height, ": the session's config says ", w, "x",
+                             h, " (config.frame_width x frame_height)"));
+  }
+  if (!info->complete) {
+    return Fail(job, v1::FRAME_DECODE_ERROR,
+                absl::StrCat("frame.jpeg (", jpeg.size(), " bytes) is truncated: no end-of-image marker"));
+  }
+  cv::Mat image;
+  try {
+    image = cv::imdecode(cv::Mat(1, static_cast<int>(jpeg.size()), CV_8U, const_cast<char*>(jpeg.data())),
+                         cv::IMREAD_COLOR);
+  } catch (const cv::Exception& e) {
+    return Fail(job, v1::FRAME_DECODE_ERROR, absl::StrCat("frame.jpeg could not be decoded: ", e.what()));
+  }
+  if (image.empty()) {
+    return Fail(job, v1::FRAME_DECODE_ERROR,
+                absl::StrCat("frame.jpeg (", jpeg.size(), " bytes) could not be decoded (corrupt JPEG data)"));
+  }
+  if (image.cols != w || image.rows != h) {
+    return Fail(job, v1::FRAME_SIZE_MISMATCH, absl::StrCat("frame.jpeg decodes to ", image.cols, "x", image.rows,
+                                                            ": the session's config says ", w, "x", h));
+  }
+  job->image = image;
+  const auto t1 = Clock::now();
+  job->out.mutable_timings()->set_decode_us(Clamp32(Us(t0, t1)));
+  metrics_->decode->Observe(Us(t0, t1) * 1e-6);
+  job->result.detector_ran = shoe_.NeedsDetection();
+  if (!job->result.detector_ran) return PlanAndRun(job, nullptr);
+  engine_->Detect(job->image, [self = shared_from_this(), job, t1](auto dets) {
+    const int64_t us = Us(t1, Clock::now());
+    self->engine_->Post([self, job, us, dets = std::move(dets)]() {
+      job->out.mutable_timings()->set_detect_us(Clamp32(us));
+      self->metrics_->detect->Observe(us * 1e-6);
+      if (!dets.ok()) {
+        return self->Fail(job, v1::FRAME_INTERNAL_ERROR, absl::StrCat("detector: ", dets.status().message()));
+      }
+      self->PlanAndRun(job, &*dets);
+    });
+  });
+}
+
+void StreamSession::PlanAndRun(std::shared_ptr<Job> job, const std::vector<core::inference::Detection>* detections) {
+  auto plan = shoe_.Plan(job->image, detections);
+  if (!plan.ok()) return Fail(job, v1::FRAME_INTERNAL_ERROR, std::string(plan.status().message()));
+  job->plan = std::move(*plan);
+  const size_t n_cls = job->plan.classifier_rows.size(), n_kpl = job->plan.keypoint_rows.size();
+  if (n_cls + n_kpl == 0) return FinishFrame(job);
+  job->sides.resize(n_cls);
+  job->keypoints.resize(n_kpl);
+  job->pending = static_cast<int>(n_cls + n_kpl);
+  job->round_start = Clock::now();
+  // The last callback of the round posts the rest of the frame to a worker.
+  auto arrive = [self = shared_from_this(), job](const absl::Status& s, bool classifier) {
+    {
+      std::lock_guard<std::mutex> lock(job->mu);
+      if (!s.ok() && job->error.ok()) job->error = s;
+      const int64_t us = Us(job->round_start, Clock::now());
+      (classifier ? job->classify_us : job->keypoints_us) = us;
+    }
+    if (--job->pending == 0) self->engine_->Post([self, job] { self->FinishFrame(job); });
+  };
+  for (size_t i = 0; i < n_cls; ++i) {
+    engine_->Classify(job->plan.classifier_rows[i], [job, i, arrive](auto side) {
+      if (side.ok()) job->sides[i] = *side;
+      arrive(side.status(), true);
+    });
+  }
+  for (size_t i = 0; i < n_kpl; ++i) {
+    engine_->Keypoints(job->plan.keypoint_rows[i], [job, i, arrive](auto kps) {
+      if (kps.ok()) job->keypoints[i] = std::move(*kps);
+      arrive(kps.status(), false);
+    });
+  }
+}
+
+void StreamSession::FinishFrame(std::shared_ptr<Job> job) {
+  if (!job->error.ok()) {
+    return Fail(job, v1::FRAME_INTERNAL_ERROR, absl::StrCat("network round: ", job->error.message()));
+  }
+  auto* timings = job->out.mutable_timings();
+  if (!job->plan.rois.empty()) {
+    timings->set_classify_us(Clamp32(job->classify_us));
+    timings->set_keypoints_us(Clamp32(job->keypoints_us));
+    metrics_->classify->Observe(job->classify_us * 1e-6);
+    metrics_->keypoints->Observe(job->keypoints_us * 1e-6);
+  }
+  // The filters' clock: the client's capture time when it sends one, else the server's;
+  // strictly increasing either way.
+  double t = job->frame.capture_time_us() > 0 ? job->frame.capture_time_us() * 1e-6
+                                              : std::chrono::duration<double>(job->received - started_).count();
+  if (t <= last_time_s_) t = last_time_s_ + 1e-3;
+  last_time_s_ = t;
+  auto result = shoe_.Finish(job->plan, job->sides, std::move(job->keypoints), t);
+  if (!result.ok()) return Fail(job, v1::FRAME_INTERNAL_ERROR, std::string(result.status().message()));
+  job->result.shoes = std::move(result->shoes);
+  timings->set_pose_us(Clamp32(result->times.pose_us));
+  metrics_->pose->Observe(result->times.pose_us * 1e-6);
+
+  const auto t0 = Clock::now();
+  const v1::OutputOptions& outputs = setup_.effective.outputs();
+  for (const auto& s : job->result.shoes) EncodeShoe(s, setup_.intrinsics, outputs, job->out.add_shoes());
+  int64_t encode_us = Us(t0, Clock::now());
+  timings->set_encode_us(Clamp32(encode_us));
+  if (!outputs.rendered_frame()) return Emit(job);
+
+  RenderJob r;
+  r.frame_bgr = job->image;
+  r.intrinsics = setup_.intrinsics;
+  r.leg_mask = cv::Mat::zeros(job->image.size(), CV_8U);
+  for (const auto& s : job->result.shoes) {
+    if (s.cam_from_model) r.shoes.push_back({setup_.asset_id, setup_.variant, s.side.side, *s.cam_from_model});
+    s.leg_mask.PasteInto(&r.leg_mask);
+  }
+  const auto t_render = Clock::now();
+  engine_->Render(std::move(r), [self = shared_from_this(), job, t_render, encode_us](absl::StatusOr<cv::Mat> img) {
+    const int64_t render_us = Us(t_render, Clock::now());
+    self->engine_->Post([self, job, render_us, encode_us, img = std::move(img)]() {
+      job->out.mutable_timings()->set_render_us(Clamp32(render_us));
+      self->metrics_->render->Observe(render_us * 1e-6);
+      if (!img.ok()) return self->Fail(job, v1::FRAME_INTERNAL_ERROR, std::string(img.status().message()));
+      const auto t0 = Clock::now();
+      cv::Mat out = *img;
+      if (out.cols != self->setup_.render_width || out.rows != self->setup_.render_height) {
+        cv::resize(out, out, cv::Size(self->setup_.render_width, self->setup_.render_height), 0, 0, cv::INTER_AREA);
+      }
+      std::vector<uchar> jpeg;
+      cv::imencode(".jpg", out, jpeg, {cv::IMWRITE_JPEG_QUALITY, self->setup_.jpeg_quality});
+      job->out.set_rendered_jpeg(jpeg.data(), jpeg.size());
+      job->out.mutable_timings()->set_encode_us(Clamp32(encode_us + Us(t0, Clock::now())));
+      self->Emit(job);
+    });
+  });
+}
+
+void StreamSession::Emit(std::shared_ptr<Job> job) {
+  auto* timings = job->out.mutable_timings();
+  metrics_->encode->Observe(timings->encode_us() * 1e-6);
+  const int64_t total = Us(job->received, Clock::now());
+  timings->set_total_us(Clamp32(total));
+  metrics_->total->Observe(total * 1e-6);
+  if (!job->out.has_status()) job->out.mutable_status()->set_code(v1::FRAME_OK);
+  metrics_->FrameStatus(job->out.status().code())->Add();
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    job->out.set_frames_dropped(dropped_);
+    job->out.set_frames_received(received_);
+  }
+  sink_->SendResult(std::move(job->out));
+}
+
+}  // namespace vton::server
