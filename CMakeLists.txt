@@ -42,6 +42,7 @@ add_subdirectory(core)
 add_subdirectory(render)
 add_subdirectory(tools)
 add_subdirectory(server)
+add_subdirectory(client)
 
 if(VTON_BUILD_TESTS)
   find_package(GTest CONFIG REQUIRED)

@@ -7,7 +7,7 @@ target_link_libraries(vton_server_batcher INTERFACE absl::status absl::statusor 
 find_package(CLI11 CONFIG REQUIRED)
 find_package(yaml-cpp CONFIG REQUIRED)
 find_package(PkgConfig REQUIRED)
-pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
+pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET GLOBAL cpp-httplib)
 
 add_library(vton_server STATIC
   metrics.cc session_config.cc result_encoder.cc render_thread.cc engine.cc stream_session.cc service.cc

@@ -2,6 +2,7 @@
 // deploy/vton-server.yaml documents the same keys for --config.
 #include <signal.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <fstream>
@@ -81,7 +82,10 @@ int main(int argc, char** argv) {
   int port = 0;
   builder.AddListeningPort(config->listen, creds, &port);
   builder.RegisterService(&service);
-  builder.SetMaxReceiveMessageSize(static_cast<int>(config->service.limits.max_frame_bytes + (64 << 10)));
+  // gRPC's own limit well above the frame limit: an oversized frame then gets its
+  // FRAME_TOO_LARGE result and the session goes on, instead of gRPC ending the stream.
+  builder.SetMaxReceiveMessageSize(
+      static_cast<int>(std::min<int64_t>(INT32_MAX, std::max<int64_t>(32 << 20, 4 * config->service.limits.max_frame_bytes))));
   builder.AddChannelArgument(GRPC_ARG_KEEPALIVE_TIME_MS, static_cast<int>(config->keepalive_time_s * 1000));
   builder.AddChannelArgument(GRPC_ARG_KEEPALIVE_TIMEOUT_MS, static_cast<int>(config->keepalive_timeout_s * 1000));
   builder.AddChannelArgument(GRPC_ARG_HTTP2_MIN_RECV_PING_INTERVAL_WITHOUT_DATA_MS, 5000);
@@ -113,6 +117,9 @@ int main(int argc, char** argv) {
 
   int sig = 0;
   sigwait(&signals, &sig);
+  // A second signal while draining changes nothing (the drain has its own deadline).
+  signal(SIGTERM, SIG_IGN);
+  signal(SIGINT, SIG_IGN);
   const auto t_drain = std::chrono::steady_clock::now();
   spdlog::info("{}: draining {} sessions (at most {} s)", sig == SIGTERM ? "SIGTERM" : "SIGINT", service.sessions(),
                config->drain_timeout_s);

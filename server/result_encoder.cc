@@ -113,22 +113,4 @@ std::vector<uint32_t> EncodeRle(const cv::Mat& mask) {
   return runs;
 }
 
-absl::StatusOr<cv::Mat> DecodeRle(const std::vector<uint32_t>& rle, int width, int height) {
-  uint64_t total = 0;
-  for (uint32_t r : rle) total += r;
-  if (width <= 0 || height <= 0 || total != static_cast<uint64_t>(width) * height) {
-    return absl::InvalidArgumentError(
-        absl::StrCat("leg_mask.rle sums to ", total, ", not width x height = ", width, " x ", height));
-  }
-  cv::Mat mask(height, width, CV_8U);
-  uchar* p = mask.data;  // continuous
-  bool value = false;
-  for (uint32_t r : rle) {
-    std::fill(p, p + r, value ? 255 : 0);
-    p += r;
-    value = !value;
-  }
-  return mask;
-}
-
 }  // namespace vton::server

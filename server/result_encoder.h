@@ -19,10 +19,7 @@ void EncodeShoe(const core::pipeline::PipelineShoe& shoe, const core::geometry::
                 const v1::OutputOptions& outputs, v1::Shoe* out);
 
 // Row-major run lengths of a CV_8U mask (non-zero = 1), starting with a run of zeros
-// (LegMask.rle); they sum to rows * cols.
+// (LegMask.rle); they sum to rows * cols. The client library decodes it
+// (client/leg_mask.h).
 std::vector<uint32_t> EncodeRle(const cv::Mat& mask);
-// The inverse, for clients and tests: a CV_8U mask of 0 / 255. Errors when the runs do
-// not sum to width * height.
-absl::StatusOr<cv::Mat> DecodeRle(const std::vector<uint32_t>& rle, int width, int height);
-
 }  // namespace vton::server

@@ -93,3 +93,12 @@ set_tests_properties(tools.eval PROPERTIES FIXTURES_REQUIRED synth_eval
 add_test(NAME tools.infer COMMAND /usr/bin/python3 "${PROJECT_SOURCE_DIR}/tests/tools/infer_test.py"
   $<TARGET_FILE:vton-infer> "${VTON_TEST_DS}/test" "${CMAKE_CURRENT_BINARY_DIR}/infer_out")
 set_tests_properties(tools.infer PROPERTIES FIXTURES_REQUIRED synth_small PASS_REGULAR_EXPRESSION "vton-infer: ok")
+
+# The server end to end: the real vton-server process on loopback and the real client
+# library, with the shipped models on tools.synth_eval's clip.
+vton_add_test(server server_e2e vton_client vton_core_pipeline vton_core_evaluation vton_core_dataset
+  opencv_imgcodecs opencv_imgproc PkgConfig::HTTPLIB)
+target_compile_definitions(test_server_server_e2e PRIVATE VTON_SERVER_BINARY="$<TARGET_FILE:vton-server>")
+add_dependencies(test_server_server_e2e vton-server)
+set_tests_properties(server.server_e2e PROPERTIES FIXTURES_REQUIRED synth_eval TIMEOUT 600
+  ENVIRONMENT "VTON_EVAL_DATASET=${VTON_EVAL_DS}/test/index.json")

@@ -1,0 +1,561 @@
+// End to end: the real vton-server process on loopback, talked to with the real client
+// library (client/tryon_client.h), with the shipped models on the fixed synthetic clip of
+// tools.synth_eval (640x480, 30 frames, ground-truth poses).
+#include <atomic>
+#include <cmath>
+#include <condition_variable>
+#include <filesystem>
+#include <fstream>
+#include <gtest/gtest.h>
+#include <mutex>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+#include <regex>
+#include <thread>
+
+#include "client/leg_mask.h"
+#include "client/tryon_client.h"
+#include "core/evaluation/evaluation.h"
+#include "core/geometry/box.h"
+#include "core/metrics/metrics.h"
+#include "core/pipeline/frame_pipeline.h"
+#include "core/shoe/canonical_keypoints.h"
+#include "tests/server/server_process.h"
+// Last: it pulls in <resolv.h>, whose `_res` macro breaks Eigen's headers.
+#include <httplib.h>
+
+namespace vton {
+namespace {
+
+using namespace std::chrono_literals;
+using testing::ServerProcess;
+
+std::string Env(const char* name) {
+  const char* v = std::getenv(name);
+  return v ? v : "";
+}
+
+// The clip's frames as JPEG bytes (quality 95), with its annotations.
+struct Clip {
+  core::dataset::Dataset data;
+  std::vector<std::string> jpegs;
+  std::vector<cv::Mat> decoded;  // what the server decodes from those bytes
+};
+
+const Clip& TestClip() {
+  static const Clip* clip = [] {
+    auto* c = new Clip();
+    auto clips = core::evaluation::LoadClips(Env("VTON_EVAL_DATASET"));
+    if (!clips.ok() || clips->empty()) return c;
+    c->data = clips->front();
+    for (const auto& im : c->data.images) {
+      cv::Mat bgr = cv::imread((std::filesystem::path(c->data.root) / im.file).string(), cv::IMREAD_COLOR);
+      std::vector<uchar> jpeg;
+      cv::imencode(".jpg", bgr, jpeg, {cv::IMWRITE_JPEG_QUALITY, 95});
+      c->jpegs.emplace_back(jpeg.begin(), jpeg.end());
+      c->decoded.push_back(cv::imdecode(jpeg, cv::IMREAD_COLOR));
+    }
+    return c;
+  }();
+  return *clip;
+}
+
+v1::SessionConfig ClipConfig(const Clip& clip) {
+  const auto& k = clip.data.images.front().intrinsics;
+  v1::SessionConfig c;
+  c.set_frame_width(k.width);
+  c.set_frame_height(k.height);
+  c.mutable_intrinsics()->set_fx(k.fx);
+  c.mutable_intrinsics()->set_fy(k.fy);
+  c.mutable_intrinsics()->set_cx(k.cx);
+  c.mutable_intrinsics()->set_cy(k.cy);
+  c.mutable_outputs()->set_pose(true);
+  c.mutable_outputs()->set_keypoints(true);
+  c.set_client_name("e2e-test");
+  return c;
+}
+
+v1::Frame MakeFrame(uint64_t seq, std::string jpeg, double fps = 30) {
+  v1::Frame f;
+  f.set_sequence(seq);
+  f.set_capture_time_us(static_cast<int64_t>(1'000'000 + seq * 1e6 / fps));
+  f.set_jpeg(std::move(jpeg));
+  return f;
+}
+
+// A stream whose results are collected; Next() waits for the next one.
+class Collector {
+ public:
+  client::StreamCallbacks Callbacks() {
+    return {[this](const v1::SessionAccepted& a) {
+              std::lock_guard<std::mutex> l(mu_);
+              accepted_ = a;
+            },
+            [this](v1::Result r) {
+              std::lock_guard<std::mutex> l(mu_);
+              results_.push_back(std::move(r));
+              cv_.notify_all();
+            },
+            [this](const grpc::Status& s) {
+              std::lock_guard<std::mutex> l(mu_);
+              status_ = s;
+              done_ = true;
+              cv_.notify_all();
+            }};
+  }
+  // Waits until `n` results have arrived (or the stream ended); whether they did.
+  bool WaitFor(size_t n, std::chrono::milliseconds timeout = 20s) {
+    std::unique_lock<std::mutex> l(mu_);
+    return cv_.wait_for(l, timeout, [&] { return results_.size() >= n || done_; }) && results_.size() >= n;
+  }
+  std::vector<v1::Result> results() {
+    std::lock_guard<std::mutex> l(mu_);
+    return results_;
+  }
+  v1::SessionAccepted accepted() {
+    std::lock_guard<std::mutex> l(mu_);
+    return accepted_;
+  }
+
+ private:
+  std::mutex mu_;
+  std::condition_variable cv_;
+  std::vector<v1::Result> results_;
+  v1::SessionAccepted accepted_;
+  grpc::Status status_;
+  bool done_ = false;
+};
+
+std::unique_ptr<client::TryOnClient> Connect(const ServerProcess& server, const std::string& token = "") {
+  client::ClientOptions o;
+  o.target = server.target();
+  o.bearer_token = token;
+  auto c = client::TryOnClient::Connect(o);
+  EXPECT_TRUE(c.ok()) << c.status();
+  EXPECT_TRUE((*c)->WaitConnected(10s));
+  return std::move(*c);
+}
+
+class ServerE2E : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    if (Env("VTON_EVAL_DATASET").empty()) GTEST_SKIP() << "run through ctest (needs tools.synth_eval)";
+    ASSERT_FALSE(TestClip().jpegs.empty()) << "no clip in " << Env("VTON_EVAL_DATASET");
+  }
+};
+
+// Lockstep (each frame sent after the previous result), so no frame is dropped: the
+// server's poses must equal the synchronous FramePipeline's on the same decoded frames
+// (same models, same policy; batching must not change a result) and agree with the
+// clip's ground truth within the shipped models' accuracy.
+TEST_F(ServerE2E, ClipPosesMatchTheDriverAndTheGroundTruth) {
+  ServerProcess server({});
+  ASSERT_TRUE(server.ok()) << server.log();
+  auto client = Connect(server);
+  const Clip& clip = TestClip();
+  Collector got;
+  auto stream = client->Open(ClipConfig(clip), got.Callbacks());
+  ASSERT_TRUE(stream->WaitAccepted(10s));
+  EXPECT_EQ(got.accepted().effective_config().max_shoes(), 2u);
+  for (size_t i = 0; i < clip.jpegs.size(); ++i) {
+    ASSERT_TRUE(stream->Send(MakeFrame(i + 1, clip.jpegs[i], clip.data.fps)));
+    ASSERT_TRUE(got.WaitFor(i + 1)) << "no result for frame " << i + 1;
+  }
+  stream->CloseSend();
+  EXPECT_TRUE(stream->Wait().ok());
+  const auto results = got.results();
+  ASSERT_EQ(results.size(), clip.jpegs.size());
+
+  // The synchronous driver on the same pixels.
+  core::pipeline::FramePipelineOptions po;
+  po.detector_model.path = VTON_SOURCE_DIR "/assets/models/detector.onnx";
+  po.classifier_model.path = VTON_SOURCE_DIR "/assets/models/classifier.onnx";
+  po.keypointloc_model.path = VTON_SOURCE_DIR "/assets/models/keypointloc.onnx";
+  auto kps = core::shoe::LoadCanonicalKeypoints(VTON_SOURCE_DIR "/assets/keypoints/canonical_shoe_40.json");
+  ASSERT_TRUE(kps.ok());
+  auto pipeline = core::pipeline::FramePipeline::Create(po, *kps);
+  ASSERT_TRUE(pipeline.ok()) << pipeline.status();
+  auto session = (*pipeline)->NewSession();
+  std::vector<double> opa;
+  int shown = 0, posed = 0, same = 0;
+  for (size_t i = 0; i < results.size(); ++i) {
+    const v1::Result& r = results[i];
+    ASSERT_EQ(r.sequence(), i + 1);
+    ASSERT_EQ(r.status().code(), v1::FRAME_OK) << r.status().message();
+    const auto& im = clip.data.images[i];
+    auto want = (*pipeline)->Process(clip.decoded[i], im.intrinsics, (1'000'000 + (i + 1) * 1e6 / clip.data.fps) * 1e-6,
+                                     &session);
+    ASSERT_TRUE(want.ok()) << want.status();
+    ASSERT_EQ(r.shoes_size(), static_cast<int>(want->shoes.size())) << "frame " << i + 1;
+    for (int s = 0; s < r.shoes_size(); ++s) {
+      const v1::Shoe& shoe = r.shoes(s);
+      const auto& ref = want->shoes[s];
+      EXPECT_EQ(shoe.side() == v1::SIDE_LEFT, ref.side.side == core::shoe::Side::kLeft) << "frame " << i + 1;
+      EXPECT_NEAR(shoe.box().x(), ref.box_px.x, 0.5);
+      EXPECT_EQ(shoe.keypoints_size(), 40);
+      ASSERT_EQ(shoe.has_cam_from_model(), ref.cam_from_model.has_value()) << "frame " << i + 1;
+      if (!ref.cam_from_model) continue;
+      const auto& t = shoe.cam_from_model().translation();
+      // Batches of other sizes change the network's output in the last float bits, which
+      // PnP and the filters can carry to a few millimetres; most poses are the same to 1 mm.
+      const double dz = std::abs(t.z() - ref.cam_from_model->translation.z());
+      EXPECT_LT(dz, 0.02) << "frame " << i + 1;
+      ++posed;
+      same += dz < 0.001;
+      EXPECT_EQ(shoe.gl_modelview_size(), 16);
+      if (shoe.display() != v1::POSE_DISPLAY_SHOWN) continue;
+      ++shown;
+      // The ground-truth shoe this one sits on (best box overlap).
+      const core::dataset::ShoeAnnotation* truth = nullptr;
+      float best = 0.3f;
+      const core::geometry::Box2f box{shoe.box().x(), shoe.box().y(), shoe.box().width(), shoe.box().height()};
+      for (const auto& a : im.shoes) {
+        if (float iou = core::geometry::IoU(box, a.box_px); iou > best) {
+          best = iou;
+          truth = &a;
+        }
+      }
+      if (!truth) continue;
+      const auto& q = shoe.cam_from_model().rotation();
+      core::geometry::Rigid3d est;
+      est.rotation = Eigen::Quaterniond(q.w(), q.x(), q.y(), q.z());
+      est.translation = {t.x(), t.y(), t.z()};
+      opa.push_back(core::metrics::OpaDeg(est, truth->CamFromModel()));
+    }
+  }
+  EXPECT_GE(same, 0.6 * posed) << same << " of " << posed << " poses equal the driver's to 1 mm";
+  ASSERT_GT(shown, static_cast<int>(results.size()));  // most of both shoes shown
+  std::sort(opa.begin(), opa.end());
+  // The shipped KeyPointLoc's OPA on the test split: mean 11.5 deg (eval_test.md).
+  EXPECT_LT(opa[opa.size() / 2], 15.0) << "median OPA over " << opa.size() << " shown shoes";
+  EXPECT_EQ(server.Stop(), 0) << server.log();
+}
+
+// Each bad frame gets its FrameStatus naming the field, and the next good frame is fine.
+TEST_F(ServerE2E, BadFramesGetAStatusAndTheSessionGoesOn) {
+  ServerProcess server({"--max-frame-bytes", "400000"});
+  ASSERT_TRUE(server.ok()) << server.log();
+  auto client = Connect(server);
+  const Clip& clip = TestClip();
+  Collector got;
+  auto stream = client->Open(ClipConfig(clip), got.Callbacks());
+  ASSERT_TRUE(stream->WaitAccepted(10s));
+  const std::string good = clip.jpegs[0];
+  std::string corrupt = good;
+  for (size_t i = 600; i < corrupt.size() - 2; i += 7) corrupt[i] = static_cast<char>(i * 31);
+  cv::Mat small;
+  cv::resize(clip.decoded[0], small, cv::Size(320, 240));
+  std::vector<uchar> small_jpeg;
+  cv::imencode(".jpg", small, small_jpeg);
+  cv::Mat noise(480, 640, CV_8UC3);
+  cv::randu(noise, 0, 255);
+  std::vector<uchar> huge;
+  cv::imencode(".jpg", noise, huge, {cv::IMWRITE_JPEG_QUALITY, 100});
+  ASSERT_GT(huge.size(), 400000u);
+  struct Case {
+    std::string name;
+    v1::Frame frame;
+    v1::FrameStatusCode code;
+    std::string says;
+  };
+  // Sequence 0: the next one in turn when sent.
+  std::vector<Case> cases = {
+      {"not a JPEG", MakeFrame(0, "hello, not a picture"), v1::FRAME_DECODE_ERROR, "not a JPEG"},
+      {"empty", MakeFrame(0, ""), v1::FRAME_DECODE_ERROR, "frame.jpeg is empty"},
+      {"truncated", MakeFrame(0, good.substr(0, good.size() / 2)), v1::FRAME_DECODE_ERROR, "truncated"},
+      {"wrong size", MakeFrame(0, std::string(small_jpeg.begin(), small_jpeg.end())), v1::FRAME_SIZE_MISMATCH,
+       "320x240"},
+      {"too large", MakeFrame(0, std::string(huge.begin(), huge.end())), v1::FRAME_TOO_LARGE, "limit of 400000"},
+      {"backwards", MakeFrame(3, good), v1::FRAME_OUT_OF_ORDER, "frame.sequence = 3"},
+      {"corrupt data", MakeFrame(0, corrupt), v1::FRAME_OK, ""},  // decodes to noise; still answered
+  };
+  size_t n = 0;
+  uint64_t seq = 10;
+  for (auto& c : cases) {
+    if (c.frame.sequence() == 0) c.frame.set_sequence(++seq);
+    ASSERT_TRUE(stream->Send(c.frame));
+    ASSERT_TRUE(got.WaitFor(++n)) << c.name;
+    const v1::Result r = got.results().back();
+    EXPECT_EQ(r.sequence(), c.frame.sequence()) << c.name;
+    if (c.code != v1::FRAME_OK || r.status().code() != v1::FRAME_DECODE_ERROR) {
+      EXPECT_EQ(r.status().code(), c.code) << c.name << ": " << r.status().message();
+    }
+    EXPECT_NE(r.status().message().find(c.says), std::string::npos) << c.name << ": " << r.status().message();
+    ASSERT_TRUE(stream->Send(MakeFrame(++seq, good)));  // the session goes on
+    ASSERT_TRUE(got.WaitFor(++n)) << "after " << c.name;
+    EXPECT_EQ(got.results().back().status().code(), v1::FRAME_OK) << "after " << c.name;
+    EXPECT_GT(got.results().back().shoes_size(), 0) << "after " << c.name;
+  }
+  stream->CloseSend();
+  EXPECT_TRUE(stream->Wait().ok());
+  EXPECT_EQ(server.Stop(), 0);
+}
+
+// A bad SessionConfig (or a frame before it) ends that stream with a status naming the
+// field and value; other sessions are untouched.
+TEST_F(ServerE2E, BadConfigsAreRefusedWithTheFieldAndValue) {
+  ServerProcess server({"--max-frame-pixels", "1000000"});
+  ASSERT_TRUE(server.ok()) << server.log();
+  auto client = Connect(server);
+  const Clip& clip = TestClip();
+  Collector healthy;
+  auto good_stream = client->Open(ClipConfig(clip), healthy.Callbacks());
+  ASSERT_TRUE(good_stream->WaitAccepted(10s));
+  struct Case {
+    std::string name;
+    std::function<void(v1::SessionConfig*)> change;
+    grpc::StatusCode code;
+    std::string says;
+  };
+  const std::vector<Case> cases = {
+      {"nan fov", [](auto* c) { c->set_horizontal_fov_deg(NAN); }, grpc::StatusCode::INVALID_ARGUMENT,
+       "config.horizontal_fov_deg = nan"},
+      {"negative fx", [](auto* c) { c->mutable_intrinsics()->set_fx(-500); }, grpc::StatusCode::INVALID_ARGUMENT,
+       "config.intrinsics.fx = -500"},
+      {"absurd fy", [](auto* c) { c->mutable_intrinsics()->set_fy(1e9); }, grpc::StatusCode::INVALID_ARGUMENT,
+       "config.intrinsics.fy = 1e+09"},
+      {"no size", [](auto* c) { c->set_frame_width(0); }, grpc::StatusCode::INVALID_ARGUMENT, "config.frame_width = 0"},
+      {"pixels", [](auto* c) { c->set_frame_width(2000), c->set_frame_height(1500); }, grpc::StatusCode::INVALID_ARGUMENT,
+       "limit of 1000000"},
+      {"unknown asset", [](auto* c) { c->set_shoe_asset_id("flip_flop"); }, grpc::StatusCode::NOT_FOUND,
+       "config.shoe_asset_id = 'flip_flop'"},
+      {"unknown variant", [](auto* c) { c->set_shoe_asset_id("canonical"), c->set_shoe_variant("plaid"); },
+       grpc::StatusCode::NOT_FOUND, "config.shoe_variant = 'plaid'"},
+      {"max shoes", [](auto* c) { c->set_max_shoes(9); }, grpc::StatusCode::INVALID_ARGUMENT, "config.max_shoes = 9"},
+  };
+  for (const auto& c : cases) {
+    v1::SessionConfig config = ClipConfig(clip);
+    c.change(&config);
+    Collector got;
+    auto stream = client->Open(config, got.Callbacks());
+    const grpc::Status s = stream->Wait();
+    EXPECT_EQ(s.error_code(), c.code) << c.name << ": " << s.error_message();
+    EXPECT_NE(s.error_message().find(c.says), std::string::npos) << c.name << ": " << s.error_message();
+    EXPECT_FALSE(client::TryOnClient::ShouldReconnect(s)) << c.name;
+  }
+  // The healthy session still works.
+  ASSERT_TRUE(good_stream->Send(MakeFrame(1, clip.jpegs[0])));
+  ASSERT_TRUE(healthy.WaitFor(1));
+  EXPECT_EQ(healthy.results()[0].status().code(), v1::FRAME_OK);
+  good_stream->CloseSend();
+  EXPECT_TRUE(good_stream->Wait().ok());
+  EXPECT_EQ(server.Stop(), 0);
+}
+
+// 8 sessions at once, each streaming the clip in lockstep: all results, in order, and
+// the batchers saw batches of more than one row.
+TEST_F(ServerE2E, EightConcurrentSessionsGetAllTheirResultsInOrder) {
+  ServerProcess server({});
+  ASSERT_TRUE(server.ok()) << server.log();
+  auto client = Connect(server);
+  const Clip& clip = TestClip();
+  constexpr int kSessions = 8;
+  const size_t frames = 15;
+  std::vector<std::thread> threads;
+  std::vector<std::vector<v1::Result>> got(kSessions);
+  for (int s = 0; s < kSessions; ++s) {
+    threads.emplace_back([&, s] {
+      Collector c;
+      auto stream = client->Open(ClipConfig(clip), c.Callbacks());
+      if (!stream->WaitAccepted(20s)) return;
+      for (size_t i = 0; i < frames; ++i) {
+        stream->Send(MakeFrame(i + 1, clip.jpegs[(i + s) % clip.jpegs.size()]));
+        if (!c.WaitFor(i + 1, 30s)) break;
+      }
+      stream->CloseSend();
+      stream->Wait();
+      got[s] = c.results();
+    });
+  }
+  for (auto& t : threads) t.join();
+  for (int s = 0; s < kSessions; ++s) {
+    ASSERT_EQ(got[s].size(), frames) << "session " << s;
+    for (size_t i = 0; i < frames; ++i) {
+      EXPECT_EQ(got[s][i].sequence(), i + 1);
+      EXPECT_EQ(got[s][i].status().code(), v1::FRAME_OK);
+      EXPECT_EQ(got[s][i].frames_dropped(), 0u);
+    }
+  }
+  httplib::Client http("127.0.0.1", server.http_port());
+  auto m = http.Get("/metrics");
+  ASSERT_TRUE(m && m->status == 200);
+  EXPECT_NE(m->body.find("vton_frames_received_total 120"), std::string::npos) << m->body.substr(0, 2000);
+  EXPECT_NE(m->body.find("vton_results_sent_total 120"), std::string::npos);
+  // Some KeyPointLoc batch held crops of more than one session's frame (bucket le=1 below the count).
+  const std::regex le1(R"(vton_batch_size_bucket\{network="keypointloc",le="1"\} (\d+))");
+  const std::regex count(R"(vton_batch_size_count\{network="keypointloc"\} (\d+))");
+  std::smatch a, b;
+  ASSERT_TRUE(std::regex_search(m->body, a, le1) && std::regex_search(m->body, b, count));
+  EXPECT_LT(std::stoi(a[1]), std::stoi(b[1]));
+  EXPECT_EQ(server.Stop(), 0);
+}
+
+// A client sending far faster than the server serves gets drops, counted in the results,
+// and a bounded server time per frame instead of a growing queue.
+TEST_F(ServerE2E, AFastSenderSeesDropsNotGrowingLatency) {
+  ServerProcess server({"--workers", "1"});
+  ASSERT_TRUE(server.ok()) << server.log();
+  client::ClientOptions o;
+  o.target = server.target();
+  o.max_queued_frames = 1000;  // let every frame reach the server
+  auto client = client::TryOnClient::Connect(o);
+  ASSERT_TRUE(client.ok());
+  const Clip& clip = TestClip();
+  Collector got;
+  auto stream = (*client)->Open(ClipConfig(clip), got.Callbacks());
+  ASSERT_TRUE(stream->WaitAccepted(10s));
+  const int sent = 120;
+  for (int i = 0; i < sent; ++i) {
+    stream->Send(MakeFrame(i + 1, clip.jpegs[i % clip.jpegs.size()], 250));
+    std::this_thread::sleep_for(4ms);  // 250 frames/s
+  }
+  stream->CloseSend();
+  ASSERT_TRUE(stream->Wait().ok());
+  const auto results = got.results();
+  ASSERT_GT(results.size(), 5u);
+  EXPECT_LT(results.size(), static_cast<size_t>(sent));
+  uint64_t prev = 0, max_total_us = 0;
+  for (const auto& r : results) {
+    EXPECT_GT(r.sequence(), prev);
+    prev = r.sequence();
+    max_total_us = std::max<uint64_t>(max_total_us, r.timings().total_us());
+  }
+  EXPECT_EQ(results.back().frames_received(), static_cast<uint64_t>(sent));
+  EXPECT_EQ(results.back().frames_dropped() + results.size(), static_cast<uint64_t>(sent));
+  // One frame in flight and one queued: a frame waits for at most about two frame times.
+  EXPECT_LT(max_total_us, 400'000u) << results.size() << " results";
+  EXPECT_EQ(server.Stop(), 0);
+}
+
+TEST_F(ServerE2E, BearerTokensAreRequiredWhenConfigured) {
+  const std::string tokens = (std::filesystem::temp_directory_path() / "vton_e2e_tokens.txt").string();
+  std::ofstream(tokens) << "# test tokens\ns3cret-kiosk\n";
+  ServerProcess server({"--auth-tokens", tokens});
+  ASSERT_TRUE(server.ok()) << server.log();
+  for (const std::string token : {"", "wrong"}) {
+    auto client = Connect(server, token);
+    auto assets = client->ListAssets();
+    EXPECT_EQ(assets.status().code(), absl::StatusCode::kUnauthenticated) << "token '" << token << "'";
+    Collector got;
+    auto stream = client->Open(ClipConfig(TestClip()), got.Callbacks());
+    EXPECT_EQ(stream->Wait().error_code(), grpc::StatusCode::UNAUTHENTICATED) << "token '" << token << "'";
+    EXPECT_TRUE(got.results().empty());
+  }
+  auto client = Connect(server, "s3cret-kiosk");
+  auto assets = client->ListAssets();
+  ASSERT_TRUE(assets.ok()) << assets.status();
+  EXPECT_GT(assets->assets_size(), 0);
+  Collector got;
+  auto stream = client->Open(ClipConfig(TestClip()), got.Callbacks());
+  ASSERT_TRUE(stream->WaitAccepted(10s));
+  stream->Send(MakeFrame(1, TestClip().jpegs[0]));
+  ASSERT_TRUE(got.WaitFor(1));
+  stream->CloseSend();
+  EXPECT_TRUE(stream->Wait().ok());
+  EXPECT_EQ(server.Stop(), 0);
+}
+
+TEST_F(ServerE2E, LimitsOnSessionsAndIdleStreams) {
+  ServerProcess server({"--max-sessions", "2", "--idle-timeout-s", "1"});
+  ASSERT_TRUE(server.ok()) << server.log();
+  auto client = Connect(server);
+  Collector a, b, c;
+  auto s1 = client->Open(ClipConfig(TestClip()), a.Callbacks());
+  auto s2 = client->Open(ClipConfig(TestClip()), b.Callbacks());
+  ASSERT_TRUE(s1->WaitAccepted(10s) && s2->WaitAccepted(10s));
+  auto s3 = client->Open(ClipConfig(TestClip()), c.Callbacks());
+  const grpc::Status refused = s3->Wait();
+  EXPECT_EQ(refused.error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED) << refused.error_message();
+  // Neither of the two sends anything: the idle timeout ends them.
+  const grpc::Status idle = s1->Wait();
+  EXPECT_EQ(idle.error_code(), grpc::StatusCode::DEADLINE_EXCEEDED) << idle.error_message();
+  EXPECT_NE(idle.error_message().find("idle timeout"), std::string::npos);
+  s2->Wait();
+  EXPECT_EQ(server.Stop(), 0);
+}
+
+// Both output modes: masks in frame pixels (RLE and PNG), and the frame rendered on the
+// server (a JPEG of the asked size that differs from the input where the shoes are).
+TEST_F(ServerE2E, MasksAndServerRenderedFrames) {
+  ServerProcess server({});
+  ASSERT_TRUE(server.ok()) << server.log();
+  auto client = Connect(server);
+  const Clip& clip = TestClip();
+  for (auto encoding : {v1::MASK_ENCODING_RLE, v1::MASK_ENCODING_PNG}) {
+    v1::SessionConfig config = ClipConfig(clip);
+    config.mutable_outputs()->set_leg_mask(true);
+    config.mutable_outputs()->set_rendered_frame(true);
+    config.mutable_outputs()->set_mask_encoding(encoding);
+    config.set_shoe_asset_id("canonical");
+    config.mutable_render()->set_width(320);
+    config.mutable_render()->set_height(240);
+    Collector got;
+    auto stream = client->Open(config, got.Callbacks());
+    ASSERT_TRUE(stream->WaitAccepted(10s));
+    for (int i = 0; i < 3; ++i) {
+      stream->Send(MakeFrame(i + 1, clip.jpegs[i]));
+      ASSERT_TRUE(got.WaitFor(i + 1));
+    }
+    stream->CloseSend();
+    ASSERT_TRUE(stream->Wait().ok());
+    const v1::Result r = got.results().back();
+    ASSERT_EQ(r.status().code(), v1::FRAME_OK) << r.status().message();
+    ASSERT_GT(r.shoes_size(), 0);
+    for (const auto& shoe : r.shoes()) {
+      ASSERT_TRUE(shoe.has_leg_mask());
+      auto mask = client::DecodeLegMask(shoe.leg_mask());
+      ASSERT_TRUE(mask.ok()) << mask.status();
+      EXPECT_EQ(mask->cols, 640);
+      EXPECT_EQ(mask->rows, 480);
+      EXPECT_EQ(encoding == v1::MASK_ENCODING_PNG, !shoe.leg_mask().png().empty());
+    }
+    const std::vector<uchar> bytes(r.rendered_jpeg().begin(), r.rendered_jpeg().end());
+    cv::Mat rendered = cv::imdecode(bytes, cv::IMREAD_COLOR);
+    ASSERT_FALSE(rendered.empty());
+    EXPECT_EQ(rendered.cols, 320);
+    EXPECT_EQ(rendered.rows, 240);
+    EXPECT_GT(r.timings().render_us(), 0u);
+    cv::Mat input;
+    cv::resize(clip.decoded[2], input, rendered.size(), 0, 0, cv::INTER_AREA);
+    cv::Mat diff;
+    cv::absdiff(rendered, input, diff);
+    cv::cvtColor(diff, diff, cv::COLOR_BGR2GRAY);
+    EXPECT_GT(cv::countNonZero(diff > 40), 200) << "the rendered frame shows no shoe";
+  }
+  EXPECT_EQ(server.Stop(), 0);
+}
+
+// SIGTERM: /readyz turns 503, open streams end with UNAVAILABLE after their frame in
+// flight (the client library's cue to reconnect), and the process exits 0.
+TEST_F(ServerE2E, SigtermDrainsCleanly) {
+  ServerProcess server({});
+  ASSERT_TRUE(server.ok()) << server.log();
+  httplib::Client http("127.0.0.1", server.http_port());
+  auto ready = http.Get("/readyz");
+  ASSERT_TRUE(ready);
+  EXPECT_EQ(ready->status, 200);
+  EXPECT_EQ(http.Get("/healthz")->status, 200);
+  auto client = Connect(server);
+  Collector got;
+  auto stream = client->Open(ClipConfig(TestClip()), got.Callbacks());
+  ASSERT_TRUE(stream->WaitAccepted(10s));
+  stream->Send(MakeFrame(1, TestClip().jpegs[0]));
+  ASSERT_TRUE(got.WaitFor(1));
+  std::atomic<bool> sending{true};
+  std::thread sender([&] {
+    for (uint64_t i = 2; sending && stream->Send(MakeFrame(i, TestClip().jpegs[i % 30])); ++i) std::this_thread::sleep_for(30ms);
+  });
+  std::this_thread::sleep_for(200ms);
+  kill(server.pid(), SIGTERM);
+  const grpc::Status end = stream->Wait();
+  sending = false;
+  sender.join();
+  EXPECT_EQ(end.error_code(), grpc::StatusCode::UNAVAILABLE) << end.error_message();
+  EXPECT_TRUE(client::TryOnClient::ShouldReconnect(end));
+  for (const auto& r : got.results()) EXPECT_EQ(r.status().code(), v1::FRAME_OK);
+  EXPECT_EQ(server.Stop(SIGTERM), 0) << server.log();
+  EXPECT_NE(server.log().find("every stream ended cleanly"), std::string::npos) << server.log();
+}
+
+}  // namespace
+}  // namespace vton
