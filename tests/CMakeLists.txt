@@ -102,3 +102,9 @@ target_compile_definitions(test_server_server_e2e PRIVATE VTON_SERVER_BINARY="$<
 add_dependencies(test_server_server_e2e vton-server)
 set_tests_properties(server.server_e2e PROPERTIES FIXTURES_REQUIRED synth_eval TIMEOUT 600
   ENVIRONMENT "VTON_EVAL_DATASET=${VTON_EVAL_DS}/test/index.json")
+# The wire contract from Python (python3-grpcio, code generated from the proto alone).
+add_test(NAME server.wire_python COMMAND /usr/bin/python3 "${PROJECT_SOURCE_DIR}/tests/server/wire_test.py"
+  $<TARGET_FILE:vton-server> "${PROJECT_SOURCE_DIR}/proto" "${VTON_EVAL_DS}/test/index.json"
+  "${CMAKE_CURRENT_BINARY_DIR}/wire_python")
+set_tests_properties(server.wire_python PROPERTIES FIXTURES_REQUIRED synth_eval TIMEOUT 120
+  PASS_REGULAR_EXPRESSION "wire contract: ok")
