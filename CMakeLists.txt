@@ -25,6 +25,7 @@ find_package(Protobuf REQUIRED)
 find_package(gRPC CONFIG REQUIRED)
 find_package(Threads REQUIRED)
 find_package(nlohmann_json 3 CONFIG REQUIRED)
+find_package(CLI11 CONFIG REQUIRED)
 
 # Warnings as errors for project code only: vton_add_flags() is called per target.
 add_library(vton_warnings INTERFACE)
@@ -43,6 +44,7 @@ add_subdirectory(render)
 add_subdirectory(tools)
 add_subdirectory(server)
 add_subdirectory(client)
+add_subdirectory(loadtest)
 
 if(VTON_BUILD_TESTS)
   find_package(GTest CONFIG REQUIRED)

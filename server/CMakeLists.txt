@@ -4,7 +4,6 @@ add_library(vton_server_batcher INTERFACE)
 target_include_directories(vton_server_batcher INTERFACE ${PROJECT_SOURCE_DIR})
 target_link_libraries(vton_server_batcher INTERFACE absl::status absl::statusor absl::strings Threads::Threads)
 
-find_package(CLI11 CONFIG REQUIRED)
 find_package(yaml-cpp CONFIG REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET GLOBAL cpp-httplib)

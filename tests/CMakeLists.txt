@@ -108,3 +108,12 @@ add_test(NAME server.wire_python COMMAND /usr/bin/python3 "${PROJECT_SOURCE_DIR}
   "${CMAKE_CURRENT_BINARY_DIR}/wire_python")
 set_tests_properties(server.wire_python PROPERTIES FIXTURES_REQUIRED synth_eval TIMEOUT 120
   PASS_REGULAR_EXPRESSION "wire contract: ok")
+
+# Every command-line tool's flags (CLI11): --help, and a bad value or an unknown flag is an
+# error naming it, exit status 2.
+add_test(NAME tools.flags COMMAND /usr/bin/python3 "${PROJECT_SOURCE_DIR}/tests/tools/flags_test.py"
+  "${CMAKE_CURRENT_BINARY_DIR}/flags_test" $<TARGET_FILE:vton-annotate-view> $<TARGET_FILE:vton-catalog>
+  $<TARGET_FILE:vton-eval> $<TARGET_FILE:vton-geometry-demo> $<TARGET_FILE:vton-infer>
+  $<TARGET_FILE:vton-keypoints> $<TARGET_FILE:vton-pnp-accuracy> $<TARGET_FILE:vton-render-preview>
+  $<TARGET_FILE:vton-synth>)
+set_tests_properties(tools.flags PROPERTIES PASS_REGULAR_EXPRESSION "flags: ok \\(9 tools\\)")

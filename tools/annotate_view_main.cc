@@ -7,8 +7,8 @@
 //                      [--count N] [--cols C] [--tile-width PX] [--plain]
 //   --plain: the images alone (to see what the networks see)
 #include <algorithm>
-#include <cstdlib>
 #include <filesystem>
+#include <limits>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <string>
@@ -17,6 +17,7 @@
 #include "core/dataset/dataset.h"
 #include "core/pose/gl_camera.h"
 #include "core/shoe/shoe_model.h"
+#include "tools/flags.h"
 
 namespace fs = std::filesystem;
 using namespace vton::core;
@@ -80,35 +81,29 @@ int main(int argc, char** argv) {
   std::string index, out_dir, sheet;
   int count = 16, cols = 4, tile_width = 320;
   bool plain = false;
-  for (int i = 1; i < argc; i += 2) {
-    const std::string k = argv[i];
-    if (k == "--plain") {
-      plain = true;
-      --i;
-      continue;
-    }
-    if (i + 1 >= argc) {
-      absl::FPrintF(stderr, "%s needs a value\n", k);
-      return 2;
-    }
-    const std::string v = argv[i + 1];
-    if (k == "--index") index = v;
-    else if (k == "--out") out_dir = v;
-    else if (k == "--sheet") sheet = v;
-    else if (k == "--count") count = std::atoi(v.c_str());
-    else if (k == "--cols") cols = std::max(1, std::atoi(v.c_str()));
-    else if (k == "--tile-width") tile_width = std::max(32, std::atoi(v.c_str()));
-    else {
-      absl::FPrintF(stderr, "unknown argument %s\n", k);
-      return 2;
-    }
-  }
-  if (index.empty() || (out_dir.empty() && sheet.empty())) {
-    absl::FPrintF(stderr,
-                  "usage: %s --index DIR/index.json [--out OUTDIR] [--sheet FILE.png] [--count N] [--cols C] "
-                  "[--tile-width PX]\n",
-                  argv[0]);
-    return 2;
+  CLI::App app{
+      "vton-annotate-view: draws a dataset's annotations over its images so a person can check them --\n"
+      "leg mask (magenta), box and side, the canonical shoe's wireframe projected with the stored\n"
+      "model/view/projection matrices, and the 40 keypoints (filled: visible; ring: hidden, coloured by\n"
+      "what hides it) -- and a contact sheet."};
+  vton::tools::UseToolDefaults(&app);
+  constexpr int kMaxInt = std::numeric_limits<int>::max();
+  app.add_option("--index", index, "the dataset's index.json")->type_name("DIR/index.json")->required()
+      ->check(vton::tools::ExistingFile());
+  auto* outputs = app.add_option_group("Output", "at least one of --out and --sheet");
+  outputs->add_option("--out", out_dir, "write every image, annotated, as OUTDIR/NNNNNN.png")->type_name("OUTDIR");
+  outputs->add_option("--sheet", sheet, "write a contact sheet of the first --count images")->type_name("FILE.png");
+  outputs->require_option(1, 0);
+  app.add_option("--count", count, "images on the contact sheet")->type_name("N");
+  app.add_option("--cols", cols, "tiles per row of the sheet (less counts as 1)")->type_name("C")
+      ->transform(CLI::Bound(1, kMaxInt).description(""));
+  app.add_option("--tile-width", tile_width, "tile width on the sheet (less than 32 counts as 32)")->type_name("PX")
+      ->transform(CLI::Bound(32, kMaxInt).description(""));
+  app.add_flag("--plain", plain, "the images alone (to see what the networks see)");
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e) == 0 ? 0 : 2;
   }
   auto ds = dataset::LoadDataset(index);
   if (!ds.ok()) {

@@ -10,6 +10,7 @@
 #include "core/shoe/shoe_model.h"
 #include "render/catalog.h"
 #include "render/shoe_asset.h"
+#include "tools/flags.h"
 
 namespace shoe = vton::core::shoe;
 namespace render = vton::render;
@@ -39,15 +40,18 @@ Eigen::Matrix4d AlignToCanonical(const Bounds& asset, const Bounds& canonical) {
 
 int main(int argc, char** argv) {
   std::string out_dir = VTON_SOURCE_DIR "/assets/shoes";
-  std::string third_party = out_dir + "/materials_variants_shoe/MaterialsVariantsShoe.gltf";
-  for (int i = 1; i < argc; ++i) {
-    const std::string a = argv[i];
-    if (a == "--out" && i + 1 < argc) {
-      out_dir = argv[++i];
-    } else {
-      absl::FPrintF(stderr, "usage: %s [--out DIR]\n", argv[0]);
-      return 2;
-    }
+  // Read from the source tree whatever --out says.
+  const std::string third_party = out_dir + "/materials_variants_shoe/MaterialsVariantsShoe.gltf";
+  CLI::App app{
+      "vton-catalog: builds the shoe catalog: every procedural catalog shape as a .glb with three\n"
+      "procedural colour variants, plus the third-party MaterialsVariantsShoe aligned to the canonical\n"
+      "shoe, and catalog.json."};
+  vton::tools::UseToolDefaults(&app);
+  app.add_option("--out", out_dir, "where to write procedural/*.glb and catalog.json")->type_name("DIR");
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e) == 0 ? 0 : 2;
   }
   std::filesystem::create_directories(out_dir + "/procedural");
   // Three looks per shape: (upper, accent, sole) colours.

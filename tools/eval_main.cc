@@ -16,6 +16,7 @@
 
 #include "absl/strings/str_format.h"
 #include "core/evaluation/evaluation.h"
+#include "tools/flags.h"
 
 using namespace vton::core;
 
@@ -29,40 +30,6 @@ struct Args {
   double pair_log_odds = vton::core::pipeline::FramePipelineOptions().session.pair_log_odds;
 };
 
-bool Parse(int argc, char** argv, Args* a) {
-  for (int i = 1; i < argc; ++i) {
-    const std::string k = argv[i];
-    if (k == "--no-clips") {
-      a->clips = false;
-      continue;
-    }
-    if (k == "--no-timing") {
-      a->timing = false;
-      continue;
-    }
-    if (k == "--side-from-pose") {
-      a->side_from_pose = true;
-      continue;
-    }
-    if (i + 1 >= argc) return false;
-    const std::string v = argv[++i];
-    if (k == "--data") a->data = v;
-    else if (k == "--models") a->models = v;
-    else if (k == "--detector") a->detector = v;
-    else if (k == "--classifier") a->classifier = v;
-    else if (k == "--keypointloc") a->keypointloc = v;
-    else if (k == "--keypoints") a->keypoints = v;
-    else if (k == "--max-images") a->max_images = std::atoi(v.c_str());
-    else if (k == "--json") a->json = v;
-    else if (k == "--pair-log-odds") a->pair_log_odds = std::atof(v.c_str());
-    else return false;
-  }
-  if (a->detector.empty()) a->detector = a->models + "/detector.onnx";
-  if (a->classifier.empty()) a->classifier = a->models + "/classifier.onnx";
-  if (a->keypointloc.empty()) a->keypointloc = a->models + "/keypointloc.onnx";
-  return !a->data.empty() && a->max_images >= 0;
-}
-
 double Seconds(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
@@ -71,14 +38,41 @@ double Seconds(std::chrono::steady_clock::time_point t0) {
 
 int main(int argc, char** argv) {
   Args args;
-  if (!Parse(argc, argv, &args)) {
-    absl::FPrintF(stderr,
-                  "usage: %s --data DIR/index.json [--models DIR] [--detector F] [--classifier F] [--keypointloc F]\n"
-                  "          [--max-images N] [--no-clips] [--no-timing] [--json FILE] [--side-from-pose]\n"
-                  "          [--pair-log-odds X]\n",
-                  argv[0]);
-    return 2;
+  CLI::App app{
+      "vton-eval: the paper's accuracy tables on a held-out split (DESIGN.md dataset format) with the\n"
+      "shipped ONNX models (or others): detection AP50, side Acc, KeyPointLoc MPJPE and leg mIoU, OPA\n"
+      "(Tables 5/8), the keypoint-count ablation (Table 3), Accel on clips with and without the temporal\n"
+      "modules (Table 4) and per-network inference time. Clips are read from DIR/clips/clip_*/index.json\n"
+      "(vton-synth --clips)."};
+  vton::tools::UseToolDefaults(&app);
+  app.add_option("--data", args.data, "the split's index.json")->type_name("DIR/index.json")->required()
+      ->check(vton::tools::ExistingFile());
+  app.add_option("--models", args.models, "folder of detector.onnx, classifier.onnx, keypointloc.onnx")
+      ->type_name("DIR")->check(vton::tools::ExistingDirectory());
+  app.add_option("--detector", args.detector, "detector model (default: MODELS/detector.onnx)")->type_name("F")
+      ->check(vton::tools::ExistingFile());
+  app.add_option("--classifier", args.classifier, "side classifier model (default: MODELS/classifier.onnx)")
+      ->type_name("F")->check(vton::tools::ExistingFile());
+  app.add_option("--keypointloc", args.keypointloc, "KeyPointLoc model (default: MODELS/keypointloc.onnx)")
+      ->type_name("F")->check(vton::tools::ExistingFile());
+  app.add_option("--keypoints", args.keypoints, "the canonical keypoints")->type_name("FILE")
+      ->check(vton::tools::ExistingFile());
+  app.add_option("--max-images", args.max_images, "evaluate at most N images (0: all)")->type_name("N")
+      ->check(vton::tools::AtLeast(0));
+  app.add_flag_callback("--no-clips", [&] { args.clips = false; }, "skip Table 4 (the clips)");
+  app.add_flag_callback("--no-timing", [&] { args.timing = false; }, "skip the per-network inference times");
+  app.add_option("--json", args.json, "also write the figures as JSON")->type_name("FILE");
+  app.add_flag("--side-from-pose", args.side_from_pose, "side from geometry too: PnP fits each crop as both sides");
+  app.add_option("--pair-log-odds", args.pair_log_odds, "log-odds weight of the pair-of-feet side prior (0 = off)")
+      ->type_name("X")->check(vton::tools::NumberRule(">= 0", [](double v) { return v >= 0; }));
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e) == 0 ? 0 : 2;
   }
+  if (args.detector.empty()) args.detector = args.models + "/detector.onnx";
+  if (args.classifier.empty()) args.classifier = args.models + "/classifier.onnx";
+  if (args.keypointloc.empty()) args.keypointloc = args.models + "/keypointloc.onnx";
   auto split = dataset::LoadDataset(args.data);
   if (!split.ok()) {
     absl::FPrintF(stderr, "vton-eval: %s\n", split.status().ToString());

@@ -11,10 +11,10 @@
 // keypoints and pose. It prints progress and a summary of raw vs smoothed accuracy.
 //
 //   vton-geometry-demo [--seconds S] [--fps F] [--noise PX] [--outliers FRACTION] [--seed N]
+//                      [--keypoints FILE]
 #include <algorithm>
 #include <chrono>
 #include <cmath>
-#include <cstdlib>
 #include <map>
 #include <random>
 #include <string>
@@ -28,6 +28,7 @@
 #include "core/shoe/canonical_keypoints.h"
 #include "core/shoe/foot_motion.h"
 #include "core/temporal/tracker.h"
+#include "tools/flags.h"
 
 using namespace vton::core;
 using geometry::Rigid3d;
@@ -63,39 +64,31 @@ double Mean(const std::vector<double>& v) {
   return v.empty() ? 0 : s / v.size();
 }
 
-bool ParseArgs(int argc, char** argv, Args* a) {
-  for (int i = 1; i < argc; ++i) {
-    const std::string k = argv[i];
-    if (i + 1 >= argc) return false;
-    const char* v = argv[++i];
-    if (k == "--seconds")
-      a->seconds = std::atof(v);
-    else if (k == "--fps")
-      a->fps = std::atof(v);
-    else if (k == "--noise")
-      a->noise_px = std::atof(v);
-    else if (k == "--outliers")
-      a->outliers = std::atof(v);
-    else if (k == "--seed")
-      a->seed = static_cast<uint32_t>(std::atoi(v));
-    else if (k == "--keypoints")
-      a->keypoints = v;
-    else
-      return false;
-  }
-  return a->seconds > 0 && a->fps > 0 && a->noise_px >= 0 && a->outliers >= 0 && a->outliers < 1;
-}
-
 }  // namespace
 
 int main(int argc, char** argv) {
   Args args;
-  if (!ParseArgs(argc, argv, &args)) {
-    absl::FPrintF(stderr,
-                  "usage: %s [--seconds S>0] [--fps F>0] [--noise PX>=0] [--outliers 0..1) "
-                  "[--seed N] [--keypoints FILE]\n",
-                  argv[0]);
-    return 2;
+  CLI::App app{
+      "vton-geometry-demo: the geometry half of VTONShoes on a synthetic clip, end to end: a person steps\n"
+      "in place and turns once around in front of a kiosk camera; noisy keypoints with outliers, weighted\n"
+      "PnP, the tracker with box smoothing, the left/right filter and 1-euro filters; raw vs smoothed."};
+  vton::tools::UseToolDefaults(&app);
+  using vton::tools::NumberRule;
+  app.add_option("--seconds", args.seconds, "length of the clip")->type_name("S")
+      ->check(NumberRule("> 0", [](double v) { return v > 0; }));
+  app.add_option("--fps", args.fps, "frame rate")->type_name("F")
+      ->check(NumberRule("> 0", [](double v) { return v > 0; }));
+  app.add_option("--noise", args.noise_px, "keypoint pixel noise (standard deviation)")
+      ->type_name("PX")->check(NumberRule(">= 0", [](double v) { return v >= 0; }));
+  app.add_option("--outliers", args.outliers, "fraction of keypoints that are confident mistakes")
+      ->type_name("FRACTION")->check(NumberRule("in [0, 1)", [](double v) { return v >= 0 && v < 1; }));
+  app.add_option("--seed", args.seed, "random seed")->type_name("N");
+  app.add_option("--keypoints", args.keypoints, "the canonical keypoints")->type_name("FILE")
+      ->check(vton::tools::ExistingFile());
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e) == 0 ? 0 : 2;
   }
   auto kps = shoe::LoadCanonicalKeypoints(args.keypoints);
   if (!kps.ok()) {

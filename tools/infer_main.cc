@@ -4,7 +4,7 @@
 // rendered over the real one (server-side try-on compositor, EGL).
 //
 //   vton-infer --images DIR | --video FILE --out results.json [--overlays OUTDIR]
-//              [--models DIR] [--hfov DEG | --intrinsics fx,fy,cx,cy]
+//              [--models DIR] [--catalog FILE] [--hfov DEG | --intrinsics fx,fy,cx,cy]
 //              [--sequence] [--asset ID] [--variant NAME] [--no-track] [--threshold S]
 //              [--sheet FILE.jpg [--sheet-count N]] [--no-plausibility]
 //
@@ -32,12 +32,13 @@
 #include <vector>
 
 #include "absl/strings/str_format.h"
-#include "absl/strings/str_split.h"
+#include "absl/strings/str_join.h"
 #include "core/dataset/dataset.h"
 #include "core/pipeline/frame_pipeline.h"
 #include "render/catalog.h"
 #include "render/compositor.h"
 #include "render/egl_context.h"
+#include "tools/flags.h"
 
 namespace fs = std::filesystem;
 using namespace vton;
@@ -56,66 +57,6 @@ struct Args {
   double hfov = 60, threshold = -1;
   bool sequence = false, track = true, plausibility = true;
 };
-
-bool Parse(int argc, char** argv, Args* a, std::string* error) {
-  for (int i = 1; i < argc; ++i) {
-    const std::string k = argv[i];
-    if (k == "--sequence") {
-      a->sequence = true;
-      continue;
-    }
-    if (k == "--no-track") {
-      a->track = false;
-      continue;
-    }
-    if (k == "--no-plausibility") {
-      a->plausibility = false;
-      continue;
-    }
-    if (i + 1 >= argc) {
-      *error = k + " needs a value";
-      return false;
-    }
-    const std::string v = argv[++i];
-    if (k == "--images") a->images = v;
-    else if (k == "--video") a->video = v;
-    else if (k == "--out") a->out = v;
-    else if (k == "--overlays") a->overlays = v;
-    else if (k == "--models") a->models = v;
-    else if (k == "--catalog") a->catalog = v;
-    else if (k == "--asset") a->asset = v;
-    else if (k == "--variant") a->variant = v;
-    else if (k == "--hfov") a->hfov = std::atof(v.c_str());
-    else if (k == "--threshold") a->threshold = std::atof(v.c_str());
-    else if (k == "--sheet") a->sheet = v;
-    else if (k == "--sheet-count") {
-      a->sheet_count = std::atoi(v.c_str());
-      if (a->sheet_count < 1 || a->sheet_count > 400) {
-        *error = "--sheet-count = '" + v + "' (expected 1..400)";
-        return false;
-      }
-    }
-    else if (k == "--intrinsics") {
-      for (absl::string_view s : absl::StrSplit(v, ',')) a->intrinsics.push_back(std::atof(std::string(s).c_str()));
-      if (a->intrinsics.size() != 4) {
-        *error = "--intrinsics = '" + v + "' (expected fx,fy,cx,cy)";
-        return false;
-      }
-    } else {
-      *error = "unknown flag " + k;
-      return false;
-    }
-  }
-  if (a->images.empty() == a->video.empty()) {
-    *error = "give exactly one of --images DIR and --video FILE";
-    return false;
-  }
-  if (a->out.empty()) {
-    *error = "--out results.json is required";
-    return false;
-  }
-  return true;
-}
 
 // Frames from a folder (sorted by name) or a video, one at a time.
 class FrameSource {
@@ -258,14 +199,50 @@ nlohmann::json ShoeJson(const core::pipeline::PipelineShoe& s) {
 
 int main(int argc, char** argv) {
   Args args;
-  std::string error;
-  if (!Parse(argc, argv, &args, &error)) {
-    absl::FPrintF(stderr,
-                  "vton-infer: %s\nusage: %s --images DIR | --video FILE --out results.json [--overlays OUTDIR]\n"
-                  "          [--models DIR] [--hfov DEG | --intrinsics fx,fy,cx,cy] [--sequence] [--asset ID]\n"
-                  "          [--variant NAME] [--no-track] [--threshold S] [--sheet FILE.jpg [--sheet-count N]]\n"
-                  "          [--no-plausibility]\n",
-                  error, argv[0]);
+  CLI::App app{
+      "vton-infer: runs the frame pipeline (detector, side classifier, KeyPointLoc, PnP, temporal filters)\n"
+      "on a folder of photos or a video and writes one JSON file; with --overlays, one PNG per frame\n"
+      "showing the box, side, keypoints and the virtual shoe rendered over the real one. Photos in a\n"
+      "folder are unrelated unless --sequence; without --intrinsics the camera has a horizontal field\n"
+      "of view of --hfov degrees, principal point at the centre."};
+  vton::tools::UseToolDefaults(&app);
+  auto* input = app.add_option_group("Input", "exactly one of --images and --video");
+  input->add_option("--images", args.images, "folder of photos (.jpg .png .bmp .webp), by name")
+      ->type_name("DIR");
+  input->add_option("--video", args.video, "a video file")->type_name("FILE");
+  input->require_option(1);
+  app.add_option("--out", args.out, "the results JSON to write")->type_name("results.json")->required();
+  app.add_option("--overlays", args.overlays, "also write one overlay PNG per frame into OUTDIR")
+      ->type_name("OUTDIR");
+  app.add_option("--models", args.models, "folder of detector.onnx, classifier.onnx, keypointloc.onnx")
+      ->type_name("DIR")->check(vton::tools::ExistingDirectory());
+  app.add_option("--catalog", args.catalog, "the shoe catalog (for overlays)")->type_name("FILE")
+      ->check(vton::tools::ExistingFile());
+  app.add_option("--hfov", args.hfov, "horizontal field of view in degrees, without --intrinsics")
+      ->type_name("DEG")
+      ->check(vton::tools::NumberRule("in (0, 180)", [](double v) { return v > 0 && v < 180; }));
+  app.add_option("--intrinsics", args.intrinsics, "the camera in pixels, instead of --hfov")
+      ->type_name("fx,fy,cx,cy")->delimiter(',')->default_str("");
+  app.add_flag("--sequence", args.sequence, "the photos are consecutive frames at 30 fps (one session)");
+  app.add_option("--asset", args.asset, "catalog id of the shoe drawn on overlays")->type_name("ID");
+  app.add_option("--variant", args.variant, "its variant (default: the asset's default)")->type_name("NAME");
+  app.add_flag_callback("--no-track", [&] { args.track = false; }, "run the detector on every frame");
+  app.add_option("--threshold", args.threshold, "detector score threshold (negative: the detector's default)")
+      ->type_name("S");
+  app.add_option("--sheet", args.sheet, "also a contact sheet of overlays spread over the input")
+      ->type_name("FILE.jpg");
+  app.add_option("--sheet-count", args.sheet_count, "overlays on the contact sheet")->type_name("N")
+      ->check(CLI::Range(1, 400));
+  app.add_flag_callback("--no-plausibility", [&] { args.plausibility = false; },
+                        "draw every pose PnP finds (what the rules keep off screen)");
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e) == 0 ? 0 : 2;
+  }
+  if (!args.intrinsics.empty() && args.intrinsics.size() != 4) {
+    absl::FPrintF(stderr, "vton-infer: --intrinsics = '%s' (expected fx,fy,cx,cy)\n",
+                  absl::StrJoin(args.intrinsics, ","));
     return 2;
   }
   auto source = FrameSource::Open(args);
@@ -334,7 +311,7 @@ int main(int argc, char** argv) {
     return index * args.sheet_count / total != (index + 1) * args.sheet_count / total;
   };
   cv::Mat frame;
-  std::string name;
+  std::string name, error;
   for (int index = 0; source->Next(&frame, &name, &error); ++index) {
     nlohmann::json frame_json = {{"frame", index}, {"name", name}};
     const char* separator = index ? ",\n  " : "\n  ";

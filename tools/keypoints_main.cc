@@ -14,6 +14,7 @@
 #include "core/shoe/canonical_keypoints.h"
 #include "core/shoe/keypoint_selection.h"
 #include "core/shoe/shoe_model.h"
+#include "tools/flags.h"
 
 namespace shoe = vton::core::shoe;
 
@@ -59,16 +60,20 @@ bool ExportObj(const std::string& dir) {
 
 int main(int argc, char** argv) {
   std::string write_path, obj_dir;
-  for (int i = 1; i < argc; ++i) {
-    const std::string arg = argv[i];
-    if (arg == "--write" && i + 1 < argc) {
-      write_path = argv[++i];
-    } else if (arg == "--export-obj" && i + 1 < argc) {
-      obj_dir = argv[++i];
-    } else {
-      absl::FPrintF(stderr, "usage: %s [--write PATH] [--export-obj DIR]\n  unknown argument '%s'\n", argv[0], arg);
-      return 2;
-    }
+  CLI::App app{
+      "vton-keypoints: keypoint selection on the canonical shoe (paper §3.4, Table 2). With no flags it\n"
+      "prints the table for J = 8, 12, 16, 20, 40."};
+  vton::tools::UseToolDefaults(&app);
+  app.add_option("--write", write_path,
+                 "also write the 40 keypoints (shipped: assets/keypoints/canonical_shoe_40.json)")
+      ->type_name("PATH");
+  app.add_option("--export-obj", obj_dir,
+                 "instead: every procedural catalog shape (left shoe) as DIR/ID.obj")
+      ->type_name("DIR");
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e) == 0 ? 0 : 2;
   }
   if (!obj_dir.empty()) return ExportObj(obj_dir) ? 0 : 1;
   shoe::KeypointSelectionOptions options;

@@ -3,9 +3,9 @@
 // from the whole sphere (core/geometry/viewpoints.h), a 640x480 phone camera (f = 520 px),
 // Gaussian pixel noise, and a fraction of keypoints replaced by uniform points in the frame.
 //
-//   vton-pnp-accuracy [--views N]
+//   vton-pnp-accuracy [--views N] [--keypoints FILE]
 #include <algorithm>
-#include <cstdlib>
+#include <cmath>
 #include <numeric>
 #include <random>
 #include <string>
@@ -15,6 +15,7 @@
 #include "core/geometry/viewpoints.h"
 #include "core/pose/solve_pnp.h"
 #include "core/shoe/canonical_keypoints.h"
+#include "tools/flags.h"
 
 using namespace vton::core;
 
@@ -30,16 +31,17 @@ double Percentile(std::vector<double> v, double q) {
 int main(int argc, char** argv) {
   int views = 300;
   std::string keypoints_path = VTON_SOURCE_DIR "/assets/keypoints/canonical_shoe_40.json";
-  for (int i = 1; i < argc; ++i) {
-    const std::string a = argv[i];
-    if (a == "--views" && i + 1 < argc) {
-      views = std::atoi(argv[++i]);
-    } else if (a == "--keypoints" && i + 1 < argc) {
-      keypoints_path = argv[++i];
-    } else {
-      absl::FPrintF(stderr, "usage: %s [--views N] [--keypoints FILE]\n", argv[0]);
-      return 2;
-    }
+  CLI::App app{
+      "vton-pnp-accuracy: PnP accuracy on the 40 canonical keypoints by noise level and outlier rate, for\n"
+      "the paper's DLT and the refined solvers (views from the whole sphere, 640x480, f = 520 px)."};
+  vton::tools::UseToolDefaults(&app);
+  app.add_option("--views", views, "viewpoints on the sphere (the 6 axis views are always added)")->type_name("N");
+  app.add_option("--keypoints", keypoints_path, "the canonical keypoints")->type_name("FILE")
+      ->check(vton::tools::ExistingFile());
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e) == 0 ? 0 : 2;
   }
   auto kps = shoe::LoadCanonicalKeypoints(keypoints_path);
   if (!kps.ok()) {

@@ -10,15 +10,23 @@
 #include "core/geometry/rigid3.h"
 #include "render/compositor.h"
 #include "render/egl_context.h"
+#include "tools/flags.h"
 
 using namespace vton;
 
 int main(int argc, char** argv) {
   std::string out = "catalog_preview.png", catalog_path = VTON_SOURCE_DIR "/assets/shoes/catalog.json";
-  for (int i = 1; i + 1 < argc; i += 2) {
-    const std::string a = argv[i];
-    if (a == "--out") out = argv[i + 1];
-    else if (a == "--catalog") catalog_path = argv[i + 1];
+  CLI::App app{
+      "vton-render-preview: renders every catalog shoe (default variant) from three views on a plain\n"
+      "background through the try-on compositor, as one PNG sheet."};
+  vton::tools::UseToolDefaults(&app);
+  app.add_option("--out", out, "the PNG sheet to write")->type_name("FILE");
+  app.add_option("--catalog", catalog_path, "the shoe catalog")->type_name("FILE")
+      ->check(vton::tools::ExistingFile());
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e) == 0 ? 0 : 2;
   }
   auto ctx = render::EglContext::Create();
   auto catalog = render::LoadShoeCatalog(catalog_path);

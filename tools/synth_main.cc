@@ -5,7 +5,8 @@
 //
 //   vton-synth --out DIR [--split train] [--count 200] [--seed 1] [--width 640 --height 480]
 //              [--assets id,id] [--floors wood,tile,carpet,concrete,photo] [--photos DIR|none]
-//              [--clips K --clip-frames F --fps 30] [--workers N] [--samples 4]
+//              [--clips K --clip-frames F --fps 30] [--workers N] [--samples MSAA]
+//              [--catalog FILE] [--keypoints FILE]
 //
 // Writes DIR/<split>/index.json, images/NNNNNN.jpg and masks/NNNNNN.png; clips go to
 // DIR/<split>/clips/clip_NNN/ with the same layout and "fps" set.
@@ -13,7 +14,6 @@
 #include <atomic>
 #include <chrono>
 #include <condition_variable>
-#include <cstdlib>
 #include <deque>
 #include <filesystem>
 #include <fstream>
@@ -25,10 +25,10 @@
 #include <unistd.h>
 
 #include "absl/strings/str_format.h"
-#include "absl/strings/str_split.h"
 #include "core/dataset/dataset.h"
 #include "render/egl_context.h"
 #include "render/synth_scene.h"
+#include "tools/flags.h"
 
 namespace fs = std::filesystem;
 using namespace vton;
@@ -44,41 +44,6 @@ struct Args {
   uint64_t seed = 1;
   render::SynthOptions synth;
 };
-
-void Usage(const char* argv0) {
-  absl::FPrintF(stderr,
-                "usage: %s --out DIR [--split NAME] [--count N] [--seed S] [--width W --height H]\n"
-                "          [--assets id,id] [--floors wood,tile,carpet,concrete,photo] [--photos DIR|none]\n"
-                "          (photos default: /usr/share/backgrounds/gnome from gnome-backgrounds)\n"
-                "          [--clips K --clip-frames F --fps FPS] [--workers N] [--samples MSAA]\n",
-                argv0);
-}
-
-bool Parse(int argc, char** argv, Args* a) {
-  for (int i = 1; i < argc; ++i) {
-    const std::string k = argv[i];
-    if (i + 1 >= argc) return false;
-    const std::string v = argv[++i];
-    if (k == "--out") a->out = v;
-    else if (k == "--split") a->split = v;
-    else if (k == "--count") a->count = std::atoi(v.c_str());
-    else if (k == "--seed") a->seed = std::strtoull(v.c_str(), nullptr, 10);
-    else if (k == "--width") a->synth.width = std::atoi(v.c_str());
-    else if (k == "--height") a->synth.height = std::atoi(v.c_str());
-    else if (k == "--samples") a->synth.samples = std::atoi(v.c_str());
-    else if (k == "--assets") a->synth.assets = absl::StrSplit(v, ',', absl::SkipEmpty());
-    else if (k == "--floors") a->synth.floor_families = absl::StrSplit(v, ',', absl::SkipEmpty());
-    else if (k == "--photos") a->photos = v;
-    else if (k == "--clips") a->clips = std::atoi(v.c_str());
-    else if (k == "--clip-frames") a->clip_frames = std::atoi(v.c_str());
-    else if (k == "--fps") a->fps = std::atof(v.c_str());
-    else if (k == "--workers") a->workers = std::atoi(v.c_str());
-    else if (k == "--catalog") a->catalog = v;
-    else if (k == "--keypoints") a->keypoints = v;
-    else return false;
-  }
-  return !a->out.empty() && a->count >= 0 && a->clips >= 0 && a->clip_frames > 0 && a->fps > 0;
-}
 
 // A redrawn bar on a terminal; one line per 10 % when stderr is a file or a CI log.
 void Progress(const char* what, int done, int total, double seconds) {
@@ -196,9 +161,43 @@ absl::StatusOr<core::dataset::Dataset> Generate(render::SynthRenderer& synth, co
 
 int main(int argc, char** argv) {
   Args args;
-  if (!Parse(argc, argv, &args)) {
-    Usage(argv[0]);
-    return 2;
+  CLI::App app{
+      "vton-synth: the synthetic Diverse-Shoes dataset (DESIGN.md format): worn shoes with legs on\n"
+      "randomized floors under randomized light, seen by phone-like cameras, with motion blur, sensor\n"
+      "noise and JPEG compression. Deterministic for a seed, whatever the number of workers. Writes\n"
+      "DIR/<split>/index.json, images/NNNNNN.jpg and masks/NNNNNN.png; clips go to\n"
+      "DIR/<split>/clips/clip_NNN/ with the same layout and \"fps\" set."};
+  vton::tools::UseToolDefaults(&app);
+  app.add_option("--out", args.out, "the dataset's folder")->type_name("DIR")->required();
+  app.add_option("--split", args.split, "the split's name (a subfolder of DIR)")->type_name("NAME");
+  app.add_option("--count", args.count, "single images to render")->type_name("N")->check(vton::tools::AtLeast(0));
+  app.add_option("--seed", args.seed, "random seed (the dataset is a pure function of it)")->type_name("S");
+  app.add_option("--width", args.synth.width, "image width")->type_name("W")->check(CLI::Range(32, 4096));
+  app.add_option("--height", args.synth.height, "image height")->type_name("H")->check(CLI::Range(32, 4096));
+  app.add_option("--samples", args.synth.samples, "MSAA samples of the colour pass (0: none)")->type_name("MSAA");
+  app.add_option("--assets", args.synth.assets, "catalog ids to draw from (default: all)")->type_name("id,id")
+      ->delimiter(',')->default_str("");
+  app.add_option("--floors", args.synth.floor_families, "floor families to draw from (default: all)")
+      ->type_name("NAME,NAME")->delimiter(',')->default_str("")
+      ->check(CLI::IsMember({"wood", "tile", "carpet", "concrete", "photo"}));
+  app.add_option("--photos", args.photos,
+                 "background photos for the \"photo\" floors (gnome-backgrounds), or none")
+      ->type_name("DIR|none");
+  app.add_option("--clips", args.clips, "clips to render")->type_name("K")->check(vton::tools::AtLeast(0));
+  app.add_option("--clip-frames", args.clip_frames, "frames per clip")->type_name("F")
+      ->check(vton::tools::AtLeast(1));
+  app.add_option("--fps", args.fps, "the clips' frame rate")->type_name("FPS")
+      ->check(vton::tools::NumberRule("> 0", [](double v) { return v > 0; }));
+  app.add_option("--workers", args.workers, "threads for annotation, noise, JPEG and files (0: one per core)")
+      ->type_name("N");
+  app.add_option("--catalog", args.catalog, "the shoe catalog")->type_name("FILE")
+      ->check(vton::tools::ExistingFile());
+  app.add_option("--keypoints", args.keypoints, "the canonical keypoints")->type_name("FILE")
+      ->check(vton::tools::ExistingFile());
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e) == 0 ? 0 : 2;
   }
   if (!args.photos.empty() && args.photos != "none" && fs::is_directory(args.photos)) {
     for (const auto& e : fs::recursive_directory_iterator(args.photos)) {

@@ -176,7 +176,20 @@ absl::StatusOr<FramePlan> ShoeSession::Plan(const cv::Mat& frame, const std::vec
     plan.detector_ran = true;
     frames_since_detection_ = 0;
     for (const auto& d : *detections) {
-      if (static_cast<int>(plan.rois.size()) < policy_.max_shoes) plan.rois.push_back({d.box_px, d.score, std::nullopt});
+      if (static_cast<int>(plan.rois.size()) >= policy_.max_shoes) break;
+      Roi roi;
+      roi.box_px = d.box_px;
+      roi.score = d.score;
+      // A detection on a tracked shoe keeps that track's pose as PnP's prior.
+      float best = 0.3f;
+      for (const Roi& t : tracked_) {
+        if (const float iou = geometry::IoU(d.box_px, t.box_px); iou > best && t.prior_cam_from_model) {
+          best = iou;
+          roi.prior_cam_from_model = t.prior_cam_from_model;
+          roi.prior_side = t.prior_side;
+        }
+      }
+      plan.rois.push_back(std::move(roi));
     }
   } else {
     ++frames_since_detection_;
@@ -214,8 +227,10 @@ absl::StatusOr<FrameResult> ShoeSession::Finish(const FramePlan& plan,
   FrameResult result;
   result.detector_ran = plan.detector_ran;
   std::vector<inference::SidePrediction> sides = classified;
-  auto fit = [&](shoe::Side s, const inference::ShoeKeypoints& kp) {
-    return pose::SolvePnp(models_->For(s), kp.keypoints_px, kp.confidences, k, policy_.pnp);
+  auto fit = [&](size_t i, shoe::Side s, const inference::ShoeKeypoints& kp) {
+    const Roi& roi = plan.rois[i];
+    const geometry::Rigid3d* prior = roi.prior_cam_from_model && roi.prior_side == s ? &*roi.prior_cam_from_model : nullptr;
+    return pose::SolvePnp(models_->For(s), kp.keypoints_px, kp.confidences, k, policy_.pnp, prior);
   };
   auto row_of = [&](size_t i, shoe::Side s) { return plan.keypoint_row[i][s == shoe::Side::kLeft ? 0 : 1]; };
   // The side each ROI's keypoints are labelled as (its only crop's, or the classifier's
@@ -236,7 +251,7 @@ absl::StatusOr<FrameResult> ShoeSession::Finish(const FramePlan& plan,
       other[i] = std::move(right ? fits.left : fits.right);
     } else {
       labelled[i] = l >= 0 && r >= 0 ? sides[i].side : (l >= 0 ? shoe::Side::kLeft : shoe::Side::kRight);
-      poses[i] = fit(labelled[i], keypoints[row_of(i, labelled[i])]);
+      poses[i] = fit(i, labelled[i], keypoints[row_of(i, labelled[i])]);
     }
   }
   std::vector<std::optional<geometry::Rigid3d>> cams(n);
@@ -253,7 +268,7 @@ absl::StatusOr<FrameResult> ShoeSession::Finish(const FramePlan& plan,
     if (decided[i].side == labelled[i] || row_of(i, decided[i].side) < 0) continue;
     labelled[i] = decided[i].side;
     kp_index[i] = static_cast<size_t>(row_of(i, labelled[i]));
-    poses[i] = other[i] ? std::move(*other[i]) : fit(labelled[i], keypoints[kp_index[i]]);
+    poses[i] = other[i] ? std::move(*other[i]) : fit(i, labelled[i], keypoints[kp_index[i]]);
   }
   std::vector<temporal::ShoeObservation> obs;
   std::vector<double> rms(n, 0);
@@ -306,8 +321,15 @@ absl::StatusOr<FrameResult> ShoeSession::Finish(const FramePlan& plan,
     if (mean_conf >= policy_.track_min_confidence) {
       if (auto roi = KeypointBox(t.keypoints_px, t.keypoint_confidences, 0.5 * policy_.track_min_confidence, k.width,
                                  k.height)) {
-        tracked_.push_back({*roi, static_cast<float>(mean_conf),
-                            t.side.settled ? std::optional<shoe::Side>(t.side.side) : std::nullopt});
+        Roi next;
+        next.box_px = *roi;
+        next.score = static_cast<float>(mean_conf);
+        if (t.side.settled) next.side = t.side.side;
+        if (poses[i].ok() && verdicts[i].ok()) {
+          next.prior_cam_from_model = poses[i]->cam_from_model;
+          next.prior_side = labelled[i];
+        }
+        tracked_.push_back(std::move(next));
       }
     }
     result.shoes.push_back(std::move(s));

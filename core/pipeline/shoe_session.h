@@ -121,6 +121,10 @@ struct Roi {
   geometry::Box2f box_px;
   float score = 0;                 // the detector's score, or the keypoints' mean confidence
   std::optional<shoe::Side> side;  // tracked: the track's side, once settled
+  // Tracked: the previous frame's plausible pose and the side model it was fitted with;
+  // PnP of this ROI's keypoints as that side starts from it (PnpOptions::prior_*).
+  std::optional<geometry::Rigid3d> prior_cam_from_model;
+  shoe::Side prior_side = shoe::Side::kLeft;
 };
 
 // A track's last pose that passed the plausibility rules, for holding it briefly.

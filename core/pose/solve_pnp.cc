@@ -1,5 +1,7 @@
 #include "core/pose/solve_pnp.h"
 
+#include <optional>
+
 #include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
@@ -32,6 +34,10 @@ absl::Status PnpOptions::Validate() const {
   if (!(ransac_threshold_px > 0)) {
     return absl::InvalidArgumentError(
         absl::StrCat("pnp.ransac_threshold_px = ", ransac_threshold_px, " (must be > 0)"));
+  }
+  if (!(prior_min_inlier_share > 0 && prior_min_inlier_share <= 1)) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("pnp.prior_min_inlier_share = ", prior_min_inlier_share, " (must be in (0, 1])"));
   }
   if (!(ransac_confidence > 0 && ransac_confidence < 1)) {
     return absl::InvalidArgumentError(
@@ -258,7 +264,8 @@ absl::StatusOr<Rigid3d> SolveDlt(const std::vector<Eigen::Vector3d>& points_mode
 absl::StatusOr<PnpResult> SolvePnp(const std::vector<Eigen::Vector3d>& points_model,
                                    const std::vector<Eigen::Vector2d>& keypoints_px,
                                    const std::vector<double>& confidences,
-                                   const Intrinsics& intrinsics, const PnpOptions& options) {
+                                   const Intrinsics& intrinsics, const PnpOptions& options,
+                                   const Rigid3d* prior) {
   if (absl::Status s = options.Validate(); !s.ok()) return s;
   if (absl::Status s = intrinsics.Validate(); !s.ok()) return s;
   const size_t n = points_model.size();
@@ -290,7 +297,28 @@ absl::StatusOr<PnpResult> SolvePnp(const std::vector<Eigen::Vector3d>& points_mo
 
   PnpResult result;
   std::vector<int> inliers = usable;
-  if (options.ransac && usable.size() > static_cast<size_t>(options.ransac_sample_size)) {
+  // Tracking: the previous pose, moved by a robust (Huber) refinement onto this frame's
+  // keypoints, is the hypothesis when it then explains most of them.
+  std::optional<Rigid3d> from_prior;
+  if (prior && prior->translation.allFinite() && prior->rotation.coeffs().allFinite() && prior->translation.z() > 0 &&
+      options.prior_min_inlier_share < 1) {
+    const Rigid3d moved = Refine(pr, usable, *prior, options.lm_max_iterations, options.huber_px).cam_from_model;
+    std::vector<int> in;
+    double in_w = 0, total_w = 0;
+    for (int i : usable) {
+      total_w += pr.w[i];
+      if (ReprojError(pr, moved, i) < options.ransac_threshold_px) {
+        in.push_back(i);
+        in_w += pr.w[i];
+      }
+    }
+    if (in.size() >= 6 && in_w >= options.prior_min_inlier_share * total_w) {
+      inliers = std::move(in);
+      from_prior = moved;
+      result.from_prior = true;
+    }
+  }
+  if (!result.from_prior && options.ransac && usable.size() > static_cast<size_t>(options.ransac_sample_size)) {
     std::mt19937 rng(options.ransac_seed);
     std::vector<double> sample_w;
     for (int i : usable) sample_w.push_back(pr.w[i]);
@@ -342,7 +370,7 @@ absl::StatusOr<PnpResult> SolvePnp(const std::vector<Eigen::Vector3d>& points_mo
     }
   }
 
-  absl::StatusOr<Rigid3d> pose = InitialSolve(pr, inliers, options.init);
+  absl::StatusOr<Rigid3d> pose = from_prior ? absl::StatusOr<Rigid3d>(*from_prior) : InitialSolve(pr, inliers, options.init);
   if (!pose.ok()) return pose.status();
   Rigid3d cam_from_model = *pose;
   if (options.refine) {
@@ -350,7 +378,7 @@ absl::StatusOr<PnpResult> SolvePnp(const std::vector<Eigen::Vector3d>& points_mo
         Refine(pr, inliers, cam_from_model, options.lm_max_iterations, options.huber_px);
     cam_from_model = refined.cam_from_model;
     result.lm_iterations = refined.iterations;
-    if (options.ransac) {
+    if (options.ransac || result.from_prior) {
       // Points the refined pose explains join; those it does not leave; refine once more.
       std::vector<int> again;
       for (int i : usable) {

@@ -33,6 +33,11 @@ struct PnpOptions {
   int lm_max_iterations = 20;
   double huber_px = 3.0;              // 0 = plain least squares
   double min_confidence = 0.05;       // keypoints below are not used
+  // Tracking: a prior pose (the track's previous one), refined onto this frame's
+  // keypoints (LM, Huber), that then explains at least this share of the usable
+  // keypoints' confidence within ransac_threshold_px replaces RANSAC's hypotheses (a
+  // tracked shoe then costs two LM runs, not up to 100 EPnP solves). 1 = never.
+  double prior_min_inlier_share = 0.5;
   absl::Status Validate() const;
 };
 
@@ -45,6 +50,7 @@ struct PnpResult {
   // RANSAC found no hypothesis explaining 6 keypoints and fitted all usable ones: the
   // pose is unreliable (check rms_reprojection_px).
   bool ransac_fell_back = false;
+  bool from_prior = false;            // the prior pose was good enough to skip RANSAC
   int lm_iterations = 0;
 };
 
@@ -56,7 +62,8 @@ absl::StatusOr<PnpResult> SolvePnp(const std::vector<Eigen::Vector3d>& points_mo
                                    const std::vector<Eigen::Vector2d>& keypoints_px,
                                    const std::vector<double>& confidences,
                                    const geometry::Intrinsics& intrinsics,
-                                   const PnpOptions& options = {});
+                                   const PnpOptions& options = {},
+                                   const geometry::Rigid3d* prior = nullptr);
 
 // The calibrated DLT alone (paper §3.5): linear solve of [R | t] from >= 6 weighted
 // correspondences (weights in [0, 1], empty = all 1), then the closest rotation.

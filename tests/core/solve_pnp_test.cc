@@ -93,6 +93,40 @@ TEST(SolvePnp, NoiseAndOutliersStayBounded) {
   RecordProperty("median_rot_deg", std::to_string(pct(rot, 0.5)));
 }
 
+// Tracking: the previous frame's pose (a few degrees and millimetres off) explains the
+// keypoints, so it replaces RANSAC and the result is as accurate as RANSAC's; a wrong
+// prior (turned half around) either refines onto the true pose or is ignored for
+// RANSAC: either way the pose is right.
+TEST(SolvePnp, APriorPoseReplacesRansacOnlyWhenItExplainsTheKeypoints) {
+  const auto model = ModelPoints();
+  const auto views = testing::SphereViews(model, 100, 17);
+  std::mt19937 rng(5);
+  std::normal_distribution<double> noise(0.0, 1.5);
+  int from_prior = 0;
+  for (const auto& view : views) {
+    std::vector<Eigen::Vector2d> px = view.keypoints_px;
+    for (auto& p : px) p += Eigen::Vector2d(noise(rng), noise(rng));
+    for (int k = 0; k < 4; ++k) px[k * 9] += Eigen::Vector2d(60, -45);  // 10 % outliers
+    geometry::Rigid3d near = view.cam_from_model;
+    near.rotation = geometry::QuaternionFromAngleAxis(Eigen::Vector3d(0.02, -0.015, 0.01)) * near.rotation;
+    near.translation += Eigen::Vector3d(0.003, -0.002, 0.004);
+    auto tracked = SolvePnp(model, px, {}, testing::PhoneCamera(), {}, &near);
+    auto fresh = SolvePnp(model, px, {}, testing::PhoneCamera());
+    ASSERT_TRUE(tracked.ok() && fresh.ok());
+    from_prior += tracked->from_prior;
+    EXPECT_FALSE(fresh->from_prior);
+    EXPECT_LT(RotationErrorDeg(tracked->cam_from_model.rotation, view.cam_from_model.rotation),
+              RotationErrorDeg(fresh->cam_from_model.rotation, view.cam_from_model.rotation) + 0.5);
+    for (int k = 0; k < 4; ++k) EXPECT_EQ(tracked->inliers[k * 9], 0) << "outlier " << k * 9 << " kept";
+    geometry::Rigid3d wrong = view.cam_from_model;  // turned half around: explains little
+    wrong.rotation = geometry::QuaternionFromAngleAxis(Eigen::Vector3d(0, 3.0, 0)) * wrong.rotation;
+    auto recovered = SolvePnp(model, px, {}, testing::PhoneCamera(), {}, &wrong);
+    ASSERT_TRUE(recovered.ok());
+    EXPECT_LT(RotationErrorDeg(recovered->cam_from_model.rotation, view.cam_from_model.rotation), 3.0);
+  }
+  EXPECT_GT(from_prior, 90);  // the near prior is taken for (nearly) every view
+}
+
 TEST(SolvePnp, ConfidencesDownweightBadPoints) {
   const auto model = ModelPoints();
   const auto views = testing::SphereViews(model, 20, 5);

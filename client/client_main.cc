@@ -1,0 +1,383 @@
+// vton-client: tries the service on a video, an image folder or a camera.
+//
+//   vton-client --input clip.mp4 [--server 127.0.0.1:50051] [--mode pose|render|both]
+//               [--asset ID --variant ID] [--out PREFIX] [--resize WxH] [--jpeg-quality Q]
+//
+// It streams the frames at their frame rate through the client library (one session),
+// and writes PREFIX_client.mp4 (mode pose: the shoe drawn here, through render/, from
+// the returned poses and leg masks) and/or PREFIX_server.mp4 (mode render: the frames the
+// server rendered). At the end it prints a latency summary. `vton-client --help` lists
+// every flag.
+#include <CLI/CLI.hpp>
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <condition_variable>
+#include <cstdio>
+#include <deque>
+#include <fstream>
+#include <filesystem>
+#include <map>
+#include <mutex>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+#include <opencv2/videoio.hpp>
+#include <thread>
+
+#include "client/leg_mask.h"
+#include "client/tryon_client.h"
+#include "render/catalog.h"
+#include "render/compositor.h"
+#include "render/egl_context.h"
+
+namespace fs = std::filesystem;
+using Clock = std::chrono::steady_clock;
+
+namespace {
+
+struct Args {
+  std::string server = "127.0.0.1:50051", token, tls_root, input, out = "tryon", mode = "both";
+  std::string asset = "canonical", variant, resize, catalog = VTON_SOURCE_DIR "/assets/shoes/catalog.json";
+  bool tls = false, list_assets = false;
+  double fps = 30, hfov = 60;
+  int jpeg_quality = 85, max_frames = 0;
+};
+
+// Frames of a video file, an image folder (sorted), or a camera (/dev/videoN or N).
+class FrameSource {
+ public:
+  bool Open(const std::string& input, double folder_fps, std::string* error) {
+    if (fs::is_directory(input)) {
+      for (const auto& e : fs::directory_iterator(input)) {
+        const std::string ext = e.path().extension().string();
+        if (ext == ".jpg" || ext == ".jpeg" || ext == ".png") files_.push_back(e.path().string());
+      }
+      std::sort(files_.begin(), files_.end());
+      fps_ = folder_fps;
+      if (files_.empty()) *error = "--input = '" + input + "': no .jpg or .png in the folder";
+      return !files_.empty();
+    }
+    const bool camera = input.rfind("/dev/video", 0) == 0 || std::all_of(input.begin(), input.end(), ::isdigit);
+    if (camera) {
+      cap_.open(std::all_of(input.begin(), input.end(), ::isdigit) ? std::stoi(input) : std::stoi(input.substr(10)),
+                cv::CAP_V4L2);
+      live_ = true;
+    } else {
+      cap_.open(input);
+    }
+    if (!cap_.isOpened()) {
+      *error = "--input = '" + input + "': cannot open it as a video, an image folder or a camera";
+      return false;
+    }
+    fps_ = cap_.get(cv::CAP_PROP_FPS) > 1 ? cap_.get(cv::CAP_PROP_FPS) : folder_fps;
+    return true;
+  }
+  bool Next(cv::Mat* frame) {
+    if (!files_.empty()) {
+      if (index_ >= files_.size()) return false;
+      *frame = cv::imread(files_[index_++], cv::IMREAD_COLOR);
+      return !frame->empty();
+    }
+    return cap_.read(*frame) && !frame->empty();
+  }
+  double fps() const { return fps_; }
+  bool live() const { return live_; }
+
+ private:
+  std::vector<std::string> files_;
+  size_t index_ = 0;
+  cv::VideoCapture cap_;
+  double fps_ = 30;
+  bool live_ = false;
+};
+
+double Percentile(std::vector<double> v, double p) {
+  if (v.empty()) return NAN;
+  std::sort(v.begin(), v.end());
+  return v[std::min(v.size() - 1, static_cast<size_t>(p / 100.0 * v.size()))];
+}
+
+// The pose a result gives, moved on by its velocity over dt seconds (paper's filter
+// velocity: R' = exp(w dt) R, t' = t + v dt).
+vton::core::geometry::Rigid3d PoseAt(const vton::v1::Shoe& s, double dt_s) {
+  const auto& q = s.cam_from_model().rotation();
+  const auto& t = s.cam_from_model().translation();
+  vton::core::geometry::Rigid3d pose;
+  pose.rotation = Eigen::Quaterniond(q.w(), q.x(), q.y(), q.z()).normalized();
+  pose.translation = Eigen::Vector3d(t.x(), t.y(), t.z());
+  if (dt_s != 0) {
+    const Eigen::Vector3d w(s.angular_velocity().x(), s.angular_velocity().y(), s.angular_velocity().z());
+    const Eigen::Vector3d v(s.linear_velocity().x(), s.linear_velocity().y(), s.linear_velocity().z());
+    if (w.norm() > 0) pose.rotation = Eigen::Quaterniond(Eigen::AngleAxisd(w.norm() * dt_s, w.normalized())) * pose.rotation;
+    pose.translation += v * dt_s;
+  }
+  return pose;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  Args a;
+  CLI::App app{"vton-client: streams a video, image folder or camera to vton-server and writes try-on videos."};
+  app.add_option("--server", a.server, "vton-server address host:port")->capture_default_str();
+  app.add_option("--token", a.token, "bearer token, when the server asks for one");
+  app.add_flag("--tls", a.tls, "connect with TLS");
+  app.add_option("--tls-root", a.tls_root, "PEM file of trusted roots (default: the system's)")->check(CLI::ExistingFile);
+  app.add_flag("--list-assets", a.list_assets, "print the server's shoe catalog and exit");
+  app.add_option("--input", a.input, "video file, image folder, or camera (/dev/video0 or 0)");
+  app.add_option("--fps", a.fps, "frame rate of an image folder")->capture_default_str()->check(CLI::Range(1.0, 240.0));
+  app.add_option("--hfov", a.hfov, "camera's horizontal field of view, degrees")->capture_default_str()
+      ->check(CLI::Range(10.0, 170.0));
+  app.add_option("--resize", a.resize, "send frames resized to WxH (e.g. 640x480)");
+  app.add_option("--jpeg-quality", a.jpeg_quality, "JPEG quality of the frames sent")->capture_default_str()
+      ->check(CLI::Range(1, 100));
+  app.add_option("--mode", a.mode, "pose: draw here from poses and masks; render: the server draws; both")
+      ->capture_default_str()->check(CLI::IsMember({"pose", "render", "both"}));
+  app.add_option("--asset", a.asset, "catalog shoe (see --list-assets)")->capture_default_str();
+  app.add_option("--variant", a.variant, "its colour variant (default: the asset's)");
+  app.add_option("--catalog", a.catalog, "local catalog for mode pose")->capture_default_str()->check(CLI::ExistingFile);
+  app.add_option("--out", a.out, "output prefix: PREFIX_client.mp4, PREFIX_server.mp4")->capture_default_str();
+  app.add_option("--max-frames", a.max_frames, "stop after this many frames (0 = all)")->check(CLI::NonNegativeNumber);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e) == 0 ? 0 : 2;
+  }
+
+  vton::client::ClientOptions co;
+  co.target = a.server;
+  co.bearer_token = a.token;
+  co.tls = a.tls;
+  if (!a.tls_root.empty()) {
+    std::ifstream in(a.tls_root);
+    co.tls_root_certs_pem.assign(std::istreambuf_iterator<char>(in), {});
+  }
+  auto client = vton::client::TryOnClient::Connect(co);
+  if (!client.ok()) {
+    std::fprintf(stderr, "vton-client: %s\n", std::string(client.status().message()).c_str());
+    return 2;
+  }
+  if (a.list_assets) {
+    auto assets = (*client)->ListAssets();
+    if (!assets.ok()) {
+      std::fprintf(stderr, "vton-client: ListAssets: %s\n", assets.status().ToString().c_str());
+      return 1;
+    }
+    for (const auto& s : assets->assets()) {
+      std::printf("%-26s %-28s variants:", s.id().c_str(), s.name().c_str());
+      for (const auto& v : s.variants()) std::printf(" %s%s", v.id().c_str(), v.id() == s.default_variant() ? "*" : "");
+      std::printf("\n");
+    }
+    return 0;
+  }
+  if (a.input.empty()) {
+    std::fprintf(stderr, "vton-client: --input is required (a video, an image folder or a camera)\n");
+    return 2;
+  }
+  FrameSource source;
+  std::string error;
+  if (!source.Open(a.input, a.fps, &error)) {
+    std::fprintf(stderr, "vton-client: %s\n", error.c_str());
+    return 2;
+  }
+  cv::Mat first;
+  if (!source.Next(&first)) {
+    std::fprintf(stderr, "vton-client: --input = '%s': no frame in it\n", a.input.c_str());
+    return 2;
+  }
+  cv::Size size = first.size();
+  if (!a.resize.empty()) {
+    int w = 0, h = 0;
+    if (std::sscanf(a.resize.c_str(), "%dx%d", &w, &h) != 2 || w < 32 || h < 32) {
+      std::fprintf(stderr, "vton-client: --resize = '%s': give WxH, each at least 32\n", a.resize.c_str());
+      return 2;
+    }
+    size = cv::Size(w, h);
+  }
+  const bool want_pose = a.mode != "render", want_render = a.mode != "pose";
+
+  // Client-side rendering (mode pose): the same compositor as the server's, here.
+  std::unique_ptr<vton::render::EglContext> egl;
+  std::unique_ptr<vton::render::TryOnCompositor> compositor;
+  if (want_pose) {
+    auto ctx = vton::render::EglContext::Create();
+    auto catalog = ctx.ok() ? vton::render::LoadShoeCatalog(a.catalog) : ctx.status();
+    auto comp = catalog.ok() ? vton::render::TryOnCompositor::Create(*catalog) : catalog.status();
+    if (!comp.ok()) {
+      std::fprintf(stderr, "vton-client: mode pose needs local rendering: %s\n", comp.status().ToString().c_str());
+      return 1;
+    }
+    egl = std::move(*ctx);
+    compositor = std::move(*comp);
+  }
+
+  vton::v1::SessionConfig config;
+  config.set_frame_width(size.width);
+  config.set_frame_height(size.height);
+  config.set_horizontal_fov_deg(a.hfov);
+  config.mutable_outputs()->set_pose(true);
+  config.mutable_outputs()->set_leg_mask(want_pose);
+  config.mutable_outputs()->set_rendered_frame(want_render);
+  config.set_shoe_asset_id(a.asset);
+  config.set_shoe_variant(a.variant);
+  config.set_client_name("vton-client");
+
+  // Results arrive on a gRPC thread; drawing and writing happen here.
+  std::mutex mu;
+  std::condition_variable cv;
+  std::deque<vton::v1::Result> inbox;
+  vton::v1::SessionAccepted accepted;
+  bool done = false;
+  grpc::Status final_status;
+  auto stream = (*client)->Open(config, {[&](const vton::v1::SessionAccepted& acc) {
+                                           std::lock_guard<std::mutex> l(mu);
+                                           accepted = acc;
+                                         },
+                                         [&](vton::v1::Result r) {
+                                           std::lock_guard<std::mutex> l(mu);
+                                           inbox.push_back(std::move(r));
+                                           cv.notify_all();
+                                         },
+                                         [&](const grpc::Status& s) {
+                                           std::lock_guard<std::mutex> l(mu);
+                                           done = true;
+                                           final_status = s;
+                                           cv.notify_all();
+                                         }});
+  if (!stream->WaitAccepted(std::chrono::seconds(10))) {
+    const grpc::Status s = stream->Wait();
+    std::fprintf(stderr, "vton-client: the server refused the session: %s (%s)\n", s.error_message().c_str(),
+                 std::to_string(s.error_code()).c_str());
+    return 1;
+  }
+  const auto& ek = accepted.intrinsics();
+  vton::core::geometry::Intrinsics k{ek.fx(), ek.fy(), ek.cx(), ek.cy(), size.width, size.height};
+  std::printf("vton-client: session %s on %s, %dx%d at %.1f fps, mode %s, shoe %s/%s\n", accepted.session_id().c_str(),
+              accepted.server_id().c_str(), size.width, size.height, source.fps(), a.mode.c_str(),
+              accepted.effective_config().shoe_asset_id().c_str(), accepted.effective_config().shoe_variant().c_str());
+
+  cv::VideoWriter client_video, server_video;
+  const std::string client_path = a.out + "_client.mp4", server_path = a.out + "_server.mp4";
+  if (want_pose) client_video.open(client_path, cv::VideoWriter::fourcc('m', 'p', '4', 'v'), source.fps(), size);
+  if (want_render) {
+    const auto& r = accepted.effective_config().render();
+    server_video.open(server_path, cv::VideoWriter::fourcc('m', 'p', '4', 'v'), source.fps(),
+                      cv::Size(r.width(), r.height()));
+  }
+  if ((want_pose && !client_video.isOpened()) || (want_render && !server_video.isOpened())) {
+    std::fprintf(stderr, "vton-client: --out = '%s': cannot write the mp4 files\n", a.out.c_str());
+    return 1;
+  }
+
+  std::map<uint64_t, std::pair<cv::Mat, Clock::time_point>> sent;  // by sequence: the frame and when it was due
+  std::vector<double> latency_ms;
+  std::map<std::string, std::vector<double>> stage_ms;
+  uint64_t results = 0, shown = 0, errors = 0, last_dropped = 0;
+  auto handle = [&](const vton::v1::Result& r) {
+    const auto now = Clock::now();
+    ++results;
+    auto it = sent.find(r.sequence());
+    if (it == sent.end()) return;
+    latency_ms.push_back(std::chrono::duration<double, std::milli>(now - it->second.second).count());
+    last_dropped = r.frames_dropped();
+    const auto& t = r.timings();
+    for (auto [name, us] : {std::pair{"decode", t.decode_us()}, {"detect", t.detect_us()}, {"classify", t.classify_us()},
+                            {"keypoints", t.keypoints_us()}, {"pose", t.pose_us()}, {"render", t.render_us()},
+                            {"encode", t.encode_us()}, {"total", t.total_us()}}) {
+      stage_ms[name].push_back(us / 1000.0);
+    }
+    if (r.status().code() != vton::v1::FRAME_OK) {
+      ++errors;
+      std::fprintf(stderr, "vton-client: frame %llu: %s\n", static_cast<unsigned long long>(r.sequence()),
+                   r.status().message().c_str());
+    }
+    if (want_pose) {
+      std::vector<vton::render::ShoeToDraw> draw;
+      cv::Mat legs = cv::Mat::zeros(size, CV_8U);
+      for (const auto& s : r.shoes()) {
+        if (s.has_leg_mask()) {
+          if (auto m = vton::client::DecodeLegMask(s.leg_mask()); m.ok()) legs |= *m;
+        }
+        if (s.display() != vton::v1::POSE_DISPLAY_SHOWN && s.display() != vton::v1::POSE_DISPLAY_HELD) continue;
+        ++shown;
+        // Drawn on the frame it answers, so dt = 0; a live client draws on its newest
+        // frame and moves the pose on by that frame's age (PoseAt with dt > 0).
+        draw.push_back({accepted.effective_config().shoe_asset_id(), accepted.effective_config().shoe_variant(),
+                        s.side() == vton::v1::SIDE_RIGHT ? vton::core::shoe::Side::kRight : vton::core::shoe::Side::kLeft,
+                        PoseAt(s, 0.0)});
+      }
+      auto composed = compositor->Composite(it->second.first, k, draw, legs);
+      client_video.write(composed.ok() ? *composed : it->second.first);
+    }
+    if (want_render && !r.rendered_jpeg().empty()) {
+      const std::vector<uchar> bytes(r.rendered_jpeg().begin(), r.rendered_jpeg().end());
+      cv::Mat img = cv::imdecode(bytes, cv::IMREAD_COLOR);
+      if (!img.empty()) server_video.write(img);
+    }
+    sent.erase(sent.begin(), std::next(it));  // older frames will get no result (dropped)
+  };
+  auto drain = [&](bool wait_all) {
+    std::unique_lock<std::mutex> l(mu);
+    for (;;) {
+      while (!inbox.empty()) {
+        vton::v1::Result r = std::move(inbox.front());
+        inbox.pop_front();
+        l.unlock();
+        handle(r);
+        l.lock();
+      }
+      if (!wait_all || done) return;
+      cv.wait(l, [&] { return done || !inbox.empty(); });
+    }
+  };
+
+  const auto period = std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(1.0 / source.fps()));
+  const auto t0 = Clock::now();
+  cv::Mat frame = first;
+  uint64_t seq = 0;
+  auto last_print = t0;
+  do {
+    if (frame.size() != size) cv::resize(frame, frame, size, 0, 0, cv::INTER_AREA);
+    const auto due = t0 + period * static_cast<int64_t>(seq);
+    if (!source.live()) std::this_thread::sleep_until(due);
+    std::vector<uchar> jpeg;
+    cv::imencode(".jpg", frame, jpeg, {cv::IMWRITE_JPEG_QUALITY, a.jpeg_quality});
+    vton::v1::Frame f;
+    f.set_sequence(++seq);
+    f.set_capture_time_us(std::chrono::duration_cast<std::chrono::microseconds>(due - t0).count() + 1);
+    f.set_jpeg(jpeg.data(), jpeg.size());
+    sent[seq] = {frame.clone(), source.live() ? Clock::now() : due};
+    if (!stream->Send(std::move(f))) break;
+    drain(false);
+    if (Clock::now() - last_print > std::chrono::seconds(1)) {
+      last_print = Clock::now();
+      std::printf("vton-client: %llu frames sent, %llu results, median latency %.1f ms\n",
+                  static_cast<unsigned long long>(seq), static_cast<unsigned long long>(results),
+                  Percentile(latency_ms, 50));
+      std::fflush(stdout);
+    }
+  } while ((a.max_frames == 0 || static_cast<int>(seq) < a.max_frames) && source.Next(&frame));
+  stream->CloseSend();
+  drain(true);
+  const double seconds = std::chrono::duration<double>(Clock::now() - t0).count();
+  client_video.release();
+  server_video.release();
+
+  std::printf("\nvton-client summary (%s)\n", final_status.ok() ? "stream ended OK" : final_status.error_message().c_str());
+  std::printf("  frames sent %llu, results %llu (%.1f frames/s), dropped by the server %llu, skipped by the client %llu, "
+              "errors %llu\n",
+              static_cast<unsigned long long>(seq), static_cast<unsigned long long>(results), results / seconds,
+              static_cast<unsigned long long>(last_dropped), static_cast<unsigned long long>(stream->frames_skipped()),
+              static_cast<unsigned long long>(errors));
+  std::printf("  latency (frame due -> result here): p50 %.1f ms, p90 %.1f ms, p99 %.1f ms, max %.1f ms\n",
+              Percentile(latency_ms, 50), Percentile(latency_ms, 90), Percentile(latency_ms, 99),
+              Percentile(latency_ms, 100));
+  std::printf("  server time per frame, median ms:");
+  for (const char* s : {"decode", "detect", "classify", "keypoints", "pose", "render", "encode", "total"}) {
+    std::printf(" %s %.2f", s, Percentile(stage_ms[s], 50));
+  }
+  std::printf("\n  shoes drawn: %llu\n", static_cast<unsigned long long>(shown));
+  if (want_pose) std::printf("  wrote %s (drawn here from poses and leg masks)\n", client_path.c_str());
+  if (want_render) std::printf("  wrote %s (rendered by the server)\n", server_path.c_str());
+  return final_status.ok() && results > 0 ? 0 : 1;
+}

@@ -1,0 +1,191 @@
+#include "loadtest/load_run.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <mutex>
+#include <opencv2/imgcodecs.hpp>
+#include <thread>
+
+#include "absl/strings/str_cat.h"
+
+namespace vton::loadtest {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double Percentile(std::vector<double>& sorted, double p) {
+  if (sorted.empty()) return 0;
+  const double rank = p / 100.0 * (sorted.size() - 1);
+  const size_t lo = static_cast<size_t>(std::floor(rank)), hi = std::min(sorted.size() - 1, lo + 1);
+  return sorted[lo] + (rank - lo) * (sorted[hi] - sorted[lo]);
+}
+
+std::string CodeName(grpc::StatusCode c) { return absl::StatusCodeToString(static_cast<absl::StatusCode>(c)); }
+
+// One session's stream and what it measured.
+struct SessionRun {
+  std::mutex mu;
+  std::vector<Clock::time_point> due;  // by sequence - 1
+  std::vector<double> latency_ms;
+  std::map<std::string, std::vector<double>> stages_ms;
+  uint64_t results = 0, errors = 0, dropped = 0;
+  grpc::Status status;
+};
+
+}  // namespace
+
+absl::Status LoadOptions::Validate() const {
+  if (sessions < 1) return absl::InvalidArgumentError(absl::StrCat("--concurrency = ", sessions, ": must be >= 1"));
+  if (!(fps > 0 && fps <= 240)) return absl::InvalidArgumentError(absl::StrCat("--rate = ", fps, ": must be in (0, 240] frames/s per session"));
+  if (!(duration_s > 0)) return absl::InvalidArgumentError(absl::StrCat("--duration = ", duration_s, ": must be > 0 s"));
+  if (warmup_s < 0 || warmup_s >= duration_s) {
+    return absl::InvalidArgumentError(absl::StrCat("--warmup = ", warmup_s, ": must be in [0, duration)"));
+  }
+  return absl::OkStatus();
+}
+
+absl::StatusOr<Clip> LoadClip(const std::string& folder, int jpeg_quality) {
+  namespace fs = std::filesystem;
+  if (!fs::is_directory(folder)) return absl::NotFoundError(absl::StrCat("--clip = '", folder, "': not a folder"));
+  std::vector<std::string> files;
+  for (const auto& e : fs::directory_iterator(folder)) {
+    const std::string ext = e.path().extension().string();
+    if (ext == ".jpg" || ext == ".png") files.push_back(e.path().string());
+  }
+  std::sort(files.begin(), files.end());
+  if (files.empty()) return absl::NotFoundError(absl::StrCat("--clip = '", folder, "': no .jpg or .png in it"));
+  Clip clip;
+  for (const auto& f : files) {
+    cv::Mat img = cv::imread(f, cv::IMREAD_COLOR);
+    if (img.empty()) return absl::InvalidArgumentError(absl::StrCat("--clip: cannot read '", f, "'"));
+    if (clip.jpegs.empty()) {
+      clip.width = img.cols;
+      clip.height = img.rows;
+    } else if (img.cols != clip.width || img.rows != clip.height) {
+      return absl::InvalidArgumentError(absl::StrCat("--clip: '", f, "' is ", img.cols, "x", img.rows,
+                                                     ", the first frame ", clip.width, "x", clip.height));
+    }
+    std::vector<uchar> jpeg;
+    cv::imencode(".jpg", img, jpeg, {cv::IMWRITE_JPEG_QUALITY, jpeg_quality});
+    clip.jpegs.emplace_back(jpeg.begin(), jpeg.end());
+  }
+  return clip;
+}
+
+absl::StatusOr<LoadReport> RunLoad(const LoadOptions& o, const Clip& clip) {
+  if (absl::Status s = o.Validate(); !s.ok()) return s;
+  client::ClientOptions co;
+  co.target = o.target;
+  co.bearer_token = o.bearer_token;
+  co.max_queued_frames = 100000;  // the client never skips: the server's flow control decides
+  std::vector<std::unique_ptr<client::TryOnClient>> clients;
+  for (int i = 0; i < (o.shared_channel ? 1 : o.sessions); ++i) {
+    auto c = client::TryOnClient::Connect(co);
+    if (!c.ok()) return c.status();
+    if (!(*c)->WaitConnected(std::chrono::seconds(10))) {
+      return absl::UnavailableError(absl::StrCat("cannot connect to ", o.target, " within 10 s"));
+    }
+    clients.push_back(std::move(*c));
+  }
+  v1::SessionConfig config;
+  config.set_frame_width(clip.width);
+  config.set_frame_height(clip.height);
+  config.set_horizontal_fov_deg(o.hfov_deg);
+  config.mutable_outputs()->set_pose(true);
+  config.mutable_outputs()->set_leg_mask(!o.rendered_frame);
+  config.mutable_outputs()->set_rendered_frame(o.rendered_frame);
+  config.set_client_name("vton-loadtest");
+
+  const int64_t frames_per_session = static_cast<int64_t>(std::floor(o.duration_s * o.fps));
+  const auto period = std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(1.0 / o.fps));
+  std::vector<std::unique_ptr<SessionRun>> runs;
+  for (int s = 0; s < o.sessions; ++s) {
+    runs.push_back(std::make_unique<SessionRun>());
+    runs.back()->due.resize(frames_per_session);
+  }
+  const auto t0 = Clock::now() + std::chrono::milliseconds(200);
+  const auto counted_from = t0 + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(o.warmup_s));
+  std::vector<std::thread> threads;
+  std::vector<uint64_t> sent(o.sessions, 0);
+  for (int s = 0; s < o.sessions; ++s) {
+    threads.emplace_back([&, s] {
+      SessionRun* run = runs[s].get();
+      auto& client = clients[o.shared_channel ? 0 : s];
+      client::StreamCallbacks cb;
+      cb.on_result = [run, counted_from](v1::Result r) {
+        const auto now = Clock::now();
+        std::lock_guard<std::mutex> l(run->mu);
+        run->dropped = r.frames_dropped();
+        if (r.sequence() < 1 || r.sequence() > run->due.size()) return;
+        const auto due = run->due[r.sequence() - 1];
+        if (due < counted_from) return;
+        ++run->results;
+        if (r.status().code() != v1::FRAME_OK) ++run->errors;
+        run->latency_ms.push_back(std::chrono::duration<double, std::milli>(now - due).count());
+        const auto& t = r.timings();
+        for (auto [name, us] : {std::pair{"queue", t.queue_us()}, {"decode", t.decode_us()}, {"detect", t.detect_us()},
+                                {"classify", t.classify_us()}, {"keypoints", t.keypoints_us()}, {"pose", t.pose_us()},
+                                {"render", t.render_us()}, {"encode", t.encode_us()}, {"total", t.total_us()}}) {
+          run->stages_ms[name].push_back(us / 1000.0);
+        }
+      };
+      cb.on_done = [run](const grpc::Status& st) {
+        std::lock_guard<std::mutex> l(run->mu);
+        run->status = st;
+      };
+      // Sessions start spread over one frame period, as independent cameras would.
+      const auto start = t0 + period * s / o.sessions;
+      std::this_thread::sleep_until(start);
+      auto stream = client->Open(config, cb);
+      for (int64_t i = 0; i < frames_per_session; ++i) {
+        const auto due = start + period * i;
+        std::this_thread::sleep_until(due);
+        {
+          std::lock_guard<std::mutex> l(run->mu);
+          run->due[i] = due;
+        }
+        v1::Frame f;
+        f.set_sequence(i + 1);
+        f.set_capture_time_us(std::chrono::duration_cast<std::chrono::microseconds>(due - t0).count() + 1);
+        f.set_jpeg(clip.jpegs[(i + s * 7) % clip.jpegs.size()]);
+        if (!stream->Send(std::move(f))) break;
+        ++sent[s];
+      }
+      stream->CloseSend();
+      stream->Wait();
+    });
+  }
+  for (auto& t : threads) t.join();
+  LoadReport rep;
+  rep.options = o;
+  rep.elapsed_s = std::chrono::duration<double>(Clock::now() - counted_from).count();
+  std::vector<double> all;
+  std::map<std::string, std::vector<double>> stages;
+  for (int s = 0; s < o.sessions; ++s) {
+    SessionRun& r = *runs[s];
+    rep.frames_sent += sent[s];
+    rep.results += r.results;
+    rep.frames_dropped += r.dropped;
+    rep.frame_errors += r.errors;
+    all.insert(all.end(), r.latency_ms.begin(), r.latency_ms.end());
+    for (auto& [k, v] : r.stages_ms) stages[k].insert(stages[k].end(), v.begin(), v.end());
+    if (!r.status.ok()) ++rep.errors_by_code[CodeName(r.status.error_code())];
+  }
+  std::sort(all.begin(), all.end());
+  rep.served_fps = rep.results / std::max(1e-9, o.duration_s - o.warmup_s);
+  rep.p50_ms = Percentile(all, 50);
+  rep.p90_ms = Percentile(all, 90);
+  rep.p99_ms = Percentile(all, 99);
+  rep.p999_ms = Percentile(all, 99.9);
+  rep.max_ms = all.empty() ? 0 : all.back();
+  for (auto& [k, v] : stages) {
+    std::sort(v.begin(), v.end());
+    rep.stage_median_ms[k] = Percentile(v, 50);
+  }
+  return rep;
+}
+
+}  // namespace vton::loadtest

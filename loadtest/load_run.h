@@ -1,0 +1,51 @@
+#pragma once
+
+#include <cstdint>
+#include <map>
+#include <string>
+#include <vector>
+
+#include "absl/status/statusor.h"
+#include "client/tryon_client.h"
+
+namespace vton::loadtest {
+
+// One load level: `sessions` concurrent streams, each sending the clip's frames (looped)
+// at `fps` for `duration_s`. Latency is measured per message from the moment its frame
+// was due to be sent to the moment its result arrived (DESIGN.md), so a stalled server
+// cannot hide its delay behind a sender that waits for it (coordinated omission).
+struct LoadOptions {
+  std::string target = "127.0.0.1:50051";
+  std::string bearer_token;
+  int sessions = 1;           // concurrency
+  double fps = 30;            // per session
+  double duration_s = 10;
+  double warmup_s = 1;        // results of the first warmup_s are not counted
+  bool shared_channel = true; // one HTTP/2 connection for all sessions, or one each
+  bool rendered_frame = false;  // kiosk sessions (the server renders) instead of poses + masks
+  double hfov_deg = 60;
+  absl::Status Validate() const;
+};
+
+// What one level measured.
+struct LoadReport {
+  LoadOptions options;
+  double elapsed_s = 0;
+  uint64_t frames_sent = 0, results = 0, frames_dropped = 0, frame_errors = 0;
+  double served_fps = 0;                         // results per second, all sessions
+  double p50_ms = 0, p90_ms = 0, p99_ms = 0, p999_ms = 0, max_ms = 0;
+  std::map<std::string, uint64_t> errors_by_code;  // stream ends other than OK, by gRPC code
+  std::map<std::string, double> stage_median_ms;   // the server's per-stage timings (Result.timings)
+  double drop_rate() const { return frames_sent ? double(frames_dropped) / frames_sent : 0; }
+};
+
+// Frames of the clip, JPEG-encoded once (all the same size).
+struct Clip {
+  int width = 0, height = 0;
+  std::vector<std::string> jpegs;
+};
+absl::StatusOr<Clip> LoadClip(const std::string& folder, int jpeg_quality);
+
+absl::StatusOr<LoadReport> RunLoad(const LoadOptions& options, const Clip& clip);
+
+}  // namespace vton::loadtest

@@ -1,0 +1,148 @@
+// vton-loadtest: how many sessions a vton-server deployment holds.
+//
+//   vton-loadtest --clip DIR [--target 127.0.0.1:50051] [--concurrency 8] [--rate 15]
+//                 [--duration 10] [--json report.json]
+//   vton-loadtest --clip DIR --capacity --rate 30 [--p99-limit-ms 60] [--max-drop-rate 0.01]
+//
+// Flags follow ghz / perf_analyzer: concurrency (sessions), rate (frames/s per session),
+// duration, per-percentile latency, errors by code. It refuses targets other than
+// loopback and the hosts named with --allow-host. `vton-loadtest --help` lists all flags.
+#include <CLI/CLI.hpp>
+#include <cstdio>
+#include <fstream>
+#include <nlohmann/json.hpp>
+
+#include "loadtest/load_run.h"
+
+namespace {
+
+using vton::loadtest::LoadReport;
+
+bool Loopback(const std::string& host) {
+  return host == "localhost" || host == "::1" || host == "[::1]" || host.rfind("127.", 0) == 0;
+}
+
+void PrintLevel(const LoadReport& r) {
+  std::printf("  %3d sessions x %5.1f fps: served %7.1f frames/s, latency p50 %6.1f  p90 %6.1f  p99 %6.1f  p99.9 %6.1f ms, "
+              "dropped %5.1f %%, errors %llu\n",
+              r.options.sessions, r.options.fps, r.served_fps, r.p50_ms, r.p90_ms, r.p99_ms, r.p999_ms,
+              100 * r.drop_rate(), static_cast<unsigned long long>(r.frame_errors));
+  std::fflush(stdout);
+}
+
+nlohmann::json ToJson(const LoadReport& r) {
+  nlohmann::json stages = nlohmann::json::object();
+  for (const auto& [k, v] : r.stage_median_ms) stages[k] = v;
+  nlohmann::json errors = nlohmann::json::object();
+  for (const auto& [k, v] : r.errors_by_code) errors[k] = v;
+  return {{"concurrency", r.options.sessions},
+          {"rate_fps_per_session", r.options.fps},
+          {"duration_s", r.options.duration_s},
+          {"warmup_s", r.options.warmup_s},
+          {"channels", r.options.shared_channel ? "shared" : "per-session"},
+          {"frames_sent", r.frames_sent},
+          {"results", r.results},
+          {"served_fps", r.served_fps},
+          {"frames_dropped", r.frames_dropped},
+          {"drop_rate", r.drop_rate()},
+          {"frame_errors", r.frame_errors},
+          {"latency_ms", {{"p50", r.p50_ms}, {"p90", r.p90_ms}, {"p99", r.p99_ms}, {"p99.9", r.p999_ms}, {"max", r.max_ms}}},
+          {"errors_by_code", errors},
+          {"server_stage_median_ms", stages}};
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  vton::loadtest::LoadOptions o;
+  std::string clip_dir, json_path, channels = "shared";
+  std::vector<std::string> allow_hosts;
+  bool capacity = false;
+  double p99_limit_ms = 60, max_drop_rate = 0.01;
+  int max_sessions = 32, jpeg_quality = 85;
+  CLI::App app{"vton-loadtest: concurrent try-on sessions against vton-server, per-message latency, reports."};
+  app.add_option("--target", o.target, "server address host:port")->capture_default_str();
+  app.add_option("--allow-host", allow_hosts, "a non-loopback host that may be targeted (repeat for several)");
+  app.add_option("--token", o.bearer_token, "bearer token");
+  app.add_option("--clip", clip_dir, "folder of the clip's frames (.jpg/.png, one size), looped")->required()
+      ->check(CLI::ExistingDirectory);
+  app.add_option("--jpeg-quality", jpeg_quality, "JPEG quality of the frames sent")->capture_default_str()
+      ->check(CLI::Range(1, 100));
+  app.add_option("-c,--concurrency", o.sessions, "concurrent sessions")->capture_default_str()->check(CLI::Range(1, 1024));
+  app.add_option("-r,--rate", o.fps, "frames per second per session")->capture_default_str()->check(CLI::Range(0.1, 240.0));
+  app.add_option("-z,--duration", o.duration_s, "seconds each level runs")->capture_default_str()
+      ->check(CLI::Range(0.5, 3600.0));
+  app.add_option("--warmup", o.warmup_s, "seconds at the start not counted")->capture_default_str()
+      ->check(CLI::Range(0.0, 600.0));
+  app.add_option("--channels", channels, "shared: one connection for all sessions; per-session: one each")
+      ->capture_default_str()->check(CLI::IsMember({"shared", "per-session"}));
+  app.add_flag("--rendered", o.rendered_frame, "kiosk sessions: the server renders each frame");
+  app.add_option("--hfov", o.hfov_deg, "camera field of view sent in the config, degrees")->capture_default_str();
+  app.add_flag("--capacity", capacity, "raise the sessions one by one until p99 or drops pass their limits");
+  app.add_option("--p99-limit-ms", p99_limit_ms, "capacity: the p99 a level must stay under")->capture_default_str();
+  app.add_option("--max-drop-rate", max_drop_rate, "capacity: the share of frames a level may drop")->capture_default_str();
+  app.add_option("--max-sessions", max_sessions, "capacity: stop at this many sessions")->capture_default_str();
+  app.add_option("--json", json_path, "write the report as JSON here");
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e) == 0 ? 0 : 2;
+  }
+  o.shared_channel = channels == "shared";
+  const std::string host = o.target.substr(0, o.target.rfind(':'));
+  if (!Loopback(host) && std::find(allow_hosts.begin(), allow_hosts.end(), host) == allow_hosts.end()) {
+    std::fprintf(stderr, "vton-loadtest: --target = '%s': not loopback; name the host with --allow-host %s to load it\n",
+                 o.target.c_str(), host.c_str());
+    return 2;
+  }
+  auto clip = vton::loadtest::LoadClip(clip_dir, jpeg_quality);
+  if (!clip.ok()) {
+    std::fprintf(stderr, "vton-loadtest: %s\n", std::string(clip.status().message()).c_str());
+    return 2;
+  }
+  std::printf("vton-loadtest: %s, clip %zu frames %dx%d, %s channel%s, %.1f s per level (%.1f s warm-up)\n",
+              o.target.c_str(), clip->jpegs.size(), clip->width, clip->height, channels.c_str(),
+              o.shared_channel ? "" : "s", o.duration_s, o.warmup_s);
+  std::vector<LoadReport> levels;
+  int held = 0;
+  for (int n = capacity ? 1 : o.sessions; n <= (capacity ? max_sessions : o.sessions); ++n) {
+    o.sessions = n;
+    auto r = vton::loadtest::RunLoad(o, *clip);
+    if (!r.ok()) {
+      std::fprintf(stderr, "vton-loadtest: %s\n", r.status().ToString().c_str());
+      return 1;
+    }
+    PrintLevel(*r);
+    levels.push_back(*r);
+    const bool ok = r->p99_ms <= p99_limit_ms && r->drop_rate() <= max_drop_rate && r->errors_by_code.empty();
+    if (capacity && !ok) break;
+    if (ok) held = n;
+  }
+  const LoadReport& last = levels.back();
+  std::printf("\nSummary\n");
+  if (capacity) {
+    std::printf("  capacity at %.1f fps per session: %d sessions held p99 <= %.0f ms with <= %.1f %% drops\n", o.fps,
+                held, p99_limit_ms, 100 * max_drop_rate);
+  }
+  std::printf("  %d sessions: %llu frames sent, %llu results (%.1f frames/s), %llu dropped by the server (%.1f %%)\n",
+              last.options.sessions, static_cast<unsigned long long>(last.frames_sent),
+              static_cast<unsigned long long>(last.results), last.served_fps,
+              static_cast<unsigned long long>(last.frames_dropped), 100 * last.drop_rate());
+  std::printf("  latency from frame due to result: p50 %.1f, p90 %.1f, p99 %.1f, p99.9 %.1f, max %.1f ms\n", last.p50_ms,
+              last.p90_ms, last.p99_ms, last.p999_ms, last.max_ms);
+  std::printf("  server stages, median ms:");
+  for (const auto& [k, v] : last.stage_median_ms) std::printf(" %s %.2f", k.c_str(), v);
+  std::printf("\n  stream errors: ");
+  if (last.errors_by_code.empty()) std::printf("none");
+  for (const auto& [k, v] : last.errors_by_code) std::printf("%s %llu ", k.c_str(), static_cast<unsigned long long>(v));
+  std::printf("\n");
+  if (!json_path.empty()) {
+    nlohmann::json j = {{"format", "vton-loadtest/1"}, {"target", o.target}, {"levels", nlohmann::json::array()}};
+    for (const auto& l : levels) j["levels"].push_back(ToJson(l));
+    if (capacity) j["capacity"] = {{"rate_fps", o.fps}, {"p99_limit_ms", p99_limit_ms}, {"max_drop_rate", max_drop_rate},
+                                   {"sessions_held", held}};
+    std::ofstream(json_path) << j.dump(2) << "\n";
+    std::printf("  wrote %s\n", json_path.c_str());
+  }
+  return 0;
+}
