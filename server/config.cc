@@ -16,6 +16,8 @@ namespace {
 // (`max-sessions: 16`); a list gives a flag several values.
 class YamlConfig : public CLI::Config {
  public:
+  explicit YamlConfig(const CLI::App* app) : app_(app) {}
+
   std::string to_config(const CLI::App* app, bool default_also, bool, std::string) const override {
     std::ostringstream out;
     for (const CLI::Option* opt : app->get_options()) {
@@ -42,6 +44,10 @@ class YamlConfig : public CLI::Config {
     for (const auto& kv : root) {
       CLI::ConfigItem item;
       item.name = kv.first.as<std::string>();
+      if (item.name == "config" || app_->get_option_no_throw("--" + item.name) == nullptr) {
+        throw CLI::ConversionError(absl::StrCat("--config: unknown key '", item.name,
+                                                "' (the keys are the long flag names; see --help)"));
+      }
       if (kv.second.IsSequence()) {
         for (const auto& v : kv.second) item.inputs.push_back(v.as<std::string>());
       } else if (kv.second.IsScalar()) {
@@ -55,6 +61,9 @@ class YamlConfig : public CLI::Config {
     }
     return items;
   }
+
+ private:
+  const CLI::App* app_;
 };
 
 std::string HostName() {
@@ -96,7 +105,7 @@ absl::StatusOr<ServerConfig> ParseServerConfig(int argc, char** argv, int* exit_
   CLI::App app{
       "vton-server: the VTONShoes try-on service (gRPC, proto/vton/v1/tryon.proto).\n"
       "With no flags it serves the shipped models and catalog on 127.0.0.1:50051."};
-  app.config_formatter(std::make_shared<YamlConfig>());
+  app.config_formatter(std::make_shared<YamlConfig>(&app));
   app.set_config("--config", "", "YAML file of flag names and values (deploy/vton-server.yaml); flags win");
   app.allow_config_extras(false);
   app.get_formatter()->column_width(36);

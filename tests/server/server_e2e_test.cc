@@ -525,6 +525,22 @@ TEST_F(ServerE2E, MasksAndServerRenderedFrames) {
   EXPECT_EQ(server.Stop(), 0);
 }
 
+// The documented YAML file starts the server (flags win over it: the test's --listen);
+// an unknown key or a bad value is refused with exit status 2.
+TEST(ServerConfigFile, TheDocumentedFileWorksAndBadKeysAreRefused) {
+  ServerProcess documented({"--config", VTON_SOURCE_DIR "/deploy/vton-server.yaml"});
+  ASSERT_TRUE(documented.ok()) << documented.log();
+  EXPECT_EQ(documented.Stop(), 0);
+  const auto dir = std::filesystem::temp_directory_path();
+  for (const std::string body : {"max-sessions: 3\nbogus-key: 1\n", "max-sessions: many\n", "[1, 2]\n"}) {
+    const std::string path = (dir / "vton_e2e_bad.yaml").string();
+    std::ofstream(path) << body;
+    ServerProcess bad({"--config", path});
+    EXPECT_FALSE(bad.ok()) << body;
+    EXPECT_EQ(bad.Stop(), 2) << body;
+  }
+}
+
 // SIGTERM: /readyz turns 503, open streams end with UNAVAILABLE after their frame in
 // flight (the client library's cue to reconnect), and the process exits 0.
 TEST_F(ServerE2E, SigtermDrainsCleanly) {

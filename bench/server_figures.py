@@ -1,0 +1,123 @@
+#!/usr/bin/env python3
+"""The serving figures of the server issue, each comparison measured in one run on this
+machine: server CPU time per frame (and its stages), single-session latency at 30 fps,
+the most sessions held at 15 and 30 fps with p99 <= 60 ms, and frames/s at 8 sessions
+with batching on and off and with detection skipping on and off.
+
+  /usr/bin/python3 bench/server_figures.py [--build build/release] [--clip DIR] [--out figures.json]
+
+It starts vton-server on loopback for each configuration and drives it with
+vton-loadtest (the client library), reading the server's own CPU time from /proc. The
+clip defaults to the demo's (scripts/demo.sh renders it; 640x480, two shoes).
+"""
+import argparse
+import json
+import os
+import re
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+
+TICK = os.sysconf("SC_CLK_TCK")
+
+
+def cpu_seconds(pid):
+    fields = open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / TICK  # utime + stime, all threads
+
+
+class Server:
+    def __init__(self, build, flags):
+        self.proc = subprocess.Popen([f"{build}/server/vton-server", "--listen", "127.0.0.1:0", "--metrics-listen", "",
+                                      "--log-level", "warn"] + flags, stdout=subprocess.PIPE, text=True)
+        for line in self.proc.stdout:
+            m = re.search(r"listening on (127\.0\.0\.1:\d+)", line)
+            if m:
+                self.target = m.group(1)
+                return
+        raise SystemExit("vton-server did not start")
+
+    def stop(self):
+        self.proc.send_signal(signal.SIGTERM)
+        self.proc.communicate(timeout=60)
+
+
+def loadtest(build, target, clip, args):
+    with tempfile.NamedTemporaryFile(suffix=".json") as f:
+        out = subprocess.run([f"{build}/loadtest/vton-loadtest", "--target", target, "--clip", clip, "--json", f.name]
+                             + args, capture_output=True, text=True)
+        if out.returncode != 0:
+            raise SystemExit(f"vton-loadtest {' '.join(args)} failed:\n{out.stderr}")
+        for line in out.stdout.splitlines():
+            if "sessions x" in line:
+                print("   ", line.strip(), flush=True)
+        return json.load(open(f.name))
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--build", default="build/release")
+    ap.add_argument("--clip", default="build/demo/clip/demo/clips/clip_000/images")
+    ap.add_argument("--duration", type=float, default=8.0, help="seconds per measured level")
+    ap.add_argument("--out", default="build/server_figures.json")
+    a = ap.parse_args()
+    if not os.path.isdir(a.clip):
+        sys.exit(f"--clip {a.clip}: not found (scripts/demo.sh renders it)")
+    z = str(a.duration)
+    figures = {"machine": f"{os.cpu_count()} cores", "date": time.strftime("%Y-%m-%d %H:%M")}
+
+    print("1. server CPU per frame (1 session, 10 fps, tracking on) and single-session latency at 30 fps", flush=True)
+    s = Server(a.build, [])
+    loadtest(a.build, s.target, a.clip, ["-c", "1", "-r", "10", "-z", "2", "--warmup", "0.5"])  # warm-up
+    c0 = cpu_seconds(s.proc.pid)
+    r = loadtest(a.build, s.target, a.clip, ["-c", "1", "-r", "10", "-z", z, "--warmup", "0"])["levels"][0]
+    c1 = cpu_seconds(s.proc.pid)
+    figures["cpu_ms_per_frame"] = 1000 * (c1 - c0) / max(1, r["results"])
+    figures["stage_median_ms_10fps"] = r["server_stage_median_ms"]
+    r30 = loadtest(a.build, s.target, a.clip, ["-c", "1", "-r", "30", "-z", z])["levels"][0]
+    figures["single_session_30fps"] = {k: r30[k] for k in ("latency_ms", "served_fps", "drop_rate")}
+    s.stop()
+
+    print("2. capacity: most sessions with p99 <= 60 ms and <= 1 % drops", flush=True)
+    for fps in (15, 30):
+        s = Server(a.build, [])
+        rep = loadtest(a.build, s.target, a.clip, ["--capacity", "-r", str(fps), "-z", z, "--max-sessions", "16"])
+        s.stop()
+        figures[f"capacity_{fps}fps"] = rep["capacity"]["sessions_held"]
+        figures[f"capacity_{fps}fps_levels"] = [
+            {"sessions": l["concurrency"], "p99_ms": l["latency_ms"]["p99"], "drop_rate": l["drop_rate"],
+             "served_fps": l["served_fps"]} for l in rep["levels"]]
+
+    print("3. 8 sessions at 15 fps: batching on / off, detection skipping on / off", flush=True)
+    for name, flags in (("batching_on", []), ("batching_off", ["--no-batching"]),
+                        ("detection_every_frame", ["--track-skips-detection", "false"])):
+        s = Server(a.build, flags)
+        c0 = cpu_seconds(s.proc.pid)
+        r = loadtest(a.build, s.target, a.clip, ["-c", "8", "-r", "15", "-z", z])["levels"][0]
+        c1 = cpu_seconds(s.proc.pid)
+        s.stop()
+        figures[f"8x15_{name}"] = {"served_fps": r["served_fps"], "p50_ms": r["latency_ms"]["p50"],
+                                   "p99_ms": r["latency_ms"]["p99"], "drop_rate": r["drop_rate"],
+                                   "cpu_ms_per_result": 1000 * (c1 - c0) / max(1, r["results"])}
+
+    json.dump(figures, open(a.out, "w"), indent=2)
+    st = figures["stage_median_ms_10fps"]
+    lat = figures["single_session_30fps"]["latency_ms"]
+    print("\nServer figures (" + figures["machine"] + ", " + figures["date"] + ")")
+    print(f"  server CPU per 640x480 frame, two shoes, tracking on: {figures['cpu_ms_per_frame']:.1f} ms "
+          f"(target <= 8); stage medians (wall, ms): " + ", ".join(f"{k} {v:.2f}" for k, v in sorted(st.items())))
+    print(f"  1 session at 30 fps: p50 {lat['p50']:.1f} ms, p99 {lat['p99']:.1f} ms, "
+          f"{figures['single_session_30fps']['served_fps']:.1f} frames/s served")
+    print(f"  sessions held with p99 <= 60 ms: {figures['capacity_15fps']} at 15 fps (target 8), "
+          f"{figures['capacity_30fps']} at 30 fps (aim 8)")
+    for name in ("batching_on", "batching_off", "detection_every_frame"):
+        f = figures[f"8x15_{name}"]
+        print(f"  8 sessions x 15 fps, {name.replace('_', ' ')}: {f['served_fps']:.1f} frames/s, p50 {f['p50_ms']:.1f} ms, "
+              f"p99 {f['p99_ms']:.1f} ms, drops {100 * f['drop_rate']:.1f} %, {f['cpu_ms_per_result']:.1f} ms CPU per result")
+    print(f"  wrote {a.out}")
+
+
+if __name__ == "__main__":
+    main()

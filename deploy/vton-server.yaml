@@ -1,0 +1,46 @@
+# vton-server configuration: `vton-server --config deploy/vton-server.yaml`.
+# Keys are the long flag names (`vton-server --help` lists them with their defaults);
+# a flag on the command line wins over the file. Every key is optional: these values
+# are the embedded defaults unless a comment says otherwise.
+
+# --- network -------------------------------------------------------------------------
+listen: 127.0.0.1:50051          # gRPC address; 0.0.0.0:50051 to serve other machines; port 0 = any free port
+metrics-listen: 127.0.0.1:9464   # Prometheus /metrics, /healthz, /readyz over HTTP; "" = off
+# server-id: replica-1           # the name in SessionAccepted.server_id and logs (default: host name)
+keepalive-time-s: 20             # HTTP/2 keepalive pings, so a dead client's stream ends
+keepalive-timeout-s: 10
+# TLS: both files or neither (neither = plaintext, for loopback and trusted networks).
+# tls-cert: /etc/vton/server.crt
+# tls-key: /etc/vton/server.key
+# Bearer tokens: a file with one accepted token per line (# comments allowed). With it,
+# a call without `authorization: Bearer <token>` gets UNAUTHENTICATED and reaches nothing.
+# The standard health service stays open for load balancers.
+# auth-tokens: /etc/vton/tokens
+
+# --- limits ----------------------------------------------------------------------------
+max-sessions: 64                 # one more session gets RESOURCE_EXHAUSTED
+max-frame-bytes: 2097152         # a larger JPEG gets FRAME_TOO_LARGE (the session goes on)
+max-frame-pixels: 2073600        # frame_width x frame_height of a SessionConfig (1920x1080)
+idle-timeout-s: 30               # a stream silent this long ends with DEADLINE_EXCEEDED; 0 = never
+drain-timeout-s: 10              # SIGTERM: open streams end with UNAVAILABLE after their frame in flight
+
+# --- engine ----------------------------------------------------------------------------
+# models: /opt/vton/assets/models        # detector.onnx, classifier.onnx, keypointloc.onnx (default: the source tree's)
+# catalog: /opt/vton/assets/shoes/catalog.json
+# keypoints: /opt/vton/assets/keypoints/canonical_shoe_40.json
+workers: 0                       # threads for decoding, crops, PnP, filters, encoding; 0 = one per core
+cv-threads: 1                    # OpenCV threads per network call; batching gives the parallelism
+# Dynamic batching per network: a batch runs when it is full or its oldest request has
+# waited the delay. no-batching: true makes every call a batch of one (for comparisons).
+detector-batch: 8
+detector-delay-us: 2000
+classifier-batch: 16
+classifier-delay-us: 1000
+keypointloc-batch: 16
+keypointloc-delay-us: 1000
+no-batching: false
+track-skips-detection: true      # reuse confident tracks instead of running the detector each frame
+render: true                     # the render thread (EGL) for sessions that ask for rendered_frame
+
+# --- logging ---------------------------------------------------------------------------
+log-level: info                  # trace, debug, info, warn, error
