@@ -8,7 +8,7 @@
 set -euo pipefail
 
 # Grouped by what needs them; keep this list the single source of truth.
-BUILD=(cmake ninja-build g++ pkg-config git clang-format)
+BUILD=(cmake ninja-build g++ pkg-config git clang-format openssl)
 LIBS=(libopencv-dev libeigen3-dev libabsl-dev libspdlog-dev libfmt-dev
       libgrpc++-dev libgrpc-dev protobuf-compiler protobuf-compiler-grpc libprotobuf-dev
       libtinygltf-dev nlohmann-json3-dev libgtest-dev libgmock-dev libbenchmark-dev

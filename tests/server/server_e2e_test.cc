@@ -525,6 +525,37 @@ TEST_F(ServerE2E, MasksAndServerRenderedFrames) {
   EXPECT_EQ(server.Stop(), 0);
 }
 
+// TLS: a self-signed certificate (made here with openssl) for "localhost"; a client that
+// trusts it gets the catalog, a plaintext client does not get through.
+TEST(ServerTls, ServesOverTlsAndRefusesPlaintext) {
+  const auto dir = std::filesystem::temp_directory_path() / "vton_e2e_tls";
+  std::filesystem::create_directories(dir);
+  const std::string key = (dir / "server.key").string(), cert = (dir / "server.crt").string();
+  const std::string cmd = "openssl req -x509 -newkey rsa:2048 -nodes -days 2 -subj /CN=localhost -addext "
+                          "subjectAltName=DNS:localhost -keyout " + key + " -out " + cert + " 2>/dev/null";
+  ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
+  ServerProcess server({"--tls-cert", cert, "--tls-key", key});
+  ASSERT_TRUE(server.ok()) << server.log();
+  EXPECT_NE(server.log().find("(TLS)"), std::string::npos);
+  std::ifstream in(cert);
+  client::ClientOptions tls;
+  tls.target = server.target();
+  tls.tls = true;
+  tls.tls_root_certs_pem.assign(std::istreambuf_iterator<char>(in), {});
+  tls.tls_server_name = "localhost";
+  auto secure = client::TryOnClient::Connect(tls);
+  ASSERT_TRUE(secure.ok());
+  auto assets = (*secure)->ListAssets();
+  ASSERT_TRUE(assets.ok()) << assets.status();
+  EXPECT_GT(assets->assets_size(), 0);
+  client::ClientOptions plain;
+  plain.target = server.target();
+  auto insecure = client::TryOnClient::Connect(plain);
+  ASSERT_TRUE(insecure.ok());
+  EXPECT_EQ((*insecure)->ListAssets(std::chrono::seconds(3)).status().code(), absl::StatusCode::kUnavailable);
+  EXPECT_EQ(server.Stop(), 0);
+}
+
 // The documented YAML file starts the server (flags win over it: the test's --listen);
 // an unknown key or a bad value is refused with exit status 2.
 TEST(ServerConfigFile, TheDocumentedFileWorksAndBadKeysAreRefused) {

@@ -64,6 +64,11 @@ def main():
         answer = check(b"\x0a" + bytes([len(service)]) + service, timeout=5)
         assert answer == b"\x08\x01", f"health: {answer!r} (want SERVING)"
 
+        # Server reflection (grpcurl and friends): ServerReflectionRequest{list_services: ""}.
+        reflect = channel.stream_stream("/grpc.reflection.v1alpha.ServerReflection/ServerReflectionInfo")
+        listing = b"".join(reflect(iter([b"\x3a\x00"]), timeout=5))
+        assert b"vton.v1.TryOn" in listing and b"grpc.health.v1.Health" in listing, listing
+
         config = pb.SessionConfig(frame_width=w, frame_height=h, horizontal_fov_deg=60.0,
                                   outputs=pb.OutputOptions(pose=True, keypoints=True, leg_mask=True),
                                   client_name="python-wire-test")
@@ -112,7 +117,7 @@ def main():
         proc.send_signal(signal.SIGTERM)
         rest = proc.communicate(timeout=30)[0]
     assert proc.returncode == 0, f"vton-server exited {proc.returncode}: {rest}"
-    print("wire contract: ok (ListAssets, health, Session with 4 frames, a bad frame and a bad config)")
+    print("wire contract: ok (ListAssets, health, reflection, Session with 4 frames, a bad frame and a bad config)")
 
 
 if __name__ == "__main__":
