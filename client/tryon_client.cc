@@ -27,6 +27,9 @@ class TryOnStream::Reactor final : public grpc::ClientBidiReactor<v1::ClientMess
     writes_.push_back(std::move(first));
     writing_ = true;
     stub->async()->Session(&ctx_, this);
+    // Writes start from the application's threads, outside any reaction: the hold keeps
+    // the call alive until no more can start (ReleaseHoldIfDone).
+    AddHold();
     StartWrite(writes_.front().get());
     StartRead(&in_);
     StartCall();
@@ -36,7 +39,7 @@ class TryOnStream::Reactor final : public grpc::ClientBidiReactor<v1::ClientMess
     v1::ClientMessage* start = nullptr;
     {
       std::lock_guard<std::mutex> lock(mu_);
-      if (done_ || closing_ || broken_) return false;
+      if (done_ || closing_ || broken_ || read_done_ || hold_released_) return false;
       // writes_.front() is in flight while writing_; the rest wait. Keep the newest.
       const size_t waiting = writes_.size() - (writing_ ? 1 : 0);
       if (static_cast<int>(waiting) >= max_queued_) {
@@ -59,11 +62,13 @@ class TryOnStream::Reactor final : public grpc::ClientBidiReactor<v1::ClientMess
     bool now = false;
     {
       std::lock_guard<std::mutex> lock(mu_);
-      if (closing_ || done_) return;
+      if (closing_ || done_ || hold_released_) return;
       closing_ = true;
       now = !writing_ && !broken_;
+      writes_done_started_ = now;
     }
     if (now) StartWritesDone();
+    ReleaseHoldIfDone();
   }
 
   void OnWriteDone(bool ok) override {
@@ -81,21 +86,30 @@ class TryOnStream::Reactor final : public grpc::ClientBidiReactor<v1::ClientMess
         next = writes_.front().get();
       } else {
         writing_ = false;
-        writes_done = closing_ && ok;
+        writes_done = closing_ && ok && !writes_done_started_;
+        writes_done_started_ = writes_done_started_ || writes_done;
       }
     }
     if (next) StartWrite(next);
     if (writes_done) StartWritesDone();
+    ReleaseHoldIfDone();
   }
 
   void OnReadDone(bool ok) override {
-    if (!ok) return;  // the server ended the stream; OnDone follows
+    if (!ok) {  // the server ended the stream; OnDone follows once no write is in flight
+      {
+        std::lock_guard<std::mutex> lock(mu_);
+        read_done_ = true;
+      }
+      ReleaseHoldIfDone();
+      return;
+    }
     if (in_.has_accepted()) {
       {
         std::lock_guard<std::mutex> lock(mu_);
         accepted_ = true;
+        cv_.notify_all();
       }
-      cv_.notify_all();
       if (callbacks_.on_accepted) callbacks_.on_accepted(in_.accepted());
     } else if (in_.has_result()) {
       if (callbacks_.on_result) callbacks_.on_result(std::move(*in_.mutable_result()));
@@ -105,11 +119,9 @@ class TryOnStream::Reactor final : public grpc::ClientBidiReactor<v1::ClientMess
 
   void OnDone(const grpc::Status& status) override {
     if (callbacks_.on_done) callbacks_.on_done(status);
-    {
-      std::lock_guard<std::mutex> lock(mu_);
-      done_ = true;
-      status_ = status;
-    }
+    std::lock_guard<std::mutex> lock(mu_);  // notified under the lock: a waiter may free us next
+    done_ = true;
+    status_ = status;
     cv_.notify_all();
   }
 
@@ -138,6 +150,17 @@ class TryOnStream::Reactor final : public grpc::ClientBidiReactor<v1::ClientMess
   }
 
  private:
+  // Gives the call back to gRPC once no write can start any more: WritesDone issued, a
+  // write failed, or the server ended the stream -- and no write is in flight.
+  void ReleaseHoldIfDone() {
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      if (hold_released_ || writing_ || !(writes_done_started_ || broken_ || read_done_)) return;
+      hold_released_ = true;
+    }
+    RemoveHold();
+  }
+
   grpc::ClientContext ctx_;
   StreamCallbacks callbacks_;
   const int max_queued_;
@@ -146,6 +169,7 @@ class TryOnStream::Reactor final : public grpc::ClientBidiReactor<v1::ClientMess
   std::condition_variable cv_;
   std::deque<std::unique_ptr<v1::ClientMessage>> writes_;  // front: in flight while writing_
   bool writing_ = false, closing_ = false, broken_ = false, accepted_ = false, done_ = false;
+  bool read_done_ = false, writes_done_started_ = false, hold_released_ = false;
   uint64_t sent_ = 0, skipped_ = 0;
   grpc::Status status_;
 };

@@ -23,7 +23,8 @@ struct ClientOptions {
 };
 
 // What a stream reports, each on a gRPC thread: keep the callbacks short (hand the
-// result on). on_done is the last call, exactly once.
+// result on). on_done is the last call, exactly once; it must not destroy the stream
+// (reopen from another thread, e.g. the one waiting in Wait()).
 struct StreamCallbacks {
   std::function<void(const v1::SessionAccepted&)> on_accepted;
   std::function<void(v1::Result)> on_result;

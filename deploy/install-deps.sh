@@ -14,8 +14,9 @@ LIBS=(libopencv-dev libeigen3-dev libabsl-dev libspdlog-dev libfmt-dev
       libtinygltf-dev nlohmann-json3-dev libgtest-dev libgmock-dev libbenchmark-dev
       libcli11-dev libyaml-cpp-dev libcpp-httplib-dev)
 RENDER=(libegl-dev libgles-dev libegl-mesa0 libgl1-mesa-dri libgbm1)
-# The wire-contract test talks to the server from Python (code generated from the proto).
-WIRE=(python3-grpcio python3-protobuf)
+# The wire-contract test talks to the server from Python (code generated from the proto);
+# the load tester's HTML report is checked in headless Chromium.
+WIRE=(python3-grpcio python3-protobuf chromium)
 TRAIN=(python3 python3-numpy python3-scipy python3-torch python3-onnx python3-opencv libopenblas0-pthread)
 # Background pictures for vton-synth's domain randomization (CC BY-SA 3.0 / GPL-2+,
 # see /usr/share/doc/gnome-backgrounds/copyright).

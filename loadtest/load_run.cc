@@ -30,17 +30,48 @@ struct SessionRun {
   std::mutex mu;
   std::vector<Clock::time_point> due;  // by sequence - 1
   std::vector<double> latency_ms;
+  std::vector<std::pair<double, double>> arrivals;  // (seconds since the run's start, latency ms), all results
   std::map<std::string, std::vector<double>> stages_ms;
-  uint64_t results = 0, errors = 0, dropped = 0;
+  uint64_t results = 0, errors = 0, dropped = 0, skipped = 0;
   grpc::Status status;
 };
 
 }  // namespace
 
+const char* ScheduleName(Schedule s) {
+  switch (s) {
+    case Schedule::kConstant: return "constant";
+    case Schedule::kStep: return "step";
+    case Schedule::kRamp: return "ramp";
+  }
+  return "?";
+}
+
+double LoadOptions::StartOf(int s) const {
+  switch (schedule) {
+    case Schedule::kConstant: return s / (fps * sessions);  // spread over one frame period
+    case Schedule::kStep: return (s / step_size) * step_every_s + (s % step_size) / (fps * step_size);
+    case Schedule::kRamp: return sessions > 1 ? s * (ramp_s > 0 ? ramp_s : duration_s / 2) / (sessions - 1) : 0;
+  }
+  return 0;
+}
+
 absl::Status LoadOptions::Validate() const {
   if (sessions < 1) return absl::InvalidArgumentError(absl::StrCat("--concurrency = ", sessions, ": must be >= 1"));
   if (!(fps > 0 && fps <= 240)) return absl::InvalidArgumentError(absl::StrCat("--rate = ", fps, ": must be in (0, 240] frames/s per session"));
   if (!(duration_s > 0)) return absl::InvalidArgumentError(absl::StrCat("--duration = ", duration_s, ": must be > 0 s"));
+  if (step_size < 1 || !(step_every_s > 0)) {
+    return absl::InvalidArgumentError(absl::StrCat("--step-size = ", step_size, ", --step-every = ", step_every_s,
+                                                   ": must be >= 1 and > 0"));
+  }
+  if (ramp_s < 0 || ramp_s > duration_s) {
+    return absl::InvalidArgumentError(absl::StrCat("--ramp = ", ramp_s, ": must be in [0, duration]"));
+  }
+  if (StartOf(sessions - 1) >= duration_s) {
+    return absl::InvalidArgumentError(absl::StrCat("the ", ScheduleName(schedule), " schedule starts its last session at ",
+                                                   StartOf(sessions - 1), " s, after the end of --duration = ",
+                                                   duration_s, " s"));
+  }
   if (warmup_s < 0 || warmup_s >= duration_s) {
     return absl::InvalidArgumentError(absl::StrCat("--warmup = ", warmup_s, ": must be in [0, duration)"));
   }
@@ -104,7 +135,7 @@ absl::StatusOr<LoadReport> RunLoad(const LoadOptions& o, const Clip& clip) {
   std::vector<std::unique_ptr<SessionRun>> runs;
   for (int s = 0; s < o.sessions; ++s) {
     runs.push_back(std::make_unique<SessionRun>());
-    runs.back()->due.resize(frames_per_session);
+    runs.back()->due.resize(frames_per_session + 1);
   }
   const auto t0 = Clock::now() + std::chrono::milliseconds(200);
   const auto counted_from = t0 + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(o.warmup_s));
@@ -115,16 +146,18 @@ absl::StatusOr<LoadReport> RunLoad(const LoadOptions& o, const Clip& clip) {
       SessionRun* run = runs[s].get();
       auto& client = clients[o.shared_channel ? 0 : s];
       client::StreamCallbacks cb;
-      cb.on_result = [run, counted_from](v1::Result r) {
+      cb.on_result = [run, counted_from, t0](v1::Result r) {
         const auto now = Clock::now();
         std::lock_guard<std::mutex> l(run->mu);
         run->dropped = r.frames_dropped();
         if (r.sequence() < 1 || r.sequence() > run->due.size()) return;
         const auto due = run->due[r.sequence() - 1];
+        const double latency = std::chrono::duration<double, std::milli>(now - due).count();
+        run->arrivals.emplace_back(std::chrono::duration<double>(now - t0).count(), latency);
         if (due < counted_from) return;
         ++run->results;
         if (r.status().code() != v1::FRAME_OK) ++run->errors;
-        run->latency_ms.push_back(std::chrono::duration<double, std::milli>(now - due).count());
+        run->latency_ms.push_back(latency);
         const auto& t = r.timings();
         for (auto [name, us] : {std::pair{"queue", t.queue_us()}, {"decode", t.decode_us()}, {"detect", t.detect_us()},
                                 {"classify", t.classify_us()}, {"keypoints", t.keypoints_us()}, {"pose", t.pose_us()},
@@ -136,11 +169,13 @@ absl::StatusOr<LoadReport> RunLoad(const LoadOptions& o, const Clip& clip) {
         std::lock_guard<std::mutex> l(run->mu);
         run->status = st;
       };
-      // Sessions start spread over one frame period, as independent cameras would.
-      const auto start = t0 + period * s / o.sessions;
+      // Sessions start as the schedule says (constant: spread over one frame period, as
+      // independent cameras would) and all stop at the end of the duration.
+      const auto start = t0 + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(o.StartOf(s)));
+      const int64_t frames = static_cast<int64_t>(std::floor((o.duration_s - o.StartOf(s)) * o.fps));
       std::this_thread::sleep_until(start);
       auto stream = client->Open(config, cb);
-      for (int64_t i = 0; i < frames_per_session; ++i) {
+      for (int64_t i = 0; i < frames; ++i) {
         const auto due = start + period * i;
         std::this_thread::sleep_until(due);
         {
@@ -156,6 +191,8 @@ absl::StatusOr<LoadReport> RunLoad(const LoadOptions& o, const Clip& clip) {
       }
       stream->CloseSend();
       stream->Wait();
+      std::lock_guard<std::mutex> l(run->mu);
+      run->skipped = stream->frames_skipped();
     });
   }
   for (auto& t : threads) t.join();
@@ -163,6 +200,7 @@ absl::StatusOr<LoadReport> RunLoad(const LoadOptions& o, const Clip& clip) {
   rep.options = o;
   rep.elapsed_s = std::chrono::duration<double>(Clock::now() - counted_from).count();
   std::vector<double> all;
+  std::vector<std::pair<double, double>> arrivals;
   std::map<std::string, std::vector<double>> stages;
   for (int s = 0; s < o.sessions; ++s) {
     SessionRun& r = *runs[s];
@@ -170,6 +208,8 @@ absl::StatusOr<LoadReport> RunLoad(const LoadOptions& o, const Clip& clip) {
     rep.results += r.results;
     rep.frames_dropped += r.dropped;
     rep.frame_errors += r.errors;
+    rep.client_skipped += r.skipped;
+    arrivals.insert(arrivals.end(), r.arrivals.begin(), r.arrivals.end());
     all.insert(all.end(), r.latency_ms.begin(), r.latency_ms.end());
     for (auto& [k, v] : r.stages_ms) stages[k].insert(stages[k].end(), v.begin(), v.end());
     if (!r.status.ok()) ++rep.errors_by_code[CodeName(r.status.error_code())];
@@ -185,6 +225,32 @@ absl::StatusOr<LoadReport> RunLoad(const LoadOptions& o, const Clip& clip) {
     std::sort(v.begin(), v.end());
     rep.stage_median_ms[k] = Percentile(v, 50);
   }
+  // Per second of the run: sessions open, results, their p50 and p99.
+  const int seconds = static_cast<int>(std::ceil(o.duration_s)) + 1;
+  std::vector<std::vector<double>> per_second(seconds);
+  for (const auto& [t, ms] : arrivals) {
+    if (t >= 0 && t < seconds) per_second[static_cast<int>(t)].push_back(ms);
+  }
+  for (int i = 0; i < seconds; ++i) {
+    TimePoint p;
+    p.t_s = i + 0.5;
+    for (int s = 0; s < o.sessions; ++s) p.sessions += o.StartOf(s) <= p.t_s && p.t_s < o.duration_s;
+    std::sort(per_second[i].begin(), per_second[i].end());
+    p.served_fps = per_second[i].size();
+    p.p50_ms = Percentile(per_second[i], 50);
+    p.p99_ms = Percentile(per_second[i], 99);
+    rep.timeline.push_back(p);
+  }
+  // Latency histogram (counted results): 5 ms bins up to 200 ms, then 50 ms bins.
+  std::vector<double> bounds;
+  for (double b = 5; b <= 200; b += 5) bounds.push_back(b);
+  for (double b = 250; b <= std::max(250.0, rep.max_ms + 50); b += 50) bounds.push_back(b);
+  for (double b : bounds) rep.histogram.emplace_back(b, 0);
+  for (double ms : all) {
+    const size_t i = std::min<size_t>(bounds.size() - 1, std::lower_bound(bounds.begin(), bounds.end(), ms) - bounds.begin());
+    ++rep.histogram[i].second;
+  }
+  while (!rep.histogram.empty() && rep.histogram.back().second == 0) rep.histogram.pop_back();
   return rep;
 }
 

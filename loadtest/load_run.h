@@ -14,6 +14,13 @@ namespace vton::loadtest {
 // at `fps` for `duration_s`. Latency is measured per message from the moment its frame
 // was due to be sent to the moment its result arrived (DESIGN.md), so a stalled server
 // cannot hide its delay behind a sender that waits for it (coordinated omission).
+enum class Schedule {
+  kConstant,  // every session from the start
+  kStep,      // step_size more sessions every step_every_s
+  kRamp,      // sessions start evenly over ramp_s, from 1 to `sessions`
+};
+const char* ScheduleName(Schedule s);
+
 struct LoadOptions {
   std::string target = "127.0.0.1:50051";
   std::string bearer_token;
@@ -24,7 +31,21 @@ struct LoadOptions {
   bool shared_channel = true; // one HTTP/2 connection for all sessions, or one each
   bool rendered_frame = false;  // kiosk sessions (the server renders) instead of poses + masks
   double hfov_deg = 60;
+  Schedule schedule = Schedule::kConstant;
+  int step_size = 1;
+  double step_every_s = 5;
+  double ramp_s = 0;          // 0 = half the duration
   absl::Status Validate() const;
+  // When session s (0-based) starts, seconds after the run's start.
+  double StartOf(int s) const;
+};
+
+// One second of the run: sessions open, results that arrived in it, their latency.
+struct TimePoint {
+  double t_s = 0;
+  int sessions = 0;
+  double served_fps = 0;
+  double p50_ms = 0, p99_ms = 0;
 };
 
 // What one level measured.
@@ -36,6 +57,9 @@ struct LoadReport {
   double p50_ms = 0, p90_ms = 0, p99_ms = 0, p999_ms = 0, max_ms = 0;
   std::map<std::string, uint64_t> errors_by_code;  // stream ends other than OK, by gRPC code
   std::map<std::string, double> stage_median_ms;   // the server's per-stage timings (Result.timings)
+  uint64_t client_skipped = 0;                     // frames the client library skipped (link busy)
+  std::vector<TimePoint> timeline;                 // per second, warm-up included
+  std::vector<std::pair<double, uint64_t>> histogram;  // latency bins: upper bound (ms), count
   double drop_rate() const { return frames_sent ? double(frames_dropped) / frames_sent : 0; }
 };
 

@@ -4,6 +4,7 @@
 #include <condition_variable>
 #include <cstdint>
 #include <deque>
+#include <exception>
 #include <functional>
 #include <memory>
 #include <mutex>
@@ -133,7 +134,12 @@ class DynamicBatcher {
     std::vector<Request> requests;
     requests.reserve(batch.size());
     for (Pending& p : batch) requests.push_back(std::move(p.request));
-    absl::StatusOr<std::vector<Answer>> answers = run_(requests);
+    absl::StatusOr<std::vector<Answer>> answers = absl::InternalError("not run");
+    try {
+      answers = run_(requests);
+    } catch (const std::exception& e) {  // a network's exception fails its batch, not the server
+      answers = absl::InternalError(absl::StrCat("batcher '", options_.name, "': ", e.what()));
+    }
     if (answers.ok() && answers->size() != batch.size()) {
       answers = absl::InternalError(absl::StrCat("batcher '", options_.name, "': ", answers->size(),
                                                  " answers for a batch of ", batch.size()));

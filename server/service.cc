@@ -58,8 +58,11 @@ class SessionReactor final : public grpc::ServerBidiReactor<v1::ClientMessage, v
                    ctx_->peer(), setup->intrinsics.width, setup->intrinsics.height, in_.config().client_name(),
                    setup->effective.outputs().pose(), setup->effective.outputs().keypoints(),
                    setup->effective.outputs().leg_mask(), setup->effective.outputs().rendered_frame());
-      session_ = std::make_shared<StreamSession>(service_->engine_, service_->metrics_, std::move(*setup),
-                                                 service_->options_.limits, this);
+      {
+        std::lock_guard<std::mutex> lock(mu_);
+        session_ = std::make_shared<StreamSession>(service_->engine_, service_->metrics_, std::move(*setup),
+                                                   service_->options_.limits, this);
+      }
       Send(std::move(accepted), false);
     } else if (in_.has_frame()) {
       if (!session_) {
@@ -72,7 +75,7 @@ class SessionReactor final : public grpc::ServerBidiReactor<v1::ClientMessage, v
     }
     {
       std::lock_guard<std::mutex> lock(mu_);
-      if (ending_) return;
+      if (ending_ || finished_) return;
     }
     StartRead(&in_);
   }
@@ -98,9 +101,9 @@ class SessionReactor final : public grpc::ServerBidiReactor<v1::ClientMessage, v
     }
     if (was_result) {
       if (ok) service_->metrics_->results_sent->Add();
-      session_->OnResultWritten();
+      session()->OnResultWritten();
     }
-    for (int i = 0; i < dropped_results; ++i) session_->OnResultWritten();
+    for (int i = 0; i < dropped_results; ++i) session()->OnResultWritten();
     if (next) {
       StartWrite(next);
       return;
@@ -112,11 +115,12 @@ class SessionReactor final : public grpc::ServerBidiReactor<v1::ClientMessage, v
 
   void OnDone() override {
     service_->Unregister(this);
-    if (session_) session_->Detach();
+    const auto session = this->session();
+    if (session) session->Detach();
     if (admitted_) service_->metrics_->sessions_active->Add(-1);
     service_->metrics_->StreamEnd(GrpcCodeName(final_code_))->Add();
     spdlog::info("session {}: ended ({}), {} frames received, {} dropped", id_, GrpcCodeName(final_code_),
-                 session_ ? session_->frames_received() : 0, session_ ? session_->frames_dropped() : 0);
+                 session ? session->frames_received() : 0, session ? session->frames_dropped() : 0);
     Release();
   }
 
@@ -139,7 +143,7 @@ class SessionReactor final : public grpc::ServerBidiReactor<v1::ClientMessage, v
       ending_ = true;
       final_status_ = status;
     }
-    if (session_) session_->Detach();
+    if (const auto session = this->session()) session->Detach();
     WhenIdleTryFinish();
   }
 
@@ -167,16 +171,23 @@ class SessionReactor final : public grpc::ServerBidiReactor<v1::ClientMessage, v
       }
     }
     if (drop) {
-      if (is_result) session_->OnResultWritten();
+      if (is_result) session()->OnResultWritten();
       return;
     }
     if (start) StartWrite(start);
   }
 
+  // `session()` under the lock: BeginDrain and the idle reaper call in from other threads.
+  std::shared_ptr<StreamSession> session() {
+    std::lock_guard<std::mutex> lock(mu_);
+    return session_;
+  }
+
   void WhenIdleTryFinish() {
-    if (!session_) return TryFinish();
+    const auto session = this->session();
+    if (!session) return TryFinish();
     Hold();
-    session_->NotifyWhenIdle([this] {
+    session->NotifyWhenIdle([this] {
       TryFinish();
       Release();
     });
@@ -187,7 +198,7 @@ class SessionReactor final : public grpc::ServerBidiReactor<v1::ClientMessage, v
     {
       std::lock_guard<std::mutex> lock(mu_);
       if (finished_ || writing_ || !(ending_ || read_closed_)) return;
-      if (session_ && !session_->Idle()) return;
+      if (session_ && !session_->Idle()) return;  // lock order: reactor, then session
       finished_ = true;
       status = ending_ ? final_status_ : grpc::Status::OK;
       final_code_ = status.error_code();
@@ -201,7 +212,7 @@ class SessionReactor final : public grpc::ServerBidiReactor<v1::ClientMessage, v
   std::atomic<Clock::time_point> last_activity_;
   std::atomic<int> refs_{1};
   v1::ClientMessage in_;
-  std::shared_ptr<StreamSession> session_;  // set by the first read only
+  std::shared_ptr<StreamSession> session_;  // set once, by the config's read (under mu_)
   bool admitted_ = true;
   std::mutex mu_;
   std::deque<std::pair<v1::ServerMessage, bool>> writes_;  // front: in flight; bool: a Result

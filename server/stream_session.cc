@@ -88,7 +88,11 @@ void StreamSession::OnFrame(v1::Frame frame) {
   {
     std::lock_guard<std::mutex> lock(mu_);
     ++received_;
-    if (detached_) return;
+    if (detached_) {  // the stream is ending: never processed
+      ++dropped_;
+      metrics_->frames_dropped->Add();
+      return;
+    }
     if (last_sequence_ && frame.sequence() <= *last_sequence_) {
       job->previous_sequence = *last_sequence_;
     } else {
@@ -111,39 +115,52 @@ void StreamSession::OnFrame(v1::Frame frame) {
 
 void StreamSession::Start(std::shared_ptr<Job> job) {
   sink_->Hold();
-  engine_->Post([self = shared_from_this(), job] { self->Decode(job); });
+  Step(job, [this, job] { Decode(job); });
+}
+
+// Every step of a frame runs on a worker through here: an exception (OpenCV's, say)
+// becomes that frame's FRAME_INTERNAL_ERROR, so the session goes on.
+void StreamSession::Step(std::shared_ptr<Job> job, std::function<void()> step) {
+  engine_->Post([self = shared_from_this(), job, step = std::move(step)] {
+    try {
+      step();
+    } catch (const std::exception& e) {
+      self->Fail(job, v1::FRAME_INTERNAL_ERROR, absl::StrCat("server error: ", e.what()));
+    }
+  });
 }
 
 void StreamSession::OnResultWritten() {
+  auto self = shared_from_this();  // the callbacks below may release the sink that owns us
   std::shared_ptr<Job> next;
-  std::function<void()> idle;
+  std::vector<std::function<void()>> idle;
   {
     std::lock_guard<std::mutex> lock(mu_);
     if (queued_ && !detached_) {
       next = std::move(queued_);
     } else {
       in_flight_ = false;
-      idle = std::move(on_idle_);
-      on_idle_ = nullptr;
+      idle.swap(on_idle_);
     }
   }
   if (next) Start(std::move(next));
   sink_->Release();  // the finished frame's hold (after Start took the next one's)
-  if (idle) idle();
+  for (auto& f : idle) f();
 }
 
 void StreamSession::Detach() {
-  std::function<void()> idle;
+  std::vector<std::function<void()>> idle;
   {
     std::lock_guard<std::mutex> lock(mu_);
     detached_ = true;
-    queued_.reset();
-    if (!in_flight_) {
-      idle = std::move(on_idle_);
-      on_idle_ = nullptr;
+    if (queued_) {  // never processed: a drop
+      ++dropped_;
+      metrics_->frames_dropped->Add();
+      queued_.reset();
     }
+    if (!in_flight_) idle.swap(on_idle_);
   }
-  if (idle) idle();
+  for (auto& f : idle) f();
 }
 
 bool StreamSession::Idle() const {
@@ -155,7 +172,7 @@ void StreamSession::NotifyWhenIdle(std::function<void()> done) {
   {
     std::lock_guard<std::mutex> lock(mu_);
     if (in_flight_ || queued_) {
-      on_idle_ = std::move(done);
+      on_idle_.push_back(std::move(done));
       return;
     }
   }
@@ -232,7 +249,7 @@ void StreamSession::Decode(std::shared_ptr<Job> job) {
   if (!job->result.detector_ran) return PlanAndRun(job, nullptr);
   engine_->Detect(job->image, [self = shared_from_this(), job, t1](auto dets) {
     const int64_t us = Us(t1, Clock::now());
-    self->engine_->Post([self, job, us, dets = std::move(dets)]() {
+    self->Step(job, [self, job, us, dets = std::move(dets)]() {
       job->out.mutable_timings()->set_detect_us(Clamp32(us));
       self->metrics_->detect->Observe(us * 1e-6);
       if (!dets.ok()) {
@@ -261,7 +278,7 @@ void StreamSession::PlanAndRun(std::shared_ptr<Job> job, const std::vector<core:
       const int64_t us = Us(job->round_start, Clock::now());
       (classifier ? job->classify_us : job->keypoints_us) = us;
     }
-    if (--job->pending == 0) self->engine_->Post([self, job] { self->FinishFrame(job); });
+    if (--job->pending == 0) self->Step(job, [self, job] { self->FinishFrame(job); });
   };
   for (size_t i = 0; i < n_cls; ++i) {
     engine_->Classify(job->plan.classifier_rows[i], [job, i, arrive](auto side) {
@@ -318,7 +335,7 @@ void StreamSession::FinishFrame(std::shared_ptr<Job> job) {
   const auto t_render = Clock::now();
   engine_->Render(std::move(r), [self = shared_from_this(), job, t_render, encode_us](absl::StatusOr<cv::Mat> img) {
     const int64_t render_us = Us(t_render, Clock::now());
-    self->engine_->Post([self, job, render_us, encode_us, img = std::move(img)]() {
+    self->Step(job, [self, job, render_us, encode_us, img = std::move(img)]() {
       job->out.mutable_timings()->set_render_us(Clamp32(render_us));
       self->metrics_->render->Observe(render_us * 1e-6);
       if (!img.ok()) return self->Fail(job, v1::FRAME_INTERNAL_ERROR, std::string(img.status().message()));

@@ -63,7 +63,8 @@ class StreamSession : public std::enable_shared_from_this<StreamSession> {
   void Detach();
   // No frame in flight or queued.
   bool Idle() const;
-  // Called once, the next time the session becomes idle (or now if it is).
+  // Called once, the next time the session becomes idle (or now if it is); any number
+  // of callers may wait.
   void NotifyWhenIdle(std::function<void()> done);
   uint64_t frames_received() const;
   uint64_t frames_dropped() const;
@@ -72,6 +73,7 @@ class StreamSession : public std::enable_shared_from_this<StreamSession> {
  private:
   struct Job;
   void Start(std::shared_ptr<Job> job);
+  void Step(std::shared_ptr<Job> job, std::function<void()> step);
   void Decode(std::shared_ptr<Job> job);
   void PlanAndRun(std::shared_ptr<Job> job, const std::vector<core::inference::Detection>* detections);
   void FinishFrame(std::shared_ptr<Job> job);
@@ -93,7 +95,7 @@ class StreamSession : public std::enable_shared_from_this<StreamSession> {
   std::shared_ptr<Job> queued_;
   std::optional<uint64_t> last_sequence_;
   uint64_t received_ = 0, dropped_ = 0;
-  std::function<void()> on_idle_;
+  std::vector<std::function<void()>> on_idle_;
 };
 
 }  // namespace vton::server

@@ -1,6 +1,8 @@
 #pragma once
 
 #include <algorithm>
+#include <cstdio>
+#include <exception>
 #include <condition_variable>
 #include <deque>
 #include <functional>
@@ -22,12 +24,17 @@ class WorkerPool {
   WorkerPool& operator=(const WorkerPool&) = delete;
   ~WorkerPool() { Stop(); }
 
+  // After Stop() the task runs at once on the caller's thread (nothing is lost).
   void Post(std::function<void()> task) {
     {
       std::lock_guard<std::mutex> lock(mu_);
-      tasks_.push_back(std::move(task));
+      if (!stopping_) {
+        tasks_.push_back(std::move(task));
+        cv_.notify_one();
+        return;
+      }
     }
-    cv_.notify_one();
+    Run(task);
   }
   size_t queued() const {
     std::lock_guard<std::mutex> lock(mu_);
@@ -56,7 +63,16 @@ class WorkerPool {
         task = std::move(tasks_.front());
         tasks_.pop_front();
       }
+      Run(task);
+    }
+  }
+  // A task's exception must not end the process: tasks catch their own errors (a session
+  // turns them into FRAME_INTERNAL_ERROR); this is the last line.
+  static void Run(const std::function<void()>& task) {
+    try {
       task();
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "vton-server: a worker task threw: %s\n", e.what());
     }
   }
   mutable std::mutex mu_;

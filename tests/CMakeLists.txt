@@ -117,3 +117,10 @@ add_test(NAME tools.flags COMMAND /usr/bin/python3 "${PROJECT_SOURCE_DIR}/tests/
   $<TARGET_FILE:vton-keypoints> $<TARGET_FILE:vton-pnp-accuracy> $<TARGET_FILE:vton-render-preview>
   $<TARGET_FILE:vton-synth>)
 set_tests_properties(tools.flags PROPERTIES PASS_REGULAR_EXPRESSION "flags: ok \\(9 tools\\)")
+
+# vton-loadtest end to end against the real server: report vs /metrics, HTML in Chromium.
+add_test(NAME loadtest.end_to_end COMMAND /usr/bin/python3 "${PROJECT_SOURCE_DIR}/tests/loadtest/loadtest_test.py"
+  $<TARGET_FILE:vton-server> $<TARGET_FILE:vton-loadtest> "${VTON_EVAL_DS}/test/clips/clip_000/images"
+  "${CMAKE_CURRENT_BINARY_DIR}/loadtest_e2e")
+set_tests_properties(loadtest.end_to_end PROPERTIES FIXTURES_REQUIRED synth_eval TIMEOUT 300
+  PASS_REGULAR_EXPRESSION "loadtest: ok")
