@@ -22,7 +22,10 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <opencv2/videoio.hpp>
+#include <random>
 #include <thread>
+
+#include "absl/status/status.h"
 
 #include "client/leg_mask.h"
 #include "client/tryon_client.h"
@@ -38,7 +41,8 @@ namespace {
 struct Args {
   std::string server = "127.0.0.1:50051", token, tls_root, input, out = "tryon", mode = "both";
   std::string asset = "canonical", variant, resize, catalog = VTON_SOURCE_DIR "/assets/shoes/catalog.json";
-  bool tls = false, list_assets = false;
+  bool tls = false, list_assets = false, reconnect = true;
+  int reconnect_attempts = 10;
   double fps = 30, hfov = 60;
   int jpeg_quality = 85, max_frames = 0;
 };
@@ -137,6 +141,10 @@ int main(int argc, char** argv) {
   app.add_option("--variant", a.variant, "its colour variant (default: the asset's)");
   app.add_option("--catalog", a.catalog, "local catalog for mode pose")->capture_default_str()->check(CLI::ExistingFile);
   app.add_option("--out", a.out, "output prefix: PREFIX_client.mp4, PREFIX_server.mp4")->capture_default_str();
+  app.add_option("--reconnect", a.reconnect, "reopen the session when the stream breaks (server restart, failover)")
+      ->capture_default_str();
+  app.add_option("--reconnect-attempts", a.reconnect_attempts, "tries before giving up (backoff 0.2 s doubling to 5 s)")
+      ->capture_default_str()->check(CLI::Range(1, 1000));
   app.add_option("--max-frames", a.max_frames, "stop after this many frames (0 = all)")->check(CLI::NonNegativeNumber);
   try {
     app.parse(argc, argv);
@@ -222,32 +230,46 @@ int main(int argc, char** argv) {
   config.set_shoe_variant(a.variant);
   config.set_client_name("vton-client");
 
-  // Results arrive on a gRPC thread; drawing and writing happen here.
+  // Results arrive on a gRPC thread; drawing and writing happen here. One stream at a
+  // time: when it breaks (server restart, failover, network), `open` makes a new one with
+  // the same config.
   std::mutex mu;
   std::condition_variable cv;
   std::deque<vton::v1::Result> inbox;
   vton::v1::SessionAccepted accepted;
   bool done = false;
   grpc::Status final_status;
-  auto stream = (*client)->Open(config, {[&](const vton::v1::SessionAccepted& acc) {
-                                           std::lock_guard<std::mutex> l(mu);
-                                           accepted = acc;
-                                         },
-                                         [&](vton::v1::Result r) {
-                                           std::lock_guard<std::mutex> l(mu);
-                                           inbox.push_back(std::move(r));
-                                           cv.notify_all();
-                                         },
-                                         [&](const grpc::Status& s) {
-                                           std::lock_guard<std::mutex> l(mu);
-                                           done = true;
-                                           final_status = s;
-                                           cv.notify_all();
-                                         }});
-  if (!stream->WaitAccepted(std::chrono::seconds(10))) {
-    const grpc::Status s = stream->Wait();
-    std::fprintf(stderr, "vton-client: the server refused the session: %s (%s)\n", s.error_message().c_str(),
-                 std::to_string(s.error_code()).c_str());
+  std::unique_ptr<vton::client::TryOnStream> stream;
+  uint64_t skipped_before = 0;  // frames the library skipped on earlier streams
+  auto open = [&]() -> grpc::Status {
+    if (stream) skipped_before += stream->frames_skipped();
+    stream.reset();
+    {
+      std::lock_guard<std::mutex> l(mu);
+      done = false;
+    }
+    stream = (*client)->Open(config, {[&](const vton::v1::SessionAccepted& acc) {
+                                        std::lock_guard<std::mutex> l(mu);
+                                        accepted = acc;
+                                      },
+                                      [&](vton::v1::Result r) {
+                                        std::lock_guard<std::mutex> l(mu);
+                                        inbox.push_back(std::move(r));
+                                        cv.notify_all();
+                                      },
+                                      [&](const grpc::Status& st) {
+                                        std::lock_guard<std::mutex> l(mu);
+                                        done = true;
+                                        final_status = st;
+                                        cv.notify_all();
+                                      }});
+    if (stream->WaitAccepted(std::chrono::seconds(10))) return grpc::Status::OK;
+    const grpc::Status st = stream->Wait();
+    return st.ok() ? grpc::Status(grpc::StatusCode::UNKNOWN, "the stream ended before SessionAccepted") : st;
+  };
+  if (const grpc::Status st = open(); !st.ok()) {
+    std::fprintf(stderr, "vton-client: the server refused the session: %s (%s)\n", st.error_message().c_str(),
+                 absl::StatusCodeToString(static_cast<absl::StatusCode>(st.error_code())).c_str());
     return 1;
   }
   const auto& ek = accepted.intrinsics();
@@ -332,11 +354,54 @@ int main(int argc, char** argv) {
   };
 
   const auto period = std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(1.0 / source.fps()));
-  const auto t0 = Clock::now();
+  auto t0 = Clock::now();
+  const auto t_start = t0;
   cv::Mat frame = first;
-  uint64_t seq = 0;
+  uint64_t seq = 0, reconnects = 0, dropped_before = 0;
   auto last_print = t0;
+  // After a break: reopen with backoff (200 ms doubling to 5 s, with jitter) while the
+  // status says the server may come back; false when it gave up.
+  std::mt19937 jitter(12345);
+  auto reconnect = [&](const grpc::Status& why) {
+    const auto t_break = Clock::now();
+    double backoff_ms = 200;
+    grpc::Status last = why;
+    for (int attempt = 1; attempt <= a.reconnect_attempts && vton::client::TryOnClient::ShouldReconnect(last); ++attempt) {
+      const double wait_ms = backoff_ms * std::uniform_real_distribution<double>(0.8, 1.2)(jitter);
+      std::printf("vton-client: the stream ended (%s: %s); reconnecting in %.0f ms (attempt %d of %d)\n",
+                  absl::StatusCodeToString(static_cast<absl::StatusCode>(last.error_code())).c_str(),
+                  last.error_message().c_str(), wait_ms, attempt, a.reconnect_attempts);
+      std::fflush(stdout);
+      std::this_thread::sleep_for(std::chrono::duration<double, std::milli>(wait_ms));
+      backoff_ms = std::min(5000.0, backoff_ms * 2);
+      last = open();
+      if (last.ok()) {
+        std::printf("vton-client: reconnected after %.1f s: session %s on %s, same config\n",
+                    std::chrono::duration<double>(Clock::now() - t_break).count(), accepted.session_id().c_str(),
+                    accepted.server_id().c_str());
+        std::fflush(stdout);
+        ++reconnects;
+        dropped_before += last_dropped;  // the new session counts its own drops from 0
+        last_dropped = 0;
+        t0 = Clock::now() - period * static_cast<int64_t>(seq);  // go on pacing from now
+        return true;
+      }
+    }
+    std::fprintf(stderr, "vton-client: giving up: %s\n", last.error_message().c_str());
+    return false;
+  };
   do {
+    bool ended;
+    grpc::Status why;
+    {
+      std::lock_guard<std::mutex> l(mu);
+      ended = done;
+      why = final_status;
+    }
+    if (ended) {
+      drain(false);
+      if (!a.reconnect || !vton::client::TryOnClient::ShouldReconnect(why) || !reconnect(why)) break;
+    }
     if (frame.size() != size) cv::resize(frame, frame, size, 0, 0, cv::INTER_AREA);
     const auto due = t0 + period * static_cast<int64_t>(seq);
     if (!source.live()) std::this_thread::sleep_until(due);
@@ -347,7 +412,7 @@ int main(int argc, char** argv) {
     f.set_capture_time_us(std::chrono::duration_cast<std::chrono::microseconds>(due - t0).count() + 1);
     f.set_jpeg(jpeg.data(), jpeg.size());
     sent[seq] = {frame.clone(), source.live() ? Clock::now() : due};
-    if (!stream->Send(std::move(f))) break;
+    stream->Send(std::move(f));  // false once the stream ended: the check above reconnects
     drain(false);
     if (Clock::now() - last_print > std::chrono::seconds(1)) {
       last_print = Clock::now();
@@ -359,16 +424,17 @@ int main(int argc, char** argv) {
   } while ((a.max_frames == 0 || static_cast<int>(seq) < a.max_frames) && source.Next(&frame));
   stream->CloseSend();
   drain(true);
-  const double seconds = std::chrono::duration<double>(Clock::now() - t0).count();
+  const double seconds = std::chrono::duration<double>(Clock::now() - t_start).count();
   client_video.release();
   server_video.release();
 
   std::printf("\nvton-client summary (%s)\n", final_status.ok() ? "stream ended OK" : final_status.error_message().c_str());
   std::printf("  frames sent %llu, results %llu (%.1f frames/s), dropped by the server %llu, skipped by the client %llu, "
-              "errors %llu\n",
+              "errors %llu, reconnects %llu\n",
               static_cast<unsigned long long>(seq), static_cast<unsigned long long>(results), results / seconds,
-              static_cast<unsigned long long>(last_dropped), static_cast<unsigned long long>(stream->frames_skipped()),
-              static_cast<unsigned long long>(errors));
+              static_cast<unsigned long long>(dropped_before + last_dropped),
+              static_cast<unsigned long long>(skipped_before + stream->frames_skipped()),
+              static_cast<unsigned long long>(errors), static_cast<unsigned long long>(reconnects));
   std::printf("  latency (frame due -> result here): p50 %.1f ms, p90 %.1f ms, p99 %.1f ms, max %.1f ms\n",
               Percentile(latency_ms, 50), Percentile(latency_ms, 90), Percentile(latency_ms, 99),
               Percentile(latency_ms, 100));

@@ -124,3 +124,10 @@ add_test(NAME loadtest.end_to_end COMMAND /usr/bin/python3 "${PROJECT_SOURCE_DIR
   "${CMAKE_CURRENT_BINARY_DIR}/loadtest_e2e")
 set_tests_properties(loadtest.end_to_end PROPERTIES FIXTURES_REQUIRED synth_eval TIMEOUT 300
   PASS_REGULAR_EXPRESSION "loadtest: ok")
+
+# vton-client end to end: both output modes, and reconnecting after a server restart.
+add_test(NAME client.end_to_end COMMAND /usr/bin/python3 "${PROJECT_SOURCE_DIR}/tests/client/client_test.py"
+  $<TARGET_FILE:vton-server> $<TARGET_FILE:vton-client> "${VTON_EVAL_DS}/test/clips/clip_000/images"
+  "${CMAKE_CURRENT_BINARY_DIR}/client_e2e")
+set_tests_properties(client.end_to_end PROPERTIES FIXTURES_REQUIRED synth_eval TIMEOUT 300
+  PASS_REGULAR_EXPRESSION "client: ok")

@@ -1,0 +1,87 @@
+#!/usr/bin/env python3
+"""vton-client end to end against the real vton-server on loopback: both modes write
+their videos (one frame per result), and when the server restarts mid-stream the client
+reconnects with the same config, says so, and finishes the clip.
+
+  client_test.py VTON_SERVER VTON_CLIENT CLIP_DIR WORK_DIR
+"""
+import os
+import re
+import signal
+import socket
+import subprocess
+import sys
+import time
+
+import cv2
+
+
+def free_port():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def start_server(binary, port):
+    proc = subprocess.Popen([binary, "--listen", f"127.0.0.1:{port}", "--metrics-listen", "", "--log-level", "warn"],
+                            stdout=subprocess.PIPE, text=True)
+    for line in proc.stdout:
+        if "stop with" in line:
+            return proc
+    raise SystemExit("vton-server did not start")
+
+
+def stop(proc):
+    proc.send_signal(signal.SIGTERM)
+    proc.communicate(timeout=60)
+    assert proc.returncode == 0, proc.returncode
+
+
+def frames(path):
+    cap = cv2.VideoCapture(path)
+    n = 0
+    while cap.read()[0]:
+        n += 1
+    return n
+
+
+def main():
+    server_bin, client_bin, clip, work = sys.argv[1:5]
+    os.makedirs(work, exist_ok=True)
+    port = free_port()
+
+    # Both modes, 30 frames.
+    server = start_server(server_bin, port)
+    out = os.path.join(work, "both")
+    run = subprocess.run([client_bin, "--server", f"127.0.0.1:{port}", "--input", clip, "--max-frames", "30",
+                          "--mode", "both", "--out", out], capture_output=True, text=True, timeout=120)
+    print(run.stdout)
+    assert run.returncode == 0, run.stderr
+    results = int(re.search(r"results (\d+)", run.stdout).group(1))
+    assert results > 5, run.stdout
+    assert frames(out + "_client.mp4") == results and frames(out + "_server.mp4") == results
+    assert "p50" in run.stdout and "p99" in run.stdout
+
+    # The server restarts while the client streams (30 frames at 10 fps: 3 s): it
+    # reconnects and finishes.
+    out = os.path.join(work, "reconnect")
+    client = subprocess.Popen([client_bin, "--server", f"127.0.0.1:{port}", "--input", clip, "--fps", "10",
+                               "--mode", "pose", "--out", out], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                              text=True)
+    time.sleep(1.0)
+    stop(server)
+    time.sleep(0.5)
+    server = start_server(server_bin, port)
+    text = client.communicate(timeout=120)[0]
+    print(text)
+    stop(server)
+    assert client.returncode == 0, text
+    assert "reconnecting in" in text and re.search(r"reconnected after [0-9.]+ s: session", text), text
+    assert "reconnects 1" in text, text
+    sent = int(re.search(r"frames sent (\d+)", text).group(1))
+    assert sent >= 25, f"only {sent} of 30 frames sent"  # the frames after the restart went too
+    print("client: ok (both modes wrote one frame per result; reconnected after a server restart)")
+
+
+if __name__ == "__main__":
+    main()
