@@ -18,7 +18,7 @@ option(VTON_BUILD_BENCH "Build the benchmarks" ON)
 option(VTON_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
-find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc calib3d imgcodecs dnn videoio)
+find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc calib3d imgcodecs dnn videoio highgui)
 find_package(absl CONFIG REQUIRED)
 find_package(spdlog CONFIG REQUIRED)
 find_package(Protobuf REQUIRED)

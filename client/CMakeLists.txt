@@ -8,6 +8,6 @@ target_link_libraries(vton_client
 
 # vton-client: video, image folder or camera in; try-on videos out (drawn here and/or by the server).
 add_executable(vton-client client_main.cc)
-target_link_libraries(vton-client PRIVATE vton_client vton_render CLI11::CLI11 opencv_videoio opencv_imgcodecs
+target_link_libraries(vton-client PRIVATE vton_client vton_render CLI11::CLI11 opencv_videoio opencv_highgui opencv_imgcodecs
   opencv_imgproc vton_warnings)
 target_compile_definitions(vton-client PRIVATE VTON_SOURCE_DIR="${VTON_SOURCE_DIR}")

@@ -19,6 +19,7 @@
 #include <filesystem>
 #include <map>
 #include <mutex>
+#include <opencv2/highgui.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <opencv2/videoio.hpp>
@@ -41,7 +42,8 @@ namespace {
 struct Args {
   std::string server = "127.0.0.1:50051", token, tls_root, input, out = "tryon", mode = "both";
   std::string asset = "canonical", variant, resize, catalog = VTON_SOURCE_DIR "/assets/shoes/catalog.json";
-  bool tls = false, list_assets = false, reconnect = true;
+  bool tls = false, list_assets = false, reconnect = true, window = false;
+  std::string display;  // "": matched for files and folders, newest for a camera
   int reconnect_attempts = 10;
   double fps = 30, hfov = 60;
   int jpeg_quality = 85, max_frames = 0;
@@ -141,6 +143,10 @@ int main(int argc, char** argv) {
   app.add_option("--variant", a.variant, "its colour variant (default: the asset's)");
   app.add_option("--catalog", a.catalog, "local catalog for mode pose")->capture_default_str()->check(CLI::ExistingFile);
   app.add_option("--out", a.out, "output prefix: PREFIX_client.mp4, PREFIX_server.mp4")->capture_default_str();
+  app.add_option("--display", a.display, "mode pose: draw on the frame a result answers (matched) or on the newest "
+                 "frame with the pose moved on by its velocity (newest); default: newest for a camera, else matched")
+      ->check(CLI::IsMember({"matched", "newest"}));
+  app.add_flag("--window", a.window, "also show the try-on in a window (needs a display)");
   app.add_option("--reconnect", a.reconnect, "reopen the session when the stream breaks (server restart, failover)")
       ->capture_default_str();
   app.add_option("--reconnect-attempts", a.reconnect_attempts, "tries before giving up (backoff 0.2 s doubling to 5 s)")
@@ -186,6 +192,11 @@ int main(int argc, char** argv) {
   std::string error;
   if (!source.Open(a.input, a.fps, &error)) {
     std::fprintf(stderr, "vton-client: %s\n", error.c_str());
+    return 2;
+  }
+  if (a.display.empty()) a.display = source.live() ? "newest" : "matched";
+  if (a.window && !std::getenv("DISPLAY") && !std::getenv("WAYLAND_DISPLAY")) {
+    std::fprintf(stderr, "vton-client: --window: no display here (DISPLAY is not set); write the mp4 instead\n");
     return 2;
   }
   cv::Mat first;
@@ -313,6 +324,9 @@ int main(int argc, char** argv) {
       std::fprintf(stderr, "vton-client: frame %llu: %s\n", static_cast<unsigned long long>(r.sequence()),
                    r.status().message().c_str());
     }
+    const bool newest = a.display == "newest";
+    // The newest frame's age relative to the one this result answers (client clock).
+    const double dt_s = std::chrono::duration<double>(sent.rbegin()->second.second - it->second.second).count();
     if (want_pose) {
       std::vector<vton::render::ShoeToDraw> draw;
       cv::Mat legs = cv::Mat::zeros(size, CV_8U);
@@ -322,14 +336,20 @@ int main(int argc, char** argv) {
         }
         if (s.display() != vton::v1::POSE_DISPLAY_SHOWN && s.display() != vton::v1::POSE_DISPLAY_HELD) continue;
         ++shown;
-        // Drawn on the frame it answers, so dt = 0; a live client draws on its newest
-        // frame and moves the pose on by that frame's age (PoseAt with dt > 0).
+        // --display matched: on the frame it answers (dt = 0). newest: on the newest
+        // camera frame, the pose moved on by the velocity over that frame's age.
         draw.push_back({accepted.effective_config().shoe_asset_id(), accepted.effective_config().shoe_variant(),
                         s.side() == vton::v1::SIDE_RIGHT ? vton::core::shoe::Side::kRight : vton::core::shoe::Side::kLeft,
-                        PoseAt(s, 0.0)});
+                        PoseAt(s, newest ? dt_s : 0.0)});
       }
-      auto composed = compositor->Composite(it->second.first, k, draw, legs);
-      client_video.write(composed.ok() ? *composed : it->second.first);
+      const cv::Mat& background = newest ? sent.rbegin()->second.first : it->second.first;
+      auto composed = compositor->Composite(background, k, draw, legs);
+      const cv::Mat& shown_frame = composed.ok() ? *composed : background;
+      if (client_video.isOpened()) client_video.write(shown_frame);
+      if (a.window) {
+        cv::imshow("vton-client", shown_frame);
+        cv::waitKey(1);
+      }
     }
     if (want_render && !r.rendered_jpeg().empty()) {
       const std::vector<uchar> bytes(r.rendered_jpeg().begin(), r.rendered_jpeg().end());

@@ -37,7 +37,7 @@ struct PnpOptions {
   // keypoints (LM, Huber), that then explains at least this share of the usable
   // keypoints' confidence within ransac_threshold_px replaces RANSAC's hypotheses (a
   // tracked shoe then costs two LM runs, not up to 100 EPnP solves). 1 = never.
-  double prior_min_inlier_share = 0.5;
+  double prior_min_inlier_share = 0.35;
   absl::Status Validate() const;
 };
 

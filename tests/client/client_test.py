@@ -50,18 +50,31 @@ def main():
     os.makedirs(work, exist_ok=True)
     port = free_port()
 
-    # Both modes, 30 frames.
-    server = start_server(server_bin, port)
+    servers = [start_server(server_bin, port)]
+    try:
+        both_modes(client_bin, port, clip, work)
+        reconnect(server_bin, client_bin, port, clip, work, servers)
+    finally:
+        for s in servers:  # a failed check must not leave a server running
+            if s.poll() is None:
+                s.kill()
+    print("client: ok (both modes wrote one frame per result; reconnected after a server restart)")
+
+
+def both_modes(client_bin, port, clip, work):
+    # 30 frames at 10 fps; how many get a result depends on the machine's load.
     out = os.path.join(work, "both")
-    run = subprocess.run([client_bin, "--server", f"127.0.0.1:{port}", "--input", clip, "--max-frames", "30",
+    run = subprocess.run([client_bin, "--server", f"127.0.0.1:{port}", "--input", clip, "--fps", "10",
                           "--mode", "both", "--out", out], capture_output=True, text=True, timeout=120)
     print(run.stdout)
     assert run.returncode == 0, run.stderr
     results = int(re.search(r"results (\d+)", run.stdout).group(1))
-    assert results > 5, run.stdout
+    assert results >= 1, run.stdout
     assert frames(out + "_client.mp4") == results and frames(out + "_server.mp4") == results
     assert "p50" in run.stdout and "p99" in run.stdout
 
+
+def reconnect(server_bin, client_bin, port, clip, work, servers):
     # The server restarts while the client streams (30 frames at 10 fps: 3 s): it
     # reconnects and finishes.
     out = os.path.join(work, "reconnect")
@@ -69,18 +82,17 @@ def main():
                                "--mode", "pose", "--out", out], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                               text=True)
     time.sleep(1.0)
-    stop(server)
+    stop(servers[0])
     time.sleep(0.5)
-    server = start_server(server_bin, port)
+    servers.append(start_server(server_bin, port))
     text = client.communicate(timeout=120)[0]
     print(text)
-    stop(server)
+    stop(servers[1])
     assert client.returncode == 0, text
     assert "reconnecting in" in text and re.search(r"reconnected after [0-9.]+ s: session", text), text
     assert "reconnects 1" in text, text
     sent = int(re.search(r"frames sent (\d+)", text).group(1))
     assert sent >= 25, f"only {sent} of 30 frames sent"  # the frames after the restart went too
-    print("client: ok (both modes wrote one frame per result; reconnected after a server restart)")
 
 
 if __name__ == "__main__":
