@@ -32,12 +32,14 @@ workers: 0                       # threads for decoding, crops, PnP, filters, en
 cv-threads: 1                    # OpenCV threads per network call; batching gives the parallelism
 # Dynamic batching per network: a batch runs when it is full or its oldest request has
 # waited the delay. no-batching: true makes every call a batch of one (for comparisons).
-detector-batch: 8
-detector-delay-us: 2000
-classifier-batch: 16
-classifier-delay-us: 1000
-keypointloc-batch: 16
-keypointloc-delay-us: 1000
+# Small on the CPU (OpenCV DNN gains nothing per row from larger batches); raise them for
+# a GPU backend.
+detector-batch: 4
+detector-delay-us: 1000
+classifier-batch: 8
+classifier-delay-us: 500
+keypointloc-batch: 4
+keypointloc-delay-us: 500
 no-batching: false
 track-skips-detection: true      # reuse confident tracks instead of running the detector each frame
 render: true                     # the render thread (EGL) for sessions that ask for rendered_frame

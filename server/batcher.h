@@ -1,5 +1,7 @@
 #pragma once
 
+#include <pthread.h>
+
 #include <chrono>
 #include <condition_variable>
 #include <cstdint>
@@ -108,6 +110,7 @@ class DynamicBatcher {
   };
 
   void Loop() {
+    pthread_setname_np(pthread_self(), ("b-" + options_.name).substr(0, 15).c_str());  // for top -H
     for (;;) {
       std::vector<Pending> batch;
       {

@@ -30,9 +30,13 @@ struct EngineOptions {
   core::inference::DetectorOptions detector;
   core::inference::SideClassifierOptions classifier;
   core::inference::KeyPointLocOptions keypointloc;
-  BatcherOptions detector_batch{"detector", 8, 2000};
-  BatcherOptions classifier_batch{"classifier", 16, 1000};
-  BatcherOptions keypointloc_batch{"keypointloc", 16, 1000};
+  // Small batches on the CPU: OpenCV DNN gains nothing per row from larger ones (KeyPointLoc,
+  // one thread: 3.09 ms per crop at batch 1, 3.31 at 4, 3.53 at 16), and a long batch
+  // leaves the workers idle while it runs (8 sessions at 15 fps: batch 16 served 59 frames/s,
+  // batch 2-4 83-90). A GPU backend would want larger ones.
+  BatcherOptions detector_batch{"detector", 4, 1000};
+  BatcherOptions classifier_batch{"classifier", 8, 500};
+  BatcherOptions keypointloc_batch{"keypointloc", 4, 500};
   int workers = 0;      // 0 = one per hardware thread
   bool render = true;   // start the render thread (EGL); false: rendered_frame is refused
   absl::Status Validate() const;

@@ -1,5 +1,7 @@
 #include "server/render_thread.h"
 
+#include <pthread.h>
+
 #include "absl/strings/str_cat.h"
 #include "render/egl_context.h"
 
@@ -43,6 +45,7 @@ void RenderThread::Stop() {
 }
 
 void RenderThread::Loop(std::vector<render::CatalogEntry> catalog) {
+  pthread_setname_np(pthread_self(), "vton-render");  // for top -H
   auto ctx = render::EglContext::Create();
   absl::StatusOr<std::unique_ptr<render::TryOnCompositor>> compositor =
       ctx.ok() ? render::TryOnCompositor::Create(std::move(catalog)) : ctx.status();

@@ -1,5 +1,7 @@
 #pragma once
 
+#include <pthread.h>
+
 #include <algorithm>
 #include <cstdio>
 #include <exception>
@@ -54,6 +56,7 @@ class WorkerPool {
 
  private:
   void Loop() {
+    pthread_setname_np(pthread_self(), "vton-worker");  // for top -H
     for (;;) {
       std::function<void()> task;
       {

@@ -12,6 +12,7 @@
 #include <cstdio>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <opencv2/core/utility.hpp>
 #include <string>
 
 #include "absl/strings/str_format.h"
@@ -129,6 +130,7 @@ int main(int argc, char** argv) {
   std::vector<evaluation::NetworkTiming> timing;
   if (args.timing) {
     absl::FPrintF(stderr, "timing: each network, one thread, batches 1, 2, 8 ...\n");
+    cv::setNumThreads(1);  // "one thread" (OpenCV's default is one per core)
     auto t = evaluation::TimeNetworks(*split, o);
     if (!t.ok()) {
       absl::FPrintF(stderr, "vton-eval: %s\n", t.status().ToString());

@@ -43,7 +43,7 @@ $py training/train_keypointloc.py --train "$train" --val "$test" --out "$work/ke
 $py training/train_detector.py --train "$train" --val "$test" --out "$work/detector" \
     --steps "${STEPS_DET:-35000}" --batch 32
 $py training/train_classifier.py --train "$train" --val "$test" --out "$work/classifier" \
-    --steps "${STEPS_CLS:-12000}" --batch 64 --width 0.5
+    --steps "${STEPS_CLS:-52000}" --batch 64 --width 0.5
 detector="$work/detector"
 splits="test unseen"
 if [ -n "${CCP_DIR:-}" ]; then
