@@ -130,6 +130,10 @@ class TryOnStream::Reactor final : public grpc::ClientBidiReactor<v1::ClientMess
     cv_.wait(lock, [&] { return done_; });
     return status_;
   }
+  bool WaitFor(std::chrono::milliseconds timeout) {
+    std::unique_lock<std::mutex> lock(mu_);
+    return cv_.wait_for(lock, timeout, [&] { return done_; });
+  }
   bool WaitAccepted(std::chrono::milliseconds timeout) {
     std::unique_lock<std::mutex> lock(mu_);
     cv_.wait_for(lock, timeout, [&] { return accepted_ || done_; });
@@ -183,6 +187,7 @@ bool TryOnStream::Send(v1::Frame frame) { return reactor_->Send(std::move(frame)
 void TryOnStream::CloseSend() { reactor_->CloseSend(); }
 void TryOnStream::Cancel() { reactor_->Cancel(); }
 grpc::Status TryOnStream::Wait() { return reactor_->Wait(); }
+bool TryOnStream::WaitFor(std::chrono::milliseconds timeout) { return reactor_->WaitFor(timeout); }
 bool TryOnStream::WaitAccepted(std::chrono::milliseconds timeout) { return reactor_->WaitAccepted(timeout); }
 bool TryOnStream::done() const { return reactor_->done(); }
 uint64_t TryOnStream::frames_sent() const { return reactor_->sent(); }

@@ -45,6 +45,8 @@ class TryOnStream {
   void Cancel();
   // Blocks until the stream has ended; its final status.
   grpc::Status Wait();
+  // The same for at most `timeout`; false (nothing changed) if the stream is still open.
+  bool WaitFor(std::chrono::milliseconds timeout);
   // Until SessionAccepted arrives or the stream ends; false if it ended first or on timeout.
   bool WaitAccepted(std::chrono::milliseconds timeout);
   bool done() const;

@@ -33,6 +33,7 @@ struct SessionRun {
   std::vector<std::pair<double, double>> arrivals;  // (seconds since the run's start, latency ms), all results
   std::map<std::string, std::vector<double>> stages_ms;
   uint64_t results = 0, errors = 0, dropped = 0, skipped = 0;
+  bool cancelled = false;
   grpc::Status status;
 };
 
@@ -72,6 +73,7 @@ absl::Status LoadOptions::Validate() const {
                                                    StartOf(sessions - 1), " s, after the end of --duration = ",
                                                    duration_s, " s"));
   }
+  if (!(grace_s >= 0)) return absl::InvalidArgumentError(absl::StrCat("--grace = ", grace_s, ": must be >= 0 s"));
   if (warmup_s < 0 || warmup_s >= duration_s) {
     return absl::InvalidArgumentError(absl::StrCat("--warmup = ", warmup_s, ": must be in [0, duration)"));
   }
@@ -190,6 +192,12 @@ absl::StatusOr<LoadReport> RunLoad(const LoadOptions& o, const Clip& clip) {
         ++sent[s];
       }
       stream->CloseSend();
+      // A stalled server cannot hold the run past its bound: cancel after the grace time.
+      if (!stream->WaitFor(std::chrono::milliseconds(static_cast<int64_t>(o.grace_s * 1000)))) {
+        stream->Cancel();
+        std::lock_guard<std::mutex> l(run->mu);
+        run->cancelled = true;
+      }
       stream->Wait();
       std::lock_guard<std::mutex> l(run->mu);
       run->skipped = stream->frames_skipped();
@@ -209,6 +217,7 @@ absl::StatusOr<LoadReport> RunLoad(const LoadOptions& o, const Clip& clip) {
     rep.frames_dropped += r.dropped;
     rep.frame_errors += r.errors;
     rep.client_skipped += r.skipped;
+    rep.streams_cancelled += r.cancelled;
     arrivals.insert(arrivals.end(), r.arrivals.begin(), r.arrivals.end());
     all.insert(all.end(), r.latency_ms.begin(), r.latency_ms.end());
     for (auto& [k, v] : r.stages_ms) stages[k].insert(stages[k].end(), v.begin(), v.end());

@@ -35,6 +35,7 @@ struct LoadOptions {
   int step_size = 1;
   double step_every_s = 5;
   double ramp_s = 0;          // 0 = half the duration
+  double grace_s = 10;        // after the duration, how long the server may take to answer; then cancel
   absl::Status Validate() const;
   // When session s (0-based) starts, seconds after the run's start.
   double StartOf(int s) const;
@@ -58,6 +59,7 @@ struct LoadReport {
   std::map<std::string, uint64_t> errors_by_code;  // stream ends other than OK, by gRPC code
   std::map<std::string, double> stage_median_ms;   // the server's per-stage timings (Result.timings)
   uint64_t client_skipped = 0;                     // frames the client library skipped (link busy)
+  int streams_cancelled = 0;                       // streams still open grace_s after the end
   std::vector<TimePoint> timeline;                 // per second, warm-up included
   std::vector<std::pair<double, uint64_t>> histogram;  // latency bins: upper bound (ms), count
   double drop_rate() const { return frames_sent ? double(frames_dropped) / frames_sent : 0; }

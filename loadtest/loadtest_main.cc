@@ -58,6 +58,7 @@ nlohmann::json ToJson(const LoadReport& r) {
           {"dropped_by_reason",
            {{"server_flow_control_newer_frame_replaced_it", r.frames_dropped}, {"client_link_busy", r.client_skipped}}},
           {"frame_errors", r.frame_errors},
+          {"streams_cancelled_after_grace", r.streams_cancelled},
           {"latency_ms", {{"p50", r.p50_ms}, {"p90", r.p90_ms}, {"p99", r.p99_ms}, {"p99.9", r.p999_ms}, {"max", r.max_ms}}},
           {"errors_by_code", errors},
           {"server_stage_median_ms", stages},
@@ -130,6 +131,9 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(0.1, 3600.0));
   app.add_option("--ramp", o.ramp_s, "ramp schedule: seconds over which sessions start (0 = half the duration)")
       ->capture_default_str()->check(CLI::Range(0.0, 3600.0));
+  app.add_option("--grace", o.grace_s, "seconds after the duration the server may take to answer; then the "
+                 "streams are cancelled (the run never outlasts duration + grace)")->capture_default_str()
+      ->check(CLI::Range(0.0, 600.0));
   app.add_option("--html", html_path, "write an HTML report with plots here");
   app.add_option("--hfov", o.hfov_deg, "camera field of view sent in the config, degrees")->capture_default_str();
   app.add_flag("--capacity", capacity, "raise the sessions one by one until p99 or drops pass their limits");
@@ -196,6 +200,10 @@ int main(int argc, char** argv) {
               last.p90_ms, last.p99_ms, last.p999_ms, last.max_ms);
   std::printf("  server stages, median ms:");
   for (const auto& [k, v] : last.stage_median_ms) std::printf(" %s %.2f", k.c_str(), v);
+  if (last.streams_cancelled) {
+    std::printf("\n  %d streams were still open %.0f s after the end and were cancelled (a stalled server)",
+                last.streams_cancelled, o.grace_s);
+  }
   std::printf("\n  stream errors: ");
   if (last.errors_by_code.empty()) std::printf("none");
   for (const auto& [k, v] : last.errors_by_code) std::printf("%s %llu ", k.c_str(), static_cast<unsigned long long>(v));

@@ -1,6 +1,9 @@
 // vton-server: the VTONShoes try-on service. `vton-server --help` lists the flags;
 // deploy/vton-server.yaml documents the same keys for --config.
 #include <signal.h>
+#include <unistd.h>
+
+#include <cerrno>
 
 #include <algorithm>
 #include <chrono>
@@ -22,6 +25,15 @@
 
 namespace {
 
+// SIGTERM / SIGINT reach whichever thread the kernel picks (some libraries start threads
+// before main could block signals), so the handler only writes the signal number to a
+// pipe that main waits on (async-signal-safe).
+int g_signal_pipe[2] = {-1, -1};
+void OnSignal(int sig) {
+  const char c = static_cast<char>(sig);
+  [[maybe_unused]] ssize_t n = write(g_signal_pipe[1], &c, 1);
+}
+
 std::string ReadFile(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   std::stringstream s;
@@ -33,12 +45,16 @@ std::string ReadFile(const std::string& path) {
 
 int main(int argc, char** argv) {
   using namespace vton::server;
-  // SIGTERM and SIGINT are taken by sigwait below, never by a thread at random.
-  sigset_t signals;
-  sigemptyset(&signals);
-  sigaddset(&signals, SIGTERM);
-  sigaddset(&signals, SIGINT);
-  pthread_sigmask(SIG_BLOCK, &signals, nullptr);
+  if (pipe(g_signal_pipe) != 0) {
+    std::perror("vton-server: pipe");
+    return 1;
+  }
+  struct sigaction sa = {};
+  sa.sa_handler = OnSignal;
+  sigemptyset(&sa.sa_mask);
+  sa.sa_flags = SA_RESTART;
+  sigaction(SIGTERM, &sa, nullptr);
+  sigaction(SIGINT, &sa, nullptr);
 
   int exit_code = 0;
   auto config = ParseServerConfig(argc, argv, &exit_code);
@@ -115,11 +131,12 @@ int main(int argc, char** argv) {
   std::printf("vton-server: stop with Ctrl-C or SIGTERM (drains open sessions)\n");
   std::fflush(stdout);
 
-  int sig = 0;
-  sigwait(&signals, &sig);
-  // A second signal while draining changes nothing (the drain has its own deadline).
-  signal(SIGTERM, SIG_IGN);
-  signal(SIGINT, SIG_IGN);
+  char c = 0;
+  while (read(g_signal_pipe[0], &c, 1) < 0 && errno == EINTR) {
+  }
+  const int sig = c;
+  // A second signal while draining changes nothing (the drain has its own deadline): the
+  // handler stays, and nobody reads the pipe any more.
   const auto t_drain = std::chrono::steady_clock::now();
   spdlog::info("{}: draining {} sessions (at most {} s)", sig == SIGTERM ? "SIGTERM" : "SIGINT", service.sessions(),
                config->drain_timeout_s);
