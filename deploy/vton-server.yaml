@@ -41,6 +41,12 @@ classifier-delay-us: 500
 keypointloc-batch: 4
 keypointloc-delay-us: 500
 no-batching: false
+# Model instances per network, each its own thread and copy of the network: one instance
+# uses one core at most, and KeyPointLoc is the heaviest stage (8 sessions x 15 fps here:
+# one instance served 65-90 frames/s, two 97-106). 0 = one per core.
+keypointloc-instances: 0
+classifier-instances: 1
+detector-instances: 1
 track-skips-detection: true      # reuse confident tracks instead of running the detector each frame
 render: true                     # the render thread (EGL) for sessions that ask for rendered_frame
 

@@ -22,8 +22,8 @@
 namespace vton::server {
 
 // The dynamic batcher of one network (DESIGN.md "Serving shape"), as inference servers
-// (Triton, TF Serving) do it: requests from any session queue up; one thread, which
-// owns the network, takes them in arrival order as soon as max_batch_size are waiting
+// (Triton, TF Serving) do it: requests from any session queue up; a thread per model
+// instance (Triton's instance count; one by default), which owns that instance, takes them in arrival order as soon as max_batch_size are waiting
 // or the oldest has waited max_queue_delay_us, and runs them as one batch. Submit never
 // blocks on the network, so neither a gRPC thread nor a session's worker waits for
 // another session's batch. Each request's callback runs exactly once, on the batcher's
@@ -61,8 +61,17 @@ class DynamicBatcher {
   // Checks the options (the error names the field and value) and starts the thread.
   static absl::StatusOr<std::unique_ptr<DynamicBatcher>> Create(const BatcherOptions& options, RunFn run,
                                                                 StatsFn on_batch = nullptr) {
+    std::vector<RunFn> one;
+    one.push_back(std::move(run));
+    return Create(options, std::move(one), std::move(on_batch));
+  }
+  // One thread per instance: runs[i] is the forward pass of instance i (each owns its
+  // network); batches go to whichever instance is free.
+  static absl::StatusOr<std::unique_ptr<DynamicBatcher>> Create(const BatcherOptions& options, std::vector<RunFn> runs,
+                                                                StatsFn on_batch = nullptr) {
     if (absl::Status s = options.Validate(); !s.ok()) return s;
-    return std::unique_ptr<DynamicBatcher>(new DynamicBatcher(options, std::move(run), std::move(on_batch)));
+    if (runs.empty()) return absl::InvalidArgumentError(absl::StrCat("batcher '", options.name, "': no instance"));
+    return std::unique_ptr<DynamicBatcher>(new DynamicBatcher(options, std::move(runs), std::move(on_batch)));
   }
   DynamicBatcher(const DynamicBatcher&) = delete;
   DynamicBatcher& operator=(const DynamicBatcher&) = delete;
@@ -76,7 +85,7 @@ class DynamicBatcher {
       std::lock_guard<std::mutex> lock(mu_);
       if (!stopping_) {
         queue_.push_back({std::move(request), std::move(done), Clock::now()});
-        cv_.notify_one();
+        cv_.notify_all();  // every instance re-checks (one may be waiting out a deadline)
         return;
       }
     }
@@ -90,7 +99,9 @@ class DynamicBatcher {
       stopping_ = true;
       cv_.notify_all();
     }
-    if (thread_.joinable()) thread_.join();
+    for (auto& t : threads_) {
+      if (t.joinable()) t.join();
+    }
   }
 
   size_t queued() const {
@@ -100,8 +111,10 @@ class DynamicBatcher {
   const BatcherOptions& options() const { return options_; }
 
  private:
-  DynamicBatcher(const BatcherOptions& options, RunFn run, StatsFn on_batch)
-      : options_(options), run_(std::move(run)), on_batch_(std::move(on_batch)), thread_([this] { Loop(); }) {}
+  DynamicBatcher(const BatcherOptions& options, std::vector<RunFn> runs, StatsFn on_batch)
+      : options_(options), runs_(std::move(runs)), on_batch_(std::move(on_batch)) {
+    for (size_t i = 0; i < runs_.size(); ++i) threads_.emplace_back([this, i] { Loop(i); });
+  }
   using Clock = std::chrono::steady_clock;
   struct Pending {
     Request request;
@@ -109,7 +122,7 @@ class DynamicBatcher {
     Clock::time_point queued_at;
   };
 
-  void Loop() {
+  void Loop(size_t instance) {
     pthread_setname_np(pthread_self(), ("b-" + options_.name).substr(0, 15).c_str());  // for top -H
     for (;;) {
       std::vector<Pending> batch;
@@ -122,24 +135,25 @@ class DynamicBatcher {
         cv_.wait_until(lock, deadline, [&] {
           return stopping_ || static_cast<int>(queue_.size()) >= options_.max_batch_size;
         });
+        if (queue_.empty()) continue;  // another instance took them
         const size_t n = std::min<size_t>(queue_.size(), static_cast<size_t>(options_.max_batch_size));
         for (size_t i = 0; i < n; ++i) {
           batch.push_back(std::move(queue_.front()));
           queue_.pop_front();
         }
       }
-      RunBatch(batch);
+      RunBatch(batch, runs_[instance]);
     }
   }
 
-  void RunBatch(std::vector<Pending>& batch) {
+  void RunBatch(std::vector<Pending>& batch, const RunFn& run) {
     const auto start = Clock::now();
     std::vector<Request> requests;
     requests.reserve(batch.size());
     for (Pending& p : batch) requests.push_back(std::move(p.request));
     absl::StatusOr<std::vector<Answer>> answers = absl::InternalError("not run");
     try {
-      answers = run_(requests);
+      answers = run(requests);
     } catch (const std::exception& e) {  // a network's exception fails its batch, not the server
       answers = absl::InternalError(absl::StrCat("batcher '", options_.name, "': ", e.what()));
     }
@@ -162,13 +176,13 @@ class DynamicBatcher {
   }
 
   const BatcherOptions options_;
-  const RunFn run_;
+  const std::vector<RunFn> runs_;
   const StatsFn on_batch_;
   mutable std::mutex mu_;
   std::condition_variable cv_;
   std::deque<Pending> queue_;
   bool stopping_ = false;
-  std::thread thread_;  // last: it starts in the constructor and uses the members above
+  std::vector<std::thread> threads_;  // last: they start in the constructor and use the members above
 };
 
 }  // namespace vton::server

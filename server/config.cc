@@ -155,6 +155,12 @@ absl::StatusOr<ServerConfig> ParseServerConfig(int argc, char** argv, int* exit_
       ->capture_default_str()->group(eng);
   app.add_option("--keypointloc-delay-us", c.engine.keypointloc_batch.max_queue_delay_us,
                  "longest wait for a KeyPointLoc batch")->capture_default_str()->group(eng);
+  app.add_option("--keypointloc-instances", c.engine.keypointloc_instances,
+                 "KeyPointLoc instances, each its own thread (0 = one per core)")->capture_default_str()->group(eng);
+  app.add_option("--classifier-instances", c.engine.classifier_instances, "side classifier instances")
+      ->capture_default_str()->group(eng);
+  app.add_option("--detector-instances", c.engine.detector_instances, "detector instances")->capture_default_str()
+      ->group(eng);
   app.add_flag("--no-batching", no_batching, "every network call takes one request (batch 1, no wait)")->group(eng);
   app.add_option("--track-skips-detection", c.service.policy.track_skips_detection,
                  "reuse confident tracks instead of running the detector")->capture_default_str()->group(eng);

@@ -37,6 +37,10 @@ absl::Status EngineOptions::Validate() const {
     if (absl::Status s = b->Validate(); !s.ok()) return s;
   }
   if (workers < 0) return absl::InvalidArgumentError(absl::StrCat("workers = ", workers, ": must be >= 0 (0 = one per core)"));
+  for (auto [name, n] : {std::pair{"keypointloc-instances", keypointloc_instances},
+                         {"classifier-instances", classifier_instances}, {"detector-instances", detector_instances}}) {
+    if (n < 0 || n > 64) return absl::InvalidArgumentError(absl::StrCat("--", name, " = ", n, ": must be 0..64 (0 = one per core)"));
+  }
   if (absl::Status s = detector.Validate(); !s.ok()) return s;
   return keypointloc.Validate();
 }
@@ -56,32 +60,42 @@ absl::StatusOr<std::unique_ptr<Engine>> Engine::Create(const EngineOptions& opti
   if (!catalog.ok()) return catalog.status();
   e->catalog_ = *catalog;
 
-  auto det = core::inference::ShoeDetector::Create({options.detector_model}, options.detector);
-  if (!det.ok()) return det.status();
-  auto cls = core::inference::SideClassifier::Create({options.classifier_model}, options.classifier);
-  if (!cls.ok()) return cls.status();
-  auto kpl = core::inference::KeyPointLoc::Create({options.keypointloc_model}, options.keypointloc);
-  if (!kpl.ok()) return kpl.status();
-  e->detector_ = std::move(*det);
-  e->classifier_ = std::move(*cls);
-  e->keypointloc_ = std::move(*kpl);
-
-  auto* detector = e->detector_.get();
-  auto db = DynamicBatcher<cv::Mat, std::vector<Detection>>::Create(
-      options.detector_batch, [detector](std::vector<cv::Mat>& frames) { return detector->Run(frames); },
-      BatchMetrics(metrics, "detector"));
+  const int cores = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  auto count = [cores](int n) { return n > 0 ? n : cores; };
+  std::vector<DynamicBatcher<cv::Mat, std::vector<Detection>>::RunFn> det_runs;
+  for (int i = 0; i < count(options.detector_instances); ++i) {
+    auto det = core::inference::ShoeDetector::Create({options.detector_model}, options.detector);
+    if (!det.ok()) return det.status();
+    auto* d = det->get();
+    det_runs.push_back([d](std::vector<cv::Mat>& frames) { return d->Run(frames); });
+    e->detectors_.push_back(std::move(*det));
+  }
+  std::vector<DynamicBatcher<CropRow, SidePrediction>::RunFn> cls_runs;
+  for (int i = 0; i < count(options.classifier_instances); ++i) {
+    auto cls = core::inference::SideClassifier::Create({options.classifier_model}, options.classifier);
+    if (!cls.ok()) return cls.status();
+    auto* c = cls->get();
+    cls_runs.push_back([c](std::vector<CropRow>& rows) { return c->Run(rows); });
+    e->classifiers_.push_back(std::move(*cls));
+  }
+  std::vector<DynamicBatcher<CropRow, ShoeKeypoints>::RunFn> kpl_runs;
+  for (int i = 0; i < count(options.keypointloc_instances); ++i) {
+    auto kpl = core::inference::KeyPointLoc::Create({options.keypointloc_model}, options.keypointloc);
+    if (!kpl.ok()) return kpl.status();
+    auto* k = kpl->get();
+    kpl_runs.push_back([k](std::vector<CropRow>& rows) { return k->Run(rows); });
+    e->keypointlocs_.push_back(std::move(*kpl));
+  }
+  auto db = DynamicBatcher<cv::Mat, std::vector<Detection>>::Create(options.detector_batch, std::move(det_runs),
+                                                                    BatchMetrics(metrics, "detector"));
   if (!db.ok()) return db.status();
   e->detect_batcher_ = std::move(*db);
-  auto* classifier = e->classifier_.get();
-  auto cb = DynamicBatcher<CropRow, SidePrediction>::Create(
-      options.classifier_batch, [classifier](std::vector<CropRow>& rows) { return classifier->Run(rows); },
-      BatchMetrics(metrics, "classifier"));
+  auto cb = DynamicBatcher<CropRow, SidePrediction>::Create(options.classifier_batch, std::move(cls_runs),
+                                                            BatchMetrics(metrics, "classifier"));
   if (!cb.ok()) return cb.status();
   e->classify_batcher_ = std::move(*cb);
-  auto* keypointloc = e->keypointloc_.get();
-  auto kb = DynamicBatcher<CropRow, ShoeKeypoints>::Create(
-      options.keypointloc_batch, [keypointloc](std::vector<CropRow>& rows) { return keypointloc->Run(rows); },
-      BatchMetrics(metrics, "keypointloc"));
+  auto kb = DynamicBatcher<CropRow, ShoeKeypoints>::Create(options.keypointloc_batch, std::move(kpl_runs),
+                                                           BatchMetrics(metrics, "keypointloc"));
   if (!kb.ok()) return kb.status();
   e->keypoint_batcher_ = std::move(*kb);
 
@@ -96,7 +110,7 @@ absl::StatusOr<std::unique_ptr<Engine>> Engine::Create(const EngineOptions& opti
   } else {
     e->render_error_ = "rendering is off (--render=false)";
   }
-  const int threads = options.workers ? options.workers : std::max(1u, std::thread::hardware_concurrency());
+  const int threads = options.workers ? options.workers : cores;
   e->workers_ = std::make_unique<WorkerPool>(threads);
   return e;
 }

@@ -37,6 +37,11 @@ struct EngineOptions {
   BatcherOptions detector_batch{"detector", 4, 1000};
   BatcherOptions classifier_batch{"classifier", 8, 500};
   BatcherOptions keypointloc_batch{"keypointloc", 4, 500};
+  // Model instances (each its own thread and network) per stage: KeyPointLoc is the
+  // heaviest stage, and one instance can use one core only. 0 = one per hardware thread.
+  int keypointloc_instances = 0;
+  int classifier_instances = 1;
+  int detector_instances = 1;
   int workers = 0;      // 0 = one per hardware thread
   bool render = true;   // start the render thread (EGL); false: rendered_frame is refused
   absl::Status Validate() const;
@@ -73,9 +78,9 @@ class Engine {
   EngineOptions options_;
   std::vector<render::CatalogEntry> catalog_;
   std::shared_ptr<const core::pipeline::ShoeModelPoints> model_points_;
-  std::unique_ptr<core::inference::ShoeDetector> detector_;
-  std::unique_ptr<core::inference::SideClassifier> classifier_;
-  std::unique_ptr<core::inference::KeyPointLoc> keypointloc_;
+  std::vector<std::unique_ptr<core::inference::ShoeDetector>> detectors_;
+  std::vector<std::unique_ptr<core::inference::SideClassifier>> classifiers_;
+  std::vector<std::unique_ptr<core::inference::KeyPointLoc>> keypointlocs_;
   std::unique_ptr<DynamicBatcher<cv::Mat, std::vector<core::inference::Detection>>> detect_batcher_;
   std::unique_ptr<DynamicBatcher<core::inference::CropRow, core::inference::SidePrediction>> classify_batcher_;
   std::unique_ptr<DynamicBatcher<core::inference::CropRow, core::inference::ShoeKeypoints>> keypoint_batcher_;

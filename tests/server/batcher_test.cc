@@ -189,3 +189,52 @@ TEST(DynamicBatcher, BadOptionsNameTheFieldAndValue) {
 
 }  // namespace
 }  // namespace vton::server
+
+namespace vton::server {
+namespace {
+
+// Two instances (each its own forward pass and thread) share one queue: while one runs a
+// slow batch the other takes the next, so both run, at the same time, and every request
+// still gets its own answer once.
+TEST(DynamicBatcher, InstancesShareTheQueueAndRunAtOnce) {
+  std::mutex mu;
+  std::map<int, int> batches_by_instance;
+  std::atomic<int> running{0}, most_at_once{0};
+  std::vector<IntBatcher::RunFn> runs;
+  for (int instance = 0; instance < 2; ++instance) {
+    runs.push_back([&, instance](std::vector<int>& rows) -> absl::StatusOr<std::vector<int>> {
+      const int now = ++running;
+      int seen = most_at_once.load();
+      while (now > seen && !most_at_once.compare_exchange_weak(seen, now)) {
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+      --running;
+      {
+        std::lock_guard<std::mutex> lock(mu);
+        ++batches_by_instance[instance];
+      }
+      std::vector<int> out;
+      for (int r : rows) out.push_back(2 * r);
+      return out;
+    });
+  }
+  auto b = IntBatcher::Create({"kpl", 2, 0}, std::move(runs));
+  ASSERT_TRUE(b.ok()) << b.status();
+  Latch latch(20);
+  std::vector<int> answers(20, -1);
+  for (int i = 0; i < 20; ++i) {
+    (*b)->Submit(i, [&, i](absl::StatusOr<int> a) {
+      answers[i] = a.ok() ? *a : -2;
+      latch.CountDown();
+    });
+  }
+  ASSERT_TRUE(latch.Wait());
+  for (int i = 0; i < 20; ++i) EXPECT_EQ(answers[i], 2 * i);
+  EXPECT_EQ(most_at_once.load(), 2);
+  EXPECT_GT(batches_by_instance[0], 0);
+  EXPECT_GT(batches_by_instance[1], 0);
+  EXPECT_FALSE(IntBatcher::Create({"none", 2, 0}, std::vector<IntBatcher::RunFn>{}).ok());
+}
+
+}  // namespace
+}  // namespace vton::server
