@@ -105,12 +105,11 @@ class TryOnStream::Reactor final : public grpc::ClientBidiReactor<v1::ClientMess
       return;
     }
     if (in_.has_accepted()) {
-      {
-        std::lock_guard<std::mutex> lock(mu_);
-        accepted_ = true;
-        cv_.notify_all();
-      }
+      // The callback first: WaitAccepted() returning means the application has it.
       if (callbacks_.on_accepted) callbacks_.on_accepted(in_.accepted());
+      std::lock_guard<std::mutex> lock(mu_);
+      accepted_ = true;
+      cv_.notify_all();
     } else if (in_.has_result()) {
       if (callbacks_.on_result) callbacks_.on_result(std::move(*in_.mutable_result()));
     }

@@ -47,7 +47,8 @@ class TryOnStream {
   grpc::Status Wait();
   // The same for at most `timeout`; false (nothing changed) if the stream is still open.
   bool WaitFor(std::chrono::milliseconds timeout);
-  // Until SessionAccepted arrives or the stream ends; false if it ended first or on timeout.
+  // Until SessionAccepted arrives (its callback has run) or the stream ends; false if it
+  // ended first or on timeout.
   bool WaitAccepted(std::chrono::milliseconds timeout);
   bool done() const;
   uint64_t frames_sent() const;
