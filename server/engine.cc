@@ -30,6 +30,30 @@ std::function<void(const BatchStats&)> BatchMetrics(Metrics* m, const std::strin
   };
 }
 
+// A network stage's request and answer types.
+template <typename Req, typename Ans>
+struct Request {
+  using Batcher = DynamicBatcher<Req, Ans>;
+  using Rows = std::vector<Req>;
+};
+
+// Loads `n` instances of one network (create() each; `owned` keeps them) and starts its
+// batcher, whose thread i runs instance i.
+template <typename Stage, typename Net, typename CreateFn>
+absl::StatusOr<std::unique_ptr<typename Stage::Batcher>> StartStage(int n, const BatcherOptions& batch, Metrics* metrics,
+                                                                    std::vector<std::unique_ptr<Net>>* owned,
+                                                                    CreateFn create) {
+  std::vector<typename Stage::Batcher::RunFn> runs;
+  for (int i = 0; i < n; ++i) {
+    auto net = create();
+    if (!net.ok()) return net.status();
+    Net* instance = net->get();
+    runs.push_back([instance](typename Stage::Rows& rows) { return instance->Run(rows); });
+    owned->push_back(std::move(*net));
+  }
+  return Stage::Batcher::Create(batch, std::move(runs), BatchMetrics(metrics, batch.name));
+}
+
 }  // namespace
 
 absl::Status EngineOptions::Validate() const {
@@ -62,42 +86,21 @@ absl::StatusOr<std::unique_ptr<Engine>> Engine::Create(const EngineOptions& opti
 
   const int cores = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   auto count = [cores](int n) { return n > 0 ? n : cores; };
-  std::vector<DynamicBatcher<cv::Mat, std::vector<Detection>>::RunFn> det_runs;
-  for (int i = 0; i < count(options.detector_instances); ++i) {
-    auto det = core::inference::ShoeDetector::Create({options.detector_model}, options.detector);
-    if (!det.ok()) return det.status();
-    auto* d = det->get();
-    det_runs.push_back([d](std::vector<cv::Mat>& frames) { return d->Run(frames); });
-    e->detectors_.push_back(std::move(*det));
-  }
-  std::vector<DynamicBatcher<CropRow, SidePrediction>::RunFn> cls_runs;
-  for (int i = 0; i < count(options.classifier_instances); ++i) {
-    auto cls = core::inference::SideClassifier::Create({options.classifier_model}, options.classifier);
-    if (!cls.ok()) return cls.status();
-    auto* c = cls->get();
-    cls_runs.push_back([c](std::vector<CropRow>& rows) { return c->Run(rows); });
-    e->classifiers_.push_back(std::move(*cls));
-  }
-  std::vector<DynamicBatcher<CropRow, ShoeKeypoints>::RunFn> kpl_runs;
-  for (int i = 0; i < count(options.keypointloc_instances); ++i) {
-    auto kpl = core::inference::KeyPointLoc::Create({options.keypointloc_model}, options.keypointloc);
-    if (!kpl.ok()) return kpl.status();
-    auto* k = kpl->get();
-    kpl_runs.push_back([k](std::vector<CropRow>& rows) { return k->Run(rows); });
-    e->keypointlocs_.push_back(std::move(*kpl));
-  }
-  auto db = DynamicBatcher<cv::Mat, std::vector<Detection>>::Create(options.detector_batch, std::move(det_runs),
-                                                                    BatchMetrics(metrics, "detector"));
-  if (!db.ok()) return db.status();
-  e->detect_batcher_ = std::move(*db);
-  auto cb = DynamicBatcher<CropRow, SidePrediction>::Create(options.classifier_batch, std::move(cls_runs),
-                                                            BatchMetrics(metrics, "classifier"));
-  if (!cb.ok()) return cb.status();
-  e->classify_batcher_ = std::move(*cb);
-  auto kb = DynamicBatcher<CropRow, ShoeKeypoints>::Create(options.keypointloc_batch, std::move(kpl_runs),
-                                                           BatchMetrics(metrics, "keypointloc"));
-  if (!kb.ok()) return kb.status();
-  e->keypoint_batcher_ = std::move(*kb);
+  auto det = StartStage<Request<cv::Mat, std::vector<Detection>>>(
+      count(options.detector_instances), options.detector_batch, metrics, &e->detectors_,
+      [&] { return core::inference::ShoeDetector::Create({options.detector_model}, options.detector); });
+  if (!det.ok()) return det.status();
+  e->detect_batcher_ = std::move(*det);
+  auto cls = StartStage<Request<CropRow, SidePrediction>>(
+      count(options.classifier_instances), options.classifier_batch, metrics, &e->classifiers_,
+      [&] { return core::inference::SideClassifier::Create({options.classifier_model}, options.classifier); });
+  if (!cls.ok()) return cls.status();
+  e->classify_batcher_ = std::move(*cls);
+  auto kpl = StartStage<Request<CropRow, ShoeKeypoints>>(
+      count(options.keypointloc_instances), options.keypointloc_batch, metrics, &e->keypointlocs_,
+      [&] { return core::inference::KeyPointLoc::Create({options.keypointloc_model}, options.keypointloc); });
+  if (!kpl.ok()) return kpl.status();
+  e->keypoint_batcher_ = std::move(*kpl);
 
   if (options.render) {
     auto r = RenderThread::Create(e->catalog_);

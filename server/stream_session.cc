@@ -40,11 +40,15 @@ ServerMetrics::ServerMetrics(Metrics* m) : registry(m) {
   render = stage("render");
   encode = stage("encode");
   total = stage("total");
+  for (int c = v1::FrameStatusCode_MIN; c <= v1::FrameStatusCode_MAX; ++c) {
+    frame_status.push_back(m->GetCounter("vton_frames_processed_total", "Frames answered, by FrameStatusCode",
+                                         {{"status", v1::FrameStatusCode_Name(static_cast<v1::FrameStatusCode>(c))}}));
+  }
 }
 
 Metrics::Counter* ServerMetrics::FrameStatus(v1::FrameStatusCode code) {
-  return registry->GetCounter("vton_frames_processed_total", "Frames answered, by FrameStatusCode",
-                              {{"status", v1::FrameStatusCode_Name(code)}});
+  // Registered once per code (the per-frame path takes no registry lock).
+  return frame_status.at(static_cast<size_t>(code));
 }
 
 Metrics::Counter* ServerMetrics::StreamEnd(const std::string& grpc_code) {
@@ -65,7 +69,6 @@ struct StreamSession::Job {
   absl::Status error;
   Clock::time_point round_start;
   int64_t classify_us = 0, keypoints_us = 0;
-  core::pipeline::FrameResult result;
   v1::Result out;
 };
 
@@ -245,8 +248,7 @@ void StreamSession::Decode(std::shared_ptr<Job> job) {
   const auto t1 = Clock::now();
   job->out.mutable_timings()->set_decode_us(Clamp32(Us(t0, t1)));
   metrics_->decode->Observe(Us(t0, t1) * 1e-6);
-  job->result.detector_ran = shoe_.NeedsDetection();
-  if (!job->result.detector_ran) return PlanAndRun(job, nullptr);
+  if (!shoe_.NeedsDetection()) return PlanAndRun(job, nullptr);
   engine_->Detect(job->image, [self = shared_from_this(), job, t1](auto dets) {
     const int64_t us = Us(t1, Clock::now());
     self->Step(job, [self, job, us, dets = std::move(dets)]() {
@@ -313,13 +315,13 @@ void StreamSession::FinishFrame(std::shared_ptr<Job> job) {
   last_time_s_ = t;
   auto result = shoe_.Finish(job->plan, job->sides, std::move(job->keypoints), t);
   if (!result.ok()) return Fail(job, v1::FRAME_INTERNAL_ERROR, std::string(result.status().message()));
-  job->result.shoes = std::move(result->shoes);
+  const std::vector<core::pipeline::PipelineShoe>& shoes = result->shoes;
   timings->set_pose_us(Clamp32(result->times.pose_us));
   metrics_->pose->Observe(result->times.pose_us * 1e-6);
 
   const auto t0 = Clock::now();
   const v1::OutputOptions& outputs = setup_.effective.outputs();
-  for (const auto& s : job->result.shoes) EncodeShoe(s, setup_.intrinsics, outputs, job->out.add_shoes());
+  for (const auto& s : shoes) EncodeShoe(s, setup_.intrinsics, outputs, job->out.add_shoes());
   int64_t encode_us = Us(t0, Clock::now());
   timings->set_encode_us(Clamp32(encode_us));
   if (!outputs.rendered_frame()) return Emit(job);
@@ -328,7 +330,7 @@ void StreamSession::FinishFrame(std::shared_ptr<Job> job) {
   r.frame_bgr = job->image;
   r.intrinsics = setup_.intrinsics;
   r.leg_mask = cv::Mat::zeros(job->image.size(), CV_8U);
-  for (const auto& s : job->result.shoes) {
+  for (const auto& s : shoes) {
     if (s.cam_from_model) r.shoes.push_back({setup_.asset_id, setup_.variant, s.side.side, *s.cam_from_model});
     s.leg_mask.PasteInto(&r.leg_mask);
   }

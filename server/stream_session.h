@@ -25,6 +25,7 @@ struct ServerMetrics {
   Metrics::Counter* sessions_total;
   Metrics::Histogram *queue, *decode, *detect, *classify, *keypoints, *pose, *render, *encode, *total;
   Metrics::Counter* FrameStatus(v1::FrameStatusCode code);     // vton_frames_processed_total{status}
+  std::vector<Metrics::Counter*> frame_status;                 // by code
   Metrics::Counter* StreamEnd(const std::string& grpc_code);   // vton_streams_ended_total{code}
 };
 
