@@ -7,14 +7,15 @@ target_link_libraries(vton_server_batcher INTERFACE absl::status absl::statusor 
 find_package(yaml-cpp CONFIG REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET GLOBAL cpp-httplib)
+find_package(JPEG REQUIRED)  # libjpeg-turbo: frames decode straight to BGR (jpeg_decode.h)
 
 add_library(vton_server STATIC
-  metrics.cc session_config.cc result_encoder.cc render_thread.cc engine.cc stream_session.cc service.cc
-  http_endpoint.cc config.cc)
+  metrics.cc session_config.cc jpeg_decode.cc result_encoder.cc render_thread.cc engine.cc stream_session.cc
+  service.cc http_endpoint.cc config.cc)
 target_include_directories(vton_server PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(vton_server
   PUBLIC vton_server_batcher vton_core vton_render vton_proto gRPC::grpc++ absl::status absl::statusor
-  PRIVATE CLI11::CLI11 yaml-cpp PkgConfig::HTTPLIB spdlog::spdlog opencv_imgcodecs opencv_imgproc absl::strings
+  PRIVATE CLI11::CLI11 yaml-cpp PkgConfig::HTTPLIB JPEG::JPEG spdlog::spdlog opencv_imgcodecs opencv_imgproc absl::strings
           vton_warnings)
 target_compile_definitions(vton_server PRIVATE VTON_SOURCE_DIR="${VTON_SOURCE_DIR}")
 

@@ -1,6 +1,7 @@
 #pragma once
 
 #include <pthread.h>
+#include <time.h>
 
 #include <chrono>
 #include <condition_variable>
@@ -47,7 +48,8 @@ struct BatcherOptions {
 struct BatchStats {
   int size = 0;
   int64_t oldest_wait_us = 0;
-  int64_t run_us = 0;
+  int64_t run_us = 0;  // wall time of the forward pass
+  int64_t cpu_us = 0;  // the batcher thread's CPU time for it (wall minus preemption)
 };
 
 template <typename Request, typename Answer>
@@ -146,8 +148,15 @@ class DynamicBatcher {
     }
   }
 
+  static int64_t ThreadCpuUs() {
+    timespec t{};
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
+    return static_cast<int64_t>(t.tv_sec) * 1000000 + t.tv_nsec / 1000;
+  }
+
   void RunBatch(std::vector<Pending>& batch, const RunFn& run) {
     const auto start = Clock::now();
+    const int64_t cpu_start = ThreadCpuUs();
     std::vector<Request> requests;
     requests.reserve(batch.size());
     for (Pending& p : batch) requests.push_back(std::move(p.request));
@@ -164,7 +173,8 @@ class DynamicBatcher {
     if (on_batch_) {
       on_batch_({static_cast<int>(batch.size()),
                  std::chrono::duration_cast<std::chrono::microseconds>(start - batch.front().queued_at).count(),
-                 std::chrono::duration_cast<std::chrono::microseconds>(Clock::now() - start).count()});
+                 std::chrono::duration_cast<std::chrono::microseconds>(Clock::now() - start).count(),
+                 ThreadCpuUs() - cpu_start});
     }
     for (size_t i = 0; i < batch.size(); ++i) {
       if (answers.ok()) {

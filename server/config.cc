@@ -164,6 +164,12 @@ absl::StatusOr<ServerConfig> ParseServerConfig(int argc, char** argv, int* exit_
   app.add_flag("--no-batching", no_batching, "every network call takes one request (batch 1, no wait)")->group(eng);
   app.add_option("--track-skips-detection", c.service.policy.track_skips_detection,
                  "reuse confident tracks instead of running the detector")->capture_default_str()->group(eng);
+  app.add_option("--detect-every", c.service.policy.detect_every,
+                 "run the detector at least every N frames while tracking (0 = only when a track is lost)")
+      ->capture_default_str()->check(CLI::Range(0, 1000))->group(eng);
+  app.add_option("--classify-settled-every", c.service.policy.classify_settled_every,
+                 "a track whose side has settled goes to the side classifier every N frames")
+      ->capture_default_str()->check(CLI::Range(1, 1000))->group(eng);
   app.add_option("--render", c.engine.render, "start the render thread (EGL) for rendered_frame sessions")
       ->capture_default_str()->group(eng);
   app.add_option("--log-level", c.log_level, "trace, debug, info, warn, error")->capture_default_str()

@@ -23,10 +23,18 @@ std::function<void(const BatchStats&)> BatchMetrics(Metrics* m, const std::strin
                                Metrics::LatencyBuckets(), labels);
   auto* run = m->GetHistogram("vton_network_seconds", "Forward pass of one batch (crop preparation and decoding included)",
                               Metrics::LatencyBuckets(), labels);
-  return [size, wait, run](const BatchStats& s) {
+  auto* cpu = m->GetCounter("vton_network_cpu_seconds_total",
+                            "CPU time of the network's forward passes (its batcher threads; preparation and decoding "
+                            "included)",
+                            labels);
+  auto* rows = m->GetCounter("vton_network_rows_total", "Rows the network ran (frames for the detector, crops otherwise)",
+                             labels);
+  return [size, wait, run, cpu, rows](const BatchStats& s) {
     size->Observe(s.size);
     wait->Observe(s.oldest_wait_us * 1e-6);
     run->Observe(s.run_us * 1e-6);
+    cpu->Add(s.cpu_us * 1e-6);
+    rows->Add(s.size);
   };
 }
 

@@ -89,18 +89,33 @@ void EncodeShoe(const core::pipeline::PipelineShoe& s, const core::geometry::Int
       cv::imencode(".png", mask, png, {cv::IMWRITE_PNG_COMPRESSION, 1});
       lm->set_png(png.data(), png.size());
     } else {
-      for (uint32_t run : EncodeRle(mask)) lm->add_rle(run);
+      for (uint32_t run : EncodeRle(mask, s.leg_mask.footprint_px)) lm->add_rle(run);
     }
   }
 }
 
-std::vector<uint32_t> EncodeRle(const cv::Mat& mask) {
+std::vector<uint32_t> EncodeRle(const cv::Mat& mask, cv::Rect content) {
+  content &= cv::Rect(0, 0, mask.cols, mask.rows);
   std::vector<uint32_t> runs;
   bool value = false;
   uint32_t run = 0;
+  auto zeros = [&](int n) {  // n pixels known to be zero
+    if (n <= 0) return;
+    if (value) {
+      runs.push_back(run);
+      run = 0;
+      value = false;
+    }
+    run += static_cast<uint32_t>(n);
+  };
   for (int r = 0; r < mask.rows; ++r) {
+    if (r < content.y || r >= content.br().y || content.width == 0) {
+      zeros(mask.cols);
+      continue;
+    }
+    zeros(content.x);
     const uchar* row = mask.ptr<uchar>(r);
-    for (int c = 0; c < mask.cols; ++c) {
+    for (int c = content.x; c < content.br().x; ++c) {
       if ((row[c] != 0) != value) {
         runs.push_back(run);
         run = 0;
@@ -108,6 +123,7 @@ std::vector<uint32_t> EncodeRle(const cv::Mat& mask) {
       }
       ++run;
     }
+    zeros(mask.cols - content.br().x);
   }
   runs.push_back(run);
   return runs;

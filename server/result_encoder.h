@@ -1,5 +1,6 @@
 #pragma once
 
+#include <cstdint>
 #include <opencv2/core/mat.hpp>
 #include <string>
 #include <vector>
@@ -21,5 +22,7 @@ void EncodeShoe(const core::pipeline::PipelineShoe& shoe, const core::geometry::
 // Row-major run lengths of a CV_8U mask (non-zero = 1), starting with a run of zeros
 // (LegMask.rle); they sum to rows * cols. The client library decodes it
 // (client/leg_mask.h).
-std::vector<uint32_t> EncodeRle(const cv::Mat& mask);
+// `content`: where the mask may be non-zero (all of it by default); the rest is taken
+// as zero without being read, so a shoe's mask costs its footprint, not the frame.
+std::vector<uint32_t> EncodeRle(const cv::Mat& mask, cv::Rect content = cv::Rect(0, 0, INT32_MAX, INT32_MAX));
 }  // namespace vton::server

@@ -5,6 +5,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "absl/strings/str_cat.h"
+#include "server/jpeg_decode.h"
 #include "server/result_encoder.h"
 
 namespace vton::server {
@@ -229,17 +230,12 @@ void StreamSession::Decode(std::shared_ptr<Job> job) {
     return Fail(job, v1::FRAME_DECODE_ERROR,
                 absl::StrCat("frame.jpeg (", jpeg.size(), " bytes) is truncated: no end-of-image marker"));
   }
-  cv::Mat image;
-  try {
-    image = cv::imdecode(cv::Mat(1, static_cast<int>(jpeg.size()), CV_8U, const_cast<char*>(jpeg.data())),
-                         cv::IMREAD_COLOR);
-  } catch (const cv::Exception& e) {
-    return Fail(job, v1::FRAME_DECODE_ERROR, absl::StrCat("frame.jpeg could not be decoded: ", e.what()));
-  }
-  if (image.empty()) {
+  auto decoded = DecodeJpegBgr(jpeg);
+  if (!decoded.ok()) {
     return Fail(job, v1::FRAME_DECODE_ERROR,
-                absl::StrCat("frame.jpeg (", jpeg.size(), " bytes) could not be decoded (corrupt JPEG data)"));
+                absl::StrCat(decoded.status().message(), " (", jpeg.size(), " bytes)"));
   }
+  cv::Mat image = std::move(*decoded);
   if (image.cols != w || image.rows != h) {
     return Fail(job, v1::FRAME_SIZE_MISMATCH, absl::StrCat("frame.jpeg decodes to ", image.cols, "x", image.rows,
                                                             ": the session's config says ", w, "x", h));

@@ -133,6 +133,10 @@ absl::Status SessionPolicy::Validate() const {
                                                    ", detect_every = ", detect_every, ", detect_every_when_missing = ",
                                                    detect_every_when_missing, " are invalid"));
   }
+  if (classify_settled_every < 1 || classify_settled_every > 1000) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("classify_settled_every = ", classify_settled_every, " (must be 1..1000)"));
+  }
   if (absl::Status s = pnp.Validate(); !s.ok()) return s;
   if (absl::Status s = plausibility.Validate(); !s.ok()) return s;
   return tracker.Validate();
@@ -180,13 +184,16 @@ absl::StatusOr<FramePlan> ShoeSession::Plan(const cv::Mat& frame, const std::vec
       Roi roi;
       roi.box_px = d.box_px;
       roi.score = d.score;
-      // A detection on a tracked shoe keeps that track's pose as PnP's prior.
+      // A detection on a tracked shoe keeps that track's pose as PnP's prior, and its
+      // settled side (one KeyPointLoc crop, not two) when the boxes agree well.
       float best = 0.3f;
       for (const Roi& t : tracked_) {
-        if (const float iou = geometry::IoU(d.box_px, t.box_px); iou > best && t.prior_cam_from_model) {
+        if (const float iou = geometry::IoU(d.box_px, t.box_px); iou > best) {
           best = iou;
           roi.prior_cam_from_model = t.prior_cam_from_model;
-          roi.prior_side = t.prior_side;
+          roi.side = iou >= 0.5f ? t.side : std::nullopt;
+          roi.side_settled = iou >= 0.5f && t.side_settled;
+          roi.frames_unclassified = t.frames_unclassified;
         }
       }
       plan.rois.push_back(std::move(roi));
@@ -196,13 +203,15 @@ absl::StatusOr<FramePlan> ShoeSession::Plan(const cv::Mat& frame, const std::vec
     plan.rois = tracked_;
   }
   for (const Roi& r : plan.rois) {
-    plan.classifier_rows.push_back({&frame, r.box_px});
+    const bool vote = !r.side_settled || r.frames_unclassified + 1 >= policy_.classify_settled_every;
+    plan.classifier_row.push_back(vote ? static_cast<int>(plan.classifier_rows.size()) : -1);
+    if (vote) plan.classifier_rows.push_back({&frame, r.box_px});
     std::array<int, 2> rows{-1, -1};
     auto add = [&](shoe::Side s) {
       rows[s == shoe::Side::kLeft ? 0 : 1] = static_cast<int>(plan.keypoint_rows.size());
       plan.keypoint_rows.push_back({&frame, r.box_px, s});
     };
-    if (r.side && !policy_.side_from_pose) {
+    if (r.side && (r.side_settled || !policy_.unsettled_two_crops) && !policy_.side_from_pose) {
       add(*r.side);
     } else {
       add(shoe::Side::kLeft);
@@ -218,18 +227,25 @@ absl::StatusOr<FrameResult> ShoeSession::Finish(const FramePlan& plan,
                                                 std::vector<inference::ShoeKeypoints> keypoints, double time_s) {
   const geometry::Intrinsics& k = intrinsics_;
   const size_t n = plan.rois.size();
-  if (classified.size() != n || keypoints.size() != plan.keypoint_rows.size()) {
+  if (classified.size() != plan.classifier_rows.size() || keypoints.size() != plan.keypoint_rows.size()) {
     return absl::InvalidArgumentError(absl::StrCat("session: ", classified.size(), " side predictions and ",
-                                                   keypoints.size(), " keypoint sets for a plan of ", n, " ROIs and ",
+                                                   keypoints.size(), " keypoint sets for a plan of ",
+                                                   plan.classifier_rows.size(), " classifier and ",
                                                    plan.keypoint_rows.size(), " keypoint crops"));
   }
   const auto t_pose = std::chrono::steady_clock::now();
   FrameResult result;
   result.detector_ran = plan.detector_ran;
-  std::vector<inference::SidePrediction> sides = classified;
+  // A ROI the classifier skipped has no evidence of its own (p = 0.5 is log-odds 0);
+  // the pair prior may still speak.
+  std::vector<inference::SidePrediction> sides(n);
+  for (size_t i = 0; i < n; ++i) {
+    const int c = plan.classifier_row[i];
+    sides[i] = c >= 0 ? classified[c] : inference::SidePrediction{plan.rois[i].side.value_or(shoe::Side::kLeft), 0.5f};
+  }
   auto fit = [&](size_t i, shoe::Side s, const inference::ShoeKeypoints& kp) {
     const Roi& roi = plan.rois[i];
-    const geometry::Rigid3d* prior = roi.prior_cam_from_model && roi.prior_side == s ? &*roi.prior_cam_from_model : nullptr;
+    const geometry::Rigid3d* prior = roi.prior_cam_from_model ? &*roi.prior_cam_from_model : nullptr;
     return pose::SolvePnp(models_->For(s), kp.keypoints_px, kp.confidences, k, policy_.pnp, prior);
   };
   auto row_of = [&](size_t i, shoe::Side s) { return plan.keypoint_row[i][s == shoe::Side::kLeft ? 0 : 1]; };
@@ -324,11 +340,10 @@ absl::StatusOr<FrameResult> ShoeSession::Finish(const FramePlan& plan,
         Roi next;
         next.box_px = *roi;
         next.score = static_cast<float>(mean_conf);
-        if (t.side.settled) next.side = t.side.side;
-        if (poses[i].ok() && verdicts[i].ok()) {
-          next.prior_cam_from_model = poses[i]->cam_from_model;
-          next.prior_side = labelled[i];
-        }
+        next.side = t.side.side;
+        next.side_settled = t.side.settled;
+        next.frames_unclassified = plan.classifier_row[i] >= 0 ? 0 : plan.rois[i].frames_unclassified + 1;
+        if (poses[i].ok() && verdicts[i].ok()) next.prior_cam_from_model = poses[i]->cam_from_model;
         tracked_.push_back(std::move(next));
       }
     }

@@ -38,9 +38,12 @@ namespace vton::core::pipeline {
 //            tracker, the plausibility rules, the next frame's ROIs.
 //
 // KeyPointLoc must be told which side a crop is for before the classifier has spoken: a
-// ROI tracked with a settled side gets one crop as that side; any other gets two (as
-// left and as right), and Finish keeps the one of the side it decides. Not thread-safe:
-// one frame of a session at a time.
+// tracked ROI (and a detection on a track) gets one crop as the track's side, settled or
+// its newest guess (with unsettled_two_crops, settled only); a new shoe gets two (as left
+// and as right), and Finish keeps the one of the side it decides. A tracked crop keeps
+// its labelling for the frame; the side decision goes to the side filter and labels the
+// next frame's crop. A settled track's ROI goes to the classifier only every
+// classify_settled_every frames. Not thread-safe: one frame of a session at a time.
 
 // What a session decides for itself (the server fills it from SessionConfig).
 struct SessionPolicy {
@@ -54,6 +57,13 @@ struct SessionPolicy {
   double track_min_confidence = 0.35;
   int detect_every = 15;
   int detect_every_when_missing = 3;
+  // A track whose side has settled asks the classifier only on every Nth frame (1 =
+  // every frame); on the others the pair-of-feet prior alone adds side evidence. The
+  // side filter (a window of raw sides) needs a vote now and then, not every frame.
+  int classify_settled_every = 3;
+  // A track whose side is still unsettled gets two KeyPointLoc crops (as left and as
+  // right) rather than one as its newest guess: twice the network cost on such frames.
+  bool unsettled_two_crops = true;
   // Left/right from geometry too: every crop is labelled as both sides, PnP fits each
   // labelling with its side's model, and the one that reprojects better adds evidence
   // to the classifier (CombineSide).
@@ -120,11 +130,16 @@ struct ShoeModelPoints {
 struct Roi {
   geometry::Box2f box_px;
   float score = 0;                 // the detector's score, or the keypoints' mean confidence
-  std::optional<shoe::Side> side;  // tracked: the track's side, once settled
-  // Tracked: the previous frame's plausible pose and the side model it was fitted with;
-  // PnP of this ROI's keypoints as that side starts from it (PnpOptions::prior_*).
+  // Tracked: the track's side, and whether its side filter has settled (an unsettled
+  // side is the newest guess).
+  std::optional<shoe::Side> side;
+  bool side_settled = false;
+  // Tracked: the previous frame's plausible pose; PnP of this ROI's keypoints starts
+  // from it (PnpOptions::prior_*), whichever side's model it was fitted with (a shoe and
+  // its mirror image sit and point alike, so either side's fit starts close; the inlier
+  // test of the refined prior decides).
   std::optional<geometry::Rigid3d> prior_cam_from_model;
-  shoe::Side prior_side = shoe::Side::kLeft;
+  int frames_unclassified = 0;  // frames since the classifier last saw this track
 };
 
 // A track's last pose that passed the plausibility rules, for holding it briefly.
@@ -174,8 +189,10 @@ struct FrameResult {
 struct FramePlan {
   bool detector_ran = false;
   std::vector<Roi> rois;
-  std::vector<inference::CropRow> classifier_rows;  // one per ROI, in ROI order
+  std::vector<inference::CropRow> classifier_rows;  // at most one per ROI, in ROI order
   std::vector<inference::CropRow> keypoint_rows;    // one or two per ROI
+  // classifier_rows' index of ROI i's crop, or -1 (a settled track between votes).
+  std::vector<int> classifier_row;
   // keypoint_rows' index of ROI i's crop taken as a left [0] / right [1] shoe, or -1.
   std::vector<std::array<int, 2>> keypoint_row;
 };
