@@ -1,11 +1,12 @@
 #include "core/pose/solve_pnp.h"
 
-#include <optional>
-
 #include <Eigen/Dense>
 #include <algorithm>
+#include <array>
 #include <cmath>
+#include <limits>
 #include <numeric>
+#include <optional>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core/eigen.hpp>
 #include <random>
@@ -88,8 +89,7 @@ absl::StatusOr<Rigid3d> SolveOpenCv(const Problem& pr, const std::vector<int>& i
   cv::eigen2cv(pr.k.K(), k_cv);
   cv::Mat rvec, tvec;
   try {
-    const int flag = init == PnpInit::kEpnp ? cv::SOLVEPNP_EPNP : cv::SOLVEPNP_SQPNP;
-    if (!cv::solvePnP(obj, img, k_cv, cv::noArray(), rvec, tvec, false, flag)) {
+    if (!cv::solvePnP(obj, img, k_cv, cv::noArray(), rvec, tvec, false, cv::SOLVEPNP_SQPNP)) {
       return absl::InvalidArgumentError(
           absl::StrCat(PnpInitName(init), " found no pose for ", idx.size(), " points"));
     }
@@ -102,6 +102,153 @@ absl::StatusOr<Rigid3d> SolveOpenCv(const Problem& pr, const std::vector<int>& i
     return absl::InvalidArgumentError(absl::StrCat(PnpInitName(init), " returned a non-finite pose"));
   }
   return Rigid3d(geometry::QuaternionFromAngleAxis(aa), t);
+}
+
+// EPnP (Lepetit, Moreno-Noguer & Fua, IJCV 2009) in Eigen, after OpenCV's epnp.cpp:
+// four control points from the model points' principal axes, each point a barycentric
+// combination of them, the control points in the camera as a combination of the four
+// smallest eigenvectors of M^T M (12 x 12), its weights (betas) from the control points'
+// distances (three approximations, each polished by Gauss-Newton), then Procrustes; the
+// solution that reprojects best wins. On normalized image points, unweighted. RANSAC
+// draws up to 100 of these per shoe, so it matters that this costs a few microseconds,
+// not OpenCV's ~30 (its SVDs, Mat allocations and input checks).
+absl::StatusOr<Rigid3d> SolveEpnp(const Problem& pr, const std::vector<int>& idx) {
+  const int n = static_cast<int>(idx.size());
+  if (n < 4) return absl::InvalidArgumentError(absl::StrCat("epnp needs >= 4 points, got ", n));
+  // Control points: the centroid and one along each principal axis.
+  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+  for (int i : idx) mean += pr.x[i];
+  mean /= n;
+  Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
+  for (int i : idx) cov += (pr.x[i] - mean) * (pr.x[i] - mean).transpose();
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> pca(cov);
+  if (!(pca.eigenvalues()(0) > 1e-10 * std::max(pca.eigenvalues()(2), 1e-30))) {
+    return absl::InvalidArgumentError("epnp: the points are coplanar or collinear");
+  }
+  std::array<Eigen::Vector3d, 4> cw;
+  cw[0] = mean;
+  Eigen::Matrix3d cc;  // columns: control point k+1 - control point 0
+  for (int k = 0; k < 3; ++k) {
+    cc.col(k) = std::sqrt(pca.eigenvalues()(k) / n) * pca.eigenvectors().col(k);
+    cw[k + 1] = mean + cc.col(k);
+  }
+  const Eigen::Matrix3d cc_inv = cc.inverse();
+  // Barycentric coordinates and M (two rows per point, normalized image coordinates).
+  std::vector<Eigen::Vector4d> alphas(n);
+  Eigen::Matrix<double, 12, 12> mtm = Eigen::Matrix<double, 12, 12>::Zero();
+  for (int r = 0; r < n; ++r) {
+    const int i = idx[r];
+    const Eigen::Vector3d a = cc_inv * (pr.x[i] - mean);
+    alphas[r] << 1 - a.sum(), a.x(), a.y(), a.z();
+    const double xn = (pr.u[i].x() - pr.k.cx) / pr.k.fx, yn = (pr.u[i].y() - pr.k.cy) / pr.k.fy;
+    Eigen::Matrix<double, 2, 12> m = Eigen::Matrix<double, 2, 12>::Zero();
+    for (int j = 0; j < 4; ++j) {
+      m(0, 3 * j) = alphas[r](j);
+      m(0, 3 * j + 2) = -alphas[r](j) * xn;
+      m(1, 3 * j + 1) = alphas[r](j);
+      m(1, 3 * j + 2) = -alphas[r](j) * yn;
+    }
+    mtm.noalias() += m.transpose() * m;
+  }
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 12, 12>> null(mtm);
+  if (null.info() != Eigen::Success) return absl::InvalidArgumentError("epnp: eigen decomposition failed");
+  const Eigen::Matrix<double, 12, 4> v = null.eigenvectors().leftCols<4>();  // smallest first
+  // L (6 x 10) and rho: the six control-point distances in the model and as quadratic
+  // forms in the betas (b11 b12 b22 b13 b23 b33 b14 b24 b34 b44).
+  constexpr int kPairs[6][2] = {{0, 1}, {0, 2}, {0, 3}, {1, 2}, {1, 3}, {2, 3}};
+  Eigen::Matrix<double, 6, 10> l;
+  Eigen::Matrix<double, 6, 1> rho;
+  for (int p = 0; p < 6; ++p) {
+    const int a = kPairs[p][0], b = kPairs[p][1];
+    std::array<Eigen::Vector3d, 4> d;
+    for (int k = 0; k < 4; ++k) d[k] = v.col(k).segment<3>(3 * a) - v.col(k).segment<3>(3 * b);
+    l.row(p) << d[0].dot(d[0]), 2 * d[0].dot(d[1]), d[1].dot(d[1]), 2 * d[0].dot(d[2]), 2 * d[1].dot(d[2]),
+        d[2].dot(d[2]), 2 * d[0].dot(d[3]), 2 * d[1].dot(d[3]), 2 * d[2].dot(d[3]), d[3].dot(d[3]);
+    rho(p) = (cw[a] - cw[b]).squaredNorm();
+  }
+  // Least squares through the normal equations: these systems are tiny (6 x 3..5) and
+  // well scaled, and a QR of each cost more than the rest of the solve.
+  auto lstsq = [](const auto& a, const auto& b) { return (a.transpose() * a).ldlt().solve(a.transpose() * b).eval(); };
+  auto gauss_newton = [&](Eigen::Vector4d beta) {
+    for (int it = 0; it < 5; ++it) {
+      Eigen::Matrix<double, 6, 4> a;
+      Eigen::Matrix<double, 6, 1> e;
+      for (int p = 0; p < 6; ++p) {
+        const auto& q = l.row(p);
+        const double b0 = beta(0), b1 = beta(1), b2 = beta(2), b3 = beta(3);
+        a(p, 0) = 2 * q(0) * b0 + q(1) * b1 + q(3) * b2 + q(6) * b3;
+        a(p, 1) = q(1) * b0 + 2 * q(2) * b1 + q(4) * b2 + q(7) * b3;
+        a(p, 2) = q(3) * b0 + q(4) * b1 + 2 * q(5) * b2 + q(8) * b3;
+        a(p, 3) = q(6) * b0 + q(7) * b1 + q(8) * b2 + 2 * q(9) * b3;
+        e(p) = rho(p) - (q(0) * b0 * b0 + q(1) * b0 * b1 + q(2) * b1 * b1 + q(3) * b0 * b2 + q(4) * b1 * b2 +
+                         q(5) * b2 * b2 + q(6) * b0 * b3 + q(7) * b1 * b3 + q(8) * b2 * b3 + q(9) * b3 * b3);
+      }
+      const Eigen::Vector4d step = lstsq(a, e);
+      if (!step.allFinite()) break;
+      beta += step;
+    }
+    return beta;
+  };
+  // The three approximations of the betas (N = 1..3 of the paper, as OpenCV computes them).
+  std::vector<Eigen::Vector4d> betas;
+  {
+    Eigen::Matrix<double, 6, 4> a;
+    a << l.col(0), l.col(1), l.col(3), l.col(6);
+    const Eigen::Vector4d b4 = lstsq(a, rho);
+    if (b4(0) != 0) {
+      const double b0 = std::sqrt(std::abs(b4(0))), sgn = b4(0) < 0 ? -1 : 1;
+      betas.push_back(Eigen::Vector4d(b0, sgn * b4(1) / b0, sgn * b4(2) / b0, sgn * b4(3) / b0));
+    }
+  }
+  {
+    const Eigen::Vector3d b3 = lstsq(l.leftCols<3>().eval(), rho);
+    double b0 = std::sqrt(std::abs(b3(0)));
+    const double b1 = (b3(0) < 0) == (b3(2) < 0) ? std::sqrt(std::abs(b3(2))) : 0.0;
+    if (b3(1) < 0) b0 = -b0;
+    betas.push_back(Eigen::Vector4d(b0, b1, 0, 0));
+  }
+  {
+    const Eigen::Matrix<double, 5, 1> b5 = lstsq(l.leftCols<5>().eval(), rho);
+    double b0 = std::sqrt(std::abs(b5(0)));
+    const double b1 = (b5(0) < 0) == (b5(2) < 0) ? std::sqrt(std::abs(b5(2))) : 0.0;
+    if (b5(1) < 0) b0 = -b0;
+    if (b0 != 0) betas.push_back(Eigen::Vector4d(b0, b1, b5(3) / b0, 0));
+  }
+  std::optional<Rigid3d> best;
+  double best_err = std::numeric_limits<double>::infinity();
+  for (const Eigen::Vector4d& b0 : betas) {
+    const Eigen::Vector4d beta = gauss_newton(b0);
+    if (!beta.allFinite()) continue;
+    const Eigen::Matrix<double, 12, 1> ccs = v * beta;
+    std::vector<Eigen::Vector3d> pc(n);
+    double z = 0;
+    for (int r = 0; r < n; ++r) {
+      pc[r] = Eigen::Vector3d::Zero();
+      for (int j = 0; j < 4; ++j) pc[r] += alphas[r](j) * ccs.segment<3>(3 * j);
+      z += pc[r].z();
+    }
+    if (z < 0) {  // the points in front of the camera
+      for (auto& p : pc) p = -p;
+    }
+    // Procrustes (Kabsch): R, t with pc = R x + t.
+    Eigen::Vector3d pc0 = Eigen::Vector3d::Zero();
+    for (const auto& p : pc) pc0 += p;
+    pc0 /= n;
+    Eigen::Matrix3d h = Eigen::Matrix3d::Zero();
+    for (int r = 0; r < n; ++r) h += (pc[r] - pc0) * (pr.x[idx[r]] - mean).transpose();
+    const Eigen::JacobiSVD<Eigen::Matrix3d> svd(h, Eigen::ComputeFullU | Eigen::ComputeFullV);
+    Eigen::Matrix3d d = Eigen::Matrix3d::Identity();
+    d(2, 2) = (svd.matrixU() * svd.matrixV().transpose()).determinant() < 0 ? -1 : 1;
+    const Eigen::Matrix3d rot = svd.matrixU() * d * svd.matrixV().transpose();
+    const Eigen::Vector3d t = pc0 - rot * mean;
+    if (!rot.allFinite() || !t.allFinite()) continue;
+    const Rigid3d pose = Rigid3d::FromRotationMatrix(rot, t);
+    double err = 0;
+    for (int i : idx) err += ReprojError(pr, pose, i);
+    if (err < best_err) best_err = err, best = pose;
+  }
+  if (!best) return absl::InvalidArgumentError(absl::StrCat("epnp found no pose for ", n, " points"));
+  return *best;
 }
 
 absl::StatusOr<Rigid3d> SolveDltIdx(const Problem& pr, const std::vector<int>& idx) {
@@ -157,6 +304,7 @@ absl::StatusOr<Rigid3d> SolveDltIdx(const Problem& pr, const std::vector<int>& i
 
 absl::StatusOr<Rigid3d> InitialSolve(const Problem& pr, const std::vector<int>& idx, PnpInit init) {
   if (init == PnpInit::kDlt) return SolveDltIdx(pr, idx);
+  if (init == PnpInit::kEpnp) return SolveEpnp(pr, idx);
   return SolveOpenCv(pr, idx, init);
 }
 

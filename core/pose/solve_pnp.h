@@ -14,7 +14,7 @@ namespace vton::core::pose {
 // inliers).
 enum class PnpInit : uint8_t {
   kSqpnp = 0,  // SQPnP (Terzakis & Lourakis 2020), globally optimal; OpenCV's
-  kEpnp = 1,   // EPnP (Lepetit et al. 2009); OpenCV's
+  kEpnp = 1,   // EPnP (Lepetit et al. 2009); ours in Eigen, after OpenCV's (RANSAC's hypotheses)
   kDlt = 2,    // the paper's Direct Linear Transform on normalized image points
 };
 const char* PnpInitName(PnpInit init);

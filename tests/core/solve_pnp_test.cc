@@ -3,6 +3,9 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <numeric>
+#include <opencv2/calib3d.hpp>
+#include <opencv2/core/eigen.hpp>
 #include <random>
 
 #include "core/shoe/canonical_keypoints.h"
@@ -57,6 +60,63 @@ TEST(SolvePnp, NoiseFreeWholeSphere) {
     EXPECT_LT(worst_rot, 0.05) << c.name;
     EXPECT_LT(worst_trans, 0.001) << c.name;
   }
+}
+
+// EPnP alone (ours in Eigen: RANSAC's hypotheses) on noise-free views: exact from all 40
+// points and from minimal-ish samples of 6, as OpenCV's is; and with 1 px of noise on all
+// 40 no worse than OpenCV's EPnP (the same algorithm) by more than a hair.
+TEST(SolvePnp, EigenEpnpIsExactAndMatchesOpenCv) {
+  const auto model = ModelPoints();
+  const auto views = testing::SphereViews(model, 200, 5);
+  PnpOptions bare;
+  bare.init = PnpInit::kEpnp;
+  bare.refine = false;
+  bare.ransac = false;
+  std::mt19937 rng(9);
+  double worst_rot = 0, worst_rot6 = 0;
+  for (const auto& v : views) {
+    auto r = SolvePnp(model, v.keypoints_px, {}, testing::PhoneCamera(), bare);
+    ASSERT_TRUE(r.ok()) << r.status();
+    worst_rot = std::max(worst_rot, RotationErrorDeg(r->cam_from_model.rotation, v.cam_from_model.rotation));
+    // Six random points (the rest weightless): still exact unless nearly coplanar.
+    std::vector<double> w(model.size(), 0.0);
+    std::vector<int> idx(model.size());
+    std::iota(idx.begin(), idx.end(), 0);
+    std::shuffle(idx.begin(), idx.end(), rng);
+    for (int k = 0; k < 6; ++k) w[idx[k]] = 1.0;
+    auto r6 = SolvePnp(model, v.keypoints_px, w, testing::PhoneCamera(), bare);
+    if (r6.ok()) {
+      worst_rot6 = std::max(worst_rot6, RotationErrorDeg(r6->cam_from_model.rotation, v.cam_from_model.rotation));
+    }
+  }
+  EXPECT_LT(worst_rot, 1e-4);
+  EXPECT_LT(worst_rot6, 0.01);
+
+  std::normal_distribution<double> noise(0.0, 1.0);
+  std::vector<double> ours, theirs;
+  cv::Mat k_cv;
+  cv::eigen2cv(testing::PhoneCamera().K(), k_cv);
+  for (const auto& v : views) {
+    std::vector<Eigen::Vector2d> px = v.keypoints_px;
+    for (auto& p : px) p += Eigen::Vector2d(noise(rng), noise(rng));
+    auto r = SolvePnp(model, px, {}, testing::PhoneCamera(), bare);
+    ASSERT_TRUE(r.ok()) << r.status();
+    ours.push_back(RotationErrorDeg(r->cam_from_model.rotation, v.cam_from_model.rotation));
+    std::vector<cv::Point3d> obj;
+    std::vector<cv::Point2d> img;
+    for (size_t i = 0; i < model.size(); ++i) {
+      obj.emplace_back(model[i].x(), model[i].y(), model[i].z());
+      img.emplace_back(px[i].x(), px[i].y());
+    }
+    cv::Mat rvec, tvec;
+    ASSERT_TRUE(cv::solvePnP(obj, img, k_cv, cv::noArray(), rvec, tvec, false, cv::SOLVEPNP_EPNP));
+    const Eigen::Vector3d aa(rvec.at<double>(0), rvec.at<double>(1), rvec.at<double>(2));
+    theirs.push_back(RotationErrorDeg(geometry::QuaternionFromAngleAxis(aa), v.cam_from_model.rotation));
+  }
+  std::sort(ours.begin(), ours.end());
+  std::sort(theirs.begin(), theirs.end());
+  EXPECT_LT(ours[ours.size() / 2], theirs[theirs.size() / 2] * 1.05 + 0.01)
+      << "median rotation error, ours " << ours[ours.size() / 2] << " deg, OpenCV's " << theirs[theirs.size() / 2];
 }
 
 // Stated bound: with 2 px Gaussian noise on every keypoint and 20 % of the keypoints
