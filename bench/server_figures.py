@@ -8,7 +8,10 @@ with batching on and off and with detection skipping on and off.
 
 It starts vton-server on loopback for each configuration and drives it with
 vton-loadtest (the client library), reading the server's own CPU time from /proc. The
-clip defaults to the demo's (scripts/demo.sh renders it; 640x480, two shoes).
+clip defaults to the demo's (scripts/demo.sh renders it; 640x480, two shoes, hfov 69). Where
+the CPU goes comes from the server's /metrics (vton_network_cpu_seconds_total and
+vton_network_rows_total per network; "everything else" is the rest of the process: JPEG
+decode, PnP and filters, encoding, gRPC).
 """
 import argparse
 import json
@@ -19,6 +22,7 @@ import subprocess
 import sys
 import tempfile
 import time
+import urllib.request
 
 TICK = os.sysconf("SC_CLK_TCK")
 
@@ -30,24 +34,40 @@ def cpu_seconds(pid):
 
 class Server:
     def __init__(self, build, flags):
-        self.proc = subprocess.Popen([f"{build}/server/vton-server", "--listen", "127.0.0.1:0", "--metrics-listen", "",
-                                      "--log-level", "warn"] + flags, stdout=subprocess.PIPE, text=True)
+        self.proc = subprocess.Popen([f"{build}/server/vton-server", "--listen", "127.0.0.1:0", "--metrics-listen",
+                                      "127.0.0.1:0", "--log-level", "warn"] + flags, stdout=subprocess.PIPE, text=True)
+        self.target = self.metrics = None
         for line in self.proc.stdout:
             m = re.search(r"listening on (127\.0\.0\.1:\d+)", line)
             if m:
                 self.target = m.group(1)
+            m = re.search(r"metrics on (http://\S+/metrics)", line)
+            if m:
+                self.metrics = m.group(1)
+            if self.target and self.metrics:
                 return
         raise SystemExit("vton-server did not start")
+
+    def networks(self):
+        """Per network: CPU seconds of its forward passes and rows run so far (/metrics)."""
+        text = urllib.request.urlopen(self.metrics, timeout=10).read().decode()
+        out = {}
+        for kind, net, value in re.findall(r'vton_network_(cpu_seconds|rows)_total\{network="(\w+)"\} (\S+)', text):
+            out[(kind, net)] = float(value)
+        return out
 
     def stop(self):
         self.proc.send_signal(signal.SIGTERM)
         self.proc.communicate(timeout=60)
 
 
+HFOV = ["--hfov", "69"]  # the demo clip's camera (scripts/demo.sh renders it with vton-synth --hfov 69)
+
+
 def loadtest(build, target, clip, args):
     with tempfile.NamedTemporaryFile(suffix=".json") as f:
         out = subprocess.run([f"{build}/loadtest/vton-loadtest", "--target", target, "--clip", clip, "--json", f.name]
-                             + args, capture_output=True, text=True)
+                             + HFOV + args, capture_output=True, text=True)
         if out.returncode != 0:
             raise SystemExit(f"vton-loadtest {' '.join(args)} failed:\n{out.stderr}")
         for line in out.stdout.splitlines():
@@ -68,14 +88,27 @@ def main():
     z = str(a.duration)
     figures = {"machine": f"{os.cpu_count()} cores", "date": time.strftime("%Y-%m-%d %H:%M")}
 
-    print("1. server CPU per frame (1 session, 10 fps, tracking on) and single-session latency at 30 fps", flush=True)
+    print("1. server CPU per frame, tracking on (1 session at 10 fps; 8 sessions at 15 fps, the CPU saturated), "
+          "where it goes, and single-session latency at 30 fps", flush=True)
     s = Server(a.build, [])
     loadtest(a.build, s.target, a.clip, ["-c", "1", "-r", "10", "-z", "2", "--warmup", "0.5"])  # warm-up
-    c0 = cpu_seconds(s.proc.pid)
-    r = loadtest(a.build, s.target, a.clip, ["-c", "1", "-r", "10", "-z", z, "--warmup", "0"])["levels"][0]
-    c1 = cpu_seconds(s.proc.pid)
-    figures["cpu_ms_per_frame"] = 1000 * (c1 - c0) / max(1, r["results"])
-    figures["stage_median_ms_10fps"] = r["server_stage_median_ms"]
+    for key, args in (("1x10", ["-c", "1", "-r", "10"]), ("8x15", ["-c", "8", "-r", "15"])):
+        c0, n0 = cpu_seconds(s.proc.pid), s.networks()
+        r = loadtest(a.build, s.target, a.clip, args + ["-z", z, "--warmup", "0"])["levels"][0]
+        c1, n1 = cpu_seconds(s.proc.pid), s.networks()
+        results = max(1, r["results"])
+        total = 1000 * (c1 - c0) / results
+        split = {}
+        for net in ("detector", "classifier", "keypointloc"):
+            cpu = n1[("cpu_seconds", net)] - n0[("cpu_seconds", net)]
+            rows = n1[("rows", net)] - n0[("rows", net)]
+            split[net] = {"rows_per_frame": rows / results, "cpu_ms_per_row": 1000 * cpu / max(1, rows),
+                          "cpu_ms_per_frame": 1000 * cpu / results}
+        split["everything else"] = {"cpu_ms_per_frame": total - sum(v["cpu_ms_per_frame"] for v in split.values())}
+        figures[f"cpu_{key}"] = {"cpu_ms_per_frame": total, "by_stage": split, "served_fps": r["served_fps"],
+                                 "stage_median_ms": r["server_stage_median_ms"]}
+    figures["cpu_ms_per_frame"] = figures["cpu_1x10"]["cpu_ms_per_frame"]
+    figures["stage_median_ms_10fps"] = figures["cpu_1x10"]["stage_median_ms"]
     r30 = loadtest(a.build, s.target, a.clip, ["-c", "1", "-r", "30", "-z", z])["levels"][0]
     figures["single_session_30fps"] = {k: r30[k] for k in ("latency_ms", "served_fps", "drop_rate")}
     s.stop()
@@ -106,8 +139,14 @@ def main():
     st = figures["stage_median_ms_10fps"]
     lat = figures["single_session_30fps"]["latency_ms"]
     print("\nServer figures (" + figures["machine"] + ", " + figures["date"] + ")")
-    print(f"  server CPU per 640x480 frame, two shoes, tracking on: {figures['cpu_ms_per_frame']:.1f} ms "
-          f"(target <= 8); stage medians (wall, ms): " + ", ".join(f"{k} {v:.2f}" for k, v in sorted(st.items())))
+    for key, what in (("1x10", "1 session at 10 fps"), ("8x15", "8 sessions at 15 fps (saturated)")):
+        f = figures[f"cpu_{key}"]
+        print(f"  server CPU per 640x480 frame, two shoes, tracking on, {what}: {f['cpu_ms_per_frame']:.1f} ms "
+              f"(target <= 8)")
+        for net, v in f["by_stage"].items():
+            rows = f"{v['rows_per_frame']:.2f} rows x {v['cpu_ms_per_row']:.2f} ms = " if "rows_per_frame" in v else ""
+            print(f"      {net:16s} {rows}{v['cpu_ms_per_frame']:.2f} ms")
+    print("  stage medians at 1 session x 10 fps (wall, ms): " + ", ".join(f"{k} {v:.2f}" for k, v in sorted(st.items())))
     print(f"  1 session at 30 fps: p50 {lat['p50']:.1f} ms, p99 {lat['p99']:.1f} ms, "
           f"{figures['single_session_30fps']['served_fps']:.1f} frames/s served")
     print(f"  sessions held with p99 <= 60 ms: {figures['capacity_15fps']} at 15 fps (target 8), "

@@ -54,3 +54,4 @@ render: true                     # the render thread (EGL) for sessions that ask
 
 # --- logging ---------------------------------------------------------------------------
 log-level: info                  # trace, debug, info, warn, error
+log-format: text                 # text, or json: one object per line (time, level, logger, msg)

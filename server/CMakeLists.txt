@@ -10,7 +10,7 @@ pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET GLOBAL cpp-httplib)
 find_package(JPEG REQUIRED)  # libjpeg-turbo: frames decode straight to BGR (jpeg_decode.h)
 
 add_library(vton_server STATIC
-  metrics.cc session_config.cc jpeg_decode.cc result_encoder.cc render_thread.cc engine.cc stream_session.cc
+  metrics.cc logging.cc session_config.cc jpeg_decode.cc result_encoder.cc render_thread.cc engine.cc stream_session.cc
   service.cc http_endpoint.cc config.cc)
 target_include_directories(vton_server PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(vton_server

@@ -174,6 +174,8 @@ absl::StatusOr<ServerConfig> ParseServerConfig(int argc, char** argv, int* exit_
       ->capture_default_str()->group(eng);
   app.add_option("--log-level", c.log_level, "trace, debug, info, warn, error")->capture_default_str()
       ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error"}))->group("Logging");
+  app.add_option("--log-format", c.log_format, "text, or json (one object per line, for log collectors)")
+      ->capture_default_str()->check(CLI::IsMember({"text", "json"}))->group("Logging");
 
   try {
     app.parse(argc, argv);

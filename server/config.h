@@ -23,6 +23,7 @@ struct ServerConfig {
   std::string tls_cert, tls_key;           // PEM files; both or neither (neither: plaintext)
   std::string auth_tokens_file;            // one bearer token per line; "" = no authentication
   std::string log_level = "info";
+  std::string log_format = "text";  // text or json (logging.h)
   EngineOptions engine;
   ServiceOptions service;
   absl::Status Validate() const;

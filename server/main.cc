@@ -19,6 +19,7 @@
 #include "server/config.h"
 #include "server/engine.h"
 #include "server/http_endpoint.h"
+#include "server/logging.h"
 #include "server/metrics.h"
 #include "server/service.h"
 #include "spdlog/spdlog.h"
@@ -64,8 +65,10 @@ int main(int argc, char** argv) {
     }
     return exit_code;
   }
-  spdlog::set_level(spdlog::level::from_str(config->log_level));
-  spdlog::set_pattern("%Y-%m-%dT%H:%M:%S.%e %^%l%$ [vton-server] %v");
+  if (absl::Status s = ConfigureLogging(config->log_level, config->log_format); !s.ok()) {
+    std::fprintf(stderr, "vton-server: %s\n", std::string(s.message()).c_str());
+    return 2;
+  }
   cv::setNumThreads(config->cv_threads);
 
   Metrics metrics;

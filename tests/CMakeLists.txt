@@ -24,6 +24,7 @@ vton_add_test(render shoe_asset vton_render)
 vton_add_test(render synth vton_render vton_core_dataset opencv_imgproc)
 vton_add_test(server batcher vton_server_batcher)
 vton_add_test(server encoding vton_server opencv_imgcodecs opencv_imgproc)
+vton_add_test(server logging vton_server spdlog::spdlog nlohmann_json::nlohmann_json)
 
 # The module rule of DESIGN.md on #include lines, when the shared checker is present.
 set(VTON_LAYERING_TOOL "${PROJECT_SOURCE_DIR}/../shared/tools/check-layering")
