@@ -33,13 +33,14 @@ cv-threads: 1                    # OpenCV threads per network call; batching giv
 # Dynamic batching per network: a batch runs when it is full or its oldest request has
 # waited the delay. no-batching: true makes every call a batch of one (for comparisons).
 # Small on the CPU (OpenCV DNN gains nothing per row from larger batches); raise them for
-# a GPU backend.
+# a GPU backend. KeyPointLoc waits for nothing: a frame's crops then spread over its
+# instances (one per core) instead of queueing on one, and batches still form under load.
 detector-batch: 4
 detector-delay-us: 1000
 classifier-batch: 8
 classifier-delay-us: 500
-keypointloc-batch: 4
-keypointloc-delay-us: 500
+keypointloc-batch: 2
+keypointloc-delay-us: 0
 no-batching: false
 # Model instances per network, each its own thread and copy of the network: one instance
 # uses one core at most, and KeyPointLoc is the heaviest stage (8 sessions x 15 fps here:

@@ -36,7 +36,12 @@ struct EngineOptions {
   // batch 2-4 83-90). A GPU backend would want larger ones.
   BatcherOptions detector_batch{"detector", 4, 1000};
   BatcherOptions classifier_batch{"classifier", 8, 500};
-  BatcherOptions keypointloc_batch{"keypointloc", 4, 500};
+  // KeyPointLoc: batches of 2 and no wait. On the CPU a row costs about the same in any
+  // batch, so waiting for a batch only lines a frame's crops up on one instance while the
+  // other idles; with no wait they spread over the instances (one per core), and batches
+  // still form on their own when requests queue (5 sessions x 15 fps here, three
+  // alternated runs: p50 17 ms against 23 ms with batches of 4 and a 500 us wait).
+  BatcherOptions keypointloc_batch{"keypointloc", 2, 0};
   // Model instances (each its own thread and network) per stage: KeyPointLoc is the
   // heaviest stage, and one instance can use one core only. 0 = one per hardware thread.
   int keypointloc_instances = 0;
