@@ -9,10 +9,6 @@
 namespace vton::server {
 namespace {
 
-using core::inference::CropRow;
-using core::inference::Detection;
-using core::inference::ShoeKeypoints;
-using core::inference::SidePrediction;
 
 // Batch metrics of one network: its size, the oldest request's wait, the forward pass.
 std::function<void(const BatchStats&)> BatchMetrics(Metrics* m, const std::string& network) {
@@ -21,11 +17,11 @@ std::function<void(const BatchStats&)> BatchMetrics(Metrics* m, const std::strin
                                {1, 2, 3, 4, 6, 8, 12, 16, 24, 32}, labels);
   auto* wait = m->GetHistogram("vton_batch_wait_seconds", "How long the oldest request of a batch waited",
                                Metrics::LatencyBuckets(), labels);
-  auto* run = m->GetHistogram("vton_network_seconds", "Forward pass of one batch (crop preparation and decoding included)",
+  auto* run = m->GetHistogram("vton_network_seconds", "Forward pass of one batch (the rows come prepared; decoding is the workers')",
                               Metrics::LatencyBuckets(), labels);
   auto* cpu = m->GetCounter("vton_network_cpu_seconds_total",
-                            "CPU time of the network's forward passes (its batcher threads; preparation and decoding "
-                            "included)",
+                            "CPU time of the network's forward passes (its batcher threads; the workers prepare the "
+                            "rows and decode the answers)",
                             labels);
   auto* rows = m->GetCounter("vton_network_rows_total", "Rows the network ran (frames for the detector, crops otherwise)",
                              labels);
@@ -56,7 +52,7 @@ absl::StatusOr<std::unique_ptr<typename Stage::Batcher>> StartStage(int n, const
     auto net = create();
     if (!net.ok()) return net.status();
     Net* instance = net->get();
-    runs.push_back([instance](typename Stage::Rows& rows) { return instance->Run(rows); });
+    runs.push_back([instance](typename Stage::Rows& rows) { return instance->Forward(rows); });
     owned->push_back(std::move(*net));
   }
   return Stage::Batcher::Create(batch, std::move(runs), BatchMetrics(metrics, batch.name));
@@ -94,17 +90,17 @@ absl::StatusOr<std::unique_ptr<Engine>> Engine::Create(const EngineOptions& opti
 
   const int cores = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   auto count = [cores](int n) { return n > 0 ? n : cores; };
-  auto det = StartStage<Request<cv::Mat, std::vector<Detection>>>(
+  auto det = StartStage<Request<cv::Mat, cv::Mat>>(
       count(options.detector_instances), options.detector_batch, metrics, &e->detectors_,
       [&] { return core::inference::ShoeDetector::Create({options.detector_model}, options.detector); });
   if (!det.ok()) return det.status();
   e->detect_batcher_ = std::move(*det);
-  auto cls = StartStage<Request<CropRow, SidePrediction>>(
+  auto cls = StartStage<Request<cv::Mat, cv::Mat>>(
       count(options.classifier_instances), options.classifier_batch, metrics, &e->classifiers_,
       [&] { return core::inference::SideClassifier::Create({options.classifier_model}, options.classifier); });
   if (!cls.ok()) return cls.status();
   e->classify_batcher_ = std::move(*cls);
-  auto kpl = StartStage<Request<CropRow, ShoeKeypoints>>(
+  auto kpl = StartStage<Request<cv::Mat, cv::Mat>>(
       count(options.keypointloc_instances), options.keypointloc_batch, metrics, &e->keypointlocs_,
       [&] { return core::inference::KeyPointLoc::Create({options.keypointloc_model}, options.keypointloc); });
   if (!kpl.ok()) return kpl.status();
@@ -128,15 +124,11 @@ absl::StatusOr<std::unique_ptr<Engine>> Engine::Create(const EngineOptions& opti
 
 Engine::~Engine() { Stop(); }
 
-void Engine::Detect(cv::Mat frame, DetectDone done) { detect_batcher_->Submit(std::move(frame), std::move(done)); }
+void Engine::Detect(cv::Mat input, ForwardDone done) { detect_batcher_->Submit(std::move(input), std::move(done)); }
 
-void Engine::Classify(CropRow row, std::function<void(absl::StatusOr<SidePrediction>)> done) {
-  classify_batcher_->Submit(row, std::move(done));
-}
+void Engine::Classify(cv::Mat input, ForwardDone done) { classify_batcher_->Submit(std::move(input), std::move(done)); }
 
-void Engine::Keypoints(CropRow row, std::function<void(absl::StatusOr<ShoeKeypoints>)> done) {
-  keypoint_batcher_->Submit(row, std::move(done));
-}
+void Engine::Keypoints(cv::Mat input, ForwardDone done) { keypoint_batcher_->Submit(std::move(input), std::move(done)); }
 
 void Engine::Render(RenderJob job, RenderThread::Callback done) {
   if (!render_) {

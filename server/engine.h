@@ -59,12 +59,19 @@ class Engine {
 
   // CPU work of a session, on the worker pool.
   void Post(std::function<void()> task) { workers_->Post(std::move(task)); }
-  // Batched network calls. The frame must stay alive until the callback has run; the
-  // callbacks run on the batcher's thread and should only Post() the continuation.
-  using DetectDone = std::function<void(absl::StatusOr<std::vector<core::inference::Detection>>)>;
-  void Detect(cv::Mat frame_bgr, DetectDone done);
-  void Classify(core::inference::CropRow row, std::function<void(absl::StatusOr<core::inference::SidePrediction>)> done);
-  void Keypoints(core::inference::CropRow row, std::function<void(absl::StatusOr<core::inference::ShoeKeypoints>)> done);
+  // The networks' const halves, for the sessions' workers (DESIGN.md "Serving shape"):
+  // a worker prepares its rows (crops, letterbox) and decodes the answers; only the
+  // forward passes run on the batchers' threads.
+  const core::inference::ShoeDetector& detector() const { return *detectors_.front(); }
+  const core::inference::SideClassifier& classifier() const { return *classifiers_.front(); }
+  const core::inference::KeyPointLoc& keypointloc() const { return *keypointlocs_.front(); }
+  // Batched forward passes of prepared rows (PreparedRow::input); the answer is the raw
+  // output row. The callbacks run on the batcher's thread and should only Post() the
+  // continuation.
+  using ForwardDone = std::function<void(absl::StatusOr<cv::Mat>)>;
+  void Detect(cv::Mat input, ForwardDone done);
+  void Classify(cv::Mat input, ForwardDone done);
+  void Keypoints(cv::Mat input, ForwardDone done);
   // Server-side rendering (kiosks); UNAVAILABLE when the server has no renderer.
   void Render(RenderJob job, RenderThread::Callback done);
   bool render_available() const { return render_ != nullptr; }
@@ -86,9 +93,7 @@ class Engine {
   std::vector<std::unique_ptr<core::inference::ShoeDetector>> detectors_;
   std::vector<std::unique_ptr<core::inference::SideClassifier>> classifiers_;
   std::vector<std::unique_ptr<core::inference::KeyPointLoc>> keypointlocs_;
-  std::unique_ptr<DynamicBatcher<cv::Mat, std::vector<core::inference::Detection>>> detect_batcher_;
-  std::unique_ptr<DynamicBatcher<core::inference::CropRow, core::inference::SidePrediction>> classify_batcher_;
-  std::unique_ptr<DynamicBatcher<core::inference::CropRow, core::inference::ShoeKeypoints>> keypoint_batcher_;
+  std::unique_ptr<DynamicBatcher<cv::Mat, cv::Mat>> detect_batcher_, classify_batcher_, keypoint_batcher_;
   std::unique_ptr<RenderThread> render_;
   std::string render_error_;
   std::unique_ptr<WorkerPool> workers_;

@@ -63,8 +63,10 @@ struct StreamSession::Job {
   std::optional<uint64_t> previous_sequence;  // set when this frame's sequence went backwards
   cv::Mat image;
   core::pipeline::FramePlan plan;
-  std::vector<core::inference::SidePrediction> sides;
-  std::vector<core::inference::ShoeKeypoints> keypoints;
+  // Round 2's rows as prepared on a worker, and the networks' raw answers (decoded on a
+  // worker in FinishFrame).
+  std::vector<core::inference::PreparedRow> classifier_in, keypoint_in;
+  std::vector<cv::Mat> classifier_out, keypoint_out;
   std::atomic<int> pending{0};
   std::mutex mu;  // error, classify/keypoint times (batcher threads)
   absl::Status error;
@@ -245,15 +247,19 @@ void StreamSession::Decode(std::shared_ptr<Job> job) {
   job->out.mutable_timings()->set_decode_us(Clamp32(Us(t0, t1)));
   metrics_->decode->Observe(Us(t0, t1) * 1e-6);
   if (!shoe_.NeedsDetection()) return PlanAndRun(job, nullptr);
-  engine_->Detect(job->image, [self = shared_from_this(), job, t1](auto dets) {
-    const int64_t us = Us(t1, Clock::now());
-    self->Step(job, [self, job, us, dets = std::move(dets)]() {
+  auto prepared = engine_->detector().Prepare(job->image);
+  if (!prepared.ok()) return Fail(job, v1::FRAME_INTERNAL_ERROR, absl::StrCat("detector: ", prepared.status().message()));
+  cv::Mat input = prepared->input;
+  engine_->Detect(input, [self = shared_from_this(), job, t1, prep = std::move(*prepared)](auto out) {
+    self->Step(job, [self, job, t1, prep, out = std::move(out)]() {
+      if (!out.ok()) {
+        return self->Fail(job, v1::FRAME_INTERNAL_ERROR, absl::StrCat("detector: ", out.status().message()));
+      }
+      const auto dets = self->engine_->detector().Decode(*out, prep);
+      const int64_t us = Us(t1, Clock::now());  // preparation, queue, forward pass and decoding
       job->out.mutable_timings()->set_detect_us(Clamp32(us));
       self->metrics_->detect->Observe(us * 1e-6);
-      if (!dets.ok()) {
-        return self->Fail(job, v1::FRAME_INTERNAL_ERROR, absl::StrCat("detector: ", dets.status().message()));
-      }
-      self->PlanAndRun(job, &*dets);
+      self->PlanAndRun(job, &dets);
     });
   });
 }
@@ -264,10 +270,21 @@ void StreamSession::PlanAndRun(std::shared_ptr<Job> job, const std::vector<core:
   job->plan = std::move(*plan);
   const size_t n_cls = job->plan.classifier_rows.size(), n_kpl = job->plan.keypoint_rows.size();
   if (n_cls + n_kpl == 0) return FinishFrame(job);
-  job->sides.resize(n_cls);
-  job->keypoints.resize(n_kpl);
-  job->pending = static_cast<int>(n_cls + n_kpl);
   job->round_start = Clock::now();
+  // The rows' const preparation (crops), here on the worker; the batchers only forward.
+  for (const auto& row : job->plan.classifier_rows) {
+    auto p = engine_->classifier().Prepare(row);
+    if (!p.ok()) return Fail(job, v1::FRAME_INTERNAL_ERROR, absl::StrCat("side classifier: ", p.status().message()));
+    job->classifier_in.push_back(std::move(*p));
+  }
+  for (const auto& row : job->plan.keypoint_rows) {
+    auto p = engine_->keypointloc().Prepare(row);
+    if (!p.ok()) return Fail(job, v1::FRAME_INTERNAL_ERROR, absl::StrCat("keypointloc: ", p.status().message()));
+    job->keypoint_in.push_back(std::move(*p));
+  }
+  job->classifier_out.resize(n_cls);
+  job->keypoint_out.resize(n_kpl);
+  job->pending = static_cast<int>(n_cls + n_kpl);
   // The last callback of the round posts the rest of the frame to a worker.
   auto arrive = [self = shared_from_this(), job](const absl::Status& s, bool classifier) {
     {
@@ -279,15 +296,15 @@ void StreamSession::PlanAndRun(std::shared_ptr<Job> job, const std::vector<core:
     if (--job->pending == 0) self->Step(job, [self, job] { self->FinishFrame(job); });
   };
   for (size_t i = 0; i < n_cls; ++i) {
-    engine_->Classify(job->plan.classifier_rows[i], [job, i, arrive](auto side) {
-      if (side.ok()) job->sides[i] = *side;
-      arrive(side.status(), true);
+    engine_->Classify(job->classifier_in[i].input, [job, i, arrive](auto out) {
+      if (out.ok()) job->classifier_out[i] = std::move(*out);
+      arrive(out.status(), true);
     });
   }
   for (size_t i = 0; i < n_kpl; ++i) {
-    engine_->Keypoints(job->plan.keypoint_rows[i], [job, i, arrive](auto kps) {
-      if (kps.ok()) job->keypoints[i] = std::move(*kps);
-      arrive(kps.status(), false);
+    engine_->Keypoints(job->keypoint_in[i].input, [job, i, arrive](auto out) {
+      if (out.ok()) job->keypoint_out[i] = std::move(*out);
+      arrive(out.status(), false);
     });
   }
 }
@@ -297,11 +314,25 @@ void StreamSession::FinishFrame(std::shared_ptr<Job> job) {
     return Fail(job, v1::FRAME_INTERNAL_ERROR, absl::StrCat("network round: ", job->error.message()));
   }
   auto* timings = job->out.mutable_timings();
-  if (!job->plan.rois.empty()) {
-    timings->set_classify_us(Clamp32(job->classify_us));
-    timings->set_keypoints_us(Clamp32(job->keypoints_us));
-    metrics_->classify->Observe(job->classify_us * 1e-6);
-    metrics_->keypoints->Observe(job->keypoints_us * 1e-6);
+  // The round's answers decoded (const), here on the worker.
+  const auto t_decode = Clock::now();
+  std::vector<core::inference::SidePrediction> sides;
+  for (const cv::Mat& o : job->classifier_out) sides.push_back(core::inference::SideClassifier::DecodeRow(o));
+  const int64_t classify_decode_us = Us(t_decode, Clock::now());
+  std::vector<core::inference::ShoeKeypoints> keypoints;
+  for (size_t i = 0; i < job->keypoint_out.size(); ++i) {
+    keypoints.push_back(engine_->keypointloc().Decode(job->keypoint_out[i], job->keypoint_in[i]));
+  }
+  const int64_t keypoints_decode_us = Us(t_decode, Clock::now()) - classify_decode_us;
+  job->classifier_in.clear();
+  job->classifier_out.clear();
+  job->keypoint_in.clear();
+  job->keypoint_out.clear();
+  if (!job->plan.rois.empty()) {  // each: preparation, queue, forward pass and decoding
+    timings->set_classify_us(Clamp32(job->classify_us + classify_decode_us));
+    timings->set_keypoints_us(Clamp32(job->keypoints_us + keypoints_decode_us));
+    metrics_->classify->Observe((job->classify_us + classify_decode_us) * 1e-6);
+    metrics_->keypoints->Observe((job->keypoints_us + keypoints_decode_us) * 1e-6);
   }
   // The filters' clock: the client's capture time when it sends one, else the server's;
   // strictly increasing either way.
@@ -309,7 +340,7 @@ void StreamSession::FinishFrame(std::shared_ptr<Job> job) {
                                               : std::chrono::duration<double>(job->received - started_).count();
   if (t <= last_time_s_) t = last_time_s_ + 1e-3;
   last_time_s_ = t;
-  auto result = shoe_.Finish(job->plan, job->sides, std::move(job->keypoints), t);
+  auto result = shoe_.Finish(job->plan, sides, std::move(keypoints), t);
   if (!result.ok()) return Fail(job, v1::FRAME_INTERNAL_ERROR, std::string(result.status().message()));
   const std::vector<core::pipeline::PipelineShoe>& shoes = result->shoes;
   timings->set_pose_us(Clamp32(result->times.pose_us));

@@ -73,51 +73,71 @@ absl::StatusOr<std::unique_ptr<ShoeDetector>> ShoeDetector::Create(const OnnxMod
 }
 
 absl::StatusOr<std::vector<std::vector<Detection>>> ShoeDetector::Run(const std::vector<cv::Mat>& frames) {
-  if (frames.empty()) return std::vector<std::vector<Detection>>{};
-  const int size = options_.input_size;
-  const int shape[] = {static_cast<int>(frames.size()), 3, size, size};
-  cv::Mat blob(4, shape, CV_32F);
-  std::vector<double> scales;
+  std::vector<PreparedRow> prepared;
+  std::vector<cv::Mat> inputs;
   for (size_t i = 0; i < frames.size(); ++i) {
-    const cv::Mat& f = frames[i];
-    if (f.empty() || f.type() != CV_8UC3) {
-      return absl::InvalidArgumentError(absl::StrCat("detector: frames[", i, "] must be 8-bit BGR, got type ", f.type()));
-    }
-    // Letterbox, top-left aligned: area-average down first (warpAffine has no
-    // INTER_AREA), as training/vton_train/dataset.py does.
-    const double s = double(size) / std::max(f.cols, f.rows);
-    scales.push_back(s);
-    cv::Mat small;
-    cv::resize(f, small, {std::max(1, int(std::lround(f.cols * s))), std::max(1, int(std::lround(f.rows * s)))}, 0, 0,
-               cv::INTER_AREA);
-    const cv::Mat one = WarpToBlob(small, {cv::Matx23d(1, 0, 0, 0, 1, 0)}, size, cv::INTER_LINEAR);
-    std::copy(one.ptr<float>(0), one.ptr<float>(0) + 3 * size * size, blob.ptr<float>(static_cast<int>(i)));
+    auto p = Prepare(frames[i]);
+    if (!p.ok()) return absl::InvalidArgumentError(absl::StrCat("detector: frames[", i, "]: ", p.status().message()));
+    inputs.push_back(p->input);
+    prepared.push_back(std::move(*p));
   }
-  auto out = model_->Run(blob);
+  auto out = Forward(inputs);
   if (!out.ok()) return out.status();
-  const int g = out->dims == 4 ? out->size[2] : 0;
-  if (out->dims != 4 || out->size[0] != static_cast<int>(frames.size()) || out->size[1] != 5 || g < 1 ||
-      out->size[3] != g || size % g != 0) {
-    std::string shape;
-    for (int d = 0; d < out->dims; ++d) absl::StrAppend(&shape, d ? "x" : "", out->size[d]);
-    return absl::InternalError(absl::StrCat("detector: the model's output must be ", frames.size(),
-                                            "x5xGxG with G dividing ", size, ", got ", shape));
+  std::vector<std::vector<Detection>> result;
+  for (size_t i = 0; i < frames.size(); ++i) result.push_back(Decode((*out)[i], prepared[i]));
+  return result;
+}
+
+absl::StatusOr<PreparedRow> ShoeDetector::Prepare(const cv::Mat& f) const {
+  if (f.empty() || f.type() != CV_8UC3) {
+    return absl::InvalidArgumentError(absl::StrCat("the frame must be 8-bit BGR, got type ", f.type()));
   }
-  std::vector<std::vector<Detection>> result(frames.size());
-  for (size_t i = 0; i < frames.size(); ++i) {
-    const int s3[] = {5, g, g};
-    const cv::Mat maps(3, s3, CV_32F, out->ptr<float>(static_cast<int>(i)));
-    for (Detection d : DecodeDetections(maps, options_)) {
-      const float inv = static_cast<float>(1.0 / scales[i]);
-      // Frame pixels, clipped to the frame (the training targets are clipped too).
-      const float x0 = std::clamp(d.box_px.x * inv, 0.0f, float(frames[i].cols));
-      const float y0 = std::clamp(d.box_px.y * inv, 0.0f, float(frames[i].rows));
-      const float x1 = std::clamp((d.box_px.x + d.box_px.width) * inv, 0.0f, float(frames[i].cols));
-      const float y1 = std::clamp((d.box_px.y + d.box_px.height) * inv, 0.0f, float(frames[i].rows));
-      if (x1 - x0 < 1 || y1 - y0 < 1) continue;
-      d.box_px = {x0, y0, x1 - x0, y1 - y0};
-      result[i].push_back(d);
+  const int size = options_.input_size;
+  // Letterbox, top-left aligned: area-average down first (warpAffine has no
+  // INTER_AREA), as training/vton_train/dataset.py does.
+  const double s = double(size) / std::max(f.cols, f.rows);
+  cv::Mat small;
+  cv::resize(f, small, {std::max(1, int(std::lround(f.cols * s))), std::max(1, int(std::lround(f.rows * s)))}, 0, 0,
+             cv::INTER_AREA);
+  PreparedRow p;
+  p.input_from_frame = cv::Matx23d(s, 0, 0, 0, s, 0);
+  p.frame_size = f.size();
+  p.input = WarpToBlob(small, {cv::Matx23d(1, 0, 0, 0, 1, 0)}, size, cv::INTER_LINEAR);
+  return p;
+}
+
+absl::StatusOr<std::vector<cv::Mat>> ShoeDetector::Forward(const std::vector<cv::Mat>& inputs) {
+  auto out = model_->RunRows(inputs);
+  if (!out.ok()) return out.status();
+  const int size = options_.input_size;
+  for (const cv::Mat& o : *out) {
+    const int g = o.dims == 4 ? o.size[2] : 0;
+    if (o.dims != 4 || o.size[1] != 5 || g < 1 || o.size[3] != g || size % g != 0) {
+      std::string shape;
+      for (int d = 0; d < o.dims; ++d) absl::StrAppend(&shape, d ? "x" : "", o.size[d]);
+      return absl::InternalError(
+          absl::StrCat("detector: the model's output must be Nx5xGxG with G dividing ", size, ", got ", shape));
     }
+  }
+  return out;
+}
+
+std::vector<Detection> ShoeDetector::Decode(const cv::Mat& output_row, const PreparedRow& prepared) const {
+  const int g = output_row.size[2];
+  const int s3[] = {5, g, g};
+  const cv::Mat maps(3, s3, CV_32F, const_cast<float*>(output_row.ptr<float>()));
+  const float inv = static_cast<float>(1.0 / prepared.input_from_frame(0, 0));
+  const float w = float(prepared.frame_size.width), h = float(prepared.frame_size.height);
+  std::vector<Detection> result;
+  for (Detection d : DecodeDetections(maps, options_)) {
+    // Frame pixels, clipped to the frame (the training targets are clipped too).
+    const float x0 = std::clamp(d.box_px.x * inv, 0.0f, w);
+    const float y0 = std::clamp(d.box_px.y * inv, 0.0f, h);
+    const float x1 = std::clamp((d.box_px.x + d.box_px.width) * inv, 0.0f, w);
+    const float y1 = std::clamp((d.box_px.y + d.box_px.height) * inv, 0.0f, h);
+    if (x1 - x0 < 1 || y1 - y0 < 1) continue;
+    d.box_px = {x0, y0, x1 - x0, y1 - y0};
+    result.push_back(d);
   }
   return result;
 }

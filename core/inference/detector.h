@@ -7,6 +7,7 @@
 #include "absl/status/statusor.h"
 #include "core/geometry/box.h"
 #include "core/inference/onnx_model.h"
+#include "core/inference/preprocess.h"
 
 namespace vton::core::inference {
 
@@ -38,6 +39,13 @@ class ShoeDetector {
                                                               const DetectorOptions& options = {});
   // frames: CV_8UC3 BGR, any sizes. Returns detections per frame, in frame pixels.
   absl::StatusOr<std::vector<std::vector<Detection>>> Run(const std::vector<cv::Mat>& frames_bgr);
+  // Run's steps for a server's batcher (see KeyPointLoc): the const preparation of one
+  // frame (area-averaged down, letterboxed top-left into input_size, normalized), the
+  // forward pass over prepared frames, the const decoding of one output row (5 x G x G)
+  // into frame pixels.
+  absl::StatusOr<PreparedRow> Prepare(const cv::Mat& frame_bgr) const;
+  absl::StatusOr<std::vector<cv::Mat>> Forward(const std::vector<cv::Mat>& inputs);
+  std::vector<Detection> Decode(const cv::Mat& output_row, const PreparedRow& prepared) const;
 
  private:
   ShoeDetector() = default;

@@ -93,34 +93,52 @@ absl::StatusOr<std::vector<ShoeKeypoints>> KeyPointLoc::Run(const cv::Mat& frame
 
 absl::StatusOr<std::vector<ShoeKeypoints>> KeyPointLoc::Run(const std::vector<CropRow>& rows) {
   if (absl::Status s = ValidateRows(rows, "keypointloc"); !s.ok()) return s;
-  if (rows.empty()) return std::vector<ShoeKeypoints>{};
-  const int n = static_cast<int>(rows.size()), size = options_.input_size;
-  std::vector<const cv::Mat*> frames;
-  std::vector<cv::Matx23d> transforms;
+  std::vector<PreparedRow> prepared;
+  std::vector<cv::Mat> inputs;
   for (const CropRow& r : rows) {
-    frames.push_back(r.frame);
-    transforms.push_back(CropTransform(r));
+    auto p = Prepare(r);
+    if (!p.ok()) return p.status();
+    inputs.push_back(p->input);
+    prepared.push_back(std::move(*p));
   }
-  auto out = model_->Run(WarpToBlob(frames, transforms, size, cv::INTER_LINEAR));
+  auto out = Forward(inputs);
   if (!out.ok()) return out.status();
-  const int k = options_.num_keypoints, hm = size / options_.stride;
-  if (out->dims != 4 || out->size[0] != n || out->size[1] != k + 1 || out->size[2] != hm || out->size[3] != hm) {
-    return absl::InternalError(absl::StrCat("keypointloc: model output has an unexpected shape (expected ", n, "x",
-                                            k + 1, "x", hm, "x", hm, ")"));
-  }
   std::vector<ShoeKeypoints> results;
-  for (int i = 0; i < n; ++i) {
-    const int shape[] = {k + 1, hm, hm};
-    results.push_back(Decode(cv::Mat(3, shape, CV_32F, out->ptr<float>(i, 0)), transforms[i], frames[i]->size()));
-  }
+  for (size_t i = 0; i < rows.size(); ++i) results.push_back(Decode((*out)[i], prepared[i]));
   return results;
 }
 
-ShoeKeypoints KeyPointLoc::Decode(const cv::Mat& row, const cv::Matx23d& crop_from_frame, cv::Size frame_size) const {
+absl::StatusOr<PreparedRow> KeyPointLoc::Prepare(const CropRow& row) const {
+  if (absl::Status s = ValidateRows({row}, "keypointloc"); !s.ok()) return s;
+  PreparedRow p;
+  p.input_from_frame = CropTransform(row);
+  p.frame_size = row.frame->size();
+  p.input = WarpToBlob(*row.frame, {p.input_from_frame}, options_.input_size, cv::INTER_LINEAR);
+  return p;
+}
+
+absl::StatusOr<std::vector<cv::Mat>> KeyPointLoc::Forward(const std::vector<cv::Mat>& inputs) {
+  auto out = model_->RunRows(inputs);
+  if (!out.ok()) return out.status();
+  const int k = options_.num_keypoints, hm = options_.input_size / options_.stride;
+  for (const cv::Mat& o : *out) {
+    if (o.dims != 4 || o.size[1] != k + 1 || o.size[2] != hm || o.size[3] != hm) {
+      return absl::InternalError(absl::StrCat("keypointloc: model output has an unexpected shape (expected Nx", k + 1,
+                                              "x", hm, "x", hm, ")"));
+    }
+  }
+  return out;
+}
+
+ShoeKeypoints KeyPointLoc::Decode(const cv::Mat& row, const PreparedRow& prepared) const {
+  const cv::Matx23d& crop_from_frame = prepared.input_from_frame;
+  const cv::Size frame_size = prepared.frame_size;
   const int k = options_.num_keypoints, hm = options_.input_size / options_.stride, size = options_.input_size;
   ShoeKeypoints result;
   const int shape[] = {k, hm, hm};
-  const cv::Mat heat(3, shape, CV_32F, const_cast<float*>(row.ptr<float>(0)));
+  // The row's (k + 1) x hm x hm floats, whatever its leading dimensions (a batch's row).
+  const float* data = row.ptr<float>();
+  const cv::Mat heat(3, shape, CV_32F, const_cast<float*>(data));
   std::vector<Eigen::Vector2d> pts;
   DecodeHeatmaps(heat, &pts, &result.confidences);
   cv::Matx23d inv;
@@ -134,7 +152,7 @@ ShoeKeypoints KeyPointLoc::Decode(const cv::Mat& row, const cv::Matx23d& crop_fr
   // The leg logits stay in the crop (copied out of the batch's output), with the
   // heatmap_from_frame transform and the crop's footprint in the frame.
   LegMaskCrop& leg = result.leg_mask;
-  cv::Mat(hm, hm, CV_32F, const_cast<float*>(row.ptr<float>(k))).copyTo(leg.logits);
+  cv::Mat(hm, hm, CV_32F, const_cast<float*>(data + static_cast<size_t>(k) * hm * hm)).copyTo(leg.logits);
   leg.heatmap_from_frame = crop_from_frame * (1.0 / options_.stride);
   leg.heatmap_from_frame(0, 2) += 0.5 / options_.stride - 0.5;
   leg.heatmap_from_frame(1, 2) += 0.5 / options_.stride - 0.5;

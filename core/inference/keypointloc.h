@@ -64,10 +64,14 @@ class KeyPointLoc {
   // All boxes of one frame (CV_8UC3 BGR), box i taken for sides[i].
   absl::StatusOr<std::vector<ShoeKeypoints>> Run(const cv::Mat& frame_bgr, const std::vector<geometry::Box2f>& boxes_px,
                                                  const std::vector<shoe::Side>& sides);
-  // The crop of a row (mirrored for a left shoe) and the decoding of one output row:
-  // what Run does around the network, for any batch.
+  // Run's three steps, for a server that batches rows of many sessions (DESIGN.md
+  // "Serving shape"): the const preparation of one row (its crop, mirrored for a left
+  // shoe, normalized), the forward pass over prepared rows (one output row each), and
+  // the const decoding of one output row.
+  absl::StatusOr<PreparedRow> Prepare(const CropRow& row) const;
+  absl::StatusOr<std::vector<cv::Mat>> Forward(const std::vector<cv::Mat>& inputs);
+  ShoeKeypoints Decode(const cv::Mat& output_row, const PreparedRow& prepared) const;
   cv::Matx23d CropTransform(const CropRow& row) const;
-  ShoeKeypoints Decode(const cv::Mat& output_row, const cv::Matx23d& crop_from_frame, cv::Size frame_size) const;
 
  private:
   KeyPointLoc() = default;

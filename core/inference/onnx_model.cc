@@ -51,4 +51,36 @@ absl::StatusOr<cv::Mat> OnnxModel::Run(const cv::Mat& blob) {
   }
 }
 
+absl::StatusOr<std::vector<cv::Mat>> OnnxModel::RunRows(const std::vector<cv::Mat>& inputs) {
+  if (inputs.empty()) return std::vector<cv::Mat>{};
+  const cv::Mat& first = inputs.front();
+  if (first.dims != 4 || first.type() != CV_32F || first.size[0] != 1) {
+    return absl::InvalidArgumentError(absl::StrCat("model input rows must be 1 x C x H x W float blobs (", path_, ")"));
+  }
+  const int n = static_cast<int>(inputs.size());
+  const int shape[] = {n, first.size[1], first.size[2], first.size[3]};
+  const size_t row_floats = first.total();
+  cv::Mat blob(4, shape, CV_32F);
+  for (int i = 0; i < n; ++i) {
+    const cv::Mat& r = inputs[i];
+    if (r.dims != 4 || r.type() != CV_32F || r.total() != row_floats || r.size[1] != shape[1] || r.size[2] != shape[2] ||
+        !r.isContinuous()) {
+      return absl::InvalidArgumentError(absl::StrCat("model input row ", i, " differs in shape from row 0 (", path_, ")"));
+    }
+    std::copy(r.ptr<float>(), r.ptr<float>() + row_floats, blob.ptr<float>(i));
+  }
+  auto out = Run(blob);
+  if (!out.ok()) return out.status();
+  if (out->dims < 2 || out->size[0] != n) {
+    return absl::InternalError(absl::StrCat("running '", path_, "': the output's first dimension is not the batch"));
+  }
+  std::vector<cv::Mat> rows;
+  std::vector<cv::Range> ranges(out->dims, cv::Range::all());
+  for (int i = 0; i < n; ++i) {
+    ranges[0] = cv::Range(i, i + 1);
+    rows.push_back((*out)(ranges));
+  }
+  return rows;
+}
+
 }  // namespace vton::core::inference

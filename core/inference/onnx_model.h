@@ -3,6 +3,7 @@
 #include <memory>
 #include <opencv2/core/mat.hpp>
 #include <string>
+#include <vector>
 
 #include "absl/status/statusor.h"
 
@@ -29,6 +30,10 @@ class OnnxModel {
   ~OnnxModel();
   // blob: N x C x H x W CV_32F (cv::dnn::blobFromImages layout). Returns the output blob.
   absl::StatusOr<cv::Mat> Run(const cv::Mat& blob);
+  // The forward pass of a batcher: inputs[i] is one 1 x C x H x W row (all of one shape,
+  // from any frames and sessions); they run as one N x C x H x W batch, and answer i is
+  // row i of the output (1 x ..., sharing the batch's buffer).
+  absl::StatusOr<std::vector<cv::Mat>> RunRows(const std::vector<cv::Mat>& inputs);
   const std::string& path() const { return path_; }
 
  private:

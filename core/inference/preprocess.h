@@ -18,6 +18,16 @@ struct CropRow {
   shoe::Side side = shoe::Side::kRight;
 };
 
+// One network input row after the network's `const` preparation step (crop or
+// letterbox, normalize), which a server runs on the session's worker: a 1 x 3 x S x S
+// CV_32F blob, and what the network's `const` decoding step needs to map its output
+// back to the frame. Rows of one shape stack into a batch (OnnxModel::RunRows).
+struct PreparedRow {
+  cv::Mat input;
+  cv::Matx23d input_from_frame = cv::Matx23d(1, 0, 0, 0, 1, 0);
+  cv::Size frame_size;
+};
+
 // Checks the rows of a batch (frames 8-bit BGR, boxes finite with an area); `who` names
 // the network in the error.
 absl::Status ValidateRows(const std::vector<CropRow>& rows, const char* who);

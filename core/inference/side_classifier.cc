@@ -32,18 +32,38 @@ absl::StatusOr<std::vector<SidePrediction>> SideClassifier::Run(const cv::Mat& f
 
 absl::StatusOr<std::vector<SidePrediction>> SideClassifier::Run(const std::vector<CropRow>& rows) {
   if (absl::Status s = ValidateRows(rows, "side classifier"); !s.ok()) return s;
-  if (rows.empty()) return std::vector<SidePrediction>{};
-  std::vector<const cv::Mat*> frames;
-  std::vector<cv::Matx23d> transforms;
+  std::vector<cv::Mat> inputs;
   for (const CropRow& r : rows) {
-    frames.push_back(r.frame);
-    transforms.push_back(CropFromFrame(r.box_px, options_.input_size, options_.crop_scale));
+    auto p = Prepare(r);
+    if (!p.ok()) return p.status();
+    inputs.push_back(p->input);
   }
-  auto out = model_->Run(WarpToBlob(frames, transforms, options_.input_size, cv::INTER_LINEAR));
+  auto out = Forward(inputs);
   if (!out.ok()) return out.status();
-  if (out->total() != 2 * rows.size()) return absl::InternalError("side classifier: unexpected output size");
-  return Decode(*out, rows.size());
+  std::vector<SidePrediction> result;
+  for (const cv::Mat& o : *out) result.push_back(DecodeRow(o));
+  return result;
 }
+
+absl::StatusOr<PreparedRow> SideClassifier::Prepare(const CropRow& row) const {
+  if (absl::Status s = ValidateRows({row}, "side classifier"); !s.ok()) return s;
+  PreparedRow p;
+  p.input_from_frame = CropFromFrame(row.box_px, options_.input_size, options_.crop_scale);
+  p.frame_size = row.frame->size();
+  p.input = WarpToBlob(*row.frame, {p.input_from_frame}, options_.input_size, cv::INTER_LINEAR);
+  return p;
+}
+
+absl::StatusOr<std::vector<cv::Mat>> SideClassifier::Forward(const std::vector<cv::Mat>& inputs) {
+  auto out = model_->RunRows(inputs);
+  if (!out.ok()) return out.status();
+  for (const cv::Mat& o : *out) {
+    if (o.total() != 2) return absl::InternalError("side classifier: unexpected output size (expected N x 2)");
+  }
+  return out;
+}
+
+SidePrediction SideClassifier::DecodeRow(const cv::Mat& output_row) { return Decode(output_row, 1).front(); }
 
 std::vector<SidePrediction> SideClassifier::Decode(const cv::Mat& logits, size_t rows) {
   std::vector<SidePrediction> result;

@@ -112,6 +112,61 @@ TEST_F(TrainedKeyPointLoc, RunsBatched) {
   EXPECT_GT(checked, 0);
 }
 
+// The server's path: each row prepared on its own (a session's worker), rows of two
+// frames forwarded as one batch (the batcher), each answer decoded on its own; the
+// same keypoints, confidences and leg logits as Run on each frame.
+TEST_F(TrainedKeyPointLoc, PreparedRowsOfTwoFramesForwardAsOneBatch) {
+  std::vector<cv::Mat> frames;
+  std::vector<CropRow> rows;
+  for (const auto& im : ds.images) {
+    if (im.shoes.empty()) continue;
+    frames.push_back(cv::imread(ds.root + "/" + im.file, cv::IMREAD_COLOR));
+    if (frames.size() == 2) break;
+  }
+  ASSERT_EQ(frames.size(), 2u);
+  std::vector<std::vector<ShoeKeypoints>> expected;
+  size_t f = 0;
+  for (const auto& im : ds.images) {
+    if (im.shoes.empty()) continue;
+    std::vector<CropRow> mine;
+    for (const auto& s : im.shoes) mine.push_back({&frames[f], s.box_px, s.side});
+    auto r = kpl->Run(mine);
+    ASSERT_TRUE(r.ok()) << r.status();
+    expected.push_back(*r);
+    rows.insert(rows.end(), mine.begin(), mine.end());
+    if (++f == 2) break;
+  }
+  std::vector<PreparedRow> prepared;
+  std::vector<cv::Mat> inputs;
+  for (const CropRow& r : rows) {
+    auto p = kpl->Prepare(r);
+    ASSERT_TRUE(p.ok()) << p.status();
+    inputs.push_back(p->input);
+    prepared.push_back(*p);
+  }
+  auto out = kpl->Forward(inputs);
+  ASSERT_TRUE(out.ok()) << out.status();
+  ASSERT_EQ(out->size(), rows.size());
+  size_t j = 0;
+  for (const auto& frame_expected : expected) {
+    for (const ShoeKeypoints& e : frame_expected) {
+      const ShoeKeypoints got = kpl->Decode((*out)[j], prepared[j]);
+      ++j;
+      for (int k = 0; k < 40; ++k) {
+        EXPECT_LT((got.keypoints_px[k] - e.keypoints_px[k]).norm(), 1e-3);
+        EXPECT_NEAR(got.confidences[k], e.confidences[k], 1e-5);
+      }
+      EXPECT_LT(cv::norm(got.leg_mask.logits, e.leg_mask.logits, cv::NORM_INF), 1e-4);
+      EXPECT_EQ(got.leg_mask.footprint_px, e.leg_mask.footprint_px);
+    }
+  }
+  // Rows of different shapes do not stack.
+  cv::Mat odd;
+  const int shape[] = {1, 3, 96, 96};
+  odd.create(4, shape, CV_32F);
+  EXPECT_FALSE(kpl->Forward({inputs[0], odd}).ok());
+}
+
 TEST_F(TrainedKeyPointLoc, ALeftShoeIsTheMirroredFrameSeenAsARightOne) {
   // The network sees right shoes only: a box taken as left is cropped mirrored and its
   // keypoints and mask are mirrored back, so it gives what the mirrored frame's box taken
@@ -218,6 +273,20 @@ TEST(ShoeDetector, RunsTheTrainedModelOnFramesOfAnySize) {
   cv::resize(frame, big, {}, 2.0, 2.0);
   auto out = (*det)->Run({frame, big});
   ASSERT_TRUE(out.ok()) << out.status();
+  // The server's path (prepare, forward the batch, decode each) gives the same boxes.
+  auto p0 = (*det)->Prepare(frame), p1 = (*det)->Prepare(big);
+  ASSERT_TRUE(p0.ok() && p1.ok());
+  auto raw = (*det)->Forward({p0->input, p1->input});
+  ASSERT_TRUE(raw.ok()) << raw.status();
+  for (int i = 0; i < 2; ++i) {
+    const auto d = (*det)->Decode((*raw)[i], i == 0 ? *p0 : *p1);
+    ASSERT_EQ(d.size(), (*out)[i].size());
+    for (size_t b = 0; b < d.size(); ++b) {
+      EXPECT_NEAR(d[b].box_px.x, (*out)[i][b].box_px.x, 1e-3);
+      EXPECT_NEAR(d[b].box_px.width, (*out)[i][b].box_px.width, 1e-3);
+      EXPECT_NEAR(d[b].score, (*out)[i][b].score, 1e-6);
+    }
+  }
   ASSERT_EQ(out->size(), 2u);
   ASSERT_FALSE((*out)[0].empty());
   ASSERT_LE((*out)[0].size(), 4u);
@@ -242,6 +311,14 @@ TEST(SideClassifier, RunsTheTrainedModel) {
     auto out = (*cls)->Run(frame, boxes);
     ASSERT_TRUE(out.ok()) << out.status();
     ASSERT_EQ(out->size(), boxes.size());
+    // The server's path: one row prepared and decoded on its own.
+    auto p = (*cls)->Prepare({&frame, boxes[0]});
+    ASSERT_TRUE(p.ok()) << p.status();
+    auto raw = (*cls)->Forward({p->input});
+    ASSERT_TRUE(raw.ok()) << raw.status();
+    const SidePrediction one = SideClassifier::DecodeRow((*raw)[0]);
+    EXPECT_EQ(one.side, (*out)[0].side);
+    EXPECT_NEAR(one.confidence, (*out)[0].confidence, 1e-5);
     for (const auto& p : *out) {
       EXPECT_GE(p.confidence, 0.5f);
       EXPECT_LE(p.confidence, 1.0f);
