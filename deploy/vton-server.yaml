@@ -41,6 +41,9 @@ classifier-batch: 8
 classifier-delay-us: 500
 keypointloc-batch: 2
 keypointloc-delay-us: 0
+# KeyPointLoc's threads yield to the sessions' workers (short tasks on every frame's path:
+# decoding, crops, PnP, encoding), so the CPU-bound forward passes do not stretch them.
+keypointloc-nice: 5
 no-batching: false
 # Model instances per network, each its own thread and copy of the network: one instance
 # uses one core at most, and KeyPointLoc is the heaviest stage (8 sessions x 15 fps here:

@@ -1,6 +1,8 @@
 #pragma once
 
 #include <pthread.h>
+#include <sys/resource.h>
+#include <unistd.h>
 #include <time.h>
 
 #include <chrono>
@@ -34,11 +36,19 @@ struct BatcherOptions {
   std::string name = "network";  // for errors and metrics
   int max_batch_size = 8;
   int64_t max_queue_delay_us = 2000;
+  // The batcher threads' nice value (0..19; higher yields the CPU sooner). On a CPU the
+  // forward passes share the cores with the sessions' workers, whose tasks are short and
+  // on every frame's path: a batcher that yields to them lets a frame's PnP or encoding
+  // finish in its own time instead of a third of a core's.
+  int nice = 0;
   absl::Status Validate() const {
     if (max_batch_size < 1 || max_queue_delay_us < 0) {
       return absl::InvalidArgumentError(absl::StrCat("batcher '", name, "': max_batch_size = ", max_batch_size,
                                                      " (must be >= 1), max_queue_delay_us = ", max_queue_delay_us,
                                                      " (must be >= 0)"));
+    }
+    if (nice < 0 || nice > 19) {
+      return absl::InvalidArgumentError(absl::StrCat("batcher '", name, "': nice = ", nice, " (must be 0..19)"));
     }
     return absl::OkStatus();
   }
@@ -126,6 +136,8 @@ class DynamicBatcher {
 
   void Loop(size_t instance) {
     pthread_setname_np(pthread_self(), ("b-" + options_.name).substr(0, 15).c_str());  // for top -H
+    // Per thread on Linux (a thread is a task); raising nice needs no privilege.
+    if (options_.nice > 0) setpriority(PRIO_PROCESS, static_cast<id_t>(gettid()), options_.nice);
     for (;;) {
       std::vector<Pending> batch;
       {

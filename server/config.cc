@@ -155,6 +155,9 @@ absl::StatusOr<ServerConfig> ParseServerConfig(int argc, char** argv, int* exit_
       ->capture_default_str()->group(eng);
   app.add_option("--keypointloc-delay-us", c.engine.keypointloc_batch.max_queue_delay_us,
                  "longest wait for a KeyPointLoc batch")->capture_default_str()->group(eng);
+  app.add_option("--keypointloc-nice", c.engine.keypointloc_batch.nice,
+                 "nice value of the KeyPointLoc threads (0..19): they yield to the sessions' workers")
+      ->capture_default_str()->check(CLI::Range(0, 19))->group(eng);
   app.add_option("--keypointloc-instances", c.engine.keypointloc_instances,
                  "KeyPointLoc instances, each its own thread (0 = one per core)")->capture_default_str()->group(eng);
   app.add_option("--classifier-instances", c.engine.classifier_instances, "side classifier instances")

@@ -34,28 +34,32 @@ std::function<void(const BatchStats&)> BatchMetrics(Metrics* m, const std::strin
   };
 }
 
-// A network stage's request and answer types.
-template <typename Req, typename Ans>
-struct Request {
-  using Batcher = DynamicBatcher<Req, Ans>;
-  using Rows = std::vector<Req>;
-};
+using Batcher = DynamicBatcher<cv::Mat, cv::Mat>;  // prepared rows in, raw output rows out
 
-// Loads `n` instances of one network (create() each; `owned` keeps them) and starts its
-// batcher, whose thread i runs instance i.
-template <typename Stage, typename Net, typename CreateFn>
-absl::StatusOr<std::unique_ptr<typename Stage::Batcher>> StartStage(int n, const BatcherOptions& batch, Metrics* metrics,
-                                                                    std::vector<std::unique_ptr<Net>>* owned,
-                                                                    CreateFn create) {
-  std::vector<typename Stage::Batcher::RunFn> runs;
+// Loads `n` instances of one network (create() each; `owned` keeps them), runs each once
+// on example(net), a prepared row, at the largest batch and at batch 1, and starts the
+// batcher, whose thread i runs instance i. OpenCV DNN sets a network up on its first
+// forward pass (tens to hundreds of ms), and a first session should not wait for that;
+// a model that cannot run fails here, at start.
+template <typename Net, typename CreateFn, typename ExampleFn>
+absl::StatusOr<std::unique_ptr<Batcher>> StartStage(int n, const BatcherOptions& batch, Metrics* metrics,
+                                                    std::vector<std::unique_ptr<Net>>* owned, CreateFn create,
+                                                    ExampleFn example) {
+  std::vector<Batcher::RunFn> runs;
   for (int i = 0; i < n; ++i) {
     auto net = create();
     if (!net.ok()) return net.status();
     Net* instance = net->get();
-    runs.push_back([instance](typename Stage::Rows& rows) { return instance->Forward(rows); });
+    absl::StatusOr<core::inference::PreparedRow> ex = example(*instance);
+    if (!ex.ok()) return ex.status();
+    for (int rows : {batch.max_batch_size, 1}) {
+      auto warm = instance->Forward(std::vector<cv::Mat>(static_cast<size_t>(rows), ex->input));
+      if (!warm.ok()) return absl::Status(warm.status().code(), absl::StrCat(batch.name, " warm-up: ", warm.status().message()));
+    }
+    runs.push_back([instance](std::vector<cv::Mat>& rows) { return instance->Forward(rows); });
     owned->push_back(std::move(*net));
   }
-  return Stage::Batcher::Create(batch, std::move(runs), BatchMetrics(metrics, batch.name));
+  return Batcher::Create(batch, std::move(runs), BatchMetrics(metrics, batch.name));
 }
 
 }  // namespace
@@ -90,19 +94,25 @@ absl::StatusOr<std::unique_ptr<Engine>> Engine::Create(const EngineOptions& opti
 
   const int cores = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   auto count = [cores](int n) { return n > 0 ? n : cores; };
-  auto det = StartStage<Request<cv::Mat, cv::Mat>>(
+  // Example rows for the warm-up: a grey frame, a box in it.
+  const cv::Mat grey(480, 640, CV_8UC3, cv::Scalar(114, 114, 114));
+  const core::inference::CropRow row{&grey, {200, 150, 160, 120}, core::shoe::Side::kRight};
+  auto det = StartStage(
       count(options.detector_instances), options.detector_batch, metrics, &e->detectors_,
-      [&] { return core::inference::ShoeDetector::Create({options.detector_model}, options.detector); });
+      [&] { return core::inference::ShoeDetector::Create({options.detector_model}, options.detector); },
+      [&](const core::inference::ShoeDetector& d) { return d.Prepare(grey); });
   if (!det.ok()) return det.status();
   e->detect_batcher_ = std::move(*det);
-  auto cls = StartStage<Request<cv::Mat, cv::Mat>>(
+  auto cls = StartStage(
       count(options.classifier_instances), options.classifier_batch, metrics, &e->classifiers_,
-      [&] { return core::inference::SideClassifier::Create({options.classifier_model}, options.classifier); });
+      [&] { return core::inference::SideClassifier::Create({options.classifier_model}, options.classifier); },
+      [&](const core::inference::SideClassifier& c) { return c.Prepare(row); });
   if (!cls.ok()) return cls.status();
   e->classify_batcher_ = std::move(*cls);
-  auto kpl = StartStage<Request<cv::Mat, cv::Mat>>(
+  auto kpl = StartStage(
       count(options.keypointloc_instances), options.keypointloc_batch, metrics, &e->keypointlocs_,
-      [&] { return core::inference::KeyPointLoc::Create({options.keypointloc_model}, options.keypointloc); });
+      [&] { return core::inference::KeyPointLoc::Create({options.keypointloc_model}, options.keypointloc); },
+      [&](const core::inference::KeyPointLoc& k) { return k.Prepare(row); });
   if (!kpl.ok()) return kpl.status();
   e->keypoint_batcher_ = std::move(*kpl);
 

@@ -41,7 +41,9 @@ struct EngineOptions {
   // other idles; with no wait they spread over the instances (one per core), and batches
   // still form on their own when requests queue (5 sessions x 15 fps here, three
   // alternated runs: p50 17 ms against 23 ms with batches of 4 and a 500 us wait).
-  BatcherOptions keypointloc_batch{"keypointloc", 2, 0};
+  // Its threads run at nice 5 (BatcherOptions::nice): 6 sessions x 15 fps here, three
+  // alternated runs, p99 35 / 92 / 39 ms against 43 / 133 / 150 at nice 0.
+  BatcherOptions keypointloc_batch{"keypointloc", 2, 0, 5};
   // Model instances (each its own thread and network) per stage: KeyPointLoc is the
   // heaviest stage, and one instance can use one core only. 0 = one per hardware thread.
   int keypointloc_instances = 0;
