@@ -170,6 +170,9 @@ absl::StatusOr<ServerConfig> ParseServerConfig(int argc, char** argv, int* exit_
   app.add_option("--detect-every", c.service.policy.detect_every,
                  "run the detector at least every N frames while tracking (0 = only when a track is lost)")
       ->capture_default_str()->check(CLI::Range(0, 1000))->group(eng);
+  app.add_option("--unsettled-two-crops", c.service.policy.unsettled_two_crops,
+                 "a track whose side is unsettled gets two KeyPointLoc crops (as left and as right), not one")
+      ->capture_default_str()->group(eng);
   app.add_option("--classify-settled-every", c.service.policy.classify_settled_every,
                  "a track whose side has settled goes to the side classifier every N frames")
       ->capture_default_str()->check(CLI::Range(1, 1000))->group(eng);

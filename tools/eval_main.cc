@@ -5,7 +5,7 @@
 //
 //   vton-eval --data DIR/index.json [--models DIR] [--detector F] [--classifier F]
 //             [--keypointloc F] [--max-images N] [--no-clips] [--no-timing] [--json FILE]
-//             [--side-from-pose] [--pair-log-odds X]   (the pipeline's side options)
+//             [--side-from-pose] [--pair-log-odds X] [--unsettled-two-crops B]   (the pipeline's side options)
 //   Clips are read from DIR/clips/clip_*/index.json (vton-synth --clips).
 #include <chrono>
 #include <cmath>
@@ -28,6 +28,7 @@ struct Args {
   std::string keypoints = VTON_SOURCE_DIR "/assets/keypoints/canonical_shoe_40.json";
   int max_images = 0;
   bool clips = true, timing = true, side_from_pose = false;
+  bool unsettled_two_crops = vton::core::pipeline::SessionPolicy().unsettled_two_crops;
   double pair_log_odds = vton::core::pipeline::FramePipelineOptions().session.pair_log_odds;
 };
 
@@ -64,6 +65,9 @@ int main(int argc, char** argv) {
   app.add_flag_callback("--no-timing", [&] { args.timing = false; }, "skip the per-network inference times");
   app.add_option("--json", args.json, "also write the figures as JSON")->type_name("FILE");
   app.add_flag("--side-from-pose", args.side_from_pose, "side from geometry too: PnP fits each crop as both sides");
+  app.add_option("--unsettled-two-crops", args.unsettled_two_crops,
+                 "clips: a track whose side is unsettled gets two KeyPointLoc crops (as left and as right)")
+      ->capture_default_str();
   app.add_option("--pair-log-odds", args.pair_log_odds, "log-odds weight of the pair-of-feet side prior (0 = off)")
       ->type_name("X")->check(vton::tools::NumberRule(">= 0", [](double v) { return v >= 0; }));
   try {
@@ -90,6 +94,7 @@ int main(int argc, char** argv) {
   o.pipeline.classifier_model.path = args.classifier;
   o.pipeline.keypointloc_model.path = args.keypointloc;
   o.pipeline.session.side_from_pose = args.side_from_pose;
+  o.pipeline.session.unsettled_two_crops = args.unsettled_two_crops;
   o.pipeline.session.pair_log_odds = args.pair_log_odds;
   if (absl::Status s = o.pipeline.Validate(); !s.ok()) {
     absl::FPrintF(stderr, "vton-eval: %s\n", s.ToString());

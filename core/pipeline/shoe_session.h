@@ -63,7 +63,11 @@ struct SessionPolicy {
   int classify_settled_every = 3;
   // A track whose side is still unsettled gets two KeyPointLoc crops (as left and as
   // right) rather than one as its newest guess: twice the network cost on such frames.
-  bool unsettled_two_crops = true;
+  // Off: on 22 further synthetic clips (1320 frames, vton-synth seeds 31-33) the tracked
+  // side Acc was 0.966 with one crop and 0.964 with two, on the unseen split's 2 clips
+  // 0.871 against 0.965 (one clip's flip); the demo clip then takes 2.17 KeyPointLoc
+  // crops per frame, not 2.78.
+  bool unsettled_two_crops = false;
   // Left/right from geometry too: every crop is labelled as both sides, PnP fits each
   // labelling with its side's model, and the one that reprojects better adds evidence
   // to the classifier (CombineSide).
