@@ -5,6 +5,8 @@
 #include <unistd.h>
 #include <time.h>
 
+#include <algorithm>
+#include <cerrno>
 #include <chrono>
 #include <condition_variable>
 #include <cstdint>
@@ -136,8 +138,15 @@ class DynamicBatcher {
 
   void Loop(size_t instance) {
     pthread_setname_np(pthread_self(), ("b-" + options_.name).substr(0, 15).c_str());  // for top -H
-    // Per thread on Linux (a thread is a task); raising nice needs no privilege.
-    if (options_.nice > 0) setpriority(PRIO_PROCESS, static_cast<id_t>(gettid()), options_.nice);
+    // Per thread on Linux (a thread is a task), relative to the process's own nice (a
+    // server started under `nice -n 10` stays below its workers too); raising nice needs
+    // no privilege, so this cannot fail for want of one.
+    if (options_.nice > 0) {
+      const id_t tid = static_cast<id_t>(gettid());
+      errno = 0;
+      const int current = getpriority(PRIO_PROCESS, tid);
+      if (errno == 0) setpriority(PRIO_PROCESS, tid, std::min(19, current + options_.nice));
+    }
     for (;;) {
       std::vector<Pending> batch;
       {

@@ -11,7 +11,7 @@ namespace vton::server {
 namespace {
 
 // libjpeg reports a fatal error through error_exit, which must not return: it jumps back
-// to DecodeJpegBgr with the message kept.
+// to the setjmp of Decode (or Finish) with the message kept.
 struct ErrorManager {
   jpeg_error_mgr mgr;
   jmp_buf jump;
@@ -26,36 +26,54 @@ void OnError(j_common_ptr cinfo) {
 
 void OnMessage(j_common_ptr, int) {}  // warnings (corrupt data) and traces: not printed
 
+// Everything the decoding changes lives in the caller's frame, not in the frame that
+// calls setjmp: after a longjmp, locals of that frame changed since the setjmp would be
+// indeterminate (C11 7.13.2.1), and these are read (the decoder is destroyed, the message
+// reported).
+struct Decoder {
+  jpeg_decompress_struct cinfo{};
+  ErrorManager err{};
+  bool created = false;
+  ~Decoder() {
+    if (created) jpeg_destroy_decompress(&cinfo);
+  }
+};
+
+bool Decode(const std::string& bytes, Decoder* d, cv::Mat* image) {
+  d->cinfo.err = jpeg_std_error(&d->err.mgr);
+  d->err.mgr.error_exit = OnError;
+  d->err.mgr.emit_message = OnMessage;
+  if (setjmp(d->err.jump)) return false;
+  jpeg_create_decompress(&d->cinfo);
+  d->created = true;
+  jpeg_mem_src(&d->cinfo, reinterpret_cast<const unsigned char*>(bytes.data()), static_cast<unsigned long>(bytes.size()));
+  jpeg_read_header(&d->cinfo, TRUE);
+  d->cinfo.out_color_space = JCS_EXT_BGR;  // grey sources too (a CMYK one is refused)
+  jpeg_start_decompress(&d->cinfo);
+  image->create(static_cast<int>(d->cinfo.output_height), static_cast<int>(d->cinfo.output_width), CV_8UC3);
+  while (d->cinfo.output_scanline < d->cinfo.output_height) {
+    JSAMPROW row = image->ptr(static_cast<int>(d->cinfo.output_scanline));
+    jpeg_read_scanlines(&d->cinfo, &row, 1);
+  }
+  return true;
+}
+
+// Every row is in: what follows the scan (markers of corrupt data, garbage after it) no
+// longer matters, as for cv::imdecode.
+void Finish(Decoder* d) {
+  if (setjmp(d->err.jump) == 0) jpeg_finish_decompress(&d->cinfo);
+}
+
 }  // namespace
 
 absl::StatusOr<cv::Mat> DecodeJpegBgr(const std::string& bytes) {
   if (bytes.empty()) return absl::InvalidArgumentError("frame.jpeg is empty");
-  jpeg_decompress_struct cinfo{};
-  ErrorManager err{};
-  cinfo.err = jpeg_std_error(&err.mgr);
-  err.mgr.error_exit = OnError;
-  err.mgr.emit_message = OnMessage;
-  // Declared before setjmp and not read after a jump (only destroyed): its buffer, if
-  // any, is released on the error path too.
+  Decoder decoder;  // destroys libjpeg's state on every path, an exception's too
   cv::Mat image;
-  if (setjmp(err.jump)) {
-    jpeg_destroy_decompress(&cinfo);
-    return absl::InvalidArgumentError(absl::StrCat("frame.jpeg could not be decoded: ", err.message));
+  if (!Decode(bytes, &decoder, &image)) {
+    return absl::InvalidArgumentError(absl::StrCat("frame.jpeg could not be decoded: ", decoder.err.message));
   }
-  jpeg_create_decompress(&cinfo);
-  jpeg_mem_src(&cinfo, reinterpret_cast<const unsigned char*>(bytes.data()), static_cast<unsigned long>(bytes.size()));
-  jpeg_read_header(&cinfo, TRUE);
-  cinfo.out_color_space = JCS_EXT_BGR;  // grey sources too (a CMYK one is refused)
-  jpeg_start_decompress(&cinfo);
-  image.create(static_cast<int>(cinfo.output_height), static_cast<int>(cinfo.output_width), CV_8UC3);
-  while (cinfo.output_scanline < cinfo.output_height) {
-    JSAMPROW row = image.ptr(static_cast<int>(cinfo.output_scanline));
-    jpeg_read_scanlines(&cinfo, &row, 1);
-  }
-  // Every row is in: what follows the scan (markers of corrupt data, garbage after it)
-  // no longer matters, as for cv::imdecode.
-  if (setjmp(err.jump) == 0) jpeg_finish_decompress(&cinfo);
-  jpeg_destroy_decompress(&cinfo);
+  Finish(&decoder);
   return image;
 }
 

@@ -10,13 +10,45 @@
 namespace vton::server {
 namespace {
 
+// The length of the valid UTF-8 sequence at the start of s (2-4 bytes, no overlong forms,
+// no surrogates), or 0.
+size_t Utf8Length(std::string_view s) {
+  const auto b = [&](size_t i) { return static_cast<unsigned char>(s[i]); };
+  const auto cont = [&](size_t i) { return i < s.size() && (b(i) & 0xC0) == 0x80; };
+  const unsigned char c = b(0);
+  if (c >= 0xC2 && c <= 0xDF) return cont(1) ? 2 : 0;
+  if (c >= 0xE0 && c <= 0xEF) {
+    if (!cont(1) || !cont(2)) return 0;
+    if ((c == 0xE0 && b(1) < 0xA0) || (c == 0xED && b(1) > 0x9F)) return 0;
+    return 3;
+  }
+  if (c >= 0xF0 && c <= 0xF4) {
+    if (!cont(1) || !cont(2) || !cont(3)) return 0;
+    if ((c == 0xF0 && b(1) < 0x90) || (c == 0xF4 && b(1) > 0x8F)) return 0;
+    return 4;
+  }
+  return 0;
+}
+
 // %* in a pattern: the message, escaped for a JSON string.
 class JsonEscapedMessage : public spdlog::custom_flag_formatter {
  public:
   void format(const spdlog::details::log_msg& msg, const std::tm&, spdlog::memory_buf_t& dest) override {
     static constexpr char kHex[] = "0123456789abcdef";
-    for (const char ch : std::string_view(msg.payload.data(), msg.payload.size())) {
+    const std::string_view text(msg.payload.data(), msg.payload.size());
+    for (size_t i = 0; i < text.size(); ++i) {
+      const char ch = text[i];
       const auto c = static_cast<unsigned char>(ch);
+      if (c >= 0x80) {  // UTF-8 passes through whole; a byte that is not valid UTF-8 becomes U+FFFD
+        const size_t n = Utf8Length(text.substr(i));
+        if (n == 0) {
+          dest.append(std::string_view("\\ufffd"));
+        } else {
+          dest.append(text.data() + i, text.data() + i + n);
+          i += n - 1;
+        }
+        continue;
+      }
       switch (c) {
         case '"': dest.append(std::string_view("\\\"")); break;
         case '\\': dest.append(std::string_view("\\\\")); break;

@@ -63,8 +63,8 @@ absl::StatusOr<std::vector<cv::Mat>> OnnxModel::RunRows(const std::vector<cv::Ma
   cv::Mat blob(4, shape, CV_32F);
   for (int i = 0; i < n; ++i) {
     const cv::Mat& r = inputs[i];
-    if (r.dims != 4 || r.type() != CV_32F || r.total() != row_floats || r.size[1] != shape[1] || r.size[2] != shape[2] ||
-        !r.isContinuous()) {
+    if (r.dims != 4 || r.type() != CV_32F || r.size[0] != 1 || r.size[1] != shape[1] || r.size[2] != shape[2] ||
+        r.size[3] != shape[3] || !r.isContinuous()) {
       return absl::InvalidArgumentError(absl::StrCat("model input row ", i, " differs in shape from row 0 (", path_, ")"));
     }
     std::copy(r.ptr<float>(), r.ptr<float>() + row_floats, blob.ptr<float>(i));

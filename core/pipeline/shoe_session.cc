@@ -185,7 +185,7 @@ absl::StatusOr<FramePlan> ShoeSession::Plan(const cv::Mat& frame, const std::vec
       roi.box_px = d.box_px;
       roi.score = d.score;
       // A detection on a tracked shoe keeps that track's pose as PnP's prior, and its
-      // settled side (one KeyPointLoc crop, not two) when the boxes agree well.
+      // side, settled or guessed (one KeyPointLoc crop, not two), when the boxes agree well.
       float best = 0.3f;
       for (const Roi& t : tracked_) {
         if (const float iou = geometry::IoU(d.box_px, t.box_px); iou > best) {
@@ -326,7 +326,7 @@ absl::StatusOr<FrameResult> ShoeSession::Finish(const FramePlan& plan,
     s.keypoints_px = t.keypoints_px;
     s.keypoint_confidences = t.keypoint_confidences;
     const size_t i = static_cast<size_t>(t.observation);  // the observation this track took
-    ShowPlausiblePose(t, verdicts[i], &s);
+    ShowPlausiblePose(t, verdicts[i], labelled[i], &s);
     s.leg_mask = std::move(keypoints[kp_index[i]].leg_mask);
     s.reprojection_error_px = rms[i];
     s.side_confidence_raw = sides[i].confidence;
@@ -357,10 +357,19 @@ absl::StatusOr<FrameResult> ShoeSession::Finish(const FramePlan& plan,
   return result;
 }
 
-void ShoeSession::ShowPlausiblePose(const temporal::TrackedShoe& t, const PlausibilityVerdict& raw, PipelineShoe* s) {
+void ShoeSession::ShowPlausiblePose(const temporal::TrackedShoe& t, const PlausibilityVerdict& raw, shoe::Side fitted,
+                                    PipelineShoe* s) {
   const geometry::Intrinsics& k = intrinsics_;
   const PlausibilityOptions& o = policy_.plausibility;
-  const shoe::Side side = t.side.side;
+  // The side the shoe is drawn as is the one its pose was fitted with: when the side
+  // filter turns a track over, the frame's one crop was still taken as the old side, so the
+  // result says the old side once more and the next frame's crop (taken as the new side)
+  // carries the change. Mesh and pose always belong together.
+  const shoe::Side side = fitted;
+  if (s->side.side != fitted) {
+    s->side.side = fitted;
+    s->side.agreement = 1 - s->side.agreement;  // the window's share of the side reported
+  }
   PlausibilityVerdict verdict = raw;
   // The filtered pose is what would be drawn: it must pass too (against the smoothed box).
   if (verdict.ok() && t.cam_from_model && o.enabled) {

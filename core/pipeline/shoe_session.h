@@ -226,7 +226,10 @@ class ShoeSession {
  private:
   // Sets s's pose and display from this frame's verdict on the track's observation:
   // shown, held (the last good pose), or hidden.
-  void ShowPlausiblePose(const temporal::TrackedShoe& t, const PlausibilityVerdict& raw, PipelineShoe* s);
+  // fitted: the side whose model the pose was fitted with (its crop's); the shoe is
+  // reported and drawn as that side.
+  void ShowPlausiblePose(const temporal::TrackedShoe& t, const PlausibilityVerdict& raw, shoe::Side fitted,
+                         PipelineShoe* s);
   SessionPolicy policy_;
   std::shared_ptr<const ShoeModelPoints> models_;
   geometry::Intrinsics intrinsics_;

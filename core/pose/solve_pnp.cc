@@ -189,7 +189,8 @@ absl::StatusOr<Rigid3d> SolveEpnp(const Problem& pr, const std::vector<int>& idx
     }
     return beta;
   };
-  // The three approximations of the betas (N = 1..3 of the paper, as OpenCV computes them).
+  // The three approximations of the betas, as OpenCV computes them: the paper's N = 4
+  // (linearized, four betas from b11 b12 b13 b14), N = 2 and N = 3.
   std::vector<Eigen::Vector4d> betas;
   {
     Eigen::Matrix<double, 6, 4> a;
@@ -243,8 +244,10 @@ absl::StatusOr<Rigid3d> SolveEpnp(const Problem& pr, const std::vector<int>& idx
     const Eigen::Vector3d t = pc0 - rot * mean;
     if (!rot.allFinite() || !t.allFinite()) continue;
     const Rigid3d pose = Rigid3d::FromRotationMatrix(rot, t);
+    // A point behind the camera costs a large finite error, so that such a solution is
+    // still ranked (and kept when it is the only one) rather than thrown away.
     double err = 0;
-    for (int i : idx) err += ReprojError(pr, pose, i);
+    for (int i : idx) err += std::min(ReprojError(pr, pose, i), 1e6);
     if (err < best_err) best_err = err, best = pose;
   }
   if (!best) return absl::InvalidArgumentError(absl::StrCat("epnp found no pose for ", n, " points"));

@@ -48,6 +48,15 @@ TEST_F(LoggingTest, JsonLinesParseWhateverTheMessageHolds) {
   EXPECT_EQ(nlohmann::json::parse(lines[1])["level"], "warning");
 }
 
+TEST_F(LoggingTest, JsonLinesStayValidUtf8) {
+  ASSERT_TRUE(ConfigureLogging("info", "json").ok());
+  spdlog::info("caf\xc3\xa9 \xff\xfe end \xe2\x82");  // valid UTF-8, two stray bytes, a cut sequence
+  const auto lines = Lines();
+  ASSERT_EQ(lines.size(), 1u);
+  const auto j = nlohmann::json::parse(lines[0]);  // throws on invalid UTF-8
+  EXPECT_EQ(j["msg"], "caf\xc3\xa9 \xef\xbf\xbd\xef\xbf\xbd end \xef\xbf\xbd\xef\xbf\xbd");
+}
+
 TEST_F(LoggingTest, TextIsTheDefaultLook) {
   ASSERT_TRUE(ConfigureLogging("debug", "text").ok());
   spdlog::debug("hello {}", 42);
