@@ -64,8 +64,8 @@ struct SessionPolicy {
   // A track whose side is still unsettled gets two KeyPointLoc crops (as left and as
   // right) rather than one as its newest guess: twice the network cost on such frames.
   // Off: on 22 further synthetic clips (1320 frames, vton-synth seeds 31-33) the tracked
-  // side Acc was 0.966 with one crop and 0.964 with two, on the unseen split's 2 clips
-  // 0.871 against 0.965 (one clip's flip); the demo clip then takes 2.17 KeyPointLoc
+  // side Acc was 0.964 with one crop and with two, on the unseen split's 2 clips 0.911
+  // against 0.965 (one clip's flips); the demo clip then takes 2.17 KeyPointLoc
   // crops per frame, not 2.78.
   bool unsettled_two_crops = false;
   // Left/right from geometry too: every crop is labelled as both sides, PnP fits each
