@@ -317,7 +317,7 @@ void StreamSession::FinishFrame(std::shared_ptr<Job> job) {
   // The round's answers decoded (const), here on the worker.
   const auto t_decode = Clock::now();
   std::vector<core::inference::SidePrediction> sides;
-  for (const cv::Mat& o : job->classifier_out) sides.push_back(core::inference::SideClassifier::DecodeRow(o));
+  for (const cv::Mat& o : job->classifier_out) sides.push_back(core::inference::SideClassifier::Decode(o));
   const int64_t classify_decode_us = Us(t_decode, Clock::now());
   std::vector<core::inference::ShoeKeypoints> keypoints;
   for (size_t i = 0; i < job->keypoint_out.size(); ++i) {

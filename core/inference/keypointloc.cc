@@ -109,12 +109,7 @@ absl::StatusOr<std::vector<ShoeKeypoints>> KeyPointLoc::Run(const std::vector<Cr
 }
 
 absl::StatusOr<PreparedRow> KeyPointLoc::Prepare(const CropRow& row) const {
-  if (absl::Status s = ValidateRows({row}, "keypointloc"); !s.ok()) return s;
-  PreparedRow p;
-  p.input_from_frame = CropTransform(row);
-  p.frame_size = row.frame->size();
-  p.input = WarpToBlob(*row.frame, {p.input_from_frame}, options_.input_size, cv::INTER_LINEAR);
-  return p;
+  return PrepareCrop(row, CropTransform(row), options_.input_size, "keypointloc");
 }
 
 absl::StatusOr<std::vector<cv::Mat>> KeyPointLoc::Forward(const std::vector<cv::Mat>& inputs) {

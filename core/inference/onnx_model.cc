@@ -60,14 +60,20 @@ absl::StatusOr<std::vector<cv::Mat>> OnnxModel::RunRows(const std::vector<cv::Ma
   const int n = static_cast<int>(inputs.size());
   const int shape[] = {n, first.size[1], first.size[2], first.size[3]};
   const size_t row_floats = first.total();
-  cv::Mat blob(4, shape, CV_32F);
-  for (int i = 0; i < n; ++i) {
-    const cv::Mat& r = inputs[i];
-    if (r.dims != 4 || r.type() != CV_32F || r.size[0] != 1 || r.size[1] != shape[1] || r.size[2] != shape[2] ||
-        r.size[3] != shape[3] || !r.isContinuous()) {
-      return absl::InvalidArgumentError(absl::StrCat("model input row ", i, " differs in shape from row 0 (", path_, ")"));
+  cv::Mat blob;
+  if (n == 1) {
+    blob = first;  // a batch of one runs its row as it is
+  } else {
+    blob.create(4, shape, CV_32F);  // more rows are stacked into one blob
+    for (int i = 0; i < n; ++i) {
+      const cv::Mat& r = inputs[i];
+      if (r.dims != 4 || r.type() != CV_32F || r.size[0] != 1 || r.size[1] != shape[1] || r.size[2] != shape[2] ||
+          r.size[3] != shape[3] || !r.isContinuous()) {
+        return absl::InvalidArgumentError(
+            absl::StrCat("model input row ", i, " differs in shape from row 0 (", path_, ")"));
+      }
+      std::copy(r.ptr<float>(), r.ptr<float>() + row_floats, blob.ptr<float>(i));
     }
-    std::copy(r.ptr<float>(), r.ptr<float>() + row_floats, blob.ptr<float>(i));
   }
   auto out = Run(blob);
   if (!out.ok()) return out.status();

@@ -26,16 +26,11 @@ absl::Status ValidateRows(const std::vector<CropRow>& rows, const char* who) {
 
 
 cv::Mat WarpToBlob(const cv::Mat& frame, const std::vector<cv::Matx23d>& transforms, int size, int interpolation) {
-  return WarpToBlob(std::vector<const cv::Mat*>(transforms.size(), &frame), transforms, size, interpolation);
-}
-
-cv::Mat WarpToBlob(const std::vector<const cv::Mat*>& frames, const std::vector<cv::Matx23d>& transforms, int size,
-                   int interpolation) {
   const int shape[] = {static_cast<int>(transforms.size()), 3, size, size};
   cv::Mat blob(4, shape, CV_32F);
   for (size_t i = 0; i < transforms.size(); ++i) {
     cv::Mat crop, f;
-    cv::warpAffine(*frames[i], crop, cv::Mat(transforms[i]), {size, size}, interpolation, cv::BORDER_CONSTANT,
+    cv::warpAffine(frame, crop, cv::Mat(transforms[i]), {size, size}, interpolation, cv::BORDER_CONSTANT,
                    cv::Scalar(114, 114, 114));
     crop.convertTo(f, CV_32F, 1.0 / (255.0 * 0.25), -0.5 / 0.25);
     std::vector<cv::Mat> planes(3);
@@ -43,6 +38,16 @@ cv::Mat WarpToBlob(const std::vector<const cv::Mat*>& frames, const std::vector<
     cv::split(f, planes);
   }
   return blob;
+}
+
+absl::StatusOr<PreparedRow> PrepareCrop(const CropRow& row, const cv::Matx23d& input_from_frame, int size,
+                                        const char* who) {
+  if (absl::Status s = ValidateRows({row}, who); !s.ok()) return s;
+  PreparedRow p;
+  p.input_from_frame = input_from_frame;
+  p.frame_size = row.frame->size();
+  p.input = WarpToBlob(*row.frame, {input_from_frame}, size, cv::INTER_LINEAR);
+  return p;
 }
 
 }  // namespace vton::core::inference

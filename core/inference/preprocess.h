@@ -4,6 +4,7 @@
 #include <vector>
 
 #include "absl/status/status.h"
+#include "absl/status/statusor.h"
 #include "core/geometry/box.h"
 #include "core/shoe/shoe_model.h"
 
@@ -37,9 +38,10 @@ absl::Status ValidateRows(const std::vector<CropRow>& rows, const char* who);
 // normalized as (x / 255 - 0.5) / 0.25, stacked into an N x 3 x size x size CV_32F blob.
 cv::Mat WarpToBlob(const cv::Mat& frame_bgr, const std::vector<cv::Matx23d>& input_from_frame, int size,
                    int interpolation);
-// The same with row i taken from frames[i]: one batch of crops from any number of frames
-// (and sessions).
-cv::Mat WarpToBlob(const std::vector<const cv::Mat*>& frames_bgr, const std::vector<cv::Matx23d>& input_from_frame,
-                   int size, int interpolation);
+
+// The preparation step of a crop network: the row checked (`who` names the network), its
+// frame warped by input_from_frame to one 1 x 3 x size x size input.
+absl::StatusOr<PreparedRow> PrepareCrop(const CropRow& row, const cv::Matx23d& input_from_frame, int size,
+                                        const char* who);
 
 }  // namespace vton::core::inference

@@ -41,17 +41,13 @@ absl::StatusOr<std::vector<SidePrediction>> SideClassifier::Run(const std::vecto
   auto out = Forward(inputs);
   if (!out.ok()) return out.status();
   std::vector<SidePrediction> result;
-  for (const cv::Mat& o : *out) result.push_back(DecodeRow(o));
+  for (const cv::Mat& o : *out) result.push_back(Decode(o));
   return result;
 }
 
 absl::StatusOr<PreparedRow> SideClassifier::Prepare(const CropRow& row) const {
-  if (absl::Status s = ValidateRows({row}, "side classifier"); !s.ok()) return s;
-  PreparedRow p;
-  p.input_from_frame = CropFromFrame(row.box_px, options_.input_size, options_.crop_scale);
-  p.frame_size = row.frame->size();
-  p.input = WarpToBlob(*row.frame, {p.input_from_frame}, options_.input_size, cv::INTER_LINEAR);
-  return p;
+  return PrepareCrop(row, CropFromFrame(row.box_px, options_.input_size, options_.crop_scale), options_.input_size,
+                     "side classifier");
 }
 
 absl::StatusOr<std::vector<cv::Mat>> SideClassifier::Forward(const std::vector<cv::Mat>& inputs) {
@@ -63,17 +59,10 @@ absl::StatusOr<std::vector<cv::Mat>> SideClassifier::Forward(const std::vector<c
   return out;
 }
 
-SidePrediction SideClassifier::DecodeRow(const cv::Mat& output_row) { return Decode(output_row, 1).front(); }
-
-std::vector<SidePrediction> SideClassifier::Decode(const cv::Mat& logits, size_t rows) {
-  std::vector<SidePrediction> result;
-  for (size_t i = 0; i < rows; ++i) {
-    const float l = logits.ptr<float>()[2 * i], r = logits.ptr<float>()[2 * i + 1];
-    const float p_right = 1.0f / (1.0f + std::exp(l - r));
-    result.push_back(p_right > 0.5f ? SidePrediction{shoe::Side::kRight, p_right}
-                                    : SidePrediction{shoe::Side::kLeft, 1.0f - p_right});
-  }
-  return result;
+SidePrediction SideClassifier::Decode(const cv::Mat& output_row) {
+  const float l = output_row.ptr<float>()[0], r = output_row.ptr<float>()[1];
+  const float p_right = 1.0f / (1.0f + std::exp(l - r));
+  return p_right > 0.5f ? SidePrediction{shoe::Side::kRight, p_right} : SidePrediction{shoe::Side::kLeft, 1.0f - p_right};
 }
 
 }  // namespace vton::core::inference

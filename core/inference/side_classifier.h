@@ -32,14 +32,12 @@ class SideClassifier {
   absl::StatusOr<std::vector<SidePrediction>> Run(const std::vector<CropRow>& rows);
   // All boxes of one frame.
   absl::StatusOr<std::vector<SidePrediction>> Run(const cv::Mat& frame_bgr, const std::vector<geometry::Box2f>& boxes_px);
-  // The decoding of the network's output (N x 2 logits), for any batch.
-  static std::vector<SidePrediction> Decode(const cv::Mat& logits, size_t rows);
   // Run's steps for a server's batcher (see KeyPointLoc): the const preparation of one
   // row (its 96 x 96 crop), the forward pass over prepared rows, the decoding of one
-  // output row (2 logits).
+  // output row (2 logits: softmax over left, right).
   absl::StatusOr<PreparedRow> Prepare(const CropRow& row) const;
   absl::StatusOr<std::vector<cv::Mat>> Forward(const std::vector<cv::Mat>& inputs);
-  static SidePrediction DecodeRow(const cv::Mat& output_row);
+  static SidePrediction Decode(const cv::Mat& output_row);
 
  private:
   SideClassifier() = default;

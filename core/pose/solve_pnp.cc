@@ -104,6 +104,13 @@ absl::StatusOr<Rigid3d> SolveOpenCv(const Problem& pr, const std::vector<int>& i
   return Rigid3d(geometry::QuaternionFromAngleAxis(aa), t);
 }
 
+// The mean of the model points idx (not empty).
+Eigen::Vector3d Centroid(const Problem& pr, const std::vector<int>& idx) {
+  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+  for (int i : idx) mean += pr.x[i];
+  return mean / static_cast<double>(idx.size());
+}
+
 // EPnP (Lepetit, Moreno-Noguer & Fua, IJCV 2009) in Eigen, after OpenCV's epnp.cpp:
 // four control points from the model points' principal axes, each point a barycentric
 // combination of them, the control points in the camera as a combination of the four
@@ -116,9 +123,7 @@ absl::StatusOr<Rigid3d> SolveEpnp(const Problem& pr, const std::vector<int>& idx
   const int n = static_cast<int>(idx.size());
   if (n < 4) return absl::InvalidArgumentError(absl::StrCat("epnp needs >= 4 points, got ", n));
   // Control points: the centroid and one along each principal axis.
-  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
-  for (int i : idx) mean += pr.x[i];
-  mean /= n;
+  const Eigen::Vector3d mean = Centroid(pr, idx);
   Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
   for (int i : idx) cov += (pr.x[i] - mean) * (pr.x[i] - mean).transpose();
   const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> pca(cov);
@@ -258,9 +263,7 @@ absl::StatusOr<Rigid3d> SolveDltIdx(const Problem& pr, const std::vector<int>& i
   const int n = static_cast<int>(idx.size());
   if (n < 6) return absl::InvalidArgumentError(absl::StrCat("dlt needs >= 6 points, got ", n));
   // Hartley normalization of the 3D points: centroid at 0, mean distance sqrt(3).
-  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
-  for (int i : idx) mean += pr.x[i];
-  mean /= n;
+  const Eigen::Vector3d mean = Centroid(pr, idx);
   double spread = 0;
   for (int i : idx) spread += (pr.x[i] - mean).norm();
   spread /= n;

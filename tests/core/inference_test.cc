@@ -316,7 +316,7 @@ TEST(SideClassifier, RunsTheTrainedModel) {
     ASSERT_TRUE(p.ok()) << p.status();
     auto raw = (*cls)->Forward({p->input});
     ASSERT_TRUE(raw.ok()) << raw.status();
-    const SidePrediction one = SideClassifier::DecodeRow((*raw)[0]);
+    const SidePrediction one = SideClassifier::Decode((*raw)[0]);
     EXPECT_EQ(one.side, (*out)[0].side);
     EXPECT_NEAR(one.confidence, (*out)[0].confidence, 1e-5);
     for (const auto& p : *out) {
