@@ -23,9 +23,11 @@ out vec3 v_pos;
 out vec3 v_nrm;
 out vec2 v_uv;
 out vec3 v_mark;
+out vec3 v_mark_nrm;
 void main() {
   vec4 p = u_modelview * vec4(a_pos, 1.0);
   v_mark = (u_mark_from_mesh * vec4(a_pos, 1.0)).xyz;
+  v_mark_nrm = mat3(u_mark_from_mesh) * a_nrm;  // rotation, uniform scale, mirror: y stays up
   v_pos = p.xyz;
   v_nrm = normalize(u_normal_matrix * a_nrm);
   v_uv = a_uv;
@@ -41,7 +43,12 @@ in vec3 v_pos;
 in vec3 v_nrm;
 in vec2 v_uv;
 in vec3 v_mark;
+in vec3 v_mark_nrm;
 uniform bool u_mark;
+uniform bool u_lacing;
+uniform vec4 u_lacing_span;  // from x, to x, offset at from, offset at to (toward the inner side)
+uniform vec3 u_lacing_band;  // half width, period, unused
+uniform vec3 u_lacing_rgb;
 uniform vec3 u_mark_rgb;
 uniform float u_mark_lateral;
 uniform vec4 u_mark_segment;
@@ -75,6 +82,19 @@ void main() {
     vec2 a = u_mark_segment.xy, b = u_mark_segment.zw, q = v_mark.xy - a;
     float t = clamp(dot(q, b - a) / dot(b - a, b - a), 0.0, 1.0);
     if (length(q - t * (b - a)) < u_mark_half_width * (1.0 - 0.6 * t)) albedo = pow(u_mark_rgb, vec3(2.2));
+  }
+  // Offset lacing (SideMark::lacing): on up-facing surfaces above the sole, a band of
+  // lace crossings whose centre line runs off the centre toward the inner side (-z for a
+  // right shoe, +z for a left one).
+  if (u_lacing && v_mark.y > 0.025 && normalize(v_mark_nrm).y > 0.5) {
+    float t = (v_mark.x - u_lacing_span.x) / (u_lacing_span.y - u_lacing_span.x);
+    if (t >= 0.0 && t <= 1.0) {
+      float centre = -u_mark_lateral * mix(u_lacing_span.z, u_lacing_span.w, t);
+      if (abs(v_mark.z - centre) < u_lacing_band.x) {
+        float lace = fract((v_mark.x - u_lacing_span.x) / u_lacing_band.y) < 0.5 ? 1.0 : 0.3;
+        albedo = pow(u_lacing_rgb * lace, vec3(2.2));
+      }
+    }
   }
   vec3 n = normalize(v_nrm);
   if (!gl_FrontFacing) n = -n;
@@ -492,6 +512,12 @@ void ShoeRenderer::DrawShoe(const GpuShoe& shoe, int variant, const Eigen::Matri
   glUniform4f(glGetUniformLocation(shoe_prog_, "u_mark_segment"), mark.from_xy.x(), mark.from_xy.y(), mark.to_xy.x(),
               mark.to_xy.y());
   glUniform1f(glGetUniformLocation(shoe_prog_, "u_mark_half_width"), mark.half_width_m);
+  glUniform1i(glGetUniformLocation(shoe_prog_, "u_lacing"), mark.lacing);
+  glUniform4f(glGetUniformLocation(shoe_prog_, "u_lacing_span"), mark.lacing_from_x, mark.lacing_to_x,
+              mark.lacing_offset_m.x(), mark.lacing_offset_m.y());
+  glUniform3f(glGetUniformLocation(shoe_prog_, "u_lacing_band"), mark.lacing_half_width_m, mark.lacing_period_m, 0.0f);
+  glUniform3f(glGetUniformLocation(shoe_prog_, "u_lacing_rgb"), mark.lacing_rgb.x(), mark.lacing_rgb.y(),
+              mark.lacing_rgb.z());
   for (const auto& p : shoe.prims_) {
     int mi = p.material;
     if (auto it = p.variant_materials.find(variant); it != p.variant_materials.end()) mi = it->second;

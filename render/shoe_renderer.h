@@ -34,6 +34,17 @@ struct SideMark {
   Eigen::Vector2f from_xy{-0.09f, 0.05f}, to_xy{0.05f, 0.025f};
   float half_width_m = 0.008f;
   Eigen::Vector3f rgb{1, 1, 1};
+  // Offset lacing, the cue seen from above and in front, where the outer side is edge-on:
+  // real lacing and throats run off the shoe's centre line toward the inner (big-toe)
+  // side, the more so toward the toe. A band of lace crossings on the up-facing surfaces
+  // between x = lacing_from_x (ankle end) and lacing_to_x (toe end); its centre line lies
+  // lacing_offset_m.x() (ankle end) to .y() (toe end) toward the inner side.
+  bool lacing = false;
+  float lacing_from_x = -0.04f, lacing_to_x = 0.07f;
+  Eigen::Vector2f lacing_offset_m{0.002f, 0.018f};
+  float lacing_half_width_m = 0.011f;
+  float lacing_period_m = 0.012f;  // one lace crossing and one gap
+  Eigen::Vector3f lacing_rgb{0.95f, 0.95f, 0.95f};
 };
 
 // A shoe asset uploaded to the GPU of the current context (VAOs, buffers, textures).

@@ -282,6 +282,11 @@ absl::StatusOr<std::unique_ptr<SynthRenderer>> SynthRenderer::Create(std::vector
 SynthRenderer::~SynthRenderer() = default;
 
 void SynthRenderer::SampleCommon(std::mt19937_64& rng, SceneParams* s) const {
+  // The offset lacing is drawn from a stream of its own, derived from a copy of this one:
+  // it is constant over a clip, and every other draw (so every dataset rendered before
+  // the lacing) stays as it was.
+  std::mt19937_64 peek = rng;
+  const uint64_t lacing_seed = peek();
   s->floor = static_cast<int>(rng() % floors_.size());
   s->floor_rotation_rad = U(rng, -M_PI, M_PI);
   s->floor_scale = U(rng, 0.7, 1.4);
@@ -321,6 +326,19 @@ void SynthRenderer::SampleCommon(std::mt19937_64& rng, SceneParams* s) const {
       shoe.mark.from_xy = Eigen::Vector2f(float(U(rng, -0.12, -0.07)), float(U(rng, 0.035, 0.07)));
       shoe.mark.to_xy = Eigen::Vector2f(float(U(rng, 0.02, 0.08)), float(U(rng, 0.015, 0.04)));
       shoe.mark.half_width_m = float(U(rng, 0.01, 0.02));
+    }
+    // Most (85 %) also get offset lacing, seen from above where the outer side is edge-on.
+    std::mt19937_64 lacing_rng(MixSeed(lacing_seed ^ 0x1ACEull, static_cast<uint64_t>(&shoe - s->shoes.data())));
+    if (Chance(lacing_rng, 0.85)) {
+      SideMark& m = shoe.mark;
+      m.lacing = true;
+      m.lacing_from_x = float(U(lacing_rng, -0.06, -0.03));
+      m.lacing_to_x = float(U(lacing_rng, 0.05, 0.08));
+      m.lacing_offset_m = Eigen::Vector2f(float(U(lacing_rng, 0.0, 0.006)), float(U(lacing_rng, 0.012, 0.024)));
+      m.lacing_half_width_m = float(U(lacing_rng, 0.008, 0.014));
+      m.lacing_period_m = float(U(lacing_rng, 0.009, 0.016));
+      m.lacing_rgb = Chance(lacing_rng, 0.5) ? Eigen::Vector3f::Constant(Chance(lacing_rng, 0.5) ? 0.95f : 0.08f)
+                                             : RandomRgb(lacing_rng);
     }
   }
   // Legs: both in the same socks and trousers.

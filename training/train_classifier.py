@@ -72,6 +72,9 @@ def main():
                     help="one side logit pair learnt from the side label alone (default: the factored "
                          "head, outer side x toe turn, see models.SideClassifier)")
     ap.add_argument("--part-weight", type=float, default=1.0, help="weight of the two part losses")
+    ap.add_argument("--part-min-sin", type=float, default=0.0, metavar="S",
+                    help="part labels only where both parts are plain (|cos| of the outer side to the "
+                         "line of sight and |sin| of the toe turn >= S; SideData.part_min_sin); 0 = all")
     args = ap.parse_args()
     keep_freed_memory()
     torch.set_num_threads(args.threads)
@@ -79,6 +82,7 @@ def main():
     os.makedirs(args.out, exist_ok=True)
     data = SideData(args.train, augment=not args.no_augment, seed=args.seed, crop_scale=args.crop_scale)
     data.mirror_pairs = args.mirror_pairs
+    data.part_min_sin = args.part_min_sin
     val = SideData(args.val, augment=False, crop_scale=args.crop_scale) if args.val else None
     model = SideClassifier(width=args.width, factored=args.factored)
     print(f"SideClassifier: {count_parameters(model) / 1e3:.1f} K parameters, "

@@ -138,6 +138,63 @@ TEST_F(SynthTest, ClipsMoveSmoothly) {
   EXPECT_LT(max_step, 40.0);  // px per frame at 30 fps, 320x240
 }
 
+// The offset lacing (SideMark::lacing), the side cue seen from above, lies on the shoe's
+// inner side of its centre line in the image, for both feet and every catalog shoe: a
+// sign slip would teach the classifier the wrong foot. Each shoe is seen from in front
+// and above, with and without a green band; the band's pixels must fall on the other
+// side of the projected toe-heel axis from the projected outer side.
+TEST_F(SynthTest, OffsetLacingLiesOnTheInnerSide) {
+  int checked = 0;
+  for (int a = 0; a < static_cast<int>(synth_->catalog().size()); ++a) {
+    for (const auto side : {core::shoe::Side::kLeft, core::shoe::Side::kRight}) {
+      SceneParams scene = synth_->SampleScene(17, a);
+      scene.shoes.resize(1);
+      ShoeInScene& shoe = scene.shoes[0];
+      shoe.asset = a;
+      shoe.variant = 0;
+      shoe.side = side;
+      shoe.pattern = shoe.pattern_photo = -1;
+      shoe.mark = SideMark{};
+      const core::geometry::Rigid3d& w = shoe.world_from_model;
+      const Eigen::Vector3d eye = w * Eigen::Vector3d(0.32, 0.40, 0.0), target = w * Eigen::Vector3d(0.02, 0.04, 0.0);
+      scene.cam_from_world = core::geometry::LookAt(eye, target, Eigen::Vector3d::UnitY());
+      auto plain = synth_->Render(scene);
+      shoe.mark.lacing = true;
+      shoe.mark.lacing_rgb = Eigen::Vector3f(0, 1, 0);
+      shoe.mark.lacing_period_m = 1.0f;  // one unbroken band
+      auto laced = synth_->Render(scene);
+      ASSERT_TRUE(plain.ok() && laced.ok());
+      cv::Mat diff, band;
+      cv::absdiff(plain->color_bgr, laced->color_bgr, diff);
+      cv::extractChannel(diff, band, 1);
+      band = band > 40;
+      const std::string what = synth_->catalog()[a].id + (side == core::shoe::Side::kLeft ? " left" : " right");
+      const cv::Moments m = cv::moments(band, /*binaryImage=*/true);
+      ASSERT_GT(m.m00, 30) << what << ": the band is not seen";
+      const Eigen::Vector2d centroid(m.m10 / m.m00, m.m01 / m.m00);
+      const SynthSample sample = synth_->Finish(*laced);
+      ASSERT_EQ(sample.annotation.shoes.size(), 1u);
+      const auto& ann = sample.annotation.shoes[0];
+      const double lateral = side == core::shoe::Side::kRight ? 1.0 : -1.0;  // the outer side's z (DESIGN.md)
+      auto project = [&](const Eigen::Vector3d& p) {
+        const Eigen::Vector4d clip = ann.projection * ann.view * ann.model * p.homogeneous();
+        const Eigen::Vector3d win = core::pose::GlWindowFromClip(clip, sample.annotation.width, sample.annotation.height);
+        return core::pose::CvPixelFromGlWindow(win.head<2>(), sample.annotation.height);
+      };
+      const Eigen::Vector2d heel = project({-0.1, 0.06, 0}), toe = project({0.1, 0.06, 0});
+      const Eigen::Vector2d outer = project({0.02, 0.06, 0.05 * lateral});
+      auto signed_side = [&](const Eigen::Vector2d& p) {
+        const Eigen::Vector2d d = (toe - heel).normalized(), q = p - heel;
+        return d.x() * q.y() - d.y() * q.x();
+      };
+      EXPECT_LT(signed_side(centroid) * signed_side(outer), 0)
+          << what << ": band centroid " << centroid.transpose() << ", outer side toward " << outer.transpose();
+      ++checked;
+    }
+  }
+  EXPECT_GE(checked, 12);
+}
+
 TEST_F(SynthTest, DatasetRoundTrip) {
   core::dataset::Dataset d;
   d.split = "test";

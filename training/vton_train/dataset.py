@@ -222,16 +222,23 @@ class SideData(KeyPointLocData):
     # learn from, the one thing that tells the sides apart.
     mirror_pairs = False
 
+    # Part labels only where the pose makes them plain: |cos| between the outer side's
+    # normal and the line of sight, and |sin| of the turn from up to toe in the crop, at
+    # least this. Below it (a shoe seen from above or end-on) a part is a coin toss given
+    # the image, while the side itself may still show (offset lacing): the side loss alone
+    # teaches those crops. 0 keeps every part label.
+    part_min_sin = 0.0
+
     def sample(self, i):
         image, shoe = self.items[i][1], self.items[i][2]
         crop, _, m, flip = self._crop(i)
         label = 0 if shoe["side"] == "left" else 1
-        outer, toe = self.parts(image, shoe, m)
+        outer, toe = self.parts(image, shoe, m, self.part_min_sin)
         return {"image": normalize(crop), "label": np.int64(1 - label if flip else label),
                 "outer": np.float32(outer), "toe": np.float32(toe), "parts_known": np.float32(outer >= 0)}
 
     @staticmethod
-    def parts(image, shoe, crop_from_frame):
+    def parts(image, shoe, crop_from_frame, min_sin=0.0):
         """The two things a crop shows that together tell the feet apart, from the
         pose label: (outer side facing the camera, toe turned clockwise from the shoe's
         up direction in the crop), each 1.0 or 0.0; (-1, -1) without a pose.
@@ -242,7 +249,8 @@ class SideData(KeyPointLocData):
         for a shoe in front of the camera has the sign of w . (camera - shoe): so for a
         right shoe the two parts agree, for a left one they differ, and side = XNOR of
         them (exact under orthographic projection). Mirroring the crop flips the turn and
-        the side and keeps the outer part."""
+        the side and keeps the outer part. (-1, -1) too where either part is nearer a tie
+        than min_sin (see part_min_sin)."""
         if not all(k in shoe for k in ("model", "view")) or "intrinsics" not in image:
             return -1.0, -1.0
         gl_from_cv = np.diag([1.0, -1.0, -1.0, 1.0])
@@ -260,6 +268,11 @@ class SideData(KeyPointLocData):
         w = np.cross(cam[:3, 0], cam[:3, 1])
         outer_normal = w if shoe["side"] == "right" else -w
         to_camera = -(cam[:3, :3] @ np.array([0, 0.04, 0]) + cam[:3, 3])
+        if min_sin > 0:
+            cos_outer = outer_normal @ to_camera / max(np.linalg.norm(to_camera), 1e-9)
+            sin_turn = turn / max(np.linalg.norm(up_v) * np.linalg.norm(toe_v), 1e-9)
+            if min(abs(cos_outer), abs(sin_turn)) < min_sin:
+                return -1.0, -1.0
         return float(outer_normal @ to_camera > 0), float(turn > 0)
 
     def batch(self, indices):
