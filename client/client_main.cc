@@ -288,6 +288,7 @@ int main(int argc, char** argv) {
   std::printf("vton-client: session %s on %s, %dx%d at %.1f fps, mode %s, shoe %s/%s\n", accepted.session_id().c_str(),
               accepted.server_id().c_str(), size.width, size.height, source.fps(), a.mode.c_str(),
               accepted.effective_config().shoe_asset_id().c_str(), accepted.effective_config().shoe_variant().c_str());
+  std::fflush(stdout);  // a supervisor (or the test) may wait for this line
 
   cv::VideoWriter client_video, server_video;
   const std::string client_path = a.out + "_client.mp4", server_path = a.out + "_server.mp4";

@@ -81,11 +81,18 @@ def reconnect(server_bin, client_bin, port, clip, work, servers):
     client = subprocess.Popen([client_bin, "--server", f"127.0.0.1:{port}", "--input", clip, "--fps", "10",
                                "--mode", "pose", "--out", out], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                               text=True)
+    # Stop the server once the session is open and streaming (on a loaded machine the
+    # client takes a while to start: stopping at a fixed time raced with its first open).
+    head = []
+    for line in client.stdout:
+        head.append(line)
+        if line.startswith("vton-client: session "):
+            break
     time.sleep(1.0)
     stop(servers[0])
     time.sleep(0.5)
     servers.append(start_server(server_bin, port))
-    text = client.communicate(timeout=120)[0]
+    text = "".join(head) + client.communicate(timeout=120)[0]
     print(text)
     stop(servers[1])
     assert client.returncode == 0, text

@@ -412,7 +412,9 @@ TEST_F(ServerE2E, AFastSenderSeesDropsNotGrowingLatency) {
   stream->CloseSend();
   ASSERT_TRUE(stream->Wait().ok());
   const auto results = got.results();
-  ASSERT_GT(results.size(), 5u);
+  // How many are served depends on the machine's load (5 of 120 with both cores busy
+  // training); the frame first in flight and the last one queued always are.
+  ASSERT_GE(results.size(), 2u);
   EXPECT_LT(results.size(), static_cast<size_t>(sent));
   uint64_t prev = 0, max_total_us = 0;
   for (const auto& r : results) {
