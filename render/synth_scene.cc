@@ -282,9 +282,9 @@ absl::StatusOr<std::unique_ptr<SynthRenderer>> SynthRenderer::Create(std::vector
 SynthRenderer::~SynthRenderer() = default;
 
 void SynthRenderer::SampleCommon(std::mt19937_64& rng, SceneParams* s) const {
-  // The offset lacing is drawn from a stream of its own, derived from a copy of this one:
-  // it is constant over a clip, and every other draw (so every dataset rendered before
-  // the lacing) stays as it was.
+  // The offset lacing is drawn from a stream of its own, seeded by hashing the next draw
+  // of a copy of this one (the main stream does not advance): it is constant over a clip,
+  // and every other draw (so every dataset rendered before the lacing) stays as it was.
   std::mt19937_64 peek = rng;
   const uint64_t lacing_seed = peek();
   s->floor = static_cast<int>(rng() % floors_.size());
@@ -329,7 +329,7 @@ void SynthRenderer::SampleCommon(std::mt19937_64& rng, SceneParams* s) const {
     }
     // Most (85 %) also get offset lacing, seen from above where the outer side is edge-on.
     std::mt19937_64 lacing_rng(MixSeed(lacing_seed ^ 0x1ACEull, static_cast<uint64_t>(&shoe - s->shoes.data())));
-    if (Chance(lacing_rng, 0.85)) {
+    if (!options_.no_offset_lacing && Chance(lacing_rng, 0.85)) {
       SideMark& m = shoe.mark;
       m.lacing = true;
       m.lacing_from_x = float(U(lacing_rng, -0.06, -0.03));

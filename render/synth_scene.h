@@ -36,6 +36,7 @@ struct SynthOptions {
   std::vector<std::string> photo_paths;  // background photographs (JPEG/PNG), may be empty
   double two_shoes_probability = 0.8;
   double crossed_probability = 0.12;
+  bool no_offset_lacing = false;  // leave out SideMark::lacing (the renders made before it)
   absl::Status Validate() const;
 };
 

@@ -183,6 +183,8 @@ int main(int argc, char** argv) {
   app.add_option("--photos", args.photos,
                  "background photos for the \"photo\" floors (gnome-backgrounds), or none")
       ->type_name("DIR|none");
+  app.add_flag("--no-lacing", args.synth.no_offset_lacing,
+               "no offset lacing on the shoes (the renders before it, 2026-12-16: same scenes otherwise)");
   app.add_option("--clips", args.clips, "clips to render")->type_name("K")->check(vton::tools::AtLeast(0));
   app.add_option("--clip-frames", args.clip_frames, "frames per clip")->type_name("F")
       ->check(vton::tools::AtLeast(1));

@@ -15,7 +15,9 @@
 #   a one-layer leg head (the first 6500 with random mirroring), then 6000 with the leg
 #   branch, warm-started; the classifier as 52000 steps on renders before the offset
 #   lacing, then 40000 (8000 + 10000 + 10000 + 12000) on renders with it, --part-min-sin 0.2 (its card).
-#   Figures from this script's own runs have not been measured.
+#   This script trains the classifier in one stage on renders with the lacing (vton-synth
+#   --no-lacing renders the earlier ones, bit for bit). Figures from this script's own runs
+#   have not been measured.
 #
 #   env CCP_DIR: a checkout of github.com/bearpaw/clothing-co-parsing (Apache-2.0; 138 MB).
 #   With it, the real training frames are made (convert_ccp.py) and the detector gets its

@@ -92,7 +92,8 @@ def reconnect(server_bin, client_bin, port, clip, work, servers):
     stop(servers[0])
     time.sleep(0.5)
     servers.append(start_server(server_bin, port))
-    text = "".join(head) + client.communicate(timeout=120)[0]
+    client.wait(timeout=120)
+    text = "".join(head) + client.stdout.read()  # read(), not communicate(): keeps what the loop buffered
     print(text)
     stop(servers[1])
     assert client.returncode == 0, text
