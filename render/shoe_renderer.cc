@@ -47,7 +47,7 @@ in vec3 v_mark_nrm;
 uniform bool u_mark;
 uniform bool u_lacing;
 uniform vec4 u_lacing_span;  // from x, to x, offset at from, offset at to (toward the inner side)
-uniform vec3 u_lacing_band;  // half width, period, unused
+uniform vec2 u_lacing_band;  // half width, period
 uniform vec3 u_lacing_rgb;
 uniform vec3 u_mark_rgb;
 uniform float u_mark_lateral;
@@ -515,7 +515,7 @@ void ShoeRenderer::DrawShoe(const GpuShoe& shoe, int variant, const Eigen::Matri
   glUniform1i(glGetUniformLocation(shoe_prog_, "u_lacing"), mark.lacing);
   glUniform4f(glGetUniformLocation(shoe_prog_, "u_lacing_span"), mark.lacing_from_x, mark.lacing_to_x,
               mark.lacing_offset_m.x(), mark.lacing_offset_m.y());
-  glUniform3f(glGetUniformLocation(shoe_prog_, "u_lacing_band"), mark.lacing_half_width_m, mark.lacing_period_m, 0.0f);
+  glUniform2f(glGetUniformLocation(shoe_prog_, "u_lacing_band"), mark.lacing_half_width_m, mark.lacing_period_m);
   glUniform3f(glGetUniformLocation(shoe_prog_, "u_lacing_rgb"), mark.lacing_rgb.x(), mark.lacing_rgb.y(),
               mark.lacing_rgb.z());
   for (const auto& p : shoe.prims_) {

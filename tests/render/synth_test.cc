@@ -8,6 +8,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "core/dataset/dataset.h"
+#include "core/geometry/camera.h"
 #include "core/pose/gl_camera.h"
 #include "render/egl_context.h"
 
@@ -177,9 +178,7 @@ TEST_F(SynthTest, OffsetLacingLiesOnTheInnerSide) {
       const auto& ann = sample.annotation.shoes[0];
       const double lateral = side == core::shoe::Side::kRight ? 1.0 : -1.0;  // the outer side's z (DESIGN.md)
       auto project = [&](const Eigen::Vector3d& p) {
-        const Eigen::Vector4d clip = ann.projection * ann.view * ann.model * p.homogeneous();
-        const Eigen::Vector3d win = core::pose::GlWindowFromClip(clip, sample.annotation.width, sample.annotation.height);
-        return core::pose::CvPixelFromGlWindow(win.head<2>(), sample.annotation.height);
+        return core::geometry::Project(sample.annotation.intrinsics, ann.CamFromModel() * p);
       };
       const Eigen::Vector2d heel = project({-0.1, 0.06, 0}), toe = project({0.1, 0.06, 0});
       const Eigen::Vector2d outer = project({0.02, 0.06, 0.05 * lateral});
