@@ -63,6 +63,11 @@ add_test(NAME training.real_data COMMAND /usr/bin/python3
   "${PROJECT_SOURCE_DIR}/tests/training/real_data_test.py" "${CMAKE_CURRENT_BINARY_DIR}/real_data")
 set_tests_properties(training.real_data PROPERTIES TIMEOUT 300)
 
+# The exact ONNX rewrite for OpenCV's fast depthwise path, on fresh exports and the shipped models.
+add_test(NAME training.fast_depthwise COMMAND /usr/bin/python3
+  "${PROJECT_SOURCE_DIR}/tests/training/fast_depthwise_test.py" "${CMAKE_CURRENT_BINARY_DIR}/fast_depthwise")
+set_tests_properties(training.fast_depthwise PROPERTIES TIMEOUT 300)
+
 # The networks in C++ over OpenCV DNN, with the models the smoke training exported.
 vton_add_test(core inference vton_core_inference vton_core_dataset opencv_imgcodecs opencv_imgproc)
 set(VTON_SMOKE "${CMAKE_CURRENT_BINARY_DIR}/keypointloc_smoke")

@@ -5,7 +5,9 @@
       [--val data/test/index.json] --out runs/detector [--steps 35000] [--batch 32]
 
 Loss: penalty-reduced focal loss on the centre heatmap (CenterNet) + L1 on offsets and
-log sizes at the centres. Resumes from OUT/checkpoint.pt, shows progress, writes
+log sizes at the centres (+ `--giou W` x the GIoU loss of the decoded boxes there,
+Rezatofighi et al. 2019, which weighs a loose box by how much it misses rather than
+by its log-size error). Resumes from OUT/checkpoint.pt, shows progress, writes
 OUT/loss.png, exports OUT/detector.onnx (opset 10, dynamic batch), checks it in OpenCV
 DNN, and reports AP50 on --val.
 """
@@ -22,14 +24,34 @@ from vton_train.trainer import DEVICE, add_common_args, finish, fit, keep_freed_
 from vton_train.models import ShoeDetector, count_flops, count_parameters  # noqa: E402
 
 
-def loss_fn(out, b):
+def giou_loss(pred, target, stride=ShoeDetector.STRIDE):
+    """Sum of 1 - GIoU between P x 4 predicted and target (offset x, offset y, log w/16,
+    log h/16) rows of the same cells, decoded as the C++ detector does."""
+    def corners(v):
+        cx, cy = v[:, 0] * stride, v[:, 1] * stride
+        w, h = torch.exp(v[:, 2].clamp(-6, 6)) * 16, torch.exp(v[:, 3].clamp(-6, 6)) * 16
+        return cx - w / 2, cy - h / 2, cx + w / 2, cy + h / 2
+    ax0, ay0, ax1, ay1 = corners(pred)
+    bx0, by0, bx1, by1 = corners(target)
+    inter = (torch.min(ax1, bx1) - torch.max(ax0, bx0)).clamp(min=0) * (torch.min(ay1, by1) - torch.max(ay0, by0)).clamp(min=0)
+    union = (ax1 - ax0) * (ay1 - ay0) + (bx1 - bx0) * (by1 - by0) - inter
+    hull = (torch.max(ax1, bx1) - torch.min(ax0, bx0)) * (torch.max(ay1, by1) - torch.min(ay0, by0))
+    giou = inter / union.clamp(min=1e-6) - (hull - union) / hull.clamp(min=1e-6)
+    return (1 - giou).sum()
+
+
+def loss_fn(out, b, giou=0.0):
     heat = torch.from_numpy(b["heat"])
     mask = torch.from_numpy(b["mask"])
     p = torch.sigmoid(out[:, 0]).clamp(1e-4, 1 - 1e-4)
     pos = heat.eq(1).float()
     focal = -(pos * (1 - p) ** 2 * torch.log(p) + (1 - pos) * (1 - heat) ** 4 * p ** 2 * torch.log(1 - p)).sum()
     n = pos.sum().clamp(min=1)
-    reg = (torch.abs(out[:, 1:] - torch.from_numpy(b["reg"])) * mask[:, None]).sum() / n
+    target = torch.from_numpy(b["reg"])
+    reg = (torch.abs(out[:, 1:] - target) * mask[:, None]).sum() / n
+    if giou > 0:
+        at = mask.bool()
+        reg = reg + giou * giou_loss(out[:, 1:].permute(0, 2, 3, 1)[at], target.permute(0, 2, 3, 1)[at]) / n
     return focal / n + reg
 
 
@@ -54,7 +76,16 @@ def main():
     ap.add_argument("--cutouts", nargs="*", default=[], metavar="INDEX",
                     help="datasets with shoe masks (real data): their shoes are pasted onto --paste of the frames")
     ap.add_argument("--paste", type=float, default=0.0, metavar="P", help="share of frames that get pasted shoes")
+    ap.add_argument("--expand", type=int, default=4, metavar="E",
+                    help="expansion of the stride-16 and stride-8 stages (4: the shipped size; a wider model "
+                         "warm-starts from vton_train.widen)")
+    ap.add_argument("--giou", type=float, default=0.0, metavar="W",
+                    help="weight of the GIoU loss on the boxes at the centres, beside the L1 (0: off)")
     args = ap.parse_args()
+    if args.expand < 1:
+        ap.error(f"--expand must be >= 1, got {args.expand}")
+    if args.giou < 0:
+        ap.error(f"--giou must be >= 0, got {args.giou}")
     for flag in ("strong", "text", "paste"):
         if not 0 <= getattr(args, flag) <= 1:
             ap.error(f"--{flag} must be in [0, 1], got {getattr(args, flag)}")
@@ -70,11 +101,11 @@ def main():
     data = DetectionData(args.train, stride=ShoeDetector.STRIDE, augment=not args.no_augment, seed=args.seed,
                          strong=args.strong, text=args.text, cutouts=cutouts, paste=args.paste)
     vals = [(p, DetectionData([p], stride=ShoeDetector.STRIDE, augment=False)) for p in args.val]
-    model = ShoeDetector(width=args.width)
+    model = ShoeDetector(width=args.width, expand=args.expand)
     print(f"ShoeDetector: {count_parameters(model) / 1e3:.1f} K parameters, "
           f"{count_flops(model, (3, 128, 128)) / 1e6:.1f} MFLOPs per 128x128 frame; {len(data)} training images",
           flush=True)
-    step, history = fit(model, data, args, lambda m, b: (loss_fn(m(torch.from_numpy(b["image"]).to(DEVICE)).cpu(), b), ""))
+    step, history = fit(model, data, args, lambda m, b: (loss_fn(m(torch.from_numpy(b["image"]).to(DEVICE)).cpu(), b, args.giou), ""))
 
     def held_out():  # AP50 per held-out split (synthetic and real are reported apart)
         per = {p: evaluate(model, v) for p, v in vals}

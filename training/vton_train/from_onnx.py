@@ -117,13 +117,15 @@ def main():
     ap.add_argument("onnx")
     ap.add_argument("out")
     ap.add_argument("--calibrate", metavar="INDEX", help="re-fit the batch norms on this dataset (live batch norms)")
+    ap.add_argument("--expand", type=int, default=4, help="detector: its stages' expansion (train_detector.py --expand)")
     args = ap.parse_args()
     name, src, out, calibrate = args.network, args.onnx, args.out, args.calibrate
     make, shape = {"detector": (ShoeDetector, (3, 128, 128)), "classifier": (SideClassifier, (3, 96, 96)),
                    "keypointloc": (KeyPointLoc, (3, 160, 160))}[name]
     # A factored side classifier (models.SideClassifier) ends in the composition's Log.
     factored = name == "classifier" and any(n.op_type == "Log" for n in onnx.load(src).graph.node)
-    model = make(width=SHIPPED_WIDTHS[name], **({"factored": True} if factored else {}))
+    extra = {"factored": True} if factored else {"expand": args.expand} if name == "detector" else {}
+    model = make(width=SHIPPED_WIDTHS[name], **extra)
     n = load_onnx_into(model, src, shape)
     if calibrate:
         from vton_train.dataset import DetectionData, KeyPointLocData

@@ -186,17 +186,20 @@ class ShoeDetector(nn.Module):
 
     STRIDE = 4
 
-    def __init__(self, width=1.0):
+    def __init__(self, width=1.0, expand=4):
+        """expand: the inverted residuals' expansion in the stride-16 and stride-8 stages
+        (their hidden channels are cheap on 16 x 16 and 8 x 8 maps); vton_train.widen
+        turns a trained model into a wider one that computes the same."""
         super().__init__()
         c = lambda n: max(8, int(n * width))  # noqa: E731
         self.stem = conv_bn(3, c(16), 3, 2)                                        # 64
         self.s1 = nn.Sequential(InvertedResidual(c(16), c(24), 2, 4),
                                 InvertedResidual(c(24), c(24), 1, 4))              # 32
-        self.s2 = nn.Sequential(InvertedResidual(c(24), c(40), 2, 4),
-                                InvertedResidual(c(40), c(40), 1, 4))              # 16
-        self.s3 = nn.Sequential(InvertedResidual(c(40), c(80), 2, 4),
-                                InvertedResidual(c(80), c(80), 1, 4),
-                                InvertedResidual(c(80), c(96), 1, 4))              # 8
+        self.s2 = nn.Sequential(InvertedResidual(c(24), c(40), 2, expand),
+                                InvertedResidual(c(40), c(40), 1, expand))         # 16
+        self.s3 = nn.Sequential(InvertedResidual(c(40), c(80), 2, expand),
+                                InvertedResidual(c(80), c(80), 1, expand),
+                                InvertedResidual(c(80), c(96), 1, expand))         # 8
         self.up = nn.Upsample(scale_factor=2, mode="nearest")
         self.lat = conv_bn(c(40), c(96), 1, act=False)
         self.fuse = nn.Sequential(conv_bn(c(96), c(96), 3, groups=c(96)), conv_bn(c(96), c(64), 1))
@@ -215,12 +218,14 @@ class ShoeDetector(nn.Module):
 
 
 SHIPPED_WIDTHS = {"detector": 0.75, "classifier": 0.5, "keypointloc": 0.75}  # assets/models
+SHIPPED_DETECTOR_EXPAND = 4
 
 
-def frame_budget(widths=SHIPPED_WIDTHS):
+def frame_budget(widths=SHIPPED_WIDTHS, detector_expand=SHIPPED_DETECTOR_EXPAND):
     """(MFLOPs, parameters) of one frame with two shoes: the detector once, the side
     classifier and KeyPointLoc per shoe (DESIGN.md budget: 250 MFLOPs, 2.5 M)."""
-    det, cls = ShoeDetector(widths["detector"]), SideClassifier(widths["classifier"])
+    det = ShoeDetector(widths["detector"], expand=detector_expand)
+    cls = SideClassifier(widths["classifier"])
     kpl = KeyPointLoc(width=widths["keypointloc"])
     mflops = (count_flops(det, (3, 128, 128)) + 2 * (count_flops(cls, (3, 96, 96)) + count_flops(kpl, (3, 160, 160)))) / 1e6
     return mflops, count_parameters(det) + count_parameters(cls) + count_parameters(kpl)

@@ -137,11 +137,18 @@ def fit(model, data, args, loss_fn):
 
 
 def export_onnx(model, path, input_shape, output_name):
-    """Exports at opset 10 with a dynamic batch; returns max |OpenCV DNN - PyTorch|."""
+    """Exports at opset 10 with a dynamic batch, small depthwise convolutions rewritten
+    for OpenCV's fast path (vton_train.fast_depthwise, exact); returns max |OpenCV DNN -
+    PyTorch|."""
+    import onnx
+    from vton_train.fast_depthwise import widen_small_depthwise
     model.eval()
     x = torch.randn(2, *input_shape)
     torch.onnx.export(model, x, path, opset_version=10, input_names=["image"], output_names=[output_name],
                       dynamic_axes={"image": {0: "batch"}, output_name: {0: "batch"}})
+    graph = onnx.load(path)
+    if widen_small_depthwise(graph):
+        onnx.save(graph, path)
     with torch.no_grad():
         ref = model(x).numpy()
     net = cv2.dnn.readNetFromONNX(path)
@@ -172,7 +179,8 @@ def finish(model, args, step, history, data, *, name, title, input_desc, input_s
     from vton_train import write_summary
     from vton_train.models import SHIPPED_WIDTHS, count_flops, count_parameters, frame_budget
     widths = dict(SHIPPED_WIDTHS, **{name: args.width})
-    mflops, params = frame_budget(widths)
+    expand = getattr(args, "expand", None)
+    mflops, params = frame_budget(widths, **({"detector_expand": expand} if expand else {}))
     print(f"per frame with two shoes (widths: detector {widths['detector']}, classifier {widths['classifier']}, "
           f"KeyPointLoc {widths['keypointloc']}): {mflops:.1f} MFLOPs, {params / 1e3:.0f} K parameters "
           f"(budget 250 MFLOPs, 2.5 M)", flush=True)
