@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Trains the shoe detector (anchor-free, 128x128; see vton_train/models.py) and exports ONNX.
+"""Trains the shoe detector (anchor-free, 128x128 or --input-size; see vton_train/models.py) and exports ONNX.
 
   /usr/bin/python3 training/train_detector.py --train data/train/index.json \
       [--val data/test/index.json] --out runs/detector [--steps 35000] [--batch 32]
@@ -55,13 +55,13 @@ def loss_fn(out, b, giou=0.0):
     return focal / n + reg
 
 
-def evaluate(model, data, batch_size=32):
+def evaluate(model, data, batch_size=32, input_size=128):
     model.eval()
     dets, truths = [], []
     with torch.no_grad():
         for s in range(0, len(data), batch_size):
             b = data.batch(range(s, min(len(data), s + batch_size)))
-            dets += decode(model(torch.from_numpy(b["image"])).numpy())
+            dets += decode(model(torch.from_numpy(b["image"])).numpy(), input_size=input_size)
             truths += [list(map(tuple, bx[:c])) for bx, c in zip(b["boxes"], b["count"])]
     model.train()
     return average_precision(dets, truths)
@@ -76,12 +76,16 @@ def main():
     ap.add_argument("--cutouts", nargs="*", default=[], metavar="INDEX",
                     help="datasets with shoe masks (real data): their shoes are pasted onto --paste of the frames")
     ap.add_argument("--paste", type=float, default=0.0, metavar="P", help="share of frames that get pasted shoes")
+    ap.add_argument("--input-size", type=int, default=128, metavar="N",
+                    help="the letterboxed frame's side (a multiple of 16; the C++ detector reads it from the model)")
     ap.add_argument("--expand", type=int, default=4, metavar="E",
                     help="expansion of the stride-16 and stride-8 stages (4: the shipped size; a wider model "
                          "warm-starts from vton_train.widen)")
     ap.add_argument("--giou", type=float, default=0.0, metavar="W",
                     help="weight of the GIoU loss on the boxes at the centres, beside the L1 (0: off)")
     args = ap.parse_args()
+    if args.input_size < 32 or args.input_size % 16:
+        ap.error(f"--input-size must be a multiple of 16 and >= 32, got {args.input_size}")
     if args.expand < 1:
         ap.error(f"--expand must be >= 1, got {args.expand}")
     if args.giou < 0:
@@ -98,23 +102,24 @@ def main():
     cutouts = ShoeCutouts(args.cutouts, seed=args.seed) if args.cutouts else None
     if cutouts is not None:
         print(f"copy-paste: {len(cutouts)} real shoe cutouts from {', '.join(args.cutouts)}", flush=True)
-    data = DetectionData(args.train, stride=ShoeDetector.STRIDE, augment=not args.no_augment, seed=args.seed,
+    size = args.input_size
+    data = DetectionData(args.train, stride=ShoeDetector.STRIDE, size=size, augment=not args.no_augment, seed=args.seed,
                          strong=args.strong, text=args.text, cutouts=cutouts, paste=args.paste)
-    vals = [(p, DetectionData([p], stride=ShoeDetector.STRIDE, augment=False)) for p in args.val]
+    vals = [(p, DetectionData([p], stride=ShoeDetector.STRIDE, size=size, augment=False)) for p in args.val]
     model = ShoeDetector(width=args.width, expand=args.expand)
     print(f"ShoeDetector: {count_parameters(model) / 1e3:.1f} K parameters, "
-          f"{count_flops(model, (3, 128, 128)) / 1e6:.1f} MFLOPs per 128x128 frame; {len(data)} training images",
+          f"{count_flops(model, (3, size, size)) / 1e6:.1f} MFLOPs per {size}x{size} frame; {len(data)} training images",
           flush=True)
     step, history = fit(model, data, args, lambda m, b: (loss_fn(m(torch.from_numpy(b["image"]).to(DEVICE)).cpu(), b, args.giou), ""))
 
     def held_out():  # AP50 per held-out split (synthetic and real are reported apart)
-        per = {p: evaluate(model, v) for p, v in vals}
+        per = {p: evaluate(model, v, input_size=size) for p, v in vals}
         first = next(iter(per.values()))
         return ({"ap50": first, "ap50_by_split": per, "val_images": sum(len(v) for _, v in vals)},
                 "held-out AP50 " + ", ".join(f"{a:.4f} ({p})" for p, a in per.items()))
 
     return finish(model, args, step, history, data, name="detector", title="ShoeDetector",
-                  input_desc="3x128x128 BGR letterboxed frame", input_shape=(3, 128, 128), output_name="maps",
+                  input_desc=f"3x{size}x{size} BGR letterboxed frame", input_shape=(3, size, size), output_name="maps",
                   evaluate=held_out if vals else None)
 
 if __name__ == "__main__":

@@ -11,7 +11,7 @@
 namespace vton::core::inference {
 
 absl::Status DetectorOptions::Validate() const {
-  if (input_size < 16 || max_shoes < 1 || !(nms_iou > 0 && nms_iou <= 1) ||
+  if ((input_size != 0 && input_size < 16) || max_shoes < 1 || !(nms_iou > 0 && nms_iou <= 1) ||
       !(score_threshold >= 0 && score_threshold < 1)) {
     return absl::InvalidArgumentError(absl::StrCat("detector: input_size = ", input_size,
                                                    ", max_shoes = ", max_shoes, ", nms_iou = ", nms_iou,
@@ -68,6 +68,18 @@ absl::StatusOr<std::unique_ptr<ShoeDetector>> ShoeDetector::Create(const OnnxMod
   if (!m.ok()) return m.status();
   std::unique_ptr<ShoeDetector> d(new ShoeDetector());
   d->options_ = options;
+  if (d->options_.input_size == 0) {
+    const std::vector<int64_t>& shape = (*m)->declared_input_shape();
+    if (shape.size() == 4 && shape[2] > 0) {
+      if (shape[2] != shape[3] || shape[2] < 16) {
+        return absl::InvalidArgumentError(absl::StrCat("detector: model '", model.path, "' declares a ", shape[2], " x ",
+                                                       shape[3], " input (must be square, >= 16)"));
+      }
+      d->options_.input_size = static_cast<int>(shape[2]);
+    } else {
+      d->options_.input_size = 128;  // a model without a declared size: the size of the first models
+    }
+  }
   d->model_ = std::move(*m);
   return d;
 }
@@ -94,11 +106,19 @@ absl::StatusOr<PreparedRow> ShoeDetector::Prepare(const cv::Mat& f) const {
   }
   const int size = options_.input_size;
   // Letterbox, top-left aligned: area-average down first (warpAffine has no
-  // INTER_AREA), as training/vton_train/dataset.py does.
+  // INTER_AREA), as training/vton_train/dataset.py does. Halved (OpenCV's fast 2 x 2
+  // path) while the rest of the way stays at least 2x, then area-averaged to the size:
+  // a 640 x 480 frame to 144 x 108 costs 0.37 ms instead of 0.72 ms directly (an
+  // area average by a non-integer factor is OpenCV's slow path).
   const double s = double(size) / std::max(f.cols, f.rows);
-  cv::Mat small;
-  cv::resize(f, small, {std::max(1, int(std::lround(f.cols * s))), std::max(1, int(std::lround(f.rows * s)))}, 0, 0,
-             cv::INTER_AREA);
+  const cv::Size target(std::max(1, int(std::lround(f.cols * s))), std::max(1, int(std::lround(f.rows * s))));
+  cv::Mat src = f, small;
+  while (src.cols / 2 >= 2 * target.width && src.rows / 2 >= 2 * target.height) {
+    cv::Mat half;
+    cv::resize(src, half, {src.cols / 2, src.rows / 2}, 0, 0, cv::INTER_AREA);
+    src = half;
+  }
+  cv::resize(src, small, target, 0, 0, cv::INTER_AREA);
   PreparedRow p;
   p.input_from_frame = cv::Matx23d(s, 0, 0, 0, s, 0);
   p.frame_size = f.size();

@@ -12,12 +12,14 @@
 namespace vton::core::inference {
 
 // The shoe detector (paper sec. 3.2; training/train_detector.py): frames letterboxed to
-// 128 x 128 (top-left aligned), one network call for a batch of frames (several
+// the model's square input (top-left aligned), one network call for a batch of frames (several
 // sessions), decoded from its centre heatmap, offsets and log sizes. The output grid G
 // (32 x 32 for the shipped model) sets the stride, input_size / G, so a model with
 // another head stride loads without a flag.
 struct DetectorOptions {
-  int input_size = 128;
+  // The letterboxed input's side; 0: the one the model file declares (144 for the
+  // shipped model), or 128 when it declares none.
+  int input_size = 0;
   float score_threshold = 0.3f;
   float nms_iou = 0.5f;
   int max_shoes = 4;
@@ -46,6 +48,8 @@ class ShoeDetector {
   absl::StatusOr<PreparedRow> Prepare(const cv::Mat& frame_bgr) const;
   absl::StatusOr<std::vector<cv::Mat>> Forward(const std::vector<cv::Mat>& inputs);
   std::vector<Detection> Decode(const cv::Mat& output_row, const PreparedRow& prepared) const;
+  // The options in use, input_size resolved.
+  const DetectorOptions& options() const { return options_; }
 
  private:
   ShoeDetector() = default;

@@ -1,12 +1,123 @@
 #include "core/inference/onnx_model.h"
 
 #include <filesystem>
+#include <fstream>
+#include <iterator>
+#include <optional>
+#include <string_view>
 #include <opencv2/core.hpp>
 #include <opencv2/dnn.hpp>
 
 #include "absl/strings/str_cat.h"
 
 namespace vton::core::inference {
+
+namespace {
+
+// Just enough of the protobuf wire format to walk ONNX's nested messages.
+class WireReader {
+ public:
+  explicit WireReader(std::string_view bytes) : p_(bytes.data()), end_(bytes.data() + bytes.size()) {}
+  bool ok() const { return ok_; }
+  // The next field of this message: false at its end or on malformed input (ok() says which).
+  bool Next(int* field, int* wire) {
+    if (p_ >= end_ || !ok_) return false;
+    const uint64_t key = Varint();
+    *field = static_cast<int>(key >> 3);
+    *wire = static_cast<int>(key & 7);
+    return ok_;
+  }
+  uint64_t Varint() {
+    uint64_t v = 0;
+    for (int shift = 0; shift < 64 && p_ < end_; shift += 7) {
+      const uint8_t b = static_cast<uint8_t>(*p_++);
+      v |= uint64_t(b & 0x7f) << shift;
+      if (!(b & 0x80)) return v;
+    }
+    ok_ = false;
+    return 0;
+  }
+  std::string_view Bytes() {
+    const uint64_t n = Varint();
+    if (!ok_ || n > static_cast<uint64_t>(end_ - p_)) {
+      ok_ = false;
+      return {};
+    }
+    std::string_view v(p_, n);
+    p_ += n;
+    return v;
+  }
+  void Skip(int wire) {
+    switch (wire) {
+      case 0: Varint(); break;
+      case 1: Advance(8); break;
+      case 2: Bytes(); break;
+      case 5: Advance(4); break;
+      default: ok_ = false;  // groups (3, 4) are not in ONNX
+    }
+  }
+
+ private:
+  void Advance(size_t n) {
+    if (n > static_cast<size_t>(end_ - p_)) ok_ = false;
+    else p_ += n;
+  }
+  const char* p_;
+  const char* end_;
+  bool ok_ = true;
+};
+
+// The first length-delimited field `field` of a message; nullopt when absent or malformed.
+std::optional<std::string_view> FirstMessage(std::string_view message, int field) {
+  WireReader r(message);
+  int f, wire;
+  while (r.Next(&f, &wire)) {
+    if (f == field && wire == 2) {
+      std::string_view v = r.Bytes();
+      if (r.ok()) return v;
+      return std::nullopt;
+    }
+    r.Skip(wire);
+  }
+  return std::nullopt;
+}
+
+}  // namespace
+
+absl::StatusOr<std::vector<int64_t>> ReadOnnxInputShape(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return absl::NotFoundError(absl::StrCat("model '", path, "' cannot be read"));
+  const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  // ModelProto.graph (7) -> GraphProto.input (11) -> ValueInfoProto.type (2) ->
+  // TypeProto.tensor_type (1) -> TypeProto.Tensor.shape (2) -> TensorShapeProto.dim (1)*.
+  const auto graph = FirstMessage(bytes, 7);
+  if (!graph) return absl::InvalidArgumentError(absl::StrCat("model '", path, "' is not an ONNX model (no graph)"));
+  std::vector<int64_t> shape;
+  const auto input = FirstMessage(*graph, 11);
+  const auto type = input ? FirstMessage(*input, 2) : std::nullopt;
+  const auto tensor = type ? FirstMessage(*type, 1) : std::nullopt;
+  const auto dims = tensor ? FirstMessage(*tensor, 2) : std::nullopt;
+  if (!dims) return shape;
+  WireReader r(*dims);
+  int f, wire;
+  while (r.Next(&f, &wire)) {
+    if (f != 1 || wire != 2) {
+      r.Skip(wire);
+      continue;
+    }
+    WireReader d(r.Bytes());
+    int64_t value = -1;  // dim_param (a name) or nothing: dynamic
+    int g, w;
+    while (d.Next(&g, &w)) {
+      if (g == 1 && w == 0) value = static_cast<int64_t>(d.Varint());
+      else d.Skip(w);
+    }
+    if (!d.ok()) break;
+    shape.push_back(value);
+  }
+  if (!r.ok()) return absl::InvalidArgumentError(absl::StrCat("model '", path, "': its input shape is malformed"));
+  return shape;
+}
 
 struct OnnxModel::Impl {
   cv::dnn::Net net;
@@ -33,6 +144,9 @@ absl::StatusOr<std::unique_ptr<OnnxModel>> OnnxModel::Create(const OnnxModelOpti
     return absl::InvalidArgumentError(absl::StrCat("model '", options.path, "' cannot be loaded by OpenCV DNN: ", e.what()));
   }
   if (m->impl_->net.empty()) return absl::InvalidArgumentError(absl::StrCat("model '", options.path, "' is empty"));
+  auto shape = ReadOnnxInputShape(options.path);
+  if (!shape.ok()) return shape.status();
+  m->input_shape_ = std::move(*shape);
   return m;
 }
 

@@ -1,5 +1,6 @@
 #pragma once
 
+#include <cstdint>
 #include <memory>
 #include <opencv2/core/mat.hpp>
 #include <string>
@@ -35,12 +36,21 @@ class OnnxModel {
   // row i of the output (1 x ..., sharing the batch's buffer).
   absl::StatusOr<std::vector<cv::Mat>> RunRows(const std::vector<cv::Mat>& inputs);
   const std::string& path() const { return path_; }
+  // The shape the file declares for its first input (e.g. {-1, 3, 144, 144}: -1 for a
+  // dynamic dimension such as the batch); empty when it declares none.
+  const std::vector<int64_t>& declared_input_shape() const { return input_shape_; }
 
  private:
   OnnxModel() = default;
   struct Impl;
   std::unique_ptr<Impl> impl_;
   std::string path_;
+  std::vector<int64_t> input_shape_;
 };
+
+// The declared shape of an ONNX file's first graph input, read from the file's protobuf
+// (ModelProto.graph.input[0].type.tensor_type.shape): -1 for a dynamic dimension, empty
+// when no shape is declared. An error names the file when it is not an ONNX model.
+absl::StatusOr<std::vector<int64_t>> ReadOnnxInputShape(const std::string& path);
 
 }  // namespace vton::core::inference

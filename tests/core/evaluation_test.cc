@@ -10,6 +10,7 @@
 #include <filesystem>
 #include <opencv2/core.hpp>
 
+#include "core/inference/detector.h"
 #include "core/inference/onnx_model.h"
 
 namespace vton::core::evaluation {
@@ -53,13 +54,27 @@ TEST(ShippedModels, LoadAndRunWithAnyBatch) {
     const char* file;
     int size, channels, grid;
   };
-  for (const Net& n : {Net{"detector.onnx", 128, 5, 32}, Net{"classifier.onnx", 96, 2, 0},
-                       Net{"keypointloc.onnx", 160, 41, 40}}) {
+  // size 0: the detector's input is whatever its file declares (144 shipped), its grid a quarter of it.
+  for (Net n : {Net{"detector.onnx", 0, 5, 0}, Net{"classifier.onnx", 96, 2, 0}, Net{"keypointloc.onnx", 160, 41, 40}}) {
     const std::string path = kModels + "/" + n.file;
     ASSERT_TRUE(std::filesystem::exists(path)) << path;
     EXPECT_LT(std::filesystem::file_size(path), 2u << 20) << path << " should be a small file";
     auto model = inference::OnnxModel::Create({path});
     ASSERT_TRUE(model.ok()) << model.status();
+    const std::vector<int64_t>& declared = (*model)->declared_input_shape();
+    ASSERT_EQ(declared.size(), 4u) << n.file;
+    EXPECT_EQ(declared[0], -1) << n.file << ": the batch must be dynamic";
+    EXPECT_EQ(declared[1], 3) << n.file;
+    EXPECT_EQ(declared[2], declared[3]) << n.file;
+    if (n.size == 0) {
+      EXPECT_TRUE(declared[2] >= 128 && declared[2] <= 160 && declared[2] % 16 == 0) << declared[2];
+      n.size = static_cast<int>(declared[2]);
+      n.grid = n.size / 4;
+      auto det = inference::ShoeDetector::Create({path});
+      ASSERT_TRUE(det.ok()) << det.status();
+      EXPECT_EQ((*det)->options().input_size, n.size);
+    }
+    EXPECT_EQ(declared[2], n.size) << n.file;
     for (int batch : {1, 3}) {
       const int shape[] = {batch, 3, n.size, n.size};
       cv::Mat blob(4, shape, CV_32F);

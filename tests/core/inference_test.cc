@@ -8,10 +8,12 @@
 
 #include <cmath>
 #include <cstdlib>
+#include <fstream>
 #include <opencv2/imgproc.hpp>
 #include <opencv2/imgcodecs.hpp>
 
 #include "core/dataset/dataset.h"
+#include "core/inference/onnx_model.h"
 
 namespace vton::core::inference {
 namespace {
@@ -239,6 +241,7 @@ TEST(DecodeDetections, PeaksOffsetsSizesAndNms) {
   PutShoe(maps, 5, 5, 2.0f, 0.5f, 0.5f, 40, 24);    // a neighbour of it: not a local maximum
   PutShoe(maps, 11, 9, 1.0f, 0.5f, 0.5f, 30, 20);   // a second shoe
   DetectorOptions o;
+  o.input_size = 128;  // resolved (ShoeDetector::Create reads it from the model)
   const auto d = DecodeDetections(maps, o);
   ASSERT_EQ(d.size(), 2u);
   EXPECT_NEAR(d[0].box_px.CenterX(), (4 + 0.25) * 8, 1e-4);
@@ -252,11 +255,40 @@ TEST(DecodeDetections, PeaksOffsetsSizesAndNms) {
   // The grid sets the stride: 32 x 32 on the 128 input is stride 4 (the shipped head).
   cv::Mat fine = BackgroundMaps(32);
   PutShoe(fine, 9, 10, 2.0f, 0.5f, 0.25f, 16, 16);
-  const auto f = DecodeDetections(fine, DetectorOptions{});
+  o.max_shoes = 4;
+  const auto f = DecodeDetections(fine, o);
   ASSERT_EQ(f.size(), 1u);
   EXPECT_NEAR(f[0].box_px.CenterX(), 9.5 * 4, 1e-4);
   EXPECT_NEAR(f[0].box_px.CenterY(), 10.25 * 4, 1e-4);
   EXPECT_NEAR(f[0].box_px.width, 16, 1e-3);  // log size 0: 16 px
+}
+
+TEST(ReadOnnxInputShape, NamesTheFileThatIsNoModel) {
+  const std::string path = ::testing::TempDir() + "/not_a_model.onnx";
+  {
+    std::ofstream f(path, std::ios::binary);
+    f << "\xff\xff\xff not protobuf";
+  }
+  auto s = ReadOnnxInputShape(path);
+  ASSERT_FALSE(s.ok());
+  EXPECT_NE(s.status().message().find(path), std::string::npos) << s.status();
+  EXPECT_EQ(ReadOnnxInputShape(path + ".missing").status().code(), absl::StatusCode::kNotFound);
+}
+
+TEST(ShoeDetector, TakesItsInputSizeFromTheModelUnlessTold) {
+  const std::string model = Env("VTON_TEST_DETECTOR_ONNX");
+  if (model.empty()) GTEST_SKIP() << "run through ctest (needs the smoke-trained model)";
+  auto declared = ReadOnnxInputShape(model);
+  ASSERT_TRUE(declared.ok()) << declared.status();
+  ASSERT_EQ(declared->size(), 4u);
+  auto det = ShoeDetector::Create({model});
+  ASSERT_TRUE(det.ok()) << det.status();
+  EXPECT_EQ((*det)->options().input_size, (*declared)[2]);
+  DetectorOptions told;
+  told.input_size = 160;  // an explicit size wins (the networks are fully convolutional)
+  auto det160 = ShoeDetector::Create({model}, told);
+  ASSERT_TRUE(det160.ok()) << det160.status();
+  EXPECT_EQ((*det160)->options().input_size, 160);
 }
 
 TEST(ShoeDetector, RunsTheTrainedModelOnFramesOfAnySize) {

@@ -430,8 +430,9 @@ class DetectionData:
         return len(self.images)
 
     def _small(self, i):
-        """The frame area-averaged down to the letterbox (warpAffine has no INTER_AREA),
-        exactly as core/inference/detector.cc does, and its scale; cached after first use
+        """The frame area-averaged down to the letterbox (warpAffine has no INTER_AREA):
+        halved while at least 2x remains, then area-averaged to the size, exactly as
+        core/inference/detector.cc does, and its scale; cached after first use
         (augmentation works on the small image)."""
         if i not in self._cache:
             root, im = self.images[i]
@@ -440,8 +441,10 @@ class DetectionData:
                 raise FileNotFoundError(os.path.join(root, im["file"]))
             s0 = self.size / max(img.shape[1], img.shape[0])
             half_up = lambda v: max(1, int(np.floor(v + 0.5)))  # noqa: E731  (std::lround)
-            self._cache[i] = (cv2.resize(img, (half_up(img.shape[1] * s0), half_up(img.shape[0] * s0)),
-                                         interpolation=cv2.INTER_AREA), s0)
+            w, h = half_up(img.shape[1] * s0), half_up(img.shape[0] * s0)
+            while img.shape[1] // 2 >= 2 * w and img.shape[0] // 2 >= 2 * h:  # halved first, as in C++
+                img = cv2.resize(img, (img.shape[1] // 2, img.shape[0] // 2), interpolation=cv2.INTER_AREA)
+            self._cache[i] = (cv2.resize(img, (w, h), interpolation=cv2.INTER_AREA), s0)
         return self._cache[i]
 
     def sample(self, i):
