@@ -22,7 +22,8 @@
 #   env CCP_DIR: a checkout of github.com/bearpaw/clothing-co-parsing (Apache-2.0; 138 MB).
 #   With it, the real training frames are made (convert_ccp.py) and the detector gets its
 #   sim-to-real stage (real frames mixed in, strong photometric augmentation, on-screen
-#   text, pasted real shoes; STEPS_DET_REAL steps, default 1500), as the shipped one did;
+#   text, pasted real shoes; STEPS_DET_REAL steps, default 1500), at the 144-px input the
+#   shipped one has (its later stages: fine-tunes at 128, then at 144; its card), as the shipped one did;
 #   every model is also measured on the real split assets/real/ccp_eval. Without it the
 #   script says so and the detector stays synthetic-only.
 set -euo pipefail
@@ -55,7 +56,7 @@ if [ -n "${CCP_DIR:-}" ]; then
   [ -f "$real" ] || $py training/convert_ccp.py --ccp "$CCP_DIR" --out "$work/data/ccp" --splits train
   $py training/train_detector.py --train "$train" "$real" "$real" --val "$test" assets/real/ccp_eval/index.json \
       --out "$work/detector_real" --init "$work/detector/checkpoint.pt" --steps "${STEPS_DET_REAL:-1500}" \
-      --lr 0.001 --cutouts "$real" --paste 0.3 --strong 0.6 --text 0.15
+      --lr 0.001 --cutouts "$real" --paste 0.3 --strong 0.6 --text 0.15 --input-size 144
   detector="$work/detector_real"
 else
   echo "reproduce_models: CCP_DIR not set: no real training data; the detector stays synthetic-only"
