@@ -22,8 +22,8 @@
 #   env CCP_DIR: a checkout of github.com/bearpaw/clothing-co-parsing (Apache-2.0; 138 MB).
 #   With it, the real training frames are made (convert_ccp.py) and the detector gets its
 #   sim-to-real stage (real frames mixed in, strong photometric augmentation, on-screen
-#   text, pasted real shoes; STEPS_DET_REAL steps, default 1500), at the 144-px input the
-#   shipped one has (its later stages: fine-tunes at 128, then at 144; its card), as the shipped one did;
+#   text, pasted real shoes; STEPS_DET_REAL steps, default 1500), as the shipped one had (at
+#   128 px; this script runs it at 144, the input of the shipped model's last stage; its card);
 #   every model is also measured on the real split assets/real/ccp_eval. Without it the
 #   script says so and the detector stays synthetic-only.
 set -euo pipefail

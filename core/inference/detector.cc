@@ -21,6 +21,7 @@ absl::Status DetectorOptions::Validate() const {
 }
 
 std::vector<Detection> DecodeDetections(const cv::Mat& maps, const DetectorOptions& o) {
+  if (o.input_size <= 0) return {};  // unresolved (0: "the model's"): ShoeDetector::Create resolves it
   const int g = maps.size[1];
   const float stride = float(o.input_size) / g;
   auto at = [&](int c, int y, int x) { return maps.at<float>(c, y, x); };
@@ -71,9 +72,9 @@ absl::StatusOr<std::unique_ptr<ShoeDetector>> ShoeDetector::Create(const OnnxMod
   if (d->options_.input_size == 0) {
     const std::vector<int64_t>& shape = (*m)->declared_input_shape();
     if (shape.size() == 4 && shape[2] > 0) {
-      if (shape[2] != shape[3] || shape[2] < 16) {
+      if (shape[2] != shape[3] || shape[2] < 16 || shape[2] > 4096) {
         return absl::InvalidArgumentError(absl::StrCat("detector: model '", model.path, "' declares a ", shape[2], " x ",
-                                                       shape[3], " input (must be square, >= 16)"));
+                                                       shape[3], " input (must be square, 16 to 4096)"));
       }
       d->options_.input_size = static_cast<int>(shape[2]);
     } else {

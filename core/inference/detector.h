@@ -14,7 +14,7 @@ namespace vton::core::inference {
 // The shoe detector (paper sec. 3.2; training/train_detector.py): frames letterboxed to
 // the model's square input (top-left aligned), one network call for a batch of frames (several
 // sessions), decoded from its centre heatmap, offsets and log sizes. The output grid G
-// (32 x 32 for the shipped model) sets the stride, input_size / G, so a model with
+// (36 x 36 for the shipped model at 144) sets the stride, input_size / G, so a model with
 // another head stride loads without a flag.
 struct DetectorOptions {
   // The letterboxed input's side; 0: the one the model file declares (144 for the
@@ -33,6 +33,8 @@ struct Detection {
 
 // Decodes one image's N x 5 x G x G output slice (5 x G x G CV_32F) into input pixels
 // (stride input_size / G): 3 x 3 local maxima above the threshold, best first, box NMS.
+// options.input_size must be resolved (> 0; ShoeDetector::options() has it); with 0 it
+// returns no detections.
 std::vector<Detection> DecodeDetections(const cv::Mat& maps, const DetectorOptions& options);
 
 class ShoeDetector {

@@ -67,19 +67,21 @@ class WireReader {
   bool ok_ = true;
 };
 
-// The first length-delimited field `field` of a message; nullopt when absent or malformed.
-std::optional<std::string_view> FirstMessage(std::string_view message, int field) {
+// The first length-delimited field `field` of a message: nullopt when absent, an error
+// when the message is malformed.
+absl::StatusOr<std::optional<std::string_view>> FirstMessage(std::string_view message, int field) {
   WireReader r(message);
   int f, wire;
   while (r.Next(&f, &wire)) {
     if (f == field && wire == 2) {
       std::string_view v = r.Bytes();
-      if (r.ok()) return v;
-      return std::nullopt;
+      if (!r.ok()) break;
+      return std::optional<std::string_view>(v);
     }
     r.Skip(wire);
   }
-  return std::nullopt;
+  if (!r.ok()) return absl::InvalidArgumentError("malformed protobuf");
+  return std::optional<std::string_view>();
 }
 
 }  // namespace
@@ -90,14 +92,19 @@ absl::StatusOr<std::vector<int64_t>> ReadOnnxInputShape(const std::string& path)
   const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
   // ModelProto.graph (7) -> GraphProto.input (11) -> ValueInfoProto.type (2) ->
   // TypeProto.tensor_type (1) -> TypeProto.Tensor.shape (2) -> TensorShapeProto.dim (1)*.
-  const auto graph = FirstMessage(bytes, 7);
-  if (!graph) return absl::InvalidArgumentError(absl::StrCat("model '", path, "' is not an ONNX model (no graph)"));
+  auto bad = [&] { return absl::InvalidArgumentError(absl::StrCat("model '", path, "': its input shape is malformed")); };
+  auto graph = FirstMessage(bytes, 7);
+  if (!graph.ok() || !*graph) {
+    return absl::InvalidArgumentError(absl::StrCat("model '", path, "' is not an ONNX model (no graph)"));
+  }
   std::vector<int64_t> shape;
-  const auto input = FirstMessage(*graph, 11);
-  const auto type = input ? FirstMessage(*input, 2) : std::nullopt;
-  const auto tensor = type ? FirstMessage(*type, 1) : std::nullopt;
-  const auto dims = tensor ? FirstMessage(*tensor, 2) : std::nullopt;
-  if (!dims) return shape;
+  std::optional<std::string_view> dims = **graph;
+  for (int field : {11, 2, 1, 2}) {  // graph.input[0] -> type -> tensor_type -> shape
+    auto next = FirstMessage(*dims, field);
+    if (!next.ok()) return bad();
+    dims = *next;
+    if (!dims) return shape;  // declared without a shape
+  }
   WireReader r(*dims);
   int f, wire;
   while (r.Next(&f, &wire)) {
@@ -112,10 +119,10 @@ absl::StatusOr<std::vector<int64_t>> ReadOnnxInputShape(const std::string& path)
       if (g == 1 && w == 0) value = static_cast<int64_t>(d.Varint());
       else d.Skip(w);
     }
-    if (!d.ok()) break;
+    if (!d.ok() || !r.ok()) return bad();
     shape.push_back(value);
   }
-  if (!r.ok()) return absl::InvalidArgumentError(absl::StrCat("model '", path, "': its input shape is malformed"));
+  if (!r.ok()) return bad();
   return shape;
 }
 

@@ -23,8 +23,8 @@ struct OnnxModelOptions {
 // A loaded network: NCHW float32 in, its first output out. OpenCV's thread count is
 // process-wide (cv::setNumThreads), so it is not a model option: each program sets it
 // once at start (the server from its configuration). Not thread-safe (OpenCV's
-// Net keeps per-call state): one instance per worker thread; the file is read once per
-// instance.
+// Net keeps per-call state): one instance per worker thread; each instance reads the
+// file (OpenCV's import, then its declared input shape).
 class OnnxModel {
  public:
   static absl::StatusOr<std::unique_ptr<OnnxModel>> Create(const OnnxModelOptions& options);

@@ -9,6 +9,7 @@
 #include <cmath>
 #include <cstdlib>
 #include <fstream>
+#include <iterator>
 #include <opencv2/imgproc.hpp>
 #include <opencv2/imgcodecs.hpp>
 
@@ -252,7 +253,8 @@ TEST(DecodeDetections, PeaksOffsetsSizesAndNms) {
   o.max_shoes = 1;
   EXPECT_EQ(DecodeDetections(maps, o).size(), 1u);
 
-  // The grid sets the stride: 32 x 32 on the 128 input is stride 4 (the shipped head).
+  // The grid sets the stride: 32 x 32 on the 128 input is stride 4 (the shipped head's
+  // stride; it runs at 144, a 36 x 36 grid).
   cv::Mat fine = BackgroundMaps(32);
   PutShoe(fine, 9, 10, 2.0f, 0.5f, 0.25f, 16, 16);
   o.max_shoes = 4;
@@ -261,6 +263,7 @@ TEST(DecodeDetections, PeaksOffsetsSizesAndNms) {
   EXPECT_NEAR(f[0].box_px.CenterX(), 9.5 * 4, 1e-4);
   EXPECT_NEAR(f[0].box_px.CenterY(), 10.25 * 4, 1e-4);
   EXPECT_NEAR(f[0].box_px.width, 16, 1e-3);  // log size 0: 16 px
+  EXPECT_TRUE(DecodeDetections(fine, DetectorOptions{}).empty());  // input_size 0: unresolved
 }
 
 TEST(ReadOnnxInputShape, NamesTheFileThatIsNoModel) {
@@ -273,6 +276,17 @@ TEST(ReadOnnxInputShape, NamesTheFileThatIsNoModel) {
   ASSERT_FALSE(s.ok());
   EXPECT_NE(s.status().message().find(path), std::string::npos) << s.status();
   EXPECT_EQ(ReadOnnxInputShape(path + ".missing").status().code(), absl::StatusCode::kNotFound);
+  // A real model cut short inside its graph: malformed, not "no shape".
+  const std::string model = Env("VTON_TEST_DETECTOR_ONNX");
+  if (model.empty()) return;
+  std::ifstream in(model, std::ios::binary);
+  const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const std::string cut = ::testing::TempDir() + "/cut.onnx";
+  {
+    std::ofstream f(cut, std::ios::binary);
+    f << bytes.substr(0, bytes.size() / 2);
+  }
+  EXPECT_FALSE(ReadOnnxInputShape(cut).ok());
 }
 
 TEST(ShoeDetector, TakesItsInputSizeFromTheModelUnlessTold) {

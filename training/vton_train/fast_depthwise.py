@@ -2,7 +2,7 @@
 
 OpenCV 4.6's CPU depthwise 3 x 3 kernel takes its vectorized path only when the map it
 is given is at least 18 pixels wide, its implicit padding not counted; narrower maps (the 8-16 pixel maps of the late
-stages of all three networks) fall back to a scalar loop about 5x slower per output
+stages of the detector and KeyPointLoc; the side classifier's small maps are stride 2) fall back to a scalar loop about 5x slower per output
 (`training/README.md` has the measurements). The rewrite gives each such convolution
 its padding as an explicit Pad node, with extra zero columns on the right where the
 padded map is still narrower than 18, runs the convolution unpadded and slices the extra output columns off again

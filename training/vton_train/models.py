@@ -178,10 +178,11 @@ class ShoeDetector(nn.Module):
     an FPN: at stride 8 most missed shoes were small (median 14 px of the 128 input, under
     two cells) or badly placed (AP75 0.37), and two shoes side by side shared cells.
 
-    In:  N x 3 x 128 x 128, the frame letterboxed (top-left aligned, grey padding),
-         normalized like the other networks.
-    Out: N x 5 x 32 x 32: centre-heatmap logit, sub-cell offset (x, y), box size
-         (log of width and height in input pixels / 16).
+    In:  N x 3 x S x S, the frame letterboxed (top-left aligned, grey padding),
+         normalized like the other networks; S = 128 for the first stages, 144 for the
+         shipped model (fully convolutional: the same weights run at any S).
+    Out: N x 5 x S/4 x S/4 (36 x 36 shipped): centre-heatmap logit, sub-cell offset
+         (x, y), box size (log of width and height in input pixels / 16).
     """
 
     STRIDE = 4
@@ -219,13 +220,14 @@ class ShoeDetector(nn.Module):
 
 SHIPPED_WIDTHS = {"detector": 0.75, "classifier": 0.5, "keypointloc": 0.75}  # assets/models
 SHIPPED_DETECTOR_EXPAND = 4
+SHIPPED_DETECTOR_SIZE = 144  # the letterboxed frame of assets/models/detector.onnx
 
 
-def frame_budget(widths=SHIPPED_WIDTHS, detector_expand=SHIPPED_DETECTOR_EXPAND):
+def frame_budget(widths=SHIPPED_WIDTHS, detector_expand=SHIPPED_DETECTOR_EXPAND, detector_size=SHIPPED_DETECTOR_SIZE):
     """(MFLOPs, parameters) of one frame with two shoes: the detector once, the side
     classifier and KeyPointLoc per shoe (DESIGN.md budget: 250 MFLOPs, 2.5 M)."""
     det = ShoeDetector(widths["detector"], expand=detector_expand)
     cls = SideClassifier(widths["classifier"])
     kpl = KeyPointLoc(width=widths["keypointloc"])
-    mflops = (count_flops(det, (3, 128, 128)) + 2 * (count_flops(cls, (3, 96, 96)) + count_flops(kpl, (3, 160, 160)))) / 1e6
+    mflops = (count_flops(det, (3, detector_size, detector_size)) + 2 * (count_flops(cls, (3, 96, 96)) + count_flops(kpl, (3, 160, 160)))) / 1e6
     return mflops, count_parameters(det) + count_parameters(cls) + count_parameters(kpl)
