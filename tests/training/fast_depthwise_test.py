@@ -72,6 +72,43 @@ class FastDepthwise(unittest.TestCase):
     def test_side_classifier_has_none(self):  # its small maps are stride 2, already fast
         self.check("classifier", SideClassifier(width=0.5), 96, 0, [])
 
+    def test_hand_built_graph_branches(self):
+        """The branches no network has: a convolution with two consumers (slice straight
+        after it), one whose ReLU is a graph output, one that is itself a graph output."""
+        from onnx import TensorProto, helper, numpy_helper
+        rng = np.random.default_rng(2)
+        c, h = 8, 6
+        inits = []
+        for k in ("a", "b", "d"):
+            inits += [numpy_helper.from_array(rng.standard_normal((c, 1, 3, 3)).astype(np.float32), f"w{k}"),
+                      numpy_helper.from_array(rng.standard_normal(c).astype(np.float32), f"b{k}")]
+        dw = dict(group=c, kernel_shape=[3, 3], pads=[1, 1, 1, 1])
+        nodes = [helper.make_node("Conv", ["x", "wa", "ba"], ["a"], **dw),  # two consumers
+                 helper.make_node("Relu", ["a"], ["ra"]),
+                 helper.make_node("Add", ["a", "ra"], ["s"]),
+                 helper.make_node("Conv", ["s", "wb", "bb"], ["b"], **dw),  # its ReLU is an output
+                 helper.make_node("Relu", ["b"], ["out1"]),
+                 helper.make_node("Conv", ["out1", "wd", "bd"], ["out2"], **dw)]  # itself an output
+        shape = [1, c, h, h]
+        graph = helper.make_graph(nodes, "g", [helper.make_tensor_value_info("x", TensorProto.FLOAT, shape)],
+                                  [helper.make_tensor_value_info(n, TensorProto.FLOAT, shape) for n in ("out1", "out2")],
+                                  inits)
+        model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 10)])
+        plain = os.path.join(self.work, "hand_plain.onnx")
+        fast = os.path.join(self.work, "hand_fast.onnx")
+        onnx.save(model, plain)
+        self.assertEqual(widen_small_depthwise(model), 3)
+        onnx.save(model, fast)
+        x = rng.standard_normal(shape).astype(np.float32)
+        for out in ("out1", "out2"):
+            outs = []
+            for p in (plain, fast):
+                net = cv2.dnn.readNetFromONNX(p)
+                net.setInput(x)
+                outs.append(net.forward(out))
+            self.assertEqual(outs[0].shape, outs[1].shape, out)
+            self.assertLess(float(np.abs(outs[0] - outs[1]).max()), 1e-4, out)
+
     def test_shipped_models_are_rewritten(self):
         for name in ("detector", "classifier", "keypointloc"):
             graph = onnx.load(os.path.join(ROOT, "assets", "models", name + ".onnx"))
