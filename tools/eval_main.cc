@@ -6,6 +6,7 @@
 //   vton-eval --data DIR/index.json [--models DIR] [--detector F] [--classifier F]
 //             [--keypointloc F] [--max-images N] [--no-clips] [--no-timing] [--json FILE]
 //             [--side-from-pose] [--pair-log-odds X] [--unsettled-two-crops B]   (the pipeline's side options)
+//             [--track-duplicate-iou X]   (clips: duplicate-track suppression, 1 = off)
 //   Clips are read from DIR/clips/clip_*/index.json (vton-synth --clips).
 #include <chrono>
 #include <cmath>
@@ -30,6 +31,7 @@ struct Args {
   bool clips = true, timing = true, side_from_pose = false;
   bool unsettled_two_crops = vton::core::pipeline::SessionPolicy().unsettled_two_crops;
   double pair_log_odds = vton::core::pipeline::FramePipelineOptions().session.pair_log_odds;
+  float track_duplicate_iou = vton::core::pipeline::FramePipelineOptions().session.track_duplicate_iou;
 };
 
 double Seconds(std::chrono::steady_clock::time_point t0) {
@@ -68,6 +70,10 @@ int main(int argc, char** argv) {
   app.add_option("--unsettled-two-crops", args.unsettled_two_crops,
                  "clips: a track whose side is unsettled gets two KeyPointLoc crops (as left and as right)")
       ->capture_default_str();
+  app.add_option("--track-duplicate-iou", args.track_duplicate_iou,
+                 "clips: two tracks overlapping this much follow one shoe, the less confident is dropped (1 = off)")
+      ->check(CLI::Range(0.01, 1.0))
+      ->capture_default_str();
   app.add_option("--pair-log-odds", args.pair_log_odds, "log-odds weight of the pair-of-feet side prior (0 = off)")
       ->type_name("X")->check(vton::tools::NumberRule(">= 0", [](double v) { return v >= 0; }));
   try {
@@ -96,6 +102,7 @@ int main(int argc, char** argv) {
   o.pipeline.session.side_from_pose = args.side_from_pose;
   o.pipeline.session.unsettled_two_crops = args.unsettled_two_crops;
   o.pipeline.session.pair_log_odds = args.pair_log_odds;
+  o.pipeline.session.track_duplicate_iou = args.track_duplicate_iou;
   if (absl::Status s = o.pipeline.Validate(); !s.ok()) {
     absl::FPrintF(stderr, "vton-eval: %s\n", s.ToString());
     return 2;

@@ -128,6 +128,10 @@ absl::Status SessionPolicy::Validate() const {
   if (!(side_pose_sigma_px > 0)) {
     return absl::InvalidArgumentError(absl::StrCat("side_pose_sigma_px = ", side_pose_sigma_px, " (must be > 0)"));
   }
+  if (!(track_duplicate_iou > 0 && track_duplicate_iou <= 1)) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("track_duplicate_iou = ", track_duplicate_iou, " (must be in (0, 1]; 1 = off)"));
+  }
   if (!(track_min_confidence >= 0 && track_min_confidence <= 1) || detect_every < 0 || detect_every_when_missing < 0) {
     return absl::InvalidArgumentError(absl::StrCat("track_min_confidence = ", track_min_confidence,
                                                    ", detect_every = ", detect_every, ", detect_every_when_missing = ",
@@ -348,6 +352,23 @@ absl::StatusOr<FrameResult> ShoeSession::Finish(const FramePlan& plan,
       }
     }
     result.shoes.push_back(std::move(s));
+  }
+  // Two tracks on one shoe: keep the more confident ROI (most confident first, greedy).
+  if (policy_.track_duplicate_iou < 1 && tracked_.size() > 1) {
+    std::vector<size_t> order(tracked_.size());
+    std::iota(order.begin(), order.end(), size_t{0});
+    std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) { return tracked_[a].score > tracked_[b].score; });
+    std::vector<bool> keep(tracked_.size(), false);
+    for (size_t a = 0; a < order.size(); ++a) {
+      keep[order[a]] = std::none_of(order.begin(), order.begin() + a, [&](size_t b) {
+        return keep[b] && geometry::IoU(tracked_[b].box_px, tracked_[order[a]].box_px) >= policy_.track_duplicate_iou;
+      });
+    }
+    std::vector<Roi> kept;  // in their order
+    for (size_t i = 0; i < tracked_.size(); ++i) {
+      if (keep[i]) kept.push_back(std::move(tracked_[i]));
+    }
+    tracked_ = std::move(kept);
   }
   // Held poses of tracks that ended go with them.
   for (auto it = last_good_.begin(); it != last_good_.end();) {

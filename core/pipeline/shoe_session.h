@@ -57,6 +57,10 @@ struct SessionPolicy {
   double track_min_confidence = 0.35;
   int detect_every = 15;
   int detect_every_when_missing = 3;
+  // Two tracks whose next-frame boxes overlap by at least this IoU follow one shoe (the
+  // detector's NMS never reports two such boxes): the less confident one is not carried
+  // to the next frame, and the detector looks for the other shoe (1 = off).
+  float track_duplicate_iou = 0.5f;
   // A track whose side has settled asks the classifier only on every Nth frame (1 =
   // every frame); on the others the pair-of-feet prior alone adds side evidence. The
   // side filter (a window of raw sides) needs a vote now and then, not every frame.

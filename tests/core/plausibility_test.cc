@@ -10,6 +10,7 @@
 
 #include "core/dataset/dataset.h"
 #include "core/pipeline/frame_pipeline.h"
+#include "core/pipeline/shoe_session.h"
 #include "core/shoe/canonical_keypoints.h"
 
 namespace vton::core::pipeline {
@@ -53,6 +54,43 @@ TEST_F(PlausibilityTest, AFairPoseAtEveryUsualDepthPasses) {
     const auto v = CheckPose(pose, Evidence(BoxOf(pose)), model_, k_, o_);
     EXPECT_TRUE(v.ok()) << "depth " << z << ": " << PoseRejectionName(v.rejection) << " " << v.detail;
   }
+}
+
+// Two tracks on one shoe (two boxes on it, as when two tracks drift together): only the
+// more confident is carried to the next frame, so one sneaker is drawn there and the
+// detector looks for the other shoe; with the suppression off (IoU 1) both are carried.
+TEST_F(PlausibilityTest, TwoTracksOnOneShoeAreNotCarriedOn) {
+  auto kps = shoe::LoadCanonicalKeypoints(VTON_SOURCE_DIR "/assets/keypoints/canonical_shoe_40.json");
+  ASSERT_TRUE(kps.ok());
+  auto models = std::make_shared<const ShoeModelPoints>(*kps);
+  const auto pose = PoseAt(0.7);
+  const geometry::Box2f box = BoxOf(pose);
+  inference::ShoeKeypoints kp;
+  for (const auto& p : models->right) kp.keypoints_px.push_back(geometry::Project(k_, pose * p));
+  kp.confidences.assign(kp.keypoints_px.size(), 0.9);
+  const cv::Mat frame(k_.height, k_.width, CV_8UC3, cv::Scalar::all(90));
+  for (float iou_off : {0.5f, 1.0f}) {
+    SessionPolicy policy;
+    policy.track_duplicate_iou = iou_off;
+    ShoeSession session(policy, models);
+    ASSERT_TRUE(session.SetIntrinsics(k_).ok());
+    const geometry::Box2f shifted{box.x + 3, box.y + 2, box.width, box.height};
+    const std::vector<inference::Detection> dets{{box, 0.9f}, {shifted, 0.8f}};
+    auto plan = session.Plan(frame, &dets);
+    ASSERT_TRUE(plan.ok()) << plan.status();
+    ASSERT_EQ(plan->rois.size(), 2u);
+    std::vector<inference::SidePrediction> sides(plan->classifier_rows.size(), {shoe::Side::kRight, 0.9f});
+    std::vector<inference::ShoeKeypoints> keypoints(plan->keypoint_rows.size(), kp);
+    auto r = session.Finish(*plan, sides, keypoints, 0.0);
+    ASSERT_TRUE(r.ok()) << r.status();
+    ASSERT_FALSE(session.NeedsDetection());
+    auto next = session.Plan(frame, nullptr);
+    ASSERT_TRUE(next.ok()) << next.status();
+    EXPECT_EQ(next->rois.size(), iou_off < 1 ? 1u : 2u) << "track_duplicate_iou " << iou_off;
+  }
+  SessionPolicy bad;
+  bad.track_duplicate_iou = 0;
+  EXPECT_NE(bad.Validate().message().find("track_duplicate_iou"), std::string::npos);
 }
 
 TEST_F(PlausibilityTest, EachRuleRejectsWhatItShould) {
