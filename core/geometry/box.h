@@ -1,6 +1,9 @@
 #pragma once
 
 #include <algorithm>
+#include <cstddef>
+#include <numeric>
+#include <vector>
 
 namespace vton::core::geometry {
 
@@ -23,6 +26,23 @@ inline float IoU(const Box2f& a, const Box2f& b) {
   const float inter = ix * iy;
   const float uni = a.Area() + b.Area() - inter;
   return uni > 0 ? inter / uni : 0.0f;
+}
+
+// Greedy non-maximum suppression: the indices of the boxes kept, best score first; a
+// box is dropped when it overlaps a kept one by IoU >= iou. At most max_keep are kept.
+inline std::vector<size_t> GreedyNms(const std::vector<Box2f>& boxes, const std::vector<float>& scores, float iou,
+                                     size_t max_keep = static_cast<size_t>(-1)) {
+  std::vector<size_t> order(boxes.size());
+  std::iota(order.begin(), order.end(), size_t{0});
+  std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) { return scores[a] > scores[b]; });
+  std::vector<size_t> kept;
+  for (size_t i : order) {
+    if (kept.size() >= max_keep) break;
+    if (std::none_of(kept.begin(), kept.end(), [&](size_t k) { return IoU(boxes[k], boxes[i]) >= iou; })) {
+      kept.push_back(i);
+    }
+  }
+  return kept;
 }
 
 }  // namespace vton::core::geometry

@@ -48,16 +48,17 @@ std::vector<Detection> DecodeDetections(const cv::Mat& maps, const DetectorOptio
       if (is_max) peaks.push_back({s, x, y});
     }
   }
-  std::sort(peaks.begin(), peaks.end(), [](const Peak& a, const Peak& b) { return a.score > b.score; });
-  std::vector<Detection> out;
+  std::vector<geometry::Box2f> boxes;
+  std::vector<float> scores;
   for (const Peak& p : peaks) {
     const float cx = (p.x + at(1, p.y, p.x)) * stride, cy = (p.y + at(2, p.y, p.x)) * stride;
     const float w = std::exp(at(3, p.y, p.x)) * 16, h = std::exp(at(4, p.y, p.x)) * 16;
-    const Detection d{{cx - w / 2, cy - h / 2, w, h}, p.score};
-    bool keep = true;
-    for (const Detection& k : out) keep &= geometry::IoU(k.box_px, d.box_px) < o.nms_iou;
-    if (keep) out.push_back(d);
-    if (static_cast<int>(out.size()) == o.max_shoes) break;
+    boxes.push_back({cx - w / 2, cy - h / 2, w, h});
+    scores.push_back(p.score);
+  }
+  std::vector<Detection> out;
+  for (size_t i : geometry::GreedyNms(boxes, scores, o.nms_iou, static_cast<size_t>(o.max_shoes))) {
+    out.push_back({boxes[i], scores[i]});
   }
   return out;
 }

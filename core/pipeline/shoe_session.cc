@@ -353,22 +353,16 @@ absl::StatusOr<FrameResult> ShoeSession::Finish(const FramePlan& plan,
     }
     result.shoes.push_back(std::move(s));
   }
-  // Two tracks on one shoe: keep the more confident ROI (most confident first, greedy).
+  // Two tracks on one shoe: the detector's NMS over the next frame's ROIs, in their order.
   if (policy_.track_duplicate_iou < 1 && tracked_.size() > 1) {
-    std::vector<size_t> order(tracked_.size());
-    std::iota(order.begin(), order.end(), size_t{0});
-    std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) { return tracked_[a].score > tracked_[b].score; });
-    std::vector<bool> keep(tracked_.size(), false);
-    for (size_t a = 0; a < order.size(); ++a) {
-      keep[order[a]] = std::none_of(order.begin(), order.begin() + a, [&](size_t b) {
-        return keep[b] && geometry::IoU(tracked_[b].box_px, tracked_[order[a]].box_px) >= policy_.track_duplicate_iou;
-      });
-    }
-    std::vector<Roi> kept;  // in their order
-    for (size_t i = 0; i < tracked_.size(); ++i) {
-      if (keep[i]) kept.push_back(std::move(tracked_[i]));
-    }
-    tracked_ = std::move(kept);
+    std::vector<geometry::Box2f> boxes;
+    std::vector<float> scores;
+    for (const Roi& r : tracked_) boxes.push_back(r.box_px), scores.push_back(r.score);
+    std::vector<size_t> kept = geometry::GreedyNms(boxes, scores, policy_.track_duplicate_iou);
+    std::sort(kept.begin(), kept.end());
+    std::vector<Roi> rois;
+    for (size_t i : kept) rois.push_back(std::move(tracked_[i]));
+    tracked_ = std::move(rois);
   }
   // Held poses of tracks that ended go with them.
   for (auto it = last_good_.begin(); it != last_good_.end();) {

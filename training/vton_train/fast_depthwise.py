@@ -39,6 +39,12 @@ def _set_attr(node, name, value):
     node.attribute.append(onnx.helper.make_attribute(name, value))
 
 
+def _slice(tag, src, dst):
+    """The Slice that drops the extra columns of the convolution `tag` (its initializers)."""
+    return onnx.helper.make_node("Slice", [src, f"{tag}_slice_starts", f"{tag}_slice_ends", f"{tag}_slice_axes"],
+                                 [dst], name=tag + "_slice")
+
+
 def widen_small_depthwise(model, min_width=MIN_WIDTH):
     """Rewrites `model` (an onnx.ModelProto with fixed spatial input sizes) in place;
     returns the number of convolutions rewritten."""
@@ -54,13 +60,12 @@ def widen_small_depthwise(model, min_width=MIN_WIDTH):
             consumers.setdefault(x, []).append(n)
     graph_outputs = {o.name for o in model.graph.output}
     new_nodes, rewritten = [], 0
-    moved_slices = {}  # a ReLU's output name -> the Slice to put after it
+    slice_after_relu = {}  # a conv output (its ReLU's input) -> the conv's tag, for the Slice after the ReLU
     for node in model.graph.node:
-        if node.op_type == "Relu" and node.input[0] in moved_slices:
-            relu_out = node.output[0]
-            node.output[0] = relu_out + "_wide"
-            new_nodes.append(node)
-            new_nodes.append(moved_slices.pop(node.input[0])(relu_out + "_wide", relu_out))
+        if node.op_type == "Relu" and node.input[0] in slice_after_relu:
+            out = node.output[0]
+            node.output[0] = out + "_wide"
+            new_nodes += [node, _slice(slice_after_relu.pop(node.input[0]), out + "_wide", out)]
             continue
         w = weights.get(node.input[1]) if node.op_type == "Conv" and len(node.input) > 1 else None
         shape = shapes.get(node.input[0]) if w is not None else None
@@ -73,32 +78,24 @@ def widen_small_depthwise(model, min_width=MIN_WIDTH):
             continue
         extra = max(0, min_width - (shape[3] + 2))
         tag = node.output[0]
-        padded = tag + "_padded"
-        new_nodes.append(onnx.helper.make_node("Pad", [node.input[0]], [padded], name=tag + "_pad", mode="constant",
-                                               pads=[0, 0, 1, 1, 0, 0, 1, 1 + extra], value=0.0))
-        node.input[0] = padded
+        new_nodes.append(onnx.helper.make_node("Pad", [node.input[0]], [tag + "_padded"], name=tag + "_pad",
+                                               mode="constant", pads=[0, 0, 1, 1, 0, 0, 1, 1 + extra], value=0.0))
+        node.input[0] = tag + "_padded"
         _set_attr(node, "pads", [0, 0, 0, 0])
+        new_nodes.append(node)
         rewritten += 1
         if extra == 0:  # the explicit padding alone reaches the width: nothing to slice off
-            new_nodes.append(node)
             continue
         for k, v in (("starts", 0), ("ends", -extra), ("axes", 3)):
             model.graph.initializer.append(onnx.numpy_helper.from_array(np.array([v], np.int64), f"{tag}_slice_{k}"))
-
-        def make_slice(src, dst, tag=tag):
-            return onnx.helper.make_node("Slice", [src, f"{tag}_slice_starts", f"{tag}_slice_ends", f"{tag}_slice_axes"],
-                                         [dst], name=tag + "_slice")
-        users = consumers.get(node.output[0], [])
-        if len(users) == 1 and users[0].op_type == "Relu" and node.output[0] not in graph_outputs:
-            moved_slices[node.output[0]] = make_slice  # the conv's own output keeps its name, wide
-            new_nodes.append(node)
+        users = consumers.get(tag, [])
+        if len(users) == 1 and users[0].op_type == "Relu" and tag not in graph_outputs:
+            slice_after_relu[tag] = tag  # the conv's own output keeps its name, wide
         else:
-            out = node.output[0]
-            node.output[0] = out + "_wide"
-            new_nodes.append(node)
-            new_nodes.append(make_slice(out + "_wide", out))
-    if moved_slices:
-        raise RuntimeError(f"internal: slices not placed after {sorted(moved_slices)}")
+            node.output[0] = tag + "_wide"
+            new_nodes.append(_slice(tag, tag + "_wide", tag))
+    if slice_after_relu:
+        raise RuntimeError(f"internal: slices not placed after {sorted(slice_after_relu)}")
     del model.graph.node[:]
     model.graph.node.extend(new_nodes)
     # Shapes inferred before the rewrite would be stale for the renamed tensors.

@@ -122,12 +122,13 @@ def main():
     name, src, out, calibrate = args.network, args.onnx, args.out, args.calibrate
     make, shape = {"detector": (ShoeDetector, (3, 128, 128)), "classifier": (SideClassifier, (3, 96, 96)),
                    "keypointloc": (KeyPointLoc, (3, 160, 160))}[name]
+    graph = onnx.load(src).graph
     if name == "detector":  # its input size is the one the file declares (128 before 2026-12-16, then 144)
-        dims = [d.dim_value for d in onnx.load(src).graph.input[0].type.tensor_type.shape.dim]
+        dims = [d.dim_value for d in graph.input[0].type.tensor_type.shape.dim]
         if len(dims) == 4 and dims[2] > 0:
             shape = (3, dims[2], dims[3])
     # A factored side classifier (models.SideClassifier) ends in the composition's Log.
-    factored = name == "classifier" and any(n.op_type == "Log" for n in onnx.load(src).graph.node)
+    factored = name == "classifier" and any(n.op_type == "Log" for n in graph.node)
     extra = {"factored": True} if factored else {"expand": args.expand} if name == "detector" else {}
     model = make(width=SHIPPED_WIDTHS[name], **extra)
     n = load_onnx_into(model, src, shape)
