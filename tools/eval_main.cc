@@ -7,6 +7,7 @@
 //             [--keypointloc F] [--max-images N] [--no-clips] [--no-timing] [--json FILE]
 //             [--side-from-pose] [--pair-log-odds X] [--unsettled-two-crops B]   (the pipeline's side options)
 //             [--track-duplicate-iou X]   (clips: duplicate-track suppression, 1 = off)
+//             [--track-max-size-change X] (clips: re-detect a track grown or shrunk this much, 0 = off)
 //   Clips are read from DIR/clips/clip_*/index.json (vton-synth --clips).
 #include <chrono>
 #include <cmath>
@@ -32,6 +33,7 @@ struct Args {
   bool unsettled_two_crops = vton::core::pipeline::SessionPolicy().unsettled_two_crops;
   double pair_log_odds = vton::core::pipeline::FramePipelineOptions().session.pair_log_odds;
   float track_duplicate_iou = vton::core::pipeline::FramePipelineOptions().session.track_duplicate_iou;
+  double track_max_size_change = vton::core::pipeline::FramePipelineOptions().session.track_max_size_change;
 };
 
 double Seconds(std::chrono::steady_clock::time_point t0) {
@@ -74,6 +76,10 @@ int main(int argc, char** argv) {
                  "clips: two tracks overlapping this much follow one shoe, the less confident is dropped (1 = off)")
       ->check(CLI::Range(0.01, 1.0))
       ->capture_default_str();
+  app.add_option("--track-max-size-change", args.track_max_size_change,
+                 "clips: a track whose box side changes this much since its detection is re-detected (0 = off)")
+      ->type_name("X")->check(vton::tools::NumberRule("> 1, or 0 = off", [](double v) { return v == 0 || v > 1; }))
+      ->capture_default_str();
   app.add_option("--pair-log-odds", args.pair_log_odds, "log-odds weight of the pair-of-feet side prior (0 = off)")
       ->type_name("X")->check(vton::tools::NumberRule(">= 0", [](double v) { return v >= 0; }));
   try {
@@ -103,6 +109,7 @@ int main(int argc, char** argv) {
   o.pipeline.session.unsettled_two_crops = args.unsettled_two_crops;
   o.pipeline.session.pair_log_odds = args.pair_log_odds;
   o.pipeline.session.track_duplicate_iou = args.track_duplicate_iou;
+  o.pipeline.session.track_max_size_change = args.track_max_size_change;
   if (absl::Status s = o.pipeline.Validate(); !s.ok()) {
     absl::FPrintF(stderr, "vton-eval: %s\n", s.ToString());
     return 2;

@@ -6,14 +6,15 @@
 # interruption and every finished step is skipped, every training resumes.
 #
 # usage: training/reproduce_models.sh [WORK_DIR]   (default: runs/)
-#   env STEPS_DET, STEPS_CLS, STEPS_KPL and TRAIN_IMAGES override the defaults, which are
+#   env STEPS_DET, STEPS_CLS, STEPS_KPL, STEPS_KPL_128 and TRAIN_IMAGES override the defaults, which are
 #   the shipped models' total step counts. On the 2-core CPU machine they take about 5
 #   hours of training; a GPU, when present, is used by the same scripts. This script trains
 #   each network from scratch in one cosine schedule. The shipped ones were made in stages
 #   (their cards give them): the detector as 23000 steps with a stride-8 head, then 12000
 #   with the stride-4 head, warm-started (--init) from it; KeyPointLoc as 23000 steps with
 #   a one-layer leg head (the first 6500 with random mirroring), then 6000 with the leg
-#   branch, warm-started; the classifier as 52000 steps on renders before the offset
+#   branch, warm-started, then 5000 at a 128-px crop with the CCP training frames' leg masks
+#   mixed in (stage 3 below; a third less CPU per crop in the server); the classifier as 52000 steps on renders before the offset
 #   lacing, then 40000 (8000 + 10000 + 10000 + 12000) on renders with it, --part-min-sin 0.2 (its card).
 #   This script trains the classifier in one stage on renders with the lacing (vton-synth
 #   --no-lacing renders the earlier ones, bit for bit). Figures from this script's own runs
@@ -23,9 +24,10 @@
 #   With it, the real training frames are made (convert_ccp.py) and the detector gets its
 #   sim-to-real stage (real frames mixed in, strong photometric augmentation, on-screen
 #   text, pasted real shoes; STEPS_DET_REAL steps, default 1500), as the shipped one had (at
-#   128 px; this script runs it at 144, the input of the shipped model's last stage; its card);
-#   every model is also measured on the real split assets/real/ccp_eval. Without it the
-#   script says so and the detector stays synthetic-only.
+#   128 px; this script runs it at 144, the input of the shipped model's last stage; its card),
+#   and KeyPointLoc's 128-px stage learns real legs from those frames' masks; every model is
+#   also measured on the real split assets/real/ccp_eval. Without it the script says so, the
+#   detector stays synthetic-only and KeyPointLoc's 128-px stage trains on renders alone.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 work=${1:-runs}
@@ -51,6 +53,7 @@ $py training/train_classifier.py --train "$train" --val "$test" --out "$work/cla
     --steps "${STEPS_CLS:-52000}" --batch 64 --width 0.5
 detector="$work/detector"
 splits="test unseen"
+real=""
 if [ -n "${CCP_DIR:-}" ]; then
   real="$work/data/ccp/train/index.json"
   [ -f "$real" ] || $py training/convert_ccp.py --ccp "$CCP_DIR" --out "$work/data/ccp" --splits train
@@ -61,16 +64,22 @@ if [ -n "${CCP_DIR:-}" ]; then
 else
   echo "reproduce_models: CCP_DIR not set: no real training data; the detector stays synthetic-only"
 fi
+# KeyPointLoc at the served crop size, 128 px (the C++ side reads it from the model), with
+# real leg masks where there are any (their shoes have no keypoints: they teach the mask).
+# shellcheck disable=SC2086
+$py training/train_keypointloc.py --train "$train" $real --val "$test" --out "$work/keypointloc_128" \
+    --init "$work/keypointloc/checkpoint.pt" --input-size 128 --strong 0.2 --lr 0.0005 \
+    --steps "${STEPS_KPL_128:-5000}" --batch 32
 mkdir -p "$work/eval"
 for split in $splits; do
   build/release/tools/vton-eval --data "$work/data/$split/index.json" --detector "$detector/detector.onnx" \
-      --classifier "$work/classifier/classifier.onnx" --keypointloc "$work/keypointloc/keypointloc.onnx" \
+      --classifier "$work/classifier/classifier.onnx" --keypointloc "$work/keypointloc_128/keypointloc.onnx" \
       --json "$work/eval/$split.json" | tee "$work/eval/$split.md"
 done
 build/release/tools/vton-eval --data assets/real/ccp_eval/index.json --detector "$detector/detector.onnx" \
-    --classifier "$work/classifier/classifier.onnx" --keypointloc "$work/keypointloc/keypointloc.onnx" \
+    --classifier "$work/classifier/classifier.onnx" --keypointloc "$work/keypointloc_128/keypointloc.onnx" \
     --no-clips --json "$work/eval/real.json" | tee "$work/eval/real.md"
-for run in "$detector" "$work/classifier" "$work/keypointloc"; do
+for run in "$detector" "$work/classifier" "$work/keypointloc_128"; do
   $py training/model_card.py "$run" --eval "$work/eval/test.json" --eval-unseen "$work/eval/unseen.json" \
       --eval-real "$work/eval/real.json"
 done

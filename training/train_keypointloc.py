@@ -2,7 +2,7 @@
 """Trains KeyPointLoc (paper sec. 3.4) on the DESIGN.md dataset format, exports ONNX.
 
   /usr/bin/python3 training/train_keypointloc.py --train data/train/index.json \
-      [--val data/test/index.json] --out runs/keypointloc [--steps 29000] [--batch 32]
+      [--val data/test/index.json] --out runs/keypointloc [--steps 29000] [--batch 32] [--input-size 160]
 
 Resumes from OUT/checkpoint.pt when it exists (same command again), shows progress,
 writes OUT/loss.png, exports OUT/keypointloc.onnx (opset 10, dynamic batch) and checks
@@ -42,7 +42,8 @@ def losses(out, batch, fg_weight=0.0):
 
 
 def evaluate(model, data, batch_size=32):
-    """MPJPE (px, 160 crop, visible keypoints) and leg-mask IoU on un-augmented crops."""
+    """MPJPE (px in a 160 crop whatever the input size, visible keypoints) and leg-mask IoU
+    on un-augmented crops."""
     model.eval()
     errs, inter, union = [], 0.0, 0.0
     with torch.no_grad():
@@ -57,7 +58,7 @@ def evaluate(model, data, batch_size=32):
             inter += (pred & truth).sum()
             union += (pred | truth).sum()
     model.train()
-    e = np.concatenate(errs) if errs else np.zeros(0)
+    e = np.concatenate(errs) * (160.0 / data.size) if errs else np.zeros(0)
     return float(e.mean()) if e.size else float("nan"), float(inter / union) if union else 1.0
 
 
@@ -68,17 +69,23 @@ def main():
                     help="share of crops with strong photometric augmentation (sim-to-real)")
     ap.add_argument("--fg-weight", type=float, default=10.0,
                     help="heatmap pixels count (1 + w * G) times in eq. 4 (0 = the paper's plain sum)")
+    ap.add_argument("--input-size", type=int, default=160, metavar="N",
+                    help="the crop's side (a multiple of 32; the C++ KeyPointLoc reads it from the model)")
     args = ap.parse_args()
+    if args.input_size < 64 or args.input_size % 32:
+        ap.error(f"--input-size must be a multiple of 32 and >= 64, got {args.input_size}")
+    size = args.input_size
     keep_freed_memory()
 
     torch.set_num_threads(args.threads)
     torch.manual_seed(args.seed)
     os.makedirs(args.out, exist_ok=True)
-    data = KeyPointLocData(args.train, augment=not args.no_augment, seed=args.seed, strong=args.strong)
-    vals = [(p, KeyPointLocData([p], augment=False)) for p in args.val]
+    data = KeyPointLocData(args.train, size=size, augment=not args.no_augment, seed=args.seed,
+                          strong=args.strong)
+    vals = [(p, KeyPointLocData([p], size=size, augment=False)) for p in args.val]
     model = KeyPointLoc(width=args.width)
     print(f"KeyPointLoc: {count_parameters(model) / 1e3:.1f} K parameters, "
-          f"{count_flops(model, (3, 160, 160)) / 1e6:.1f} MFLOPs per 160x160 crop; "
+          f"{count_flops(model, (3, size, size)) / 1e6:.1f} MFLOPs per {size}x{size} crop; "
           f"{len(data)} training shoes; device {DEVICE}, {args.threads} threads", flush=True)
 
     def step_loss(m, b):
@@ -95,7 +102,7 @@ def main():
                 "held-out " + "; ".join(f"MPJPE {a:.2f} px, leg IoU {b:.3f} ({p})" for p, (a, b) in per.items()))
 
     return finish(model, args, step, history, data, name="keypointloc", title="KeyPointLoc",
-                  input_desc="3x160x160 BGR crop", input_shape=(3, 160, 160), output_name="maps",
+                  input_desc=f"3x{size}x{size} BGR crop", input_shape=(3, size, size), output_name="maps",
                   evaluate=held_out if vals else None)
 
 if __name__ == "__main__":

@@ -95,6 +95,7 @@ absl::StatusOr<ImageMetrics> EvaluateImages(const dataset::Dataset& split, const
   if (!cls.ok()) return cls.status();
   auto kpl = inference::KeyPointLoc::Create(po.keypointloc_model, po.keypointloc);
   if (!kpl.ok()) return kpl.status();
+  const inference::KeyPointLocOptions& kpl_options = (*kpl)->options();  // input_size resolved
   const auto model_left = keypoints.PositionsFor(shoe::Side::kLeft);
   const auto model_right = keypoints.PositionsFor(shoe::Side::kRight);
   for (int j : options.ablation_keypoints) {
@@ -185,15 +186,15 @@ absl::StatusOr<ImageMetrics> EvaluateImages(const dataset::Dataset& split, const
         side_true.push_back(s.side == shoe::Side::kRight);
       }
       if (s.has_keypoints) ++m.keypoint_shoes;
-      const double to_crop = po.keypointloc.input_size /
-                             (po.keypointloc.crop_scale * std::max<double>({s.box_px.width, s.box_px.height, 1.0}));
+      // MPJPE in px of a 160-px crop whatever the model's crop size (the cards' unit).
+      const double to_crop = 160.0 / (kpl_options.crop_scale * std::max<double>({s.box_px.width, s.box_px.height, 1.0}));
       for (size_t k = 0; k < s.keypoints_px.size() && k < kp.keypoints_px.size(); ++k) {
         if (!s.visible[k]) continue;
         px_err += (kp.keypoints_px[k] - s.keypoints_px[k]).norm() * to_crop;
         ++px_n;
       }
       if (!truth_mask.empty()) {
-        const cv::Rect roi = CropFootprint(s.box_px, po.keypointloc, frame->size());
+        const cv::Rect roi = CropFootprint(s.box_px, kpl_options, frame->size());
         if (roi.area() > 0) {
           auto iou = metrics::MaskIoU(kp.leg_mask.InFrame(frame->size())(roi), truth_mask(roi));
           if (!iou.ok()) return iou.status();

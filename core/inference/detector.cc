@@ -70,18 +70,10 @@ absl::StatusOr<std::unique_ptr<ShoeDetector>> ShoeDetector::Create(const OnnxMod
   if (!m.ok()) return m.status();
   std::unique_ptr<ShoeDetector> d(new ShoeDetector());
   d->options_ = options;
-  if (d->options_.input_size == 0) {
-    const std::vector<int64_t>& shape = (*m)->declared_input_shape();
-    if (shape.size() == 4 && shape[2] > 0) {
-      if (shape[2] != shape[3] || shape[2] < 16 || shape[2] > 4096) {
-        return absl::InvalidArgumentError(absl::StrCat("detector: model '", model.path, "' declares a ", shape[2], " x ",
-                                                       shape[3], " input (must be square, 16 to 4096)"));
-      }
-      d->options_.input_size = static_cast<int>(shape[2]);
-    } else {
-      d->options_.input_size = 128;  // a model without a declared size: the size of the first models
-    }
-  }
+  // 0: the model's declared size; 128, the size of the first models, where it declares none.
+  auto size = ResolveSquareInputSize(**m, "detector", options.input_size, 128);
+  if (!size.ok()) return size.status();
+  d->options_.input_size = *size;
   d->model_ = std::move(*m);
   return d;
 }

@@ -10,7 +10,7 @@
 namespace vton::core::inference {
 
 absl::Status KeyPointLocOptions::Validate() const {
-  if (input_size < 16 || stride < 1 || input_size % stride != 0 || !(crop_scale > 0) || num_keypoints < 1) {
+  if ((input_size != 0 && input_size < 16) || stride < 1 || input_size % stride != 0 || !(crop_scale > 0) || num_keypoints < 1) {
     return absl::InvalidArgumentError(absl::StrCat("keypointloc: input_size = ", input_size, ", stride = ", stride,
                                                    ", crop_scale = ", crop_scale, " are invalid"));
   }
@@ -53,6 +53,13 @@ absl::StatusOr<std::unique_ptr<KeyPointLoc>> KeyPointLoc::Create(const OnnxModel
   if (!m.ok()) return m.status();
   std::unique_ptr<KeyPointLoc> k(new KeyPointLoc());
   k->options_ = options;
+  auto size = ResolveSquareInputSize(**m, "keypointloc", options.input_size, 160);
+  if (!size.ok()) return size.status();
+  if (*size % options.stride != 0) {
+    return absl::InvalidArgumentError(absl::StrCat("keypointloc: model '", model.path, "' takes a ", *size,
+                                                   "-px crop, not a multiple of the heatmap stride ", options.stride));
+  }
+  k->options_.input_size = *size;
   k->model_ = std::move(*m);
   return k;
 }

@@ -19,7 +19,7 @@ namespace vton::core::inference {
 // shoe as a right shoe: the crop of a box said to hold a left shoe is mirrored, and its
 // keypoints and mask are mirrored back (dataset.py's KeyPointLocData.mirror).
 struct KeyPointLocOptions {
-  int input_size = 160;
+  int input_size = 0;        // crop side; 0: the model's declared size (160 where it declares none)
   int stride = 4;            // heatmaps are input_size / stride
   double crop_scale = 1.35;  // square crop of side crop_scale * max(box w, h)
   int num_keypoints = 40;
@@ -72,6 +72,8 @@ class KeyPointLoc {
   absl::StatusOr<std::vector<cv::Mat>> Forward(const std::vector<cv::Mat>& inputs);
   ShoeKeypoints Decode(const cv::Mat& output_row, const PreparedRow& prepared) const;
   cv::Matx23d CropTransform(const CropRow& row) const;
+  // The options in use, input_size resolved.
+  const KeyPointLocOptions& options() const { return options_; }
 
  private:
   KeyPointLoc() = default;

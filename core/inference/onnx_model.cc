@@ -210,4 +210,15 @@ absl::StatusOr<std::vector<cv::Mat>> OnnxModel::RunRows(const std::vector<cv::Ma
   return rows;
 }
 
+absl::StatusOr<int> ResolveSquareInputSize(const OnnxModel& model, const char* network, int requested, int fallback) {
+  if (requested > 0) return requested;
+  const std::vector<int64_t>& shape = model.declared_input_shape();
+  if (shape.size() != 4 || shape[2] <= 0) return fallback;
+  if (shape[2] != shape[3] || shape[2] < 16 || shape[2] > 4096) {
+    return absl::InvalidArgumentError(absl::StrCat(network, ": model '", model.path(), "' declares a ", shape[2],
+                                                   " x ", shape[3], " input (must be square, 16 to 4096)"));
+  }
+  return static_cast<int>(shape[2]);
+}
+
 }  // namespace vton::core::inference

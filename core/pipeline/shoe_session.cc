@@ -128,6 +128,10 @@ absl::Status SessionPolicy::Validate() const {
   if (!(side_pose_sigma_px > 0)) {
     return absl::InvalidArgumentError(absl::StrCat("side_pose_sigma_px = ", side_pose_sigma_px, " (must be > 0)"));
   }
+  if (!(track_max_size_change == 0 || track_max_size_change > 1)) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("track_max_size_change = ", track_max_size_change, " (must be > 1, or 0 = off)"));
+  }
   if (!(track_duplicate_iou > 0 && track_duplicate_iou <= 1)) {
     return absl::InvalidArgumentError(
         absl::StrCat("track_duplicate_iou = ", track_duplicate_iou, " (must be in (0, 1]; 1 = off)"));
@@ -164,7 +168,7 @@ bool ShoeSession::NeedsDetection() const {
   const bool missing = static_cast<int>(tracked_.size()) < policy_.max_shoes && policy_.detect_every_when_missing > 0 &&
                        frames_since_detection_ >= policy_.detect_every_when_missing;
   const bool forced = missing || (policy_.detect_every > 0 && frames_since_detection_ >= policy_.detect_every);
-  return !policy_.track_skips_detection || tracked_.empty() || forced;
+  return !policy_.track_skips_detection || tracked_.empty() || forced || size_redetect_;
 }
 
 absl::Status ShoeSession::CheckFrame(const cv::Mat& frame) const {
@@ -183,11 +187,13 @@ absl::StatusOr<FramePlan> ShoeSession::Plan(const cv::Mat& frame, const std::vec
   if (detections != nullptr) {
     plan.detector_ran = true;
     frames_since_detection_ = 0;
+    size_redetect_ = false;
     for (const auto& d : *detections) {
       if (static_cast<int>(plan.rois.size()) >= policy_.max_shoes) break;
       Roi roi;
       roi.box_px = d.box_px;
       roi.score = d.score;
+      roi.detected_side_px = std::sqrt(d.box_px.width * d.box_px.height);
       // A detection on a tracked shoe keeps that track's pose as PnP's prior, and its
       // side, settled or guessed (one KeyPointLoc crop, not two), when the boxes agree well.
       float best = 0.3f;
@@ -339,9 +345,19 @@ absl::StatusOr<FrameResult> ShoeSession::Finish(const FramePlan& plan,
                                  : std::accumulate(t.keypoint_confidences.begin(), t.keypoint_confidences.end(), 0.0) /
                                        t.keypoint_confidences.size();
     if (mean_conf >= policy_.track_min_confidence) {
-      if (auto roi = KeypointBox(t.keypoints_px, t.keypoint_confidences, 0.5 * policy_.track_min_confidence, k.width,
-                                 k.height)) {
+      auto roi = KeypointBox(t.keypoints_px, t.keypoint_confidences, 0.5 * policy_.track_min_confidence, k.width,
+                             k.height);
+      const float detected = plan.rois[i].detected_side_px;
+      if (roi && detected > 0 && policy_.track_max_size_change > 0) {
+        const double change = std::sqrt(roi->width * roi->height) / detected;
+        if (change > policy_.track_max_size_change || change * policy_.track_max_size_change < 1) {
+          roi.reset();  // grown or shrunk too much since its detection: the detector decides
+          size_redetect_ = true;
+        }
+      }
+      if (roi) {
         Roi next;
+        next.detected_side_px = detected;
         next.box_px = *roi;
         next.score = static_cast<float>(mean_conf);
         next.side = t.side.side;

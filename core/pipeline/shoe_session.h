@@ -61,6 +61,13 @@ struct SessionPolicy {
   // detector's NMS never reports two such boxes): the less confident one is not carried
   // to the next frame, and the detector looks for the other shoe (1 = off).
   float track_duplicate_iou = 0.5f;
+  // A track whose keypoint box has grown or shrunk by more than this factor (in side,
+  // the square root of its area) since the track's last detection is not carried on,
+  // and the detector runs on the next frame (0 = off). Keypoints that collapse onto
+  // part of a shoe give a smaller box, a closer crop and smaller keypoints again: a
+  // shrinking spiral that only the detector ends. 1.5 x in side is the shoe's distance
+  // halved or doubled, or a turn from side-on to toe-on: a detection settles either.
+  double track_max_size_change = 1.5;
   // A track whose side has settled asks the classifier only on every Nth frame (1 =
   // every frame); on the others the pair-of-feet prior alone adds side evidence. The
   // side filter (a window of raw sides) needs a vote now and then, not every frame.
@@ -148,6 +155,8 @@ struct Roi {
   // test of the refined prior decides).
   std::optional<geometry::Rigid3d> prior_cam_from_model;
   int frames_unclassified = 0;  // frames since the classifier last saw this track
+  // sqrt(width x height) of the box of the track's last detection (0: not known).
+  float detected_side_px = 0;
 };
 
 // A track's last pose that passed the plausibility rules, for holding it briefly.
@@ -241,6 +250,7 @@ class ShoeSession {
   temporal::ShoeTracker tracker_;
   std::vector<Roi> tracked_;  // the next frame's ROIs, from this frame's keypoints
   int frames_since_detection_ = 0;
+  bool size_redetect_ = false;  // a track was dropped for track_max_size_change: detect next frame
   std::map<uint32_t, GoodPose> last_good_;  // by track id
 };
 

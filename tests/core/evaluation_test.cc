@@ -11,6 +11,7 @@
 #include <opencv2/core.hpp>
 
 #include "core/inference/detector.h"
+#include "core/inference/keypointloc.h"
 #include "core/inference/onnx_model.h"
 
 namespace vton::core::evaluation {
@@ -54,8 +55,8 @@ TEST(ShippedModels, LoadAndRunWithAnyBatch) {
     const char* file;
     int size, channels, grid;
   };
-  // size 0: the detector's input is whatever its file declares (144 shipped), its grid a quarter of it.
-  for (Net n : {Net{"detector.onnx", 0, 5, 0}, Net{"classifier.onnx", 96, 2, 0}, Net{"keypointloc.onnx", 160, 41, 40}}) {
+  // size 0: the input is whatever the file declares (detector 144 shipped), the grid a quarter of it.
+  for (Net n : {Net{"detector.onnx", 0, 5, 0}, Net{"classifier.onnx", 96, 2, 0}, Net{"keypointloc.onnx", 0, 41, 0}}) {
     const std::string path = kModels + "/" + n.file;
     ASSERT_TRUE(std::filesystem::exists(path)) << path;
     EXPECT_LT(std::filesystem::file_size(path), 2u << 20) << path << " should be a small file";
@@ -70,9 +71,15 @@ TEST(ShippedModels, LoadAndRunWithAnyBatch) {
       EXPECT_TRUE(declared[2] >= 128 && declared[2] <= 160 && declared[2] % 16 == 0) << declared[2];
       n.size = static_cast<int>(declared[2]);
       n.grid = n.size / 4;
-      auto det = inference::ShoeDetector::Create({path});
-      ASSERT_TRUE(det.ok()) << det.status();
-      EXPECT_EQ((*det)->options().input_size, n.size);
+      if (n.file == std::string("detector.onnx")) {
+        auto det = inference::ShoeDetector::Create({path});
+        ASSERT_TRUE(det.ok()) << det.status();
+        EXPECT_EQ((*det)->options().input_size, n.size);
+      } else {
+        auto kpl = inference::KeyPointLoc::Create({path});
+        ASSERT_TRUE(kpl.ok()) << kpl.status();
+        EXPECT_EQ((*kpl)->options().input_size, n.size);
+      }
     }
     EXPECT_EQ(declared[2], n.size) << n.file;
     for (int batch : {1, 3}) {

@@ -203,6 +203,33 @@ TEST_F(TrainedKeyPointLoc, ALeftShoeIsTheMirroredFrameSeenAsARightOne) {
   FAIL() << "no image with a shoe in " << ds.root;
 }
 
+TEST_F(TrainedKeyPointLoc, TakesItsCropSizeFromTheModelUnlessTold) {
+  auto declared = ReadOnnxInputShape(Env("VTON_TEST_KEYPOINTLOC_ONNX"));
+  ASSERT_TRUE(declared.ok()) << declared.status();
+  ASSERT_EQ(declared->size(), 4u);
+  EXPECT_EQ(kpl->options().input_size, (*declared)[2]);
+  KeyPointLocOptions told;
+  told.input_size = 128;  // an explicit size wins (the network is fully convolutional)
+  auto kpl128 = KeyPointLoc::Create({Env("VTON_TEST_KEYPOINTLOC_ONNX")}, told);
+  ASSERT_TRUE(kpl128.ok()) << kpl128.status();
+  EXPECT_EQ((*kpl128)->options().input_size, 128);
+  for (const auto& im : ds.images) {
+    if (im.shoes.empty()) continue;
+    const cv::Mat frame = cv::imread(ds.root + "/" + im.file, cv::IMREAD_COLOR);
+    const geometry::Box2f& b = im.shoes[0].box_px;
+    auto r = (*kpl128)->Run(frame, {b}, {shoe::Side::kRight});
+    ASSERT_TRUE(r.ok()) << r.status();
+    EXPECT_EQ((*r)[0].leg_mask.logits.rows, 32);  // 128 / stride 4
+    const double side = 1.35 * std::max(b.width, b.height);
+    for (const auto& p : (*r)[0].keypoints_px) {  // keypoints in frame pixels, inside the crop
+      EXPECT_LE(std::abs(p.x() - b.CenterX()), 0.5 * side + 1);
+      EXPECT_LE(std::abs(p.y() - b.CenterY()), 0.5 * side + 1);
+    }
+    return;
+  }
+  FAIL() << "no image with a shoe in " << ds.root;
+}
+
 TEST(KeyPointLoc, BadInputIsAClearError) {
   EXPECT_EQ(KeyPointLoc::Create({"/nonexistent/model.onnx"}).status().code(), absl::StatusCode::kNotFound);
   const std::string model = Env("VTON_TEST_KEYPOINTLOC_ONNX");

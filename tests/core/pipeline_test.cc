@@ -106,6 +106,7 @@ TEST_F(PipelineTest, BadFramesAreClearErrorsAndTheSessionGoesOn) {
 // the synchronous driver gives it alone.
 TEST_F(PipelineTest, SessionsBatchedTogetherGetTheDriversResults) {
   options_.session.track_min_confidence = 0.0;  // the smoke models: let tracking run
+  options_.session.track_max_size_change = 0;   // (their keypoint boxes jump in size from frame to frame)
   options_.session.detect_every = 4;
   auto driver = FramePipeline::Create(options_, keypoints_);
   ASSERT_TRUE(driver.ok()) << driver.status();

@@ -93,6 +93,48 @@ TEST_F(PlausibilityTest, TwoTracksOnOneShoeAreNotCarriedOn) {
   EXPECT_NE(bad.Validate().message().find("track_duplicate_iou"), std::string::npos);
 }
 
+// Keypoints that collapse onto part of a shoe give a box much smaller than the shoe's
+// detection: that track is not carried on and the detector runs on the next frame; with
+// the rule off (0), or keypoints as large as the detection, the track goes on untouched.
+TEST_F(PlausibilityTest, ATrackShrunkFarBelowItsDetectionIsRedetected) {
+  auto kps = shoe::LoadCanonicalKeypoints(VTON_SOURCE_DIR "/assets/keypoints/canonical_shoe_40.json");
+  ASSERT_TRUE(kps.ok());
+  auto models = std::make_shared<const ShoeModelPoints>(*kps);
+  const auto pose = PoseAt(0.7);
+  const geometry::Box2f box = BoxOf(pose);
+  inference::ShoeKeypoints whole;
+  for (const auto& p : models->right) whole.keypoints_px.push_back(geometry::Project(k_, pose * p));
+  whole.confidences.assign(whole.keypoints_px.size(), 0.9);
+  inference::ShoeKeypoints collapsed = whole;  // a third of the size, around the toe
+  const Eigen::Vector2d toe = whole.keypoints_px[0];
+  for (auto& p : collapsed.keypoints_px) p = toe + (p - toe) / 3.0;
+  const cv::Mat frame(k_.height, k_.width, CV_8UC3, cv::Scalar::all(90));
+  for (double rule : {1.5, 0.0}) {
+    for (const auto* kp : {&whole, &collapsed}) {
+      SessionPolicy policy;
+      policy.track_max_size_change = rule;
+      ShoeSession session(policy, models);
+      ASSERT_TRUE(session.SetIntrinsics(k_).ok());
+      const std::vector<inference::Detection> dets{{box, 0.9f}};
+      auto plan = session.Plan(frame, &dets);
+      ASSERT_TRUE(plan.ok()) << plan.status();
+      std::vector<inference::SidePrediction> sides(plan->classifier_rows.size(), {shoe::Side::kRight, 0.9f});
+      std::vector<inference::ShoeKeypoints> keypoints(plan->keypoint_rows.size(), *kp);
+      ASSERT_TRUE(session.Finish(*plan, sides, keypoints, 0.0).ok());
+      const bool dropped = rule > 0 && kp == &collapsed;
+      EXPECT_EQ(session.NeedsDetection(), dropped) << "rule " << rule << (kp == &whole ? ", whole" : ", collapsed");
+      if (!dropped) {
+        auto next = session.Plan(frame, nullptr);
+        ASSERT_TRUE(next.ok()) << next.status();
+        EXPECT_EQ(next->rois.size(), 1u);
+      }
+    }
+  }
+  SessionPolicy bad;
+  bad.track_max_size_change = 0.8;
+  EXPECT_NE(bad.Validate().message().find("track_max_size_change = 0.8"), std::string::npos) << bad.Validate();
+}
+
 TEST_F(PlausibilityTest, EachRuleRejectsWhatItShould) {
   const auto pose = PoseAt(0.8);
   const auto box = BoxOf(pose);

@@ -53,12 +53,12 @@ class KeyPointLocSmoke(unittest.TestCase):
 
 
 class OtherNetworksSmoke(unittest.TestCase):
-    def run_script(self, script, name, steps, batch, onnx):
+    def run_script(self, script, name, steps, batch, onnx, extra=()):
         work = KeyPointLocSmoke.work + "_" + name
         shutil.rmtree(work, ignore_errors=True)
         cmd = [sys.executable, script, "--train", KeyPointLocSmoke.index, "--val", KeyPointLocSmoke.index,
                "--out", work, "--steps", str(steps), "--batch", str(batch), "--log-every", "5", "--no-augment",
-               "--threads", "2"]
+               "--threads", "2"] + list(extra)
         p = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
         self.assertEqual(p.returncode, 0, p.stdout + p.stderr)
         m = re.search(r"loss ([0-9.]+) -> ([0-9.]+)", p.stdout)
@@ -72,6 +72,23 @@ class OtherNetworksSmoke(unittest.TestCase):
 
     def test_detector(self):
         self.run_script(DETECTOR, "detector", 20, 8, "detector.onnx")
+
+    def test_keypointloc_at_another_crop_size(self):
+        """--input-size trains and exports KeyPointLoc at another crop (the file declares it; C++ reads it)."""
+        self.run_script(SCRIPT, "keypointloc_96", 12, 4, "keypointloc.onnx", ["--input-size", "96"])
+        import cv2
+        import numpy as np
+        import onnx
+        path = os.path.join(KeyPointLocSmoke.work + "_keypointloc_96", "keypointloc.onnx")
+        dims = [d.dim_value for d in onnx.load(path).graph.input[0].type.tensor_type.shape.dim]
+        self.assertEqual(dims[1:], [3, 96, 96])
+        net = cv2.dnn.readNetFromONNX(path)
+        net.setInput(np.zeros((2, 3, 96, 96), np.float32))
+        self.assertEqual(net.forward().shape, (2, 41, 24, 24))
+        bad = subprocess.run([sys.executable, SCRIPT, "--train", KeyPointLocSmoke.index, "--out", path + "_bad",
+                              "--input-size", "100"], capture_output=True, text=True, timeout=600)
+        self.assertNotEqual(bad.returncode, 0)
+        self.assertIn("--input-size must be a multiple of 32", bad.stderr)
 
     def test_warm_start(self):
         """--init copies every matching tensor into a new run, and refuses another network's checkpoint."""

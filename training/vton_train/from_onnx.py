@@ -123,7 +123,8 @@ def main():
     make, shape = {"detector": (ShoeDetector, (3, 128, 128)), "classifier": (SideClassifier, (3, 96, 96)),
                    "keypointloc": (KeyPointLoc, (3, 160, 160))}[name]
     graph = onnx.load(src).graph
-    if name == "detector":  # its input size is the one the file declares (128 before 2026-12-16, then 144)
+    # The input size is the one the file declares (the detector: 128 before 2026-12-16, then 144).
+    if name != "classifier":
         dims = [d.dim_value for d in graph.input[0].type.tensor_type.shape.dim]
         if len(dims) == 4 and dims[2] > 0:
             shape = (3, dims[2], dims[3])

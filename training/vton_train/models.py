@@ -223,11 +223,12 @@ SHIPPED_DETECTOR_EXPAND = 4
 SHIPPED_DETECTOR_SIZE = 144  # the letterboxed frame of assets/models/detector.onnx
 
 
-def frame_budget(widths=SHIPPED_WIDTHS, detector_expand=SHIPPED_DETECTOR_EXPAND, detector_size=SHIPPED_DETECTOR_SIZE):
+def frame_budget(widths=SHIPPED_WIDTHS, detector_expand=SHIPPED_DETECTOR_EXPAND, detector_size=SHIPPED_DETECTOR_SIZE,
+                 keypointloc_size=160):
     """(MFLOPs, parameters) of one frame with two shoes: the detector once, the side
     classifier and KeyPointLoc per shoe (DESIGN.md budget: 250 MFLOPs, 2.5 M)."""
     det = ShoeDetector(widths["detector"], expand=detector_expand)
     cls = SideClassifier(widths["classifier"])
     kpl = KeyPointLoc(width=widths["keypointloc"])
-    mflops = (count_flops(det, (3, detector_size, detector_size)) + 2 * (count_flops(cls, (3, 96, 96)) + count_flops(kpl, (3, 160, 160)))) / 1e6
+    mflops = (count_flops(det, (3, detector_size, detector_size)) + 2 * (count_flops(cls, (3, 96, 96)) + count_flops(kpl, (3, keypointloc_size, keypointloc_size)))) / 1e6
     return mflops, count_parameters(det) + count_parameters(cls) + count_parameters(kpl)
