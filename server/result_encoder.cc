@@ -28,6 +28,7 @@ v1::PoseRejection ToProto(core::pipeline::PoseRejection r) {
     case R::kTooFar: return v1::POSE_REJECTION_TOO_FAR;
     case R::kDepthMismatch: return v1::POSE_REJECTION_DEPTH_MISMATCH;
     case R::kTooLarge: return v1::POSE_REJECTION_TOO_LARGE;
+    case R::kMisplaced: return v1::POSE_REJECTION_MISPLACED;
   }
   return v1::POSE_REJECTION_NONE;
 }

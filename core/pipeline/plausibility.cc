@@ -21,6 +21,10 @@ absl::Status PlausibilityOptions::Validate() const {
     return absl::InvalidArgumentError(absl::StrCat("plausibility: max_reprojection_fraction = ", max_reprojection_fraction,
                                                    ", min_reprojection_bound_px = ", min_reprojection_bound_px));
   }
+  if (!(min_render_box_iou >= 0 && min_render_box_iou < 1)) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("plausibility: min_render_box_iou = ", min_render_box_iou, " (need 0 <= x < 1; 0 = off)"));
+  }
   if (!(max_render_to_box >= 1)) {
     return absl::InvalidArgumentError(absl::StrCat("plausibility: max_render_to_box = ", max_render_to_box, " (need >= 1)"));
   }
@@ -51,6 +55,7 @@ const char* PoseRejectionName(PoseRejection r) {
     case PoseRejection::kTooFar: return "too_far";
     case PoseRejection::kDepthMismatch: return "depth_mismatch";
     case PoseRejection::kTooLarge: return "too_large";
+    case PoseRejection::kMisplaced: return "misplaced";
   }
   return "?";
 }
@@ -87,6 +92,16 @@ PlausibilityVerdict CheckPoseGeometry(const geometry::Rigid3d& cam_from_model, c
     return {PoseRejection::kTooLarge,
             absl::StrFormat("drawn %.0fx%.0f px for a %.0fx%.0f px box (%.2fx > %.2fx)", x1 - x0, y1 - y0, box.width,
                             box.height, ratio, o.max_render_to_box)};
+  }
+  if (!model_extent.empty() && o.min_render_box_iou > 0) {
+    const geometry::Box2f drawn{float(x0), float(y0), float(x1 - x0), float(y1 - y0)};
+    const float iou = geometry::IoU(drawn, box);
+    if (iou < o.min_render_box_iou) {
+      return {PoseRejection::kMisplaced,
+              absl::StrFormat("drawn at (%.0f, %.0f) %.0fx%.0f px, its box (%.0f, %.0f) %.0fx%.0f px: IoU %.2f < %.2f",
+                              x0, y0, x1 - x0, y1 - y0, box.x, box.y, box.width, box.height, iou,
+                              o.min_render_box_iou)};
+    }
   }
   return {};
 }

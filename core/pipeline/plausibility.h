@@ -33,6 +33,11 @@ struct PlausibilityOptions {
   // no larger than this times the box on either axis (the box's shorter side taken as
   // at least half its longer one, so a thin box does not reject a fair pose).
   double max_render_to_box = 1.5;
+  // ... and over its box: their IoU at least this (0 = off). A pose whose drawn shoe
+  // stands up out of the box, lies across a toe-on foot or sits beside a false box
+  // overlaps it poorly: on the synthetic test split 4 of 673 shown poses fall below
+  // 0.4, on the real photos 17 of 278, most of them wrong (the KeyPointLoc card).
+  double min_render_box_iou = 0.4;
   // Keypoints with at least keypoint_confidence.
   int min_confident_keypoints = 12;
   double keypoint_confidence = 0.3;
@@ -53,6 +58,7 @@ enum class PoseRejection {
   kTooFar,
   kDepthMismatch,     // depth does not fit the box size and a 22-32 cm shoe
   kTooLarge,          // the drawn shoe would be much larger than its box
+  kMisplaced,         // the drawn shoe would overlap its box too little
 };
 const char* PoseDisplayName(PoseDisplay d);      // "shown", "held", "hidden"
 const char* PoseRejectionName(PoseRejection r);  // "none", "no_pose", "too_few_keypoints", ...

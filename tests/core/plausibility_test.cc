@@ -148,6 +148,14 @@ TEST_F(PlausibilityTest, EachRuleRejectsWhatItShould) {
   const auto v = CheckPose(near, Evidence(box), model_, k_, o_);
   EXPECT_EQ(v.rejection, PoseRejection::kTooLarge) << PoseRejectionName(v.rejection) << " " << v.detail;
   EXPECT_EQ(CheckPose(pose, Evidence(box, 40.0), model_, k_, o_).rejection, PoseRejection::kReprojection);
+  // The right size, beside its box (a false box next to a shoe, a shoe standing up in it).
+  const geometry::Box2f beside{box.x + 1.2f * box.width, box.y, box.width, box.height};
+  const auto misplaced = CheckPose(pose, Evidence(beside), model_, k_, o_);
+  EXPECT_EQ(misplaced.rejection, PoseRejection::kMisplaced) << PoseRejectionName(misplaced.rejection) << " " << misplaced.detail;
+  EXPECT_NE(misplaced.detail.find("IoU 0.00 < 0.40"), std::string::npos) << misplaced.detail;
+  PlausibilityOptions off = o_;
+  off.min_render_box_iou = 0;
+  EXPECT_TRUE(CheckPose(pose, Evidence(beside), model_, k_, off).ok());
   EXPECT_EQ(CheckPose(pose, Evidence(box, 2.0, 0.1), model_, k_, o_).rejection, PoseRejection::kTooFewKeypoints);
   EXPECT_FALSE(CheckPose(pose, Evidence(box, std::nan("")), model_, k_, o_).ok());
 }
@@ -168,6 +176,9 @@ TEST_F(PlausibilityTest, OptionsAreValidated) {
   bad = o_;
   bad.max_render_to_box = 0.5;
   EXPECT_NE(bad.Validate().message().find("max_render_to_box"), std::string::npos);
+  bad = o_;
+  bad.min_render_box_iou = 1.5;
+  EXPECT_NE(bad.Validate().message().find("min_render_box_iou = 1.5"), std::string::npos) << bad.Validate();
 }
 
 // Real photos that used to fail: CCP street photos framed as phone views of feet. With
