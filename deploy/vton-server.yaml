@@ -54,6 +54,7 @@ detector-instances: 1
 track-skips-detection: true      # reuse confident tracks instead of running the detector each frame
 detect-every: 15                 # ...but run it at least every N frames (0 = only when a track is lost)
 classify-settled-every: 3        # a track whose side has settled asks the classifier every Nth frame
+track-max-size-change: 1.5       # re-detect a track whose box side changed this much since its detection (0 = off)
 unsettled-two-crops: false       # true: an unsettled track gets KeyPointLoc crops as both sides (2x its cost)
 render: true                     # the render thread (EGL) for sessions that ask for rendered_frame
 

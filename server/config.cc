@@ -173,6 +173,16 @@ absl::StatusOr<ServerConfig> ParseServerConfig(int argc, char** argv, int* exit_
   app.add_option("--unsettled-two-crops", c.service.policy.unsettled_two_crops,
                  "a track whose side is unsettled gets two KeyPointLoc crops (as left and as right), not one")
       ->capture_default_str()->group(eng);
+  app.add_option("--track-max-size-change", c.service.policy.track_max_size_change,
+                 "re-detect a track whose box side changed this much since its detection (0 = off)")
+      ->capture_default_str()
+      ->check(CLI::Validator(
+          [](std::string& v) {
+            const double x = std::strtod(v.c_str(), nullptr);
+            return x == 0 || x > 1 ? std::string() : "must be > 1, or 0 = off, got " + v;
+          },
+          "X > 1 or 0"))
+      ->group(eng);
   app.add_option("--classify-settled-every", c.service.policy.classify_settled_every,
                  "a track whose side has settled goes to the side classifier every N frames")
       ->capture_default_str()->check(CLI::Range(1, 1000))->group(eng);
