@@ -70,10 +70,11 @@ def main():
     ap.add_argument("--fg-weight", type=float, default=10.0,
                     help="heatmap pixels count (1 + w * G) times in eq. 4 (0 = the paper's plain sum)")
     ap.add_argument("--input-size", type=int, default=160, metavar="N",
-                    help="the crop's side (a multiple of 32; the C++ KeyPointLoc reads it from the model)")
+                    help="the crop's side (a multiple of 16, the network's stride; the C++ KeyPointLoc reads it "
+                         "from the model)")
     args = ap.parse_args()
-    if args.input_size < 64 or args.input_size % 32:
-        ap.error(f"--input-size must be a multiple of 32 and >= 64, got {args.input_size}")
+    if args.input_size < 64 or args.input_size % 16:
+        ap.error(f"--input-size must be a multiple of 16 and >= 64, got {args.input_size}")
     size = args.input_size
     keep_freed_memory()
 

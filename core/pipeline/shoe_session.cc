@@ -193,17 +193,18 @@ absl::StatusOr<FramePlan> ShoeSession::Plan(const cv::Mat& frame, const std::vec
       Roi roi;
       roi.box_px = d.box_px;
       roi.score = d.score;
-      roi.detected_side_px = std::sqrt(d.box_px.width * d.box_px.height);
       // A detection on a tracked shoe keeps that track's pose as PnP's prior, and its
       // side, settled or guessed (one KeyPointLoc crop, not two), when the boxes agree well.
       float best = 0.3f;
-      for (const Roi& t : tracked_) {
-        if (const float iou = geometry::IoU(d.box_px, t.box_px); iou > best) {
-          best = iou;
-          roi.prior_cam_from_model = t.prior_cam_from_model;
-          roi.side = iou >= 0.5f ? t.side : std::nullopt;
-          roi.side_settled = iou >= 0.5f && t.side_settled;
-          roi.frames_unclassified = t.frames_unclassified;
+      for (const std::vector<Roi>* list : {&tracked_, &stale_}) {
+        for (const Roi& t : *list) {
+          if (const float iou = geometry::IoU(d.box_px, t.box_px); iou > best) {
+            best = iou;
+            roi.prior_cam_from_model = t.prior_cam_from_model;
+            roi.side = iou >= 0.5f ? t.side : std::nullopt;
+            roi.side_settled = iou >= 0.5f && t.side_settled;
+            roi.frames_unclassified = t.frames_unclassified;
+          }
         }
       }
       plan.rois.push_back(std::move(roi));
@@ -326,6 +327,7 @@ absl::StatusOr<FrameResult> ShoeSession::Finish(const FramePlan& plan,
   result.times.pose_us = MicrosSince(t_pose);
   // Results, and the ROIs of the next frame from confident keypoints.
   tracked_.clear();
+  stale_.clear();
   for (const auto& t : tracks) {
     if (!t.observed) continue;
     PipelineShoe s;
@@ -345,26 +347,30 @@ absl::StatusOr<FrameResult> ShoeSession::Finish(const FramePlan& plan,
                                  : std::accumulate(t.keypoint_confidences.begin(), t.keypoint_confidences.end(), 0.0) /
                                        t.keypoint_confidences.size();
     if (mean_conf >= policy_.track_min_confidence) {
-      auto roi = KeypointBox(t.keypoints_px, t.keypoint_confidences, 0.5 * policy_.track_min_confidence, k.width,
-                             k.height);
-      const float detected = plan.rois[i].detected_side_px;
-      if (roi && detected > 0 && policy_.track_max_size_change > 0) {
-        const double change = std::sqrt(roi->width * roi->height) / detected;
-        if (change > policy_.track_max_size_change || change * policy_.track_max_size_change < 1) {
-          roi.reset();  // grown or shrunk too much since its detection: the detector decides
-          size_redetect_ = true;
-        }
-      }
-      if (roi) {
+      if (auto roi = KeypointBox(t.keypoints_px, t.keypoint_confidences, 0.5 * policy_.track_min_confidence, k.width,
+                                 k.height)) {
         Roi next;
-        next.detected_side_px = detected;
+        // The size reference: the keypoint box of the frame the track was detected on
+        // (like with like: keypoint boxes are tighter than the detector's).
+        const float side = std::sqrt(roi->width * roi->height);
+        next.reference_side_px = plan.detector_ran ? side : plan.rois[i].reference_side_px;
+        const double max_change = policy_.track_max_size_change;
+        const bool resized = !plan.detector_ran && policy_.track_skips_detection && max_change > 0 &&
+                             next.reference_side_px > 0 &&
+                             (side > max_change * next.reference_side_px || max_change * side < next.reference_side_px);
         next.box_px = *roi;
         next.score = static_cast<float>(mean_conf);
         next.side = t.side.side;
         next.side_settled = t.side.settled;
         next.frames_unclassified = plan.classifier_row[i] >= 0 ? 0 : plan.rois[i].frames_unclassified + 1;
         if (poses[i].ok() && verdicts[i].ok()) next.prior_cam_from_model = poses[i]->cam_from_model;
-        tracked_.push_back(std::move(next));
+        if (resized) {  // grown or shrunk too much since its detection: the detector decides
+          size_redetect_ = true;
+          next.box_px = plan.rois[i].box_px;  // this frame's box, before the change, for matching
+          stale_.push_back(std::move(next));  // the detection on it keeps its side and prior
+        } else {
+          tracked_.push_back(std::move(next));
+        }
       }
     }
     result.shoes.push_back(std::move(s));

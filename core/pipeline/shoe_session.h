@@ -62,8 +62,10 @@ struct SessionPolicy {
   // to the next frame, and the detector looks for the other shoe (1 = off).
   float track_duplicate_iou = 0.5f;
   // A track whose keypoint box has grown or shrunk by more than this factor (in side,
-  // the square root of its area) since the track's last detection is not carried on,
-  // and the detector runs on the next frame (0 = off). Keypoints that collapse onto
+  // the square root of its area) since the keypoint box of the frame it was last
+  // detected on is not carried on, and the detector runs on the next frame (0 = off;
+  // only while tracking skips detection). The detection there keeps the track's side
+  // and pose prior. Keypoints that collapse onto
   // part of a shoe give a smaller box, a closer crop and smaller keypoints again: a
   // shrinking spiral that only the detector ends. 1.5 x in side is the shoe's distance
   // halved or doubled, or a turn from side-on to toe-on: a detection settles either.
@@ -155,8 +157,9 @@ struct Roi {
   // test of the refined prior decides).
   std::optional<geometry::Rigid3d> prior_cam_from_model;
   int frames_unclassified = 0;  // frames since the classifier last saw this track
-  // sqrt(width x height) of the box of the track's last detection (0: not known).
-  float detected_side_px = 0;
+  // sqrt(width x height) of the keypoint box on the frame of the track's last detection
+  // (0: not known), the reference of SessionPolicy::track_max_size_change.
+  float reference_side_px = 0;
 };
 
 // A track's last pose that passed the plausibility rules, for holding it briefly.
@@ -251,6 +254,7 @@ class ShoeSession {
   std::vector<Roi> tracked_;  // the next frame's ROIs, from this frame's keypoints
   int frames_since_detection_ = 0;
   bool size_redetect_ = false;  // a track was dropped for track_max_size_change: detect next frame
+  std::vector<Roi> stale_;      // those tracks, for matching that detection only (side, prior)
   std::map<uint32_t, GoodPose> last_good_;  // by track id
 };
 

@@ -93,41 +93,66 @@ TEST_F(PlausibilityTest, TwoTracksOnOneShoeAreNotCarriedOn) {
   EXPECT_NE(bad.Validate().message().find("track_duplicate_iou"), std::string::npos);
 }
 
-// Keypoints that collapse onto part of a shoe give a box much smaller than the shoe's
-// detection: that track is not carried on and the detector runs on the next frame; with
-// the rule off (0), or keypoints as large as the detection, the track goes on untouched.
-TEST_F(PlausibilityTest, ATrackShrunkFarBelowItsDetectionIsRedetected) {
+// Keypoints that collapse onto part of a shoe (or spread beyond it) give a box much smaller
+// (larger) than the keypoint box of the frame the track was detected on: that track is not
+// carried on, the detector runs on the next frame, and the detection on that shoe keeps
+// the track's side; the other shoe's track goes on. With the rule off (0) both are carried.
+TEST_F(PlausibilityTest, ATrackResizedFarFromItsDetectionIsRedetected) {
   auto kps = shoe::LoadCanonicalKeypoints(VTON_SOURCE_DIR "/assets/keypoints/canonical_shoe_40.json");
   ASSERT_TRUE(kps.ok());
   auto models = std::make_shared<const ShoeModelPoints>(*kps);
-  const auto pose = PoseAt(0.7);
+  const auto pose = PoseAt(1.4);  // small enough for two shoes side by side in the frame
   const geometry::Box2f box = BoxOf(pose);
-  inference::ShoeKeypoints whole;
-  for (const auto& p : models->right) whole.keypoints_px.push_back(geometry::Project(k_, pose * p));
-  whole.confidences.assign(whole.keypoints_px.size(), 0.9);
-  inference::ShoeKeypoints collapsed = whole;  // a third of the size, around the toe
-  const Eigen::Vector2d toe = whole.keypoints_px[0];
-  for (auto& p : collapsed.keypoints_px) p = toe + (p - toe) / 3.0;
   const cv::Mat frame(k_.height, k_.width, CV_8UC3, cv::Scalar::all(90));
+  auto shoe_at = [&](double dx, double scale) {  // the shoe's keypoints moved dx px, scaled about keypoint 0
+    inference::ShoeKeypoints kp;
+    for (const auto& p : models->right) kp.keypoints_px.push_back(geometry::Project(k_, pose * p));
+    const Eigen::Vector2d anchor = kp.keypoints_px[0];
+    for (auto& p : kp.keypoints_px) p = anchor + (p - anchor) * scale + Eigen::Vector2d(dx, 0);
+    kp.confidences.assign(kp.keypoints_px.size(), 0.9);
+    return kp;
+  };
+  const float gap = 1.3f * box.width;  // the second shoe, to the right of the first
+  const geometry::Box2f box2{box.x + gap, box.y, box.width, box.height};
   for (double rule : {1.5, 0.0}) {
-    for (const auto* kp : {&whole, &collapsed}) {
+    for (double scale : {1.0 / 3.0, 2.0, 1.0}) {
+      SCOPED_TRACE(testing::Message() << "rule " << rule << ", second shoe's keypoints x " << scale);
       SessionPolicy policy;
       policy.track_max_size_change = rule;
       ShoeSession session(policy, models);
       ASSERT_TRUE(session.SetIntrinsics(k_).ok());
-      const std::vector<inference::Detection> dets{{box, 0.9f}};
+      // Frame 0: both shoes detected, their keypoints as large as the shoes.
+      const std::vector<inference::Detection> dets{{box, 0.9f}, {box2, 0.9f}};
       auto plan = session.Plan(frame, &dets);
       ASSERT_TRUE(plan.ok()) << plan.status();
-      std::vector<inference::SidePrediction> sides(plan->classifier_rows.size(), {shoe::Side::kRight, 0.9f});
-      std::vector<inference::ShoeKeypoints> keypoints(plan->keypoint_rows.size(), *kp);
-      ASSERT_TRUE(session.Finish(*plan, sides, keypoints, 0.0).ok());
-      const bool dropped = rule > 0 && kp == &collapsed;
-      EXPECT_EQ(session.NeedsDetection(), dropped) << "rule " << rule << (kp == &whole ? ", whole" : ", collapsed");
-      if (!dropped) {
-        auto next = session.Plan(frame, nullptr);
-        ASSERT_TRUE(next.ok()) << next.status();
-        EXPECT_EQ(next->rois.size(), 1u);
-      }
+      ASSERT_EQ(plan->rois.size(), 2u);
+      auto finish = [&](const FramePlan& p, double second_scale, double t) {
+        std::vector<inference::SidePrediction> sides(p.classifier_rows.size(), {shoe::Side::kRight, 0.9f});
+        std::vector<inference::ShoeKeypoints> keypoints;
+        for (const auto& row : p.keypoint_rows) {
+          keypoints.push_back(row.box_px.x < box.x + 0.75f * gap ? shoe_at(0, 1) : shoe_at(gap, second_scale));
+        }
+        return session.Finish(p, sides, keypoints, t);
+      };
+      ASSERT_TRUE(finish(*plan, 1.0, 0.0).ok());
+      ASSERT_FALSE(session.NeedsDetection());
+      // Frame 1, tracked: the second shoe's keypoints shrink to a third, grow 2x, or stay.
+      auto tracked = session.Plan(frame, nullptr);
+      ASSERT_TRUE(tracked.ok()) << tracked.status();
+      ASSERT_EQ(tracked->rois.size(), 2u);
+      ASSERT_LE(tracked->rois[1].box_px.x + tracked->rois[1].box_px.width, k_.width) << "both shoes in the frame";
+      ASSERT_TRUE(finish(*tracked, scale, 1 / 30.0).ok());
+      const bool dropped = rule > 0 && scale != 1.0;
+      // Two shoes were tracked; with one dropped the rule alone asks for the detector.
+      EXPECT_EQ(session.NeedsDetection(), dropped);
+      if (!dropped) continue;
+      // Frame 2: the detector finds both again; the dropped track's side carries over.
+      auto again = session.Plan(frame, &dets);
+      ASSERT_TRUE(again.ok()) << again.status();
+      ASSERT_EQ(again->rois.size(), 2u);
+      for (const Roi& r : again->rois) EXPECT_TRUE(r.side.has_value()) << "a detection on a tracked shoe keeps its side";
+      ASSERT_TRUE(finish(*again, 1.0, 2 / 30.0).ok());
+      EXPECT_FALSE(session.NeedsDetection()) << "the detection answered the rule";
     }
   }
   SessionPolicy bad;

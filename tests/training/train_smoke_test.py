@@ -88,7 +88,7 @@ class OtherNetworksSmoke(unittest.TestCase):
         bad = subprocess.run([sys.executable, SCRIPT, "--train", KeyPointLocSmoke.index, "--out", path + "_bad",
                               "--input-size", "100"], capture_output=True, text=True, timeout=600)
         self.assertNotEqual(bad.returncode, 0)
-        self.assertIn("--input-size must be a multiple of 32", bad.stderr)
+        self.assertIn("--input-size must be a multiple of 16", bad.stderr)
 
     def test_warm_start(self):
         """--init copies every matching tensor into a new run, and refuses another network's checkpoint."""

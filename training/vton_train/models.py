@@ -34,9 +34,10 @@ class InvertedResidual(nn.Module):
 class KeyPointLoc(nn.Module):
     """Joint keypoint localization and leg silhouette segmentation (paper sec. 3.4).
 
-    In:  N x 3 x 160 x 160, BGR normalized as (x / 255 - 0.5) / 0.25.
-    Out: N x 41 x 40 x 40: 40 keypoint heatmaps (paper eq. 4 targets) and one leg-mask
-    logit map, at stride 4 of the crop.
+    In:  N x 3 x S x S (S = 160, or any multiple of 16; the shipped model takes 128), BGR
+    normalized as (x / 255 - 0.5) / 0.25.
+    Out: N x 41 x S/4 x S/4 (40 x 40 at 160): 40 keypoint heatmaps (paper eq. 4 targets)
+    and one leg-mask logit map, at stride 4 of the crop.
 
     The leg mask has a branch of its own off the shared decoder (two depthwise 3 x 3 +
     pointwise layers, +6.3 MFLOPs): with one 1 x 1 conv shared with the heatmaps' features
@@ -223,8 +224,11 @@ SHIPPED_DETECTOR_EXPAND = 4
 SHIPPED_DETECTOR_SIZE = 144  # the letterboxed frame of assets/models/detector.onnx
 
 
+SHIPPED_KEYPOINTLOC_SIZE = 128  # the crop of assets/models/keypointloc.onnx (160 before its stage 3)
+
+
 def frame_budget(widths=SHIPPED_WIDTHS, detector_expand=SHIPPED_DETECTOR_EXPAND, detector_size=SHIPPED_DETECTOR_SIZE,
-                 keypointloc_size=160):
+                 keypointloc_size=SHIPPED_KEYPOINTLOC_SIZE):
     """(MFLOPs, parameters) of one frame with two shoes: the detector once, the side
     classifier and KeyPointLoc per shoe (DESIGN.md budget: 250 MFLOPs, 2.5 M)."""
     det = ShoeDetector(widths["detector"], expand=detector_expand)
