@@ -35,8 +35,9 @@ struct PlausibilityOptions {
   double max_render_to_box = 1.5;
   // ... and over its box: their IoU at least this (0 = off). A pose whose drawn shoe
   // stands up out of the box, lies across a toe-on foot or sits beside a false box
-  // overlaps it poorly: on the synthetic test split 4 of 673 shown poses fall below
-  // 0.4, on the real photos 17 of 278, most of them wrong (the KeyPointLoc card).
+  // overlaps it poorly: on the synthetic test split 8 of 672 poses that passed the other
+  // rules fall below 0.4, on the real photos 17 of 278, most of them wrong (the
+  // KeyPointLoc card). The drawn box is clipped to the frame, as boxes are.
   double min_render_box_iou = 0.4;
   // Keypoints with at least keypoint_confidence.
   int min_confident_keypoints = 12;
