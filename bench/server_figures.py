@@ -5,6 +5,7 @@ the most sessions held at 15 and 30 fps with p99 <= 60 ms, and frames/s at 8 ses
 with batching on and off and with detection skipping on and off.
 
   /usr/bin/python3 bench/server_figures.py [--build build/release] [--clip DIR] [--out figures.json]
+  /usr/bin/python3 bench/server_figures.py --compare-models assets/models OTHER_DIR [--rounds 2]
 
 It starts vton-server on loopback for each configuration and drives it with
 vton-loadtest (the client library), reading the server's own CPU time from /proc. The
@@ -76,15 +77,65 @@ def loadtest(build, target, clip, args):
         return json.load(open(f.name))
 
 
+def cpu_per_frame(build, clip, duration, flags):
+    """One 8 x 15 fps level on a fresh server: CPU ms per result, and per network (rows per
+    frame, CPU ms per row), from /proc and the server's /metrics."""
+    s = Server(build, flags)
+    loadtest(build, s.target, clip, ["-c", "1", "-r", "10", "-z", "2", "--warmup", "0.5"])  # warm-up
+    c0, n0 = cpu_seconds(s.proc.pid), s.networks()
+    r = loadtest(build, s.target, clip, ["-c", "8", "-r", "15", "-z", str(duration), "--warmup", "0"])["levels"][0]
+    c1, n1 = cpu_seconds(s.proc.pid), s.networks()
+    s.stop()
+    results = max(1, r["results"])
+    nets = {}
+    for net in ("detector", "classifier", "keypointloc"):
+        rows = n1[("rows", net)] - n0[("rows", net)]
+        nets[net] = (rows / results, 1000 * (n1[("cpu_seconds", net)] - n0[("cpu_seconds", net)]) / max(1, rows))
+    return {"cpu_ms_per_frame": 1000 * (c1 - c0) / results, "p99_ms": r["latency_ms"]["p99"], "networks": nets}
+
+
+def compare_models(a):
+    """Alternates model folders (--models) at 8 x 15 fps, --rounds times each, in one run:
+    noise between runs on a shared machine is larger than many differences between models."""
+    for d in a.compare_models:
+        if not os.path.isfile(os.path.join(d, "keypointloc.onnx")):
+            sys.exit(f"--compare-models {d}: no keypointloc.onnx there (a folder like assets/models)")
+    runs = {d: [] for d in a.compare_models}
+    for k in range(a.rounds):
+        for d in a.compare_models:
+            f = cpu_per_frame(a.build, a.clip, a.duration, ["--models", d])
+            runs[d].append(f)
+            kpl = f["networks"]["keypointloc"]
+            print(f"  round {k + 1}/{a.rounds}, {d}: {f['cpu_ms_per_frame']:.2f} ms CPU per frame, p99 {f['p99_ms']:.1f} ms,"
+                  f" KeyPointLoc {kpl[0]:.2f} crops x {kpl[1]:.2f} ms", flush=True)
+    print(f"\nServer CPU per 640x480 frame at 8 sessions x 15 fps ({os.cpu_count()} cores, "
+          f"{time.strftime('%Y-%m-%d %H:%M')}), alternated in one run:")
+    for d, fs in runs.items():
+        print(f"  {d}: " + " / ".join(f"{f['cpu_ms_per_frame']:.2f}" for f in fs) + " ms (p99 "
+              + " / ".join(f"{f['p99_ms']:.1f}" for f in fs) + " ms)")
+    json.dump(runs, open(a.out, "w"), indent=2)
+    print(f"  wrote {a.out}")
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--build", default="build/release")
     ap.add_argument("--clip", default="build/demo/clip/demo/clips/clip_000/images")
     ap.add_argument("--duration", type=float, default=8.0, help="seconds per measured level")
-    ap.add_argument("--out", default="build/server_figures.json")
+    ap.add_argument("--out", help="JSON written (default build/server_figures.json, with --compare-models "
+                                  "build/server_models_compare.json)")
+    ap.add_argument("--compare-models", nargs="+", metavar="DIR",
+                    help="only compare the CPU per frame of these model folders, alternated")
+    ap.add_argument("--rounds", type=int, default=2, help="with --compare-models: rounds of the alternation")
     a = ap.parse_args()
     if not os.path.isdir(a.clip):
         sys.exit(f"--clip {a.clip}: not found (scripts/demo.sh renders it)")
+    if a.rounds < 1:
+        sys.exit(f"--rounds must be >= 1, got {a.rounds}")
+    if a.compare_models:
+        a.out = a.out or "build/server_models_compare.json"
+        return compare_models(a)
+    a.out = a.out or "build/server_figures.json"
     z = str(a.duration)
     figures = {"machine": f"{os.cpu_count()} cores", "date": time.strftime("%Y-%m-%d %H:%M")}
 
