@@ -168,7 +168,8 @@ bool ShoeSession::NeedsDetection() const {
   const bool missing = static_cast<int>(tracked_.size()) < policy_.max_shoes && policy_.detect_every_when_missing > 0 &&
                        frames_since_detection_ >= policy_.detect_every_when_missing;
   const bool forced = missing || (policy_.detect_every > 0 && frames_since_detection_ >= policy_.detect_every);
-  return !policy_.track_skips_detection || tracked_.empty() || forced || size_redetect_;
+  // stale_: a track dropped for its size change waits for the detector.
+  return !policy_.track_skips_detection || tracked_.empty() || forced || !stale_.empty();
 }
 
 absl::Status ShoeSession::CheckFrame(const cv::Mat& frame) const {
@@ -187,7 +188,6 @@ absl::StatusOr<FramePlan> ShoeSession::Plan(const cv::Mat& frame, const std::vec
   if (detections != nullptr) {
     plan.detector_ran = true;
     frames_since_detection_ = 0;
-    size_redetect_ = false;
     for (const auto& d : *detections) {
       if (static_cast<int>(plan.rois.size()) >= policy_.max_shoes) break;
       Roi roi;
@@ -209,6 +209,7 @@ absl::StatusOr<FramePlan> ShoeSession::Plan(const cv::Mat& frame, const std::vec
       }
       plan.rois.push_back(std::move(roi));
     }
+    stale_.clear();  // matched: the detection has answered them
   } else {
     ++frames_since_detection_;
     plan.rois = tracked_;
@@ -365,7 +366,6 @@ absl::StatusOr<FrameResult> ShoeSession::Finish(const FramePlan& plan,
         next.frames_unclassified = plan.classifier_row[i] >= 0 ? 0 : plan.rois[i].frames_unclassified + 1;
         if (poses[i].ok() && verdicts[i].ok()) next.prior_cam_from_model = poses[i]->cam_from_model;
         if (resized) {  // grown or shrunk too much since its detection: the detector decides
-          size_redetect_ = true;
           next.box_px = plan.rois[i].box_px;  // this frame's box, before the change, for matching
           stale_.push_back(std::move(next));  // the detection on it keeps its side and prior
         } else {

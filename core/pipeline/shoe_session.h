@@ -253,8 +253,9 @@ class ShoeSession {
   temporal::ShoeTracker tracker_;
   std::vector<Roi> tracked_;  // the next frame's ROIs, from this frame's keypoints
   int frames_since_detection_ = 0;
-  bool size_redetect_ = false;  // a track was dropped for track_max_size_change: detect next frame
-  std::vector<Roi> stale_;      // those tracks, for matching that detection only (side, prior)
+  // Tracks dropped for track_max_size_change: the next frame runs the detector, and its
+  // detections are matched against these too (side, prior); then they are gone.
+  std::vector<Roi> stale_;
   std::map<uint32_t, GoodPose> last_good_;  // by track id
 };
 

@@ -123,11 +123,11 @@ def main():
     make, shape = {"detector": (ShoeDetector, (3, 128, 128)), "classifier": (SideClassifier, (3, 96, 96)),
                    "keypointloc": (KeyPointLoc, (3, 160, 160))}[name]
     graph = onnx.load(src).graph
-    # The input size is the one the file declares (the detector: 128 before 2026-12-16, then 144).
-    if name != "classifier":
-        dims = [d.dim_value for d in graph.input[0].type.tensor_type.shape.dim]
-        if len(dims) == 4 and dims[2] > 0:
-            shape = (3, dims[2], dims[3])
+    # The input size is the one the file declares (detector 144 and KeyPointLoc 128 since
+    # 2026-12-16); the sizes above are for files that declare none.
+    dims = [d.dim_value for d in graph.input[0].type.tensor_type.shape.dim]
+    if len(dims) == 4 and dims[2] > 0:
+        shape = (3, dims[2], dims[3])
     # A factored side classifier (models.SideClassifier) ends in the composition's Log.
     factored = name == "classifier" and any(n.op_type == "Log" for n in graph.node)
     extra = {"factored": True} if factored else {"expand": args.expand} if name == "detector" else {}

@@ -179,9 +179,9 @@ def finish(model, args, step, history, data, *, name, title, input_desc, input_s
     from vton_train import write_summary
     from vton_train.models import SHIPPED_WIDTHS, count_flops, count_parameters, frame_budget
     widths = dict(SHIPPED_WIDTHS, **{name: args.width})
-    det = ({"detector_expand": args.expand, "detector_size": args.input_size} if name == "detector" else
-           {"keypointloc_size": args.input_size} if name == "keypointloc" else {})
-    mflops, params = frame_budget(widths, **det)
+    this_net = ({"detector_expand": args.expand, "detector_size": args.input_size} if name == "detector" else
+                {"keypointloc_size": args.input_size} if name == "keypointloc" else {})
+    mflops, params = frame_budget(widths, **this_net)
     print(f"per frame with two shoes (widths: detector {widths['detector']}, classifier {widths['classifier']}, "
           f"KeyPointLoc {widths['keypointloc']}): {mflops:.1f} MFLOPs, {params / 1e3:.0f} K parameters "
           f"(budget 250 MFLOPs, 2.5 M)", flush=True)
