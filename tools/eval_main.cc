@@ -34,6 +34,7 @@ struct Args {
   double pair_log_odds = vton::core::pipeline::FramePipelineOptions().session.pair_log_odds;
   float track_duplicate_iou = vton::core::pipeline::FramePipelineOptions().session.track_duplicate_iou;
   double track_max_size_change = vton::core::pipeline::FramePipelineOptions().session.track_max_size_change;
+  float nms_covered = vton::core::inference::DetectorOptions().nms_covered;
 };
 
 double Seconds(std::chrono::steady_clock::time_point t0) {
@@ -80,6 +81,10 @@ int main(int argc, char** argv) {
                  "clips: a track whose box side changes this much since its detection is re-detected (0 = off)")
       ->type_name("X")->check(vton::tools::NumberRule("> 1, or 0 = off", [](double v) { return v == 0 || v > 1; }))
       ->capture_default_str();
+  app.add_option("--nms-covered", args.nms_covered,
+                 "detector: a box lying this much inside a better one is dropped (share of its area; > 1 = off)")
+      ->type_name("X")->check(vton::tools::NumberRule("> 0", [](double v) { return v > 0; }))
+      ->capture_default_str();
   app.add_option("--pair-log-odds", args.pair_log_odds, "log-odds weight of the pair-of-feet side prior (0 = off)")
       ->type_name("X")->check(vton::tools::NumberRule(">= 0", [](double v) { return v >= 0; }));
   try {
@@ -110,6 +115,7 @@ int main(int argc, char** argv) {
   o.pipeline.session.pair_log_odds = args.pair_log_odds;
   o.pipeline.session.track_duplicate_iou = args.track_duplicate_iou;
   o.pipeline.session.track_max_size_change = args.track_max_size_change;
+  o.pipeline.detector.nms_covered = args.nms_covered;
   if (absl::Status s = o.pipeline.Validate(); !s.ok()) {
     absl::FPrintF(stderr, "vton-eval: %s\n", s.ToString());
     return 2;

@@ -28,17 +28,30 @@ inline float IoU(const Box2f& a, const Box2f& b) {
   return uni > 0 ? inter / uni : 0.0f;
 }
 
+// The share of the smaller box's area that lies inside the other box (1: one box
+// contains the other), 0 when either box is empty.
+inline float CoveredShare(const Box2f& a, const Box2f& b) {
+  const float ix = std::max(0.0f, std::min(a.x + a.width, b.x + b.width) - std::max(a.x, b.x));
+  const float iy = std::max(0.0f, std::min(a.y + a.height, b.y + b.height) - std::max(a.y, b.y));
+  const float smaller = std::min(a.Area(), b.Area());
+  return smaller > 0 ? ix * iy / smaller : 0.0f;
+}
+
 // Greedy non-maximum suppression: the indices of the boxes kept, best score first; a
-// box is dropped when it overlaps a kept one by IoU >= iou. At most max_keep are kept.
+// box is dropped when it overlaps a kept one by IoU >= iou, or when the smaller of the
+// two lies inside the other by CoveredShare >= max_covered (> 1: never; a box nested
+// in another has a low IoU). At most max_keep are kept.
 inline std::vector<size_t> GreedyNms(const std::vector<Box2f>& boxes, const std::vector<float>& scores, float iou,
-                                     size_t max_keep = static_cast<size_t>(-1)) {
+                                     size_t max_keep = static_cast<size_t>(-1), float max_covered = 2.0f) {
   std::vector<size_t> order(boxes.size());
   std::iota(order.begin(), order.end(), size_t{0});
   std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) { return scores[a] > scores[b]; });
   std::vector<size_t> kept;
   for (size_t i : order) {
     if (kept.size() >= max_keep) break;
-    if (std::none_of(kept.begin(), kept.end(), [&](size_t k) { return IoU(boxes[k], boxes[i]) >= iou; })) {
+    if (std::none_of(kept.begin(), kept.end(), [&](size_t k) {
+          return IoU(boxes[k], boxes[i]) >= iou || CoveredShare(boxes[k], boxes[i]) >= max_covered;
+        })) {
       kept.push_back(i);
     }
   }

@@ -11,10 +11,10 @@
 namespace vton::core::inference {
 
 absl::Status DetectorOptions::Validate() const {
-  if ((input_size != 0 && input_size < 16) || max_shoes < 1 || !(nms_iou > 0 && nms_iou <= 1) ||
+  if ((input_size != 0 && input_size < 16) || max_shoes < 1 || !(nms_iou > 0 && nms_iou <= 1) || !(nms_covered > 0) ||
       !(score_threshold >= 0 && score_threshold < 1)) {
     return absl::InvalidArgumentError(absl::StrCat("detector: input_size = ", input_size,
-                                                   ", max_shoes = ", max_shoes, ", nms_iou = ", nms_iou,
+                                                   ", max_shoes = ", max_shoes, ", nms_iou = ", nms_iou, ", nms_covered = ", nms_covered,
                                                    ", score_threshold = ", score_threshold, " are invalid"));
   }
   return absl::OkStatus();
@@ -57,7 +57,7 @@ std::vector<Detection> DecodeDetections(const cv::Mat& maps, const DetectorOptio
     scores.push_back(p.score);
   }
   std::vector<Detection> out;
-  for (size_t i : geometry::GreedyNms(boxes, scores, o.nms_iou, static_cast<size_t>(o.max_shoes))) {
+  for (size_t i : geometry::GreedyNms(boxes, scores, o.nms_iou, static_cast<size_t>(o.max_shoes), o.nms_covered)) {
     out.push_back({boxes[i], scores[i]});
   }
   return out;

@@ -67,5 +67,24 @@ TEST(Box, IoU) {
   EXPECT_FLOAT_EQ(IoU({0, 0, 0, 0}, {0, 0, 0, 0}), 0.0f);
 }
 
+TEST(Box, CoveredShareIsOfTheSmallerBox) {
+  EXPECT_FLOAT_EQ(CoveredShare({0, 0, 100, 100}, {10, 10, 40, 40}), 1.0f);  // nested: IoU 0.16
+  EXPECT_FLOAT_EQ(CoveredShare({10, 10, 40, 40}, {0, 0, 100, 100}), 1.0f);  // either order
+  EXPECT_FLOAT_EQ(CoveredShare({0, 0, 10, 10}, {5, 0, 10, 10}), 0.5f);
+  EXPECT_FLOAT_EQ(CoveredShare({0, 0, 10, 10}, {20, 20, 5, 5}), 0.0f);
+  EXPECT_FLOAT_EQ(CoveredShare({0, 0, 10, 10}, {0, 0, 0, 0}), 0.0f);
+}
+
+TEST(Box, NmsDropsANestedBoxOnlyWhenAskedTo) {
+  const std::vector<Box2f> boxes = {{0, 0, 100, 60}, {20, 10, 45, 40}, {150, 0, 80, 50}, {195, 20, 40, 40}};
+  const std::vector<float> scores = {0.9f, 0.8f, 0.7f, 0.6f};
+  // IoU alone keeps the box inside the first (IoU 0.3) and the one half over the third
+  // (IoU 0.23, 1050 of its 1600 px^2 inside: a share of 0.66).
+  EXPECT_EQ(GreedyNms(boxes, scores, 0.5f), (std::vector<size_t>{0, 1, 2, 3}));
+  // Covered share: the nested box goes at 0.8; the half-covered one stays, and goes at 0.6.
+  EXPECT_EQ(GreedyNms(boxes, scores, 0.5f, 10, 0.8f), (std::vector<size_t>{0, 2, 3}));
+  EXPECT_EQ(GreedyNms(boxes, scores, 0.5f, 10, 0.6f), (std::vector<size_t>{0, 2}));
+}
+
 }  // namespace
 }  // namespace vton::core::geometry
