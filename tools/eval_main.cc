@@ -82,7 +82,8 @@ int main(int argc, char** argv) {
       ->type_name("X")->check(vton::tools::NumberRule("> 1, or 0 = off", [](double v) { return v == 0 || v > 1; }))
       ->capture_default_str();
   app.add_option("--nms-covered", args.nms_covered,
-                 "detector: a box lying this much inside a better one is dropped (share of its area; > 1 = off)")
+                 "detector: of two boxes where the smaller lies this much inside the other (share of its area), the "
+                 "lower-scored is dropped (> 1 = off)")
       ->type_name("X")->check(vton::tools::NumberRule("> 0", [](double v) { return v > 0; }))
       ->capture_default_str();
   app.add_option("--pair-log-odds", args.pair_log_odds, "log-odds weight of the pair-of-feet side prior (0 = off)")

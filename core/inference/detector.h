@@ -22,8 +22,9 @@ struct DetectorOptions {
   int input_size = 0;
   float score_threshold = 0.3f;
   float nms_iou = 0.5f;
-  // A box whose area lies this much inside a better one's is dropped too, whatever their
-  // IoU (a box nested in a bigger one: IoU NMS keeps both); > 1: off. Off by default:
+  // Of two boxes where the smaller lies this much inside the other (CoveredShare), the
+  // lower-scored one is dropped too, whatever their IoU (a box nested in a bigger one:
+  // IoU NMS keeps both); > 1: off. Off by default:
   // at 0.9 / 0.8 / 0.7, AP50 fell on test (0.881 -> 0.880 / 0.876 / 0.875), unseen
   // (0.880 -> 0.873 / 0.870 / 0.865) and the real photos (0.614 -> 0.596 / 0.590 / 0.587):
   // it removes a true shoe inside a false bigger box more often than a second look at one

@@ -29,7 +29,7 @@ struct PnpOptions {
   // RANSAC is most of PnP's cost in the server (2026-12-16, the demo clip at 8 x 15 fps: 209
   // of 1000 solves ran it, 73 % of those to this cap, about 0.8 ms per frame). Cheaper
   // settings were measured and lost accuracy: 50 iterations, or samples of 5 points
-  // (EPnP), raised the unseen split's tracked OPA mean from 12.6 to 15.8 and 15.7 degrees.
+  // (EPnP; for that run Validate's minimum was lowered to 4), raised the unseen split's tracked OPA mean from 12.6 to 15.8 and 15.7 degrees.
   int ransac_max_iterations = 100;
   double ransac_confidence = 0.999;   // adaptive stop: P(one all-inlier sample)
   int ransac_sample_size = 6;         // >= 6 (DLT needs 6)
