@@ -28,8 +28,11 @@ struct PnpOptions {
   double ransac_threshold_px = 6.0;   // inlier if reprojection error below this
   // RANSAC is most of PnP's cost in the server (2026-12-16, the demo clip at 8 x 15 fps: 209
   // of 1000 solves ran it, 73 % of those to this cap, about 0.8 ms per frame). Cheaper
-  // settings were measured and lost accuracy: 50 iterations, or samples of 5 points
-  // (EPnP; for that run Validate's minimum was lowered to 4), raised the unseen split's tracked OPA mean from 12.6 to 15.8 and 15.7 degrees.
+  // settings were measured and lost accuracy: 50 iterations, samples of 5 points (EPnP;
+  // Validate's minimum lowered to 4 for the run), and OpenCV's AP3P on 3-point samples
+  // (3x faster per solve, with or without an LM step on each new best) raised the unseen
+  // split's tracked OPA mean from 12.6 to 15.8, 15.7 and 16.8 degrees; AP3P also showed
+  // 24-27 more of the 342 real photos' poses.
   int ransac_max_iterations = 100;
   double ransac_confidence = 0.999;   // adaptive stop: P(one all-inlier sample)
   int ransac_sample_size = 6;         // >= 6 (DLT needs 6)
