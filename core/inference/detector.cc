@@ -11,13 +11,13 @@
 namespace vton::core::inference {
 
 absl::Status DetectorOptions::Validate() const {
-  if ((input_size != 0 && input_size < 16) || max_shoes < 1 || !(nms_iou > 0 && nms_iou <= 1) || !(nms_covered > 0) ||
-      !(score_threshold >= 0 && score_threshold < 1)) {
-    return absl::InvalidArgumentError(absl::StrCat("detector: input_size = ", input_size,
-                                                   ", max_shoes = ", max_shoes, ", nms_iou = ", nms_iou, ", nms_covered = ", nms_covered,
-                                                   ", score_threshold = ", score_threshold,
-                                                   " are invalid (need input_size 0 or >= 16, max_shoes >= 1, nms_iou in (0, 1], "
-                                                   "nms_covered > 0 (> 1 = off), score_threshold in [0, 1))"));
+  if ((input_size != 0 && input_size < 16) || max_shoes < 1 || !(nms_iou > 0 && nms_iou <= 1) ||
+      !(nms_covered > 0) || !(score_threshold >= 0 && score_threshold < 1)) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "detector: input_size = ", input_size, ", max_shoes = ", max_shoes, ", nms_iou = ", nms_iou,
+        ", nms_covered = ", nms_covered, ", score_threshold = ", score_threshold,
+        " are invalid (need input_size 0 or >= 16, max_shoes >= 1, nms_iou in (0, 1], nms_covered > 0 (> 1 = off), "
+        "score_threshold in [0, 1))"));
   }
   return absl::OkStatus();
 }

@@ -95,10 +95,7 @@ PlausibilityVerdict CheckPoseGeometry(const geometry::Rigid3d& cam_from_model, c
   }
   if (!model_extent.empty() && o.min_render_box_iou > 0) {
     // The part of the drawn shoe inside the frame (boxes are clipped to it too).
-    const double cx0 = std::clamp(x0, 0.0, double(k.width)), cx1 = std::clamp(x1, 0.0, double(k.width));
-    const double cy0 = std::clamp(y0, 0.0, double(k.height)), cy1 = std::clamp(y1, 0.0, double(k.height));
-    const geometry::Box2f drawn{float(cx0), float(cy0), float(cx1 - cx0), float(cy1 - cy0)};
-    const float iou = geometry::IoU(drawn, box);
+    const float iou = geometry::IoU(geometry::ClippedBox(x0, y0, x1, y1, k.width, k.height), box);
     if (iou < o.min_render_box_iou) {
       return {PoseRejection::kMisplaced,
               absl::StrFormat("drawn at (%.0f, %.0f) %.0fx%.0f px, its box (%.0f, %.0f) %.0fx%.0f px: IoU %.2f < %.2f",

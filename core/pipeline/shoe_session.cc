@@ -209,7 +209,6 @@ absl::StatusOr<FramePlan> ShoeSession::Plan(const cv::Mat& frame, const std::vec
       }
       plan.rois.push_back(std::move(roi));
     }
-    stale_.clear();  // matched: the detection has answered them
   } else {
     ++frames_since_detection_;
     plan.rois = tracked_;

@@ -75,6 +75,15 @@ TEST(Box, CoveredShareIsOfTheSmallerBox) {
   EXPECT_FLOAT_EQ(CoveredShare({0, 0, 10, 10}, {0, 0, 0, 0}), 0.0f);
 }
 
+TEST(Box, ClippedBoxKeepsThePartInsideTheFrame) {
+  const Box2f b = ClippedBox(-10, 20, 50, 500, 640, 480);
+  EXPECT_FLOAT_EQ(b.x, 0);
+  EXPECT_FLOAT_EQ(b.y, 20);
+  EXPECT_FLOAT_EQ(b.width, 50);
+  EXPECT_FLOAT_EQ(b.height, 460);
+  EXPECT_FLOAT_EQ(ClippedBox(700, 10, 800, 50, 640, 480).Area(), 0.0f);  // wholly outside
+}
+
 TEST(Box, NmsDropsANestedBoxOnlyWhenAskedTo) {
   const std::vector<Box2f> boxes = {{0, 0, 100, 60}, {20, 10, 45, 40}, {150, 0, 80, 50}, {195, 20, 40, 40}};
   const std::vector<float> scores = {0.9f, 0.8f, 0.7f, 0.6f};
