@@ -186,6 +186,9 @@ absl::StatusOr<ServerConfig> ParseServerConfig(int argc, char** argv, int* exit_
   app.add_option("--classify-settled-every", c.service.policy.classify_settled_every,
                  "a track whose side has settled goes to the side classifier every N frames")
       ->capture_default_str()->check(CLI::Range(1, 1000))->group(eng);
+  app.add_option("--decode-crops-only", c.engine.decode_crops_only,
+                 "decode a tracked frame only where its crops read (not when the detector runs or a rendered frame "
+                 "is asked for)")->capture_default_str()->group(eng);
   app.add_option("--render", c.engine.render, "start the render thread (EGL) for rendered_frame sessions")
       ->capture_default_str()->group(eng);
   app.add_option("--log-level", c.log_level, "trace, debug, info, warn, error")->capture_default_str()

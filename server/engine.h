@@ -51,6 +51,9 @@ struct EngineOptions {
   int detector_instances = 1;
   int workers = 0;      // 0 = one per hardware thread
   bool render = true;   // start the render thread (EGL); false: rendered_frame is refused
+  // A tracked frame (no detector) of a session that wants no rendered frame is decoded
+  // only where its crops read (DecodeJpegBgrRegion), after the session planned them.
+  bool decode_crops_only = true;
   absl::Status Validate() const;
 };
 

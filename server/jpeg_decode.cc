@@ -10,6 +10,11 @@
 namespace vton::server {
 namespace {
 
+// Rows and columns decoded beyond a region's edges, so that the region's own pixels are
+// those of a whole decode: chroma upsampling (4:2:0) reads the neighbouring chroma rows and
+// columns. 16 is one iMCU of 4:2:0; tests/server check the pixels against a whole decode.
+constexpr int kRegionMargin = 16;
+
 // libjpeg reports a fatal error through error_exit, which must not return: it jumps back
 // to the setjmp of Decode (or Finish) with the message kept.
 struct ErrorManager {
@@ -39,7 +44,11 @@ struct Decoder {
   }
 };
 
-bool Decode(const std::string& bytes, Decoder* d, cv::Mat* image) {
+// The whole image (region null: *image is made at the JPEG's size), or the rows and
+// columns of *region (plus kRegionMargin, clipped) into *image, which the caller made at the
+// JPEG's size; *region becomes what was decoded (libjpeg-turbo widens the columns to
+// whole iMCUs). *complete: every row was read (then Finish may read on to the end).
+bool Decode(const std::string& bytes, Decoder* d, cv::Mat* image, cv::Rect* region, bool* complete) {
   d->cinfo.err = jpeg_std_error(&d->err.mgr);
   d->err.mgr.error_exit = OnError;
   d->err.mgr.emit_message = OnMessage;
@@ -50,11 +59,39 @@ bool Decode(const std::string& bytes, Decoder* d, cv::Mat* image) {
   jpeg_read_header(&d->cinfo, TRUE);
   d->cinfo.out_color_space = JCS_EXT_BGR;  // grey sources too (a CMYK one is refused)
   jpeg_start_decompress(&d->cinfo);
-  image->create(static_cast<int>(d->cinfo.output_height), static_cast<int>(d->cinfo.output_width), CV_8UC3);
-  while (d->cinfo.output_scanline < d->cinfo.output_height) {
-    JSAMPROW row = image->ptr(static_cast<int>(d->cinfo.output_scanline));
+  const int width = static_cast<int>(d->cinfo.output_width), height = static_cast<int>(d->cinfo.output_height);
+  if (region == nullptr) {
+    image->create(height, width, CV_8UC3);
+    while (d->cinfo.output_scanline < d->cinfo.output_height) {
+      JSAMPROW row = image->ptr(static_cast<int>(d->cinfo.output_scanline));
+      jpeg_read_scanlines(&d->cinfo, &row, 1);
+    }
+    *complete = true;
+    return true;
+  }
+  if (image->cols != width || image->rows != height) {
+    std::snprintf(d->err.message, sizeof(d->err.message), "it is %dx%d, the image to fill is %dx%d", width, height,
+                  image->cols, image->rows);
+    return false;
+  }
+  const int m = kRegionMargin;
+  const cv::Rect want = cv::Rect(region->x - m, region->y - m, region->width + 2 * m, region->height + 2 * m) &
+                        cv::Rect(0, 0, width, height);
+  *complete = false;
+  if (want.empty()) {
+    *region = {};
+    return true;
+  }
+  JDIMENSION x0 = static_cast<JDIMENSION>(want.x), w = static_cast<JDIMENSION>(want.width);
+  if (want.width < width) jpeg_crop_scanline(&d->cinfo, &x0, &w);  // x0 down, w up, to iMCU edges
+  if (want.y > 0) jpeg_skip_scanlines(&d->cinfo, static_cast<JDIMENSION>(want.y));  // entropy-decoded only
+  const JDIMENSION y1 = static_cast<JDIMENSION>(want.y + want.height);
+  while (d->cinfo.output_scanline < y1) {
+    JSAMPROW row = image->ptr(static_cast<int>(d->cinfo.output_scanline)) + 3 * x0;
     jpeg_read_scanlines(&d->cinfo, &row, 1);
   }
+  *region = cv::Rect(static_cast<int>(x0), want.y, static_cast<int>(w), want.height);
+  *complete = y1 == d->cinfo.output_height;
   return true;
 }
 
@@ -70,11 +107,27 @@ absl::StatusOr<cv::Mat> DecodeJpegBgr(const std::string& bytes) {
   if (bytes.empty()) return absl::InvalidArgumentError("frame.jpeg is empty");
   Decoder decoder;  // destroys libjpeg's state on every path, an exception's too
   cv::Mat image;
-  if (!Decode(bytes, &decoder, &image)) {
+  bool complete = false;
+  if (!Decode(bytes, &decoder, &image, nullptr, &complete)) {
     return absl::InvalidArgumentError(absl::StrCat("frame.jpeg could not be decoded: ", decoder.err.message));
   }
   Finish(&decoder);
   return image;
+}
+
+absl::StatusOr<cv::Rect> DecodeJpegBgrRegion(const std::string& bytes, const cv::Rect& region, cv::Mat* image) {
+  if (bytes.empty()) return absl::InvalidArgumentError("frame.jpeg is empty");
+  if (image == nullptr || image->type() != CV_8UC3) {
+    return absl::InvalidArgumentError("DecodeJpegBgrRegion: image must be a CV_8UC3 of the JPEG's size");
+  }
+  Decoder decoder;
+  cv::Rect decoded = region;
+  bool complete = false;
+  if (!Decode(bytes, &decoder, image, &decoded, &complete)) {
+    return absl::InvalidArgumentError(absl::StrCat("frame.jpeg could not be decoded: ", decoder.err.message));
+  }
+  if (complete) Finish(&decoder);  // else the decoder is destroyed mid-image: jpeg_destroy aborts it
+  return decoded;
 }
 
 }  // namespace vton::server

@@ -15,4 +15,15 @@ namespace vton::server {
 // `frame.jpeg` and libjpeg's message.
 absl::StatusOr<cv::Mat> DecodeJpegBgr(const std::string& bytes);
 
+// Decodes only the part of a JPEG frame that `region` covers into *image, a CV_8UC3 the
+// caller made at the JPEG's size: the pixels of `region` are those DecodeJpegBgr gives;
+// pixels far enough outside it are left as they were. Rows above the region are
+// entropy-decoded only (libjpeg-turbo's jpeg_skip_scanlines), columns beside it and rows
+// below it not at all (jpeg_crop_scanline; the rest of the data is not read). For a
+// tracked frame whose crops cover a third of it, about half the time of a whole decode.
+// Returns the rectangle decoded (region, a margin and libjpeg's iMCU alignment, clipped;
+// empty when region misses the frame). Errors as DecodeJpegBgr's, and one naming both
+// sizes when *image is not the JPEG's size.
+absl::StatusOr<cv::Rect> DecodeJpegBgrRegion(const std::string& bytes, const cv::Rect& region, cv::Mat* image);
+
 }  // namespace vton::server

@@ -61,7 +61,11 @@ struct StreamSession::Job {
   v1::Frame frame;
   Clock::time_point received;
   std::optional<uint64_t> previous_sequence;  // set when this frame's sequence went backwards
+  // The decoded frame; while decode_pending (a tracked frame, decoded only where its
+  // crops read), allocated but not yet filled: PlanAndRun decodes the crops' union.
   cv::Mat image;
+  bool decode_pending = false;
+  int64_t decode_us = 0;  // the checks before a pending decode
   core::pipeline::FramePlan plan;
   // Round 2's rows as prepared on a worker, and the networks' raw answers (decoded on a
   // worker in FinishFrame).
@@ -232,6 +236,13 @@ void StreamSession::Decode(std::shared_ptr<Job> job) {
     return Fail(job, v1::FRAME_DECODE_ERROR,
                 absl::StrCat("frame.jpeg (", jpeg.size(), " bytes) is truncated: no end-of-image marker"));
   }
+  if (!shoe_.NeedsDetection() && engine_->options().decode_crops_only && !setup_.effective.outputs().rendered_frame()) {
+    // Tracking: the crops' places are known before the pixels; PlanAndRun decodes those.
+    job->image.create(h, w, CV_8UC3);
+    job->decode_pending = true;
+    job->decode_us = Us(t0, Clock::now());
+    return PlanAndRun(job, nullptr);
+  }
   auto decoded = DecodeJpegBgr(jpeg);
   if (!decoded.ok()) {
     return Fail(job, v1::FRAME_DECODE_ERROR,
@@ -269,6 +280,24 @@ void StreamSession::PlanAndRun(std::shared_ptr<Job> job, const std::vector<core:
   if (!plan.ok()) return Fail(job, v1::FRAME_INTERNAL_ERROR, std::string(plan.status().message()));
   job->plan = std::move(*plan);
   const size_t n_cls = job->plan.classifier_rows.size(), n_kpl = job->plan.keypoint_rows.size();
+  if (job->decode_pending) {
+    const auto t0 = Clock::now();
+    const cv::Size size = job->image.size();
+    cv::Rect region;
+    for (const auto& row : job->plan.classifier_rows) region |= engine_->classifier().SourceRect(row, size);
+    for (const auto& row : job->plan.keypoint_rows) region |= engine_->keypointloc().SourceRect(row, size);
+    if (!region.empty()) {
+      auto decoded = DecodeJpegBgrRegion(job->frame.jpeg(), region, &job->image);
+      if (!decoded.ok()) {
+        return Fail(job, v1::FRAME_DECODE_ERROR,
+                    absl::StrCat(decoded.status().message(), " (", job->frame.jpeg().size(), " bytes)"));
+      }
+    }
+    job->decode_pending = false;
+    const int64_t us = job->decode_us + Us(t0, Clock::now());
+    job->out.mutable_timings()->set_decode_us(Clamp32(us));
+    metrics_->decode->Observe(us * 1e-6);
+  }
   if (n_cls + n_kpl == 0) return FinishFrame(job);
   job->round_start = Clock::now();
   // The rows' const preparation (crops), here on the worker; the batchers only forward.

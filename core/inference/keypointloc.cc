@@ -115,6 +115,10 @@ absl::StatusOr<std::vector<ShoeKeypoints>> KeyPointLoc::Run(const std::vector<Cr
   return results;
 }
 
+cv::Rect KeyPointLoc::SourceRect(const CropRow& row, cv::Size frame_size) const {
+  return CropSourceRect(CropTransform(row), options_.input_size, frame_size);
+}
+
 absl::StatusOr<PreparedRow> KeyPointLoc::Prepare(const CropRow& row) const {
   return PrepareCrop(row, CropTransform(row), options_.input_size, "keypointloc");
 }

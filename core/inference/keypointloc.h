@@ -72,6 +72,8 @@ class KeyPointLoc {
   absl::StatusOr<std::vector<cv::Mat>> Forward(const std::vector<cv::Mat>& inputs);
   ShoeKeypoints Decode(const cv::Mat& output_row, const PreparedRow& prepared) const;
   cv::Matx23d CropTransform(const CropRow& row) const;
+  // The frame pixels Prepare(row) reads (CropSourceRect).
+  cv::Rect SourceRect(const CropRow& row, cv::Size frame_size) const;
   // The options in use, input_size resolved.
   const KeyPointLocOptions& options() const { return options_; }
 

@@ -1,5 +1,6 @@
 #include "core/inference/preprocess.h"
 
+#include <algorithm>
 #include <cmath>
 #include <opencv2/imgproc.hpp>
 
@@ -38,6 +39,27 @@ cv::Mat WarpToBlob(const cv::Mat& frame, const std::vector<cv::Matx23d>& transfo
     cv::split(f, planes);
   }
   return blob;
+}
+
+cv::Rect CropSourceRect(const cv::Matx23d& input_from_frame, int size, cv::Size frame_size) {
+  cv::Matx23d inv;
+  cv::invertAffineTransform(input_from_frame, inv);
+  double x0 = INFINITY, y0 = INFINITY, x1 = -INFINITY, y1 = -INFINITY;
+  for (double u : {0.0, size - 1.0}) {
+    for (double v : {0.0, size - 1.0}) {
+      const double x = inv(0, 0) * u + inv(0, 1) * v + inv(0, 2), y = inv(1, 0) * u + inv(1, 1) * v + inv(1, 2);
+      x0 = std::min(x0, x), x1 = std::max(x1, x), y0 = std::min(y0, y), y1 = std::max(y1, y);
+    }
+  }
+  if (!std::isfinite(x0) || !std::isfinite(y0) || !std::isfinite(x1) || !std::isfinite(y1)) return {};
+  // Bilinear reads floor(x) and floor(x) + 1; one pixel more each side for rounding.
+  const double lo_x = std::max(std::floor(x0) - 1, -1.0), lo_y = std::max(std::floor(y0) - 1, -1.0);
+  const double hi_x = std::min(std::floor(x1) + 3, frame_size.width + 1.0);
+  const double hi_y = std::min(std::floor(y1) + 3, frame_size.height + 1.0);
+  if (hi_x <= lo_x || hi_y <= lo_y) return {};
+  return cv::Rect(static_cast<int>(lo_x), static_cast<int>(lo_y), static_cast<int>(hi_x - lo_x),
+                  static_cast<int>(hi_y - lo_y)) &
+         cv::Rect(0, 0, frame_size.width, frame_size.height);
 }
 
 absl::StatusOr<PreparedRow> PrepareCrop(const CropRow& row, const cv::Matx23d& input_from_frame, int size,

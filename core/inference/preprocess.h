@@ -39,6 +39,12 @@ absl::Status ValidateRows(const std::vector<CropRow>& rows, const char* who);
 cv::Mat WarpToBlob(const cv::Mat& frame_bgr, const std::vector<cv::Matx23d>& input_from_frame, int size,
                    int interpolation);
 
+// The frame pixels that WarpToBlob (bilinear) reads for a size x size crop through
+// input_from_frame, clipped to frame_size: the bounding box of the crop's pixel centres
+// mapped back to the frame, one pixel more on each side. Empty when the crop misses the
+// frame. A server that decodes only part of a frame decodes the union of these.
+cv::Rect CropSourceRect(const cv::Matx23d& input_from_frame, int size, cv::Size frame_size);
+
 // The preparation step of a crop network: the row checked (`who` names the network), its
 // frame warped by input_from_frame to one 1 x 3 x size x size input.
 absl::StatusOr<PreparedRow> PrepareCrop(const CropRow& row, const cv::Matx23d& input_from_frame, int size,

@@ -45,6 +45,11 @@ absl::StatusOr<std::vector<SidePrediction>> SideClassifier::Run(const std::vecto
   return result;
 }
 
+cv::Rect SideClassifier::SourceRect(const CropRow& row, cv::Size frame_size) const {
+  return CropSourceRect(CropFromFrame(row.box_px, options_.input_size, options_.crop_scale), options_.input_size,
+                        frame_size);
+}
+
 absl::StatusOr<PreparedRow> SideClassifier::Prepare(const CropRow& row) const {
   return PrepareCrop(row, CropFromFrame(row.box_px, options_.input_size, options_.crop_scale), options_.input_size,
                      "side classifier");

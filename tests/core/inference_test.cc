@@ -15,6 +15,7 @@
 
 #include "core/dataset/dataset.h"
 #include "core/inference/onnx_model.h"
+#include "core/inference/preprocess.h"
 
 namespace vton::core::inference {
 namespace {
@@ -59,6 +60,40 @@ TEST(CropFromFrame, MatchesTheTrainingCrop) {
     EXPECT_NEAR(f(0, 0) * x + f(0, 2), 159.0 - (m(0, 0) * x + m(0, 2)), 1e-9);
   }
   EXPECT_NEAR(f(1, 1) * 70 + f(1, 2), 80.0, 1e-9);
+}
+
+// A server decodes a tracked frame only inside CropSourceRect: a crop warped from a frame
+// that holds nothing else (noise everywhere outside the rectangle) is the same crop, for
+// boxes inside the frame, on its edges, mirrored, small (upsampled) and large.
+TEST(CropSourceRect, HoldsEveryPixelTheCropReads) {
+  cv::Mat frame(480, 640, CV_8UC3);
+  cv::randu(frame, 0, 255);
+  cv::GaussianBlur(frame, frame, cv::Size(7, 7), 2);
+  const geometry::Box2f boxes[] = {{300, 200, 60, 40}, {0, 0, 50, 90}, {600, 440, 80, 60},
+                                   {250.3f, 101.7f, 11.2f, 7.9f}, {-30, 200, 500, 300}};
+  for (const auto& b : boxes) {
+    for (bool mirror : {false, true}) {
+      for (int size : {96, 128}) {
+        const cv::Matx23d m = CropFromFrame(b, size, 1.35, mirror);
+        const cv::Rect r = CropSourceRect(m, size, frame.size());
+        ASSERT_FALSE(r.empty());
+        EXPECT_EQ(r & cv::Rect(0, 0, 640, 480), r);
+        cv::Mat only(frame.size(), CV_8UC3);
+        cv::randu(only, 0, 255);
+        frame(r).copyTo(only(r));
+        const cv::Mat a = WarpToBlob(frame, {m}, size, cv::INTER_LINEAR), c = WarpToBlob(only, {m}, size, cv::INTER_LINEAR);
+        EXPECT_EQ(cv::norm(a.reshape(1, 1), c.reshape(1, 1), cv::NORM_INF), 0)
+            << "box (" << b.x << ", " << b.y << ", " << b.width << ", " << b.height << ") size " << size
+            << (mirror ? " mirrored" : "") << ", source " << r;
+        // Not the whole frame for a box well inside it.
+        if (b.width < 100) {
+          EXPECT_LT(r.area(), 640 * 480 / 4);
+        }
+      }
+    }
+  }
+  // A crop wholly outside the frame reads nothing.
+  EXPECT_TRUE(CropSourceRect(CropFromFrame({900, 900, 20, 20}, 96, 1.35), 96, frame.size()).empty());
 }
 
 // The smoke-trained KeyPointLoc and the small synthetic set (ctest sets both paths).

@@ -42,6 +42,50 @@ TEST(JpegDecode, SamePixelsAsOpenCv) {
   EXPECT_LT(px[0], 70);
 }
 
+// A tracked frame is decoded only where its crops read: inside the region the pixels are
+// a whole decode's, at any place (the frame's edges, odd offsets), for colour (OpenCV's
+// 4:2:0, whose chroma upsampling reads neighbouring rows and columns) and grey.
+TEST(JpegDecode, RegionHasTheWholeDecodesPixels) {
+  cv::Mat grey;
+  cv::cvtColor(Scene(), grey, cv::COLOR_BGR2GRAY);
+  for (const bool subsampled : {true, false}) {
+    const std::string bytes = Jpeg(subsampled ? Scene() : grey);
+    auto whole = DecodeJpegBgr(bytes);
+    ASSERT_TRUE(whole.ok()) << whole.status();
+    for (const cv::Rect want : {cv::Rect(100, 200, 180, 90), cv::Rect(0, 0, 37, 41), cv::Rect(603, 439, 37, 41),
+                                cv::Rect(321, 3, 5, 477), cv::Rect(-20, 300, 700, 30), cv::Rect(0, 0, 640, 480)}) {
+      cv::Mat part(480, 640, CV_8UC3, cv::Scalar(1, 2, 3));
+      auto decoded = DecodeJpegBgrRegion(bytes, want, &part);
+      ASSERT_TRUE(decoded.ok()) << decoded.status();
+      const cv::Rect in = want & cv::Rect(0, 0, 640, 480);
+      EXPECT_EQ(*decoded & in, in) << "the decoded rectangle holds the region";
+      EXPECT_EQ(cv::norm(part(in), (*whole)(in), cv::NORM_INF), 0)
+          << "region " << want << (subsampled ? " colour" : " grey");
+      if (in.area() < 640 * 480 / 4) {  // and the rest was left alone: not a whole decode
+        EXPECT_LT(decoded->area(), 640 * 480 / 2) << want;
+        EXPECT_EQ(part.at<cv::Vec3b>(in.y < 240 ? 479 : 0, in.x < 320 ? 639 : 0), cv::Vec3b(1, 2, 3)) << want;
+      }
+    }
+  }
+}
+
+TEST(JpegDecode, RegionOutsideTheFrameOrOfTheWrongImage) {
+  const std::string bytes = Jpeg(Scene());
+  cv::Mat part(480, 640, CV_8UC3, cv::Scalar(1, 2, 3));
+  auto none = DecodeJpegBgrRegion(bytes, cv::Rect(700, 10, 20, 20), &part);
+  ASSERT_TRUE(none.ok()) << none.status();
+  EXPECT_TRUE(none->empty());
+  EXPECT_EQ(cv::countNonZero(part.reshape(1) != cv::Mat(part.reshape(1).size(), CV_8U, cv::Scalar(0))),
+            640 * 480 * 3);  // untouched (1, 2, 3) everywhere
+  cv::Mat small(240, 320, CV_8UC3);
+  auto wrong = DecodeJpegBgrRegion(bytes, cv::Rect(0, 0, 10, 10), &small);
+  ASSERT_FALSE(wrong.ok());
+  EXPECT_NE(wrong.status().message().find("640x480"), std::string::npos) << wrong.status();
+  EXPECT_NE(wrong.status().message().find("320x240"), std::string::npos) << wrong.status();
+  auto cut = DecodeJpegBgrRegion(bytes.substr(0, 200), cv::Rect(0, 0, 10, 10), &part);
+  EXPECT_FALSE(cut.ok());
+}
+
 TEST(JpegDecode, GreyJpegBecomesBgr) {
   cv::Mat grey;
   cv::cvtColor(Scene(), grey, cv::COLOR_BGR2GRAY);
