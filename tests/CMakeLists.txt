@@ -68,6 +68,12 @@ add_test(NAME training.fast_depthwise COMMAND /usr/bin/python3
   "${PROJECT_SOURCE_DIR}/tests/training/fast_depthwise_test.py" "${CMAKE_CURRENT_BINARY_DIR}/fast_depthwise")
 set_tests_properties(training.fast_depthwise PROPERTIES TIMEOUT 300)
 
+# The slim KeyPointLoc (a cheaper network for the server's CPU; not shipped): export, the cut
+# from a base network, the warm start through it.
+add_test(NAME training.slim_keypointloc COMMAND /usr/bin/python3
+  "${PROJECT_SOURCE_DIR}/tests/training/slim_keypointloc_test.py" "${CMAKE_CURRENT_BINARY_DIR}/slim_keypointloc")
+set_tests_properties(training.slim_keypointloc PROPERTIES TIMEOUT 300)
+
 # The networks in C++ over OpenCV DNN, with the models the smoke training exported.
 vton_add_test(core inference vton_core_inference vton_core_dataset opencv_imgcodecs opencv_imgproc)
 set(VTON_SMOKE "${CMAKE_CURRENT_BINARY_DIR}/keypointloc_smoke")

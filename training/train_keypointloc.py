@@ -72,6 +72,9 @@ def main():
     ap.add_argument("--input-size", type=int, default=160, metavar="N",
                     help="the crop's side (a multiple of 16, the network's stride; the C++ KeyPointLoc reads it "
                          "from the model)")
+    ap.add_argument("--arch", choices=KeyPointLoc.ARCHS, default="base",
+                    help="base (the paper-sized network) or slim (fewer blocks and channels for the server's CPU; "
+                         "--init from a base run's checkpoint cuts it down, see models.KeyPointLoc)")
     args = ap.parse_args()
     if args.input_size < 64 or args.input_size % 16:
         ap.error(f"--input-size must be a multiple of 16 and >= 64, got {args.input_size}")
@@ -84,8 +87,8 @@ def main():
     data = KeyPointLocData(args.train, size=size, augment=not args.no_augment, seed=args.seed,
                           strong=args.strong)
     vals = [(p, KeyPointLocData([p], size=size, augment=False)) for p in args.val]
-    model = KeyPointLoc(width=args.width)
-    print(f"KeyPointLoc: {count_parameters(model) / 1e3:.1f} K parameters, "
+    model = KeyPointLoc(width=args.width, arch=args.arch)
+    print(f"KeyPointLoc ({args.arch}): {count_parameters(model) / 1e3:.1f} K parameters, "
           f"{count_flops(model, (3, size, size)) / 1e6:.1f} MFLOPs per {size}x{size} crop; "
           f"{len(data)} training shoes; device {DEVICE}, {args.threads} threads", flush=True)
 

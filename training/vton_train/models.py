@@ -43,33 +43,53 @@ class KeyPointLoc(nn.Module):
     pointwise layers, +6.3 MFLOPs): with one 1 x 1 conv shared with the heatmaps' features
     the mask stalled at mIoU 0.72 while the 40 x 40 grid itself allows 0.945 (the true
     mask taken down to it and back up).
+
+    arch "slim" is the same network less four pieces, for the server's CPU budget: no
+    stage 1 block, expansion 3 (not 4) in stages 2 and 3, no middle stage-4 block, one
+    depthwise + pointwise pair in the leg branch. At a 128 crop, width 0.75: 37.8 against
+    49.3 MFLOPs, 1.51 against 2.01 ms per crop in OpenCV DNN (one thread, batch 2).
+    slim_state_from_base() starts it from a trained base network.
     """
 
-    def __init__(self, num_keypoints=40, width=1.0):
+    ARCHS = ("base", "slim")
+
+    def __init__(self, num_keypoints=40, width=1.0, arch="base"):
         super().__init__()
+        if arch not in self.ARCHS:
+            raise ValueError(f"KeyPointLoc arch = {arch!r}: must be one of {', '.join(self.ARCHS)}")
+        self.arch = arch
+        slim = arch == "slim"
         c = lambda n: max(8, int(n * width))  # noqa: E731
+        e = 3 if slim else 4  # stage 2 and 3 expansion
         self.stem = conv_bn(3, c(16), 3, 2)                                    # 80
-        self.stage1 = InvertedResidual(c(16), c(16), 1, 1)                     # 80
-        self.stage2 = nn.Sequential(InvertedResidual(c(16), c(24), 2, 4),
-                                    InvertedResidual(c(24), c(24), 1, 4))      # 40
-        self.stage3 = nn.Sequential(InvertedResidual(c(24), c(32), 2, 4),
-                                    InvertedResidual(c(32), c(32), 1, 4))      # 20
-        self.stage4 = nn.Sequential(InvertedResidual(c(32), c(64), 2, 4),
-                                    InvertedResidual(c(64), c(64), 1, 4),
-                                    InvertedResidual(c(64), c(96), 1, 4))      # 10
+        self.stage1 = nn.Identity() if slim else InvertedResidual(c(16), c(16), 1, 1)  # 80
+        self.stage2 = nn.Sequential(InvertedResidual(c(16), c(24), 2, e),
+                                    InvertedResidual(c(24), c(24), 1, e))      # 40
+        self.stage3 = nn.Sequential(InvertedResidual(c(24), c(32), 2, e),
+                                    InvertedResidual(c(32), c(32), 1, e))      # 20
+        self.stage4 = nn.Sequential(*[InvertedResidual(c(32), c(64), 2, 4)] +
+                                    ([] if slim else [InvertedResidual(c(64), c(64), 1, 4)]) +
+                                    [InvertedResidual(c(64), c(96), 1, 4)])    # 10
         self.up = nn.Upsample(scale_factor=2, mode="nearest")
         self.lat3 = conv_bn(c(32), c(96), 1, act=False)
         self.dec3 = nn.Sequential(conv_bn(c(96), c(96), 3, groups=c(96)), conv_bn(c(96), c(64), 1))  # 20
         self.lat2 = conv_bn(c(24), c(64), 1, act=False)
         self.dec2 = nn.Sequential(conv_bn(c(64), c(64), 3, groups=c(64)), conv_bn(c(64), c(48), 1))  # 40
         self.heatmaps = nn.Conv2d(c(48), num_keypoints, 1)
-        self.leg = nn.Sequential(conv_bn(c(48), c(48), 3, groups=c(48)), conv_bn(c(48), c(32), 1),
-                                 conv_bn(c(32), c(32), 3, groups=c(32)), conv_bn(c(32), c(32), 1),
-                                 nn.Conv2d(c(32), 1, 1))
+        self.leg = nn.Sequential(*[conv_bn(c(48), c(48), 3, groups=c(48)), conv_bn(c(48), c(32), 1)] +
+                                 ([] if slim else [conv_bn(c(32), c(32), 3, groups=c(32)), conv_bn(c(32), c(32), 1)]) +
+                                 [nn.Conv2d(c(32), 1, 1)])
         # Heads start near their targets' background: heatmaps ~0, leg logit at a ~25 % prior.
         nn.init.normal_(self.heatmaps.weight, std=0.001)
         nn.init.zeros_(self.heatmaps.bias)
         nn.init.constant_(self.leg[-1].bias, -1.0)
+
+    def convert_state(self, state):
+        """A warm start's source state in this network's layout (a base network's state
+        cut down for a slim one; anything else unchanged)."""
+        if self.arch == "slim" and "stage1.body.0.0.weight" in state:
+            return slim_state_from_base(state)
+        return state
 
     def forward(self, x):
         x = self.stage1(self.stem(x))
@@ -79,6 +99,47 @@ class KeyPointLoc(nn.Module):
         d3 = self.dec3(self.up(s4) + self.lat3(s3))
         d2 = self.dec2(self.up(d3) + self.lat2(s2))
         return torch.cat([self.heatmaps(d2), self.leg(d2)], 1)
+
+
+def slim_state_from_base(base_state, width=0.75):
+    """A state dict for KeyPointLoc(arch="slim") cut from a trained base one: the removed
+    blocks dropped (stage 1 and the middle stage-4 block are residual, so the rest still
+    fits together), the stage-2/3 blocks' hidden channels cut to the three quarters that
+    matter most (by the L1 norm of their weights into the block's output), the leg branch
+    closed by its last 1 x 1 conv. Fine-tuning then recovers what the cuts cost."""
+    src = {k: v.clone() for k, v in base_state.items()}
+    out = {}
+
+    def take(dst_prefix, src_prefix):
+        for k, v in src.items():
+            if k.startswith(src_prefix + "."):
+                out[dst_prefix + k[len(src_prefix):]] = v
+
+    for name in ("stem", "lat3", "dec3", "lat2", "dec2", "heatmaps"):
+        take(name, name)
+    take("stage4.0", "stage4.0")
+    take("stage4.1", "stage4.2")
+    take("leg.0", "leg.0")
+    take("leg.1", "leg.1")
+    take("leg.2", "leg.4")
+    for stage in ("stage2", "stage3"):
+        for b in ("0", "1"):
+            p = f"{stage}.{b}.body"
+            expand_w, dw_w, proj_w = src[f"{p}.0.0.weight"], src[f"{p}.1.0.weight"], src[f"{p}.2.0.weight"]
+            hidden = expand_w.shape[0]
+            keep = hidden * 3 // 4
+            score = proj_w.abs().sum(dim=(0, 2, 3)) * dw_w.abs().sum(dim=(1, 2, 3))
+            idx = torch.sort(torch.topk(score, keep).indices).values
+            for layer in ("0", "1"):  # expand and depthwise: their output channels
+                for k, v in src.items():
+                    if k.startswith(f"{p}.{layer}.") and v.dim() >= 1 and v.shape[0] == hidden:
+                        out[k] = v[idx]
+                    elif k.startswith(f"{p}.{layer}."):
+                        out[k] = v  # num_batches_tracked
+            for k, v in src.items():
+                if k.startswith(f"{p}.2."):
+                    out[k] = v[:, idx] if k.endswith("0.weight") else v
+    return out
 
 
 def count_parameters(model):
@@ -225,14 +286,15 @@ SHIPPED_DETECTOR_SIZE = 144  # the letterboxed frame of assets/models/detector.o
 
 
 SHIPPED_KEYPOINTLOC_SIZE = 128  # the crop of assets/models/keypointloc.onnx (160 before its stage 3)
+SHIPPED_KEYPOINTLOC_ARCH = "base"
 
 
 def frame_budget(widths=SHIPPED_WIDTHS, detector_expand=SHIPPED_DETECTOR_EXPAND, detector_size=SHIPPED_DETECTOR_SIZE,
-                 keypointloc_size=SHIPPED_KEYPOINTLOC_SIZE):
+                 keypointloc_size=SHIPPED_KEYPOINTLOC_SIZE, keypointloc_arch=SHIPPED_KEYPOINTLOC_ARCH):
     """(MFLOPs, parameters) of one frame with two shoes: the detector once, the side
     classifier and KeyPointLoc per shoe (DESIGN.md budget: 250 MFLOPs, 2.5 M)."""
     det = ShoeDetector(widths["detector"], expand=detector_expand)
     cls = SideClassifier(widths["classifier"])
-    kpl = KeyPointLoc(width=widths["keypointloc"])
+    kpl = KeyPointLoc(width=widths["keypointloc"], arch=keypointloc_arch)
     mflops = (count_flops(det, (3, detector_size, detector_size)) + 2 * (count_flops(cls, (3, 96, 96)) + count_flops(kpl, (3, keypointloc_size, keypointloc_size)))) / 1e6
     return mflops, count_parameters(det) + count_parameters(cls) + count_parameters(kpl)

@@ -53,6 +53,8 @@ def warm_start(model, path):
     nothing matches (the wrong network's checkpoint)."""
     source = torch.load(path, map_location="cpu")
     source = source.get("model", source)
+    if hasattr(model, "convert_state"):  # e.g. a slim KeyPointLoc started from a base one
+        source = model.convert_state(source)
     own = model.state_dict()
     copied = {k: v for k, v in source.items() if k in own and own[k].shape == v.shape}
     if not copied:
@@ -180,7 +182,7 @@ def finish(model, args, step, history, data, *, name, title, input_desc, input_s
     from vton_train.models import SHIPPED_WIDTHS, count_flops, count_parameters, frame_budget
     widths = dict(SHIPPED_WIDTHS, **{name: args.width})
     this_net = ({"detector_expand": args.expand, "detector_size": args.input_size} if name == "detector" else
-                {"keypointloc_size": args.input_size} if name == "keypointloc" else {})
+                {"keypointloc_size": args.input_size, "keypointloc_arch": args.arch} if name == "keypointloc" else {})
     mflops, params = frame_budget(widths, **this_net)
     print(f"per frame with two shoes (widths: detector {widths['detector']}, classifier {widths['classifier']}, "
           f"KeyPointLoc {widths['keypointloc']}): {mflops:.1f} MFLOPs, {params / 1e3:.0f} K parameters "
@@ -198,7 +200,7 @@ def finish(model, args, step, history, data, *, name, title, input_desc, input_s
     print(summary, flush=True)
     write_summary(args.out, model=name, input=input_desc, onnx=path, parameters=count_parameters(model),
                   mflops=count_flops(model, input_shape) / 1e6, steps=step, batch=args.batch, train=args.train,
-                  init=args.init,
+                  init=args.init, **({"arch": model.arch} if hasattr(model, "arch") else {}),
                   train_samples=len(data), final_loss=history[-1][1] if history else None,
                   opencv_max_diff=diff, **metrics)
     if diff > 1e-3:
