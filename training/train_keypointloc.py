@@ -75,6 +75,11 @@ def main():
     ap.add_argument("--arch", choices=KeyPointLoc.ARCHS, default="base",
                     help="base (the paper-sized network) or slim (fewer blocks and channels for the server's CPU; "
                          "--init from a base run's checkpoint cuts it down, see models.KeyPointLoc)")
+    ap.add_argument("--teacher", metavar="CHECKPOINT",
+                    help="distillation: a trained base KeyPointLoc's checkpoint whose maps the network also learns "
+                         "(weighted MSE on the heatmaps, cross-entropy on its leg probabilities)")
+    ap.add_argument("--teacher-weight", type=float, default=1.0, metavar="W",
+                    help="weight of the teacher's terms against the labels' (with --teacher)")
     args = ap.parse_args()
     if args.input_size < 64 or args.input_size % 16:
         ap.error(f"--input-size must be a multiple of 16 and >= 64, got {args.input_size}")
@@ -92,10 +97,30 @@ def main():
           f"{count_flops(model, (3, size, size)) / 1e6:.1f} MFLOPs per {size}x{size} crop; "
           f"{len(data)} training shoes; device {DEVICE}, {args.threads} threads", flush=True)
 
+    teacher = None
+    if args.teacher:
+        teacher = KeyPointLoc(width=args.width)
+        ck = torch.load(args.teacher, map_location="cpu")
+        teacher.load_state_dict(ck.get("model", ck))
+        teacher.to(DEVICE).eval()
+        for p in teacher.parameters():
+            p.requires_grad_(False)
+        print(f"distilling from {args.teacher} (weight {args.teacher_weight})", flush=True)
+
     def step_loss(m, b):
-        out = m(torch.from_numpy(b["image"]).to(DEVICE))
+        x = torch.from_numpy(b["image"]).to(DEVICE)
+        out = m(x)
         loss, lk, ls = losses(out.cpu(), b, args.fg_weight)
-        return loss, f" (keyp {lk:.3f}, seg {ls:.3f})"
+        if teacher is None:
+            return loss, f" (keyp {lk:.3f}, seg {ls:.3f})"
+        with torch.no_grad():
+            t = teacher(x).cpu()
+        th = t[:, :40]
+        w = 1 + args.fg_weight * th.clamp(min=0)  # as eq. 4's weighting, around the teacher's peaks
+        tk = (((out.cpu()[:, :40] - th) ** 2) * w).sum(dim=(2, 3)).mean()
+        tsg = F.binary_cross_entropy_with_logits(out.cpu()[:, 40], torch.sigmoid(t[:, 40]))
+        loss = loss + args.teacher_weight * (0.5 * tk + 0.5 * tsg)
+        return loss, f" (keyp {lk:.3f}, seg {ls:.3f}, teacher keyp {tk.item():.3f}, seg {tsg.item():.3f})"
 
     step, history = fit(model, data, args, step_loss)
     def held_out():  # per held-out split (synthetic and real apart; real has no keypoints)

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""KeyPointLoc(arch="slim"), the cheaper network for the server's CPU (models.py): it
+"""KeyPointLoc(arch="slim" / "lite"), the cheaper networks for the server's CPU (models.py): they
 exports at opset 10 and OpenCV DNN computes what PyTorch does; a trained base network's
 state cuts down to it (slim_state_from_base) with every tensor in place, the hidden
 channels kept being those that feed the block's output most; and a warm start from a
@@ -38,11 +38,25 @@ class SlimKeyPointLoc(unittest.TestCase):
 
     def test_smaller_and_the_same_output(self):
         base, slim = KeyPointLoc(width=0.75), KeyPointLoc(width=0.75, arch="slim")
-        self.assertLess(count_flops(slim, (3, 128, 128)), 0.8 * count_flops(base, (3, 128, 128)))
+        lite = KeyPointLoc(width=0.75, arch="lite")
+        flops = {n: count_flops(m, (3, 128, 128)) for n, m in (("base", base), ("lite", lite), ("slim", slim))}
+        self.assertLess(flops["slim"], 0.8 * flops["base"])
+        self.assertLess(flops["slim"], flops["lite"])
+        self.assertLess(flops["lite"], 0.9 * flops["base"])
         x = torch.randn(2, 3, 128, 128)
-        self.assertEqual(tuple(slim.eval()(x).shape), tuple(base.eval()(x).shape))  # 41 maps at stride 4
+        for m in (slim, lite):  # 41 maps at stride 4, as the base network's
+            self.assertEqual(tuple(m.eval()(x).shape), tuple(base.eval()(x).shape))
         with self.assertRaises(ValueError):
             KeyPointLoc(arch="tiny")
+
+    def test_lite_keeps_stage1_and_the_leg_branch(self):
+        base = trained_like(KeyPointLoc(width=0.75)).state_dict()
+        cut = slim_state_from_base(base, arch="lite")
+        lite = KeyPointLoc(width=0.75, arch="lite")
+        lite.load_state_dict(cut, strict=True)
+        for k in ("stage1.body.0.0.weight", "leg.2.0.weight", "leg.4.weight"):
+            self.assertTrue(torch.equal(cut[k], base[k]), k)
+        self.assertTrue(torch.equal(cut["stage4.1.body.0.0.weight"], base["stage4.2.body.0.0.weight"]))
 
     def test_exports_and_runs_in_opencv(self):
         slim = trained_like(KeyPointLoc(width=0.75, arch="slim"))

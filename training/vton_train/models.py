@@ -48,19 +48,20 @@ class KeyPointLoc(nn.Module):
     stage 1 block, expansion 3 (not 4) in stages 2 and 3, no middle stage-4 block, one
     depthwise + pointwise pair in the leg branch. At a 128 crop, width 0.75: 37.8 against
     49.3 MFLOPs, 1.51 against 2.01 ms per crop in OpenCV DNN (one thread, batch 2).
-    slim_state_from_base() starts it from a trained base network.
+    arch "lite" makes only the two middle cuts (expansion 3, no middle stage-4 block).
+    slim_state_from_base() starts either from a trained base network.
     """
 
-    ARCHS = ("base", "slim")
+    ARCHS = ("base", "lite", "slim")
 
     def __init__(self, num_keypoints=40, width=1.0, arch="base"):
         super().__init__()
         if arch not in self.ARCHS:
             raise ValueError(f"KeyPointLoc arch = {arch!r}: must be one of {', '.join(self.ARCHS)}")
         self.arch = arch
-        slim = arch == "slim"
+        slim, cut = arch == "slim", arch != "base"  # slim: all four cuts; lite: the middle two
         c = lambda n: max(8, int(n * width))  # noqa: E731
-        e = 3 if slim else 4  # stage 2 and 3 expansion
+        e = 3 if cut else 4  # stage 2 and 3 expansion
         self.stem = conv_bn(3, c(16), 3, 2)                                    # 80
         self.stage1 = nn.Identity() if slim else InvertedResidual(c(16), c(16), 1, 1)  # 80
         self.stage2 = nn.Sequential(InvertedResidual(c(16), c(24), 2, e),
@@ -68,7 +69,7 @@ class KeyPointLoc(nn.Module):
         self.stage3 = nn.Sequential(InvertedResidual(c(24), c(32), 2, e),
                                     InvertedResidual(c(32), c(32), 1, e))      # 20
         self.stage4 = nn.Sequential(*[InvertedResidual(c(32), c(64), 2, 4)] +
-                                    ([] if slim else [InvertedResidual(c(64), c(64), 1, 4)]) +
+                                    ([] if cut else [InvertedResidual(c(64), c(64), 1, 4)]) +
                                     [InvertedResidual(c(64), c(96), 1, 4)])    # 10
         self.up = nn.Upsample(scale_factor=2, mode="nearest")
         self.lat3 = conv_bn(c(32), c(96), 1, act=False)
@@ -87,8 +88,8 @@ class KeyPointLoc(nn.Module):
     def convert_state(self, state):
         """A warm start's source state in this network's layout (a base network's state
         cut down for a slim one; anything else unchanged)."""
-        if self.arch == "slim" and "stage1.body.0.0.weight" in state:
-            return slim_state_from_base(state)
+        if self.arch != "base" and "stage4.2.body.0.0.weight" in state:  # a base network's
+            return slim_state_from_base(state, arch=self.arch)
         return state
 
     def forward(self, x):
@@ -101,8 +102,8 @@ class KeyPointLoc(nn.Module):
         return torch.cat([self.heatmaps(d2), self.leg(d2)], 1)
 
 
-def slim_state_from_base(base_state, width=0.75):
-    """A state dict for KeyPointLoc(arch="slim") cut from a trained base one: the removed
+def slim_state_from_base(base_state, width=0.75, arch="slim"):
+    """A state dict for KeyPointLoc(arch="slim" or "lite") cut from a trained base one: the removed
     blocks dropped (stage 1 and the middle stage-4 block are residual, so the rest still
     fits together), the stage-2/3 blocks' hidden channels cut to the three quarters that
     matter most (by the L1 norm of their weights into the block's output), the leg branch
@@ -119,9 +120,13 @@ def slim_state_from_base(base_state, width=0.75):
         take(name, name)
     take("stage4.0", "stage4.0")
     take("stage4.1", "stage4.2")
-    take("leg.0", "leg.0")
-    take("leg.1", "leg.1")
-    take("leg.2", "leg.4")
+    if arch == "slim":
+        take("leg.0", "leg.0")
+        take("leg.1", "leg.1")
+        take("leg.2", "leg.4")
+    else:
+        take("stage1", "stage1")
+        take("leg", "leg")
     for stage in ("stage2", "stage3"):
         for b in ("0", "1"):
             p = f"{stage}.{b}.body"
