@@ -7,6 +7,10 @@
 #include <random>
 
 #include "core/geometry/viewpoints.h"
+#include "core/inference/keypointloc.h"
+#include "core/inference/preprocess.h"
+#include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
 #include "core/pose/gl_camera.h"
 #include "core/pose/solve_pnp.h"
 #include "core/shoe/canonical_keypoints.h"
@@ -155,5 +159,18 @@ void BM_TrackerTwoShoes(benchmark::State& state) {
 BENCHMARK(BM_TrackerTwoShoes)->Unit(benchmark::kMicrosecond);
 
 }  // namespace
+
+// A network row's preparation on a session's worker: the crop warped out of a 640 x 480
+// frame and normalized into its 1 x 3 x S x S blob (KeyPointLoc 128, the classifier 96), on
+// one OpenCV thread.
+void BM_PrepareCrop(benchmark::State& state) {
+  cv::setNumThreads(1);  // as in the server (--cv-threads 1)
+  const int size = static_cast<int>(state.range(0));
+  cv::Mat frame(480, 640, CV_8UC3);
+  cv::randu(frame, 0, 256);
+  const cv::Matx23d t = inference::CropFromFrame({300, 250, 90, 60}, size, 1.35);
+  for (auto _ : state) benchmark::DoNotOptimize(inference::WarpToBlob(frame, {t}, size, cv::INTER_LINEAR).data);
+}
+BENCHMARK(BM_PrepareCrop)->Arg(128)->Arg(96)->Unit(benchmark::kMicrosecond);
 
 BENCHMARK_MAIN();

@@ -1,6 +1,7 @@
 #include "core/inference/preprocess.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <opencv2/imgproc.hpp>
 
@@ -26,17 +27,44 @@ absl::Status ValidateRows(const std::vector<CropRow>& rows, const char* who) {
 }
 
 
+namespace {
+
+// The normalized value of each 8-bit level, computed once by the same convertTo the
+// networks were checked against: a lookup writes the very same floats, and one pass from
+// the 8-bit crop to the three planes takes half the time of convertTo and then split
+// (128-px crop: 70 against 150 us here).
+const float* NormalizedLevels() {
+  static const std::array<float, 256> levels = [] {
+    cv::Mat u8(1, 256, CV_8U), f;
+    for (int v = 0; v < 256; ++v) u8.at<uchar>(v) = static_cast<uchar>(v);
+    u8.convertTo(f, CV_32F, 1.0 / (255.0 * 0.25), -0.5 / 0.25);
+    std::array<float, 256> a{};
+    for (int v = 0; v < 256; ++v) a[v] = f.at<float>(v);
+    return a;
+  }();
+  return levels.data();
+}
+
+}  // namespace
+
 cv::Mat WarpToBlob(const cv::Mat& frame, const std::vector<cv::Matx23d>& transforms, int size, int interpolation) {
+  CV_Assert(frame.type() == CV_8UC3);  // the callers check it (ValidateRows, the detector)
   const int shape[] = {static_cast<int>(transforms.size()), 3, size, size};
   cv::Mat blob(4, shape, CV_32F);
+  const float* level = NormalizedLevels();
+  cv::Mat crop;
   for (size_t i = 0; i < transforms.size(); ++i) {
-    cv::Mat crop, f;
     cv::warpAffine(frame, crop, cv::Mat(transforms[i]), {size, size}, interpolation, cv::BORDER_CONSTANT,
                    cv::Scalar(114, 114, 114));
-    crop.convertTo(f, CV_32F, 1.0 / (255.0 * 0.25), -0.5 / 0.25);
-    std::vector<cv::Mat> planes(3);
-    for (int c = 0; c < 3; ++c) planes[c] = cv::Mat(size, size, CV_32F, blob.ptr<float>(static_cast<int>(i), c));
-    cv::split(f, planes);
+    const uchar* px = crop.ptr<uchar>();  // continuous: warpAffine made it
+    float* b = blob.ptr<float>(static_cast<int>(i), 0);
+    float* g = blob.ptr<float>(static_cast<int>(i), 1);
+    float* r = blob.ptr<float>(static_cast<int>(i), 2);
+    for (int k = 0, n = size * size; k < n; ++k, px += 3) {
+      b[k] = level[px[0]];
+      g[k] = level[px[1]];
+      r[k] = level[px[2]];
+    }
   }
   return blob;
 }

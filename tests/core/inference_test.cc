@@ -8,6 +8,7 @@
 
 #include <cmath>
 #include <cstdlib>
+#include <cstring>
 #include <fstream>
 #include <iterator>
 #include <opencv2/imgproc.hpp>
@@ -60,6 +61,36 @@ TEST(CropFromFrame, MatchesTheTrainingCrop) {
     EXPECT_NEAR(f(0, 0) * x + f(0, 2), 159.0 - (m(0, 0) * x + m(0, 2)), 1e-9);
   }
   EXPECT_NEAR(f(1, 1) * 70 + f(1, 2), 80.0, 1e-9);
+}
+
+// WarpToBlob's one pass (a table of the normalized levels) writes the floats that
+// convertTo and split wrote before it: bit for bit, in every plane, for several crops.
+TEST(WarpToBlob, SameFloatsAsConvertToAndSplit) {
+  cv::Mat frame(480, 640, CV_8UC3);
+  cv::randu(frame, 0, 256);
+  const std::vector<cv::Matx23d> ts = {CropFromFrame({300, 200, 60, 40}, 128, 1.35),
+                                       CropFromFrame({10, 400, 90, 70}, 128, 1.35, /*mirror=*/true),
+                                       CropFromFrame({-20, -10, 200, 150}, 128, 1.35)};
+  const cv::Mat blob = WarpToBlob(frame, ts, 128, cv::INTER_LINEAR);
+  ASSERT_EQ(blob.size[0], 3);
+  for (int i = 0; i < 3; ++i) {
+    cv::Mat crop, f;
+    cv::warpAffine(frame, crop, cv::Mat(ts[i]), {128, 128}, cv::INTER_LINEAR, cv::BORDER_CONSTANT,
+                   cv::Scalar(114, 114, 114));
+    crop.convertTo(f, CV_32F, 1.0 / (255.0 * 0.25), -0.5 / 0.25);
+    std::vector<cv::Mat> planes;
+    cv::split(f, planes);
+    for (int c = 0; c < 3; ++c) {
+      const cv::Mat got(128, 128, CV_32F, const_cast<float*>(blob.ptr<float>(i, c)));
+      EXPECT_EQ(std::memcmp(got.data, planes[c].data, 128 * 128 * sizeof(float)), 0) << "crop " << i << " plane " << c;
+    }
+  }
+  // The normalization itself, (x / 255 - 0.5) / 0.25 per plane in B, G, R order.
+  const cv::Mat flat(480, 640, CV_8UC3, cv::Scalar(10, 128, 250));
+  const cv::Mat one = WarpToBlob(flat, {ts[0]}, 128, cv::INTER_LINEAR);
+  for (int c = 0; c < 3; ++c) {
+    EXPECT_NEAR(one.ptr<float>(0, c)[64 * 128 + 64], ((c == 0 ? 10 : c == 1 ? 128 : 250) / 255.0 - 0.5) / 0.25, 1e-5);
+  }
 }
 
 // A server decodes a tracked frame only inside CropSourceRect: a crop warped from a frame
