@@ -1,16 +1,16 @@
-// Google Benchmarks of the per-frame geometry in core/: PnP on the 40 keypoints (each
-// method), the temporal filters and the tracker. Run:
+// Google Benchmarks of the per-frame work in core/ outside the networks: PnP on the 40
+// keypoints (each method), the temporal filters, the tracker and a crop's preparation. Run:
 //   build/release/bench/vton-bench-core --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
 #include <benchmark/benchmark.h>
 
 #include <map>
+#include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
 #include <random>
 
 #include "core/geometry/viewpoints.h"
 #include "core/inference/keypointloc.h"
 #include "core/inference/preprocess.h"
-#include <opencv2/core.hpp>
-#include <opencv2/imgproc.hpp>
 #include "core/pose/gl_camera.h"
 #include "core/pose/solve_pnp.h"
 #include "core/shoe/canonical_keypoints.h"
@@ -158,8 +158,6 @@ void BM_TrackerTwoShoes(benchmark::State& state) {
 }
 BENCHMARK(BM_TrackerTwoShoes)->Unit(benchmark::kMicrosecond);
 
-}  // namespace
-
 // A network row's preparation on a session's worker: the crop warped out of a 640 x 480
 // frame and normalized into its 1 x 3 x S x S blob (KeyPointLoc 128, the classifier 96), on
 // one OpenCV thread.
@@ -172,5 +170,7 @@ void BM_PrepareCrop(benchmark::State& state) {
   for (auto _ : state) benchmark::DoNotOptimize(inference::WarpToBlob(frame, {t}, size, cv::INTER_LINEAR).data);
 }
 BENCHMARK(BM_PrepareCrop)->Arg(128)->Arg(96)->Unit(benchmark::kMicrosecond);
+
+}  // namespace
 
 BENCHMARK_MAIN();

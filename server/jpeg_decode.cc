@@ -47,8 +47,8 @@ struct Decoder {
 // The whole image (region null: *image is made at the JPEG's size), or the rows and
 // columns of *region (plus kRegionMargin, clipped) into *image, which the caller made at the
 // JPEG's size; *region becomes what was decoded (libjpeg-turbo widens the columns to
-// whole iMCUs). *complete: every row was read (then Finish may read on to the end).
-bool Decode(const std::string& bytes, Decoder* d, cv::Mat* image, cv::Rect* region, bool* complete) {
+// whole iMCUs).
+bool Decode(const std::string& bytes, Decoder* d, cv::Mat* image, cv::Rect* region) {
   d->cinfo.err = jpeg_std_error(&d->err.mgr);
   d->err.mgr.error_exit = OnError;
   d->err.mgr.emit_message = OnMessage;
@@ -66,7 +66,6 @@ bool Decode(const std::string& bytes, Decoder* d, cv::Mat* image, cv::Rect* regi
       JSAMPROW row = image->ptr(static_cast<int>(d->cinfo.output_scanline));
       jpeg_read_scanlines(&d->cinfo, &row, 1);
     }
-    *complete = true;
     return true;
   }
   if (image->cols != width || image->rows != height) {
@@ -77,7 +76,6 @@ bool Decode(const std::string& bytes, Decoder* d, cv::Mat* image, cv::Rect* regi
   const int m = kRegionMargin;
   const cv::Rect want = cv::Rect(region->x - m, region->y - m, region->width + 2 * m, region->height + 2 * m) &
                         cv::Rect(0, 0, width, height);
-  *complete = false;
   if (want.empty()) {
     *region = {};
     return true;
@@ -91,7 +89,6 @@ bool Decode(const std::string& bytes, Decoder* d, cv::Mat* image, cv::Rect* regi
     jpeg_read_scanlines(&d->cinfo, &row, 1);
   }
   *region = cv::Rect(static_cast<int>(x0), want.y, static_cast<int>(w), want.height);
-  *complete = y1 == d->cinfo.output_height;
   return true;
 }
 
@@ -107,8 +104,7 @@ absl::StatusOr<cv::Mat> DecodeJpegBgr(const std::string& bytes) {
   if (bytes.empty()) return absl::InvalidArgumentError("frame.jpeg is empty");
   Decoder decoder;  // destroys libjpeg's state on every path, an exception's too
   cv::Mat image;
-  bool complete = false;
-  if (!Decode(bytes, &decoder, &image, nullptr, &complete)) {
+  if (!Decode(bytes, &decoder, &image, nullptr)) {
     return absl::InvalidArgumentError(absl::StrCat("frame.jpeg could not be decoded: ", decoder.err.message));
   }
   Finish(&decoder);
@@ -122,11 +118,12 @@ absl::StatusOr<cv::Rect> DecodeJpegBgrRegion(const std::string& bytes, const cv:
   }
   Decoder decoder;
   cv::Rect decoded = region;
-  bool complete = false;
-  if (!Decode(bytes, &decoder, image, &decoded, &complete)) {
+  if (!Decode(bytes, &decoder, image, &decoded)) {
     return absl::InvalidArgumentError(absl::StrCat("frame.jpeg could not be decoded: ", decoder.err.message));
   }
-  if (complete) Finish(&decoder);  // else the decoder is destroyed mid-image: jpeg_destroy aborts it
+  // Down to the last row: read on to the end, as DecodeJpegBgr. Else the decoder is
+  // destroyed mid-image (jpeg_destroy aborts it).
+  if (decoded.y + decoded.height == image->rows) Finish(&decoder);
   return decoded;
 }
 

@@ -207,6 +207,16 @@ void StreamSession::Fail(std::shared_ptr<Job> job, v1::FrameStatusCode code, con
   Emit(std::move(job));
 }
 
+void StreamSession::FailDecode(std::shared_ptr<Job> job, const absl::Status& status) {
+  const std::string message = absl::StrCat(status.message(), " (", job->frame.jpeg().size(), " bytes)");
+  Fail(std::move(job), v1::FRAME_DECODE_ERROR, message);
+}
+
+void StreamSession::RecordDecode(Job* job, int64_t us) {
+  job->out.mutable_timings()->set_decode_us(Clamp32(us));
+  metrics_->decode->Observe(us * 1e-6);
+}
+
 void StreamSession::Decode(std::shared_ptr<Job> job) {
   const auto t0 = Clock::now();
   job->out.set_sequence(job->frame.sequence());
@@ -244,10 +254,7 @@ void StreamSession::Decode(std::shared_ptr<Job> job) {
     return PlanAndRun(job, nullptr);
   }
   auto decoded = DecodeJpegBgr(jpeg);
-  if (!decoded.ok()) {
-    return Fail(job, v1::FRAME_DECODE_ERROR,
-                absl::StrCat(decoded.status().message(), " (", jpeg.size(), " bytes)"));
-  }
+  if (!decoded.ok()) return FailDecode(job, decoded.status());
   cv::Mat image = std::move(*decoded);
   if (image.cols != w || image.rows != h) {
     return Fail(job, v1::FRAME_SIZE_MISMATCH, absl::StrCat("frame.jpeg decodes to ", image.cols, "x", image.rows,
@@ -255,8 +262,7 @@ void StreamSession::Decode(std::shared_ptr<Job> job) {
   }
   job->image = image;
   const auto t1 = Clock::now();
-  job->out.mutable_timings()->set_decode_us(Clamp32(Us(t0, t1)));
-  metrics_->decode->Observe(Us(t0, t1) * 1e-6);
+  RecordDecode(job.get(), Us(t0, t1));
   if (!shoe_.NeedsDetection()) return PlanAndRun(job, nullptr);
   auto prepared = engine_->detector().Prepare(job->image);
   if (!prepared.ok()) return Fail(job, v1::FRAME_INTERNAL_ERROR, absl::StrCat("detector: ", prepared.status().message()));
@@ -288,15 +294,10 @@ void StreamSession::PlanAndRun(std::shared_ptr<Job> job, const std::vector<core:
     for (const auto& row : job->plan.keypoint_rows) region |= engine_->keypointloc().SourceRect(row, size);
     if (!region.empty()) {
       auto decoded = DecodeJpegBgrRegion(job->frame.jpeg(), region, &job->image);
-      if (!decoded.ok()) {
-        return Fail(job, v1::FRAME_DECODE_ERROR,
-                    absl::StrCat(decoded.status().message(), " (", job->frame.jpeg().size(), " bytes)"));
-      }
+      if (!decoded.ok()) return FailDecode(job, decoded.status());
     }
     job->decode_pending = false;
-    const int64_t us = job->decode_us + Us(t0, Clock::now());
-    job->out.mutable_timings()->set_decode_us(Clamp32(us));
-    metrics_->decode->Observe(us * 1e-6);
+    RecordDecode(job.get(), job->decode_us + Us(t0, Clock::now()));
   }
   if (n_cls + n_kpl == 0) return FinishFrame(job);
   job->round_start = Clock::now();

@@ -80,6 +80,10 @@ class StreamSession : public std::enable_shared_from_this<StreamSession> {
   void FinishFrame(std::shared_ptr<Job> job);
   void Emit(std::shared_ptr<Job> job);
   void Fail(std::shared_ptr<Job> job, v1::FrameStatusCode code, const std::string& message);
+  // FRAME_DECODE_ERROR with the decoder's message and the frame's size in bytes.
+  void FailDecode(std::shared_ptr<Job> job, const absl::Status& status);
+  // The frame's decode time into its Result.timings and the decode histogram.
+  void RecordDecode(Job* job, int64_t us);
 
   Engine* const engine_;
   ServerMetrics* const metrics_;

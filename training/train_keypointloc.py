@@ -28,13 +28,19 @@ from vton_train.models import KeyPointLoc, count_flops, count_parameters  # noqa
 from vton_train.trainer import DEVICE, add_common_args, finish, fit, keep_freed_memory  # noqa: E402
 
 
+def heatmap_l2(heat, target, w, fg_weight):
+    """Eq. 4: the squared error summed over each heatmap's pixels, weighted by w per
+    keypoint; pixels near a keypoint count (1 + fg_weight * G) times (same minimum)."""
+    if fg_weight:
+        w = w * (1 + fg_weight * target.clamp(min=0))
+    return ((heat - target) ** 2 * w).sum(dim=(2, 3)).mean()
+
+
 def losses(out, batch, fg_weight=0.0):
     heat = out[:, :40]
     target = torch.from_numpy(batch["heatmaps"])
     w = torch.from_numpy(batch["weights"])[:, :, None, None]
-    if fg_weight:  # pixels near a keypoint count (1 + fg_weight * G) times: same minimum
-        w = w * (1 + fg_weight * target)
-    l_keyp = ((heat - target) ** 2 * w).sum(dim=(2, 3)).mean()  # eq. 4, summed over pixels
+    l_keyp = heatmap_l2(heat, target, w, fg_weight)
     valid = torch.from_numpy(batch["leg_valid"])[:, None, None].expand_as(out[:, 40])
     l_seg = (F.binary_cross_entropy_with_logits(out[:, 40], torch.from_numpy(batch["leg"]), reduction="none")
              * valid).sum() / valid.sum().clamp(min=1)
@@ -73,8 +79,8 @@ def main():
                     help="the crop's side (a multiple of 16, the network's stride; the C++ KeyPointLoc reads it "
                          "from the model)")
     ap.add_argument("--arch", choices=KeyPointLoc.ARCHS, default="base",
-                    help="base (the paper-sized network) or slim (fewer blocks and channels for the server's CPU; "
-                         "--init from a base run's checkpoint cuts it down, see models.KeyPointLoc)")
+                    help="base (the paper-sized network), lite or slim (fewer blocks and channels for the server's "
+                         "CPU; --init from a base run's checkpoint cuts them down, see models.KeyPointLoc)")
     ap.add_argument("--teacher", metavar="CHECKPOINT",
                     help="distillation: a trained base KeyPointLoc's checkpoint whose maps the network also learns "
                          "(weighted MSE on the heatmaps, cross-entropy on its leg probabilities)")
@@ -109,16 +115,14 @@ def main():
 
     def step_loss(m, b):
         x = torch.from_numpy(b["image"]).to(DEVICE)
-        out = m(x)
-        loss, lk, ls = losses(out.cpu(), b, args.fg_weight)
+        out = m(x).cpu()
+        loss, lk, ls = losses(out, b, args.fg_weight)
         if teacher is None:
             return loss, f" (keyp {lk:.3f}, seg {ls:.3f})"
         with torch.no_grad():
             t = teacher(x).cpu()
-        th = t[:, :40]
-        w = 1 + args.fg_weight * th.clamp(min=0)  # as eq. 4's weighting, around the teacher's peaks
-        tk = (((out.cpu()[:, :40] - th) ** 2) * w).sum(dim=(2, 3)).mean()
-        tsg = F.binary_cross_entropy_with_logits(out.cpu()[:, 40], torch.sigmoid(t[:, 40]))
+        tk = heatmap_l2(out[:, :40], t[:, :40], 1.0, args.fg_weight)  # eq. 4 around the teacher's peaks
+        tsg = F.binary_cross_entropy_with_logits(out[:, 40], torch.sigmoid(t[:, 40]))
         loss = loss + args.teacher_weight * (0.5 * tk + 0.5 * tsg)
         return loss, f" (keyp {lk:.3f}, seg {ls:.3f}, teacher keyp {tk.item():.3f}, seg {tsg.item():.3f})"
 

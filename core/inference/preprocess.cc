@@ -31,8 +31,8 @@ namespace {
 
 // The normalized value of each 8-bit level, computed once by the same convertTo the
 // networks were checked against: a lookup writes the very same floats, and one pass from
-// the 8-bit crop to the three planes takes half the time of convertTo and then split
-// (128-px crop: 70 against 150 us here).
+// the 8-bit crop to the three planes costs less than convertTo and then split
+// (vton-bench-core BM_PrepareCrop, one thread: 85 against 108 us at 128 px, with the warp).
 const float* NormalizedLevels() {
   static const std::array<float, 256> levels = [] {
     cv::Mat u8(1, 256, CV_8U), f;

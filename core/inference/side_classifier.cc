@@ -45,13 +45,16 @@ absl::StatusOr<std::vector<SidePrediction>> SideClassifier::Run(const std::vecto
   return result;
 }
 
+cv::Matx23d SideClassifier::CropTransform(const CropRow& row) const {
+  return CropFromFrame(row.box_px, options_.input_size, options_.crop_scale);
+}
+
 cv::Rect SideClassifier::SourceRect(const CropRow& row, cv::Size frame_size) const {
-  return CropSourceRect(CropFromFrame(row.box_px, options_.input_size, options_.crop_scale), options_.input_size,
-                        frame_size);
+  return CropSourceRect(CropTransform(row), options_.input_size, frame_size);
 }
 
 absl::StatusOr<PreparedRow> SideClassifier::Prepare(const CropRow& row) const {
-  return PrepareCrop(row, CropFromFrame(row.box_px, options_.input_size, options_.crop_scale), options_.input_size,
+  return PrepareCrop(row, CropTransform(row), options_.input_size,
                      "side classifier");
 }
 

@@ -38,6 +38,7 @@ class SideClassifier {
   absl::StatusOr<PreparedRow> Prepare(const CropRow& row) const;
   absl::StatusOr<std::vector<cv::Mat>> Forward(const std::vector<cv::Mat>& inputs);
   static SidePrediction Decode(const cv::Mat& output_row);
+  cv::Matx23d CropTransform(const CropRow& row) const;
   // The frame pixels Prepare(row) reads (CropSourceRect).
   cv::Rect SourceRect(const CropRow& row, cv::Size frame_size) const;
 

@@ -102,13 +102,13 @@ class KeyPointLoc(nn.Module):
         return torch.cat([self.heatmaps(d2), self.leg(d2)], 1)
 
 
-def slim_state_from_base(base_state, width=0.75, arch="slim"):
+def slim_state_from_base(base_state, arch="slim"):
     """A state dict for KeyPointLoc(arch="slim" or "lite") cut from a trained base one: the removed
     blocks dropped (stage 1 and the middle stage-4 block are residual, so the rest still
     fits together), the stage-2/3 blocks' hidden channels cut to the three quarters that
     matter most (by the L1 norm of their weights into the block's output), the leg branch
     closed by its last 1 x 1 conv. Fine-tuning then recovers what the cuts cost."""
-    src = {k: v.clone() for k, v in base_state.items()}
+    src = base_state
     out = {}
 
     def take(dst_prefix, src_prefix):
@@ -135,15 +135,11 @@ def slim_state_from_base(base_state, width=0.75, arch="slim"):
             keep = hidden * 3 // 4
             score = proj_w.abs().sum(dim=(0, 2, 3)) * dw_w.abs().sum(dim=(1, 2, 3))
             idx = torch.sort(torch.topk(score, keep).indices).values
-            for layer in ("0", "1"):  # expand and depthwise: their output channels
-                for k, v in src.items():
-                    if k.startswith(f"{p}.{layer}.") and v.dim() >= 1 and v.shape[0] == hidden:
-                        out[k] = v[idx]
-                    elif k.startswith(f"{p}.{layer}."):
-                        out[k] = v  # num_batches_tracked
             for k, v in src.items():
-                if k.startswith(f"{p}.2."):
-                    out[k] = v[:, idx] if k.endswith("0.weight") else v
+                if k.startswith((f"{p}.0.", f"{p}.1.")):  # expand and depthwise: their output channels
+                    out[k] = v[idx] if v.dim() >= 1 and v.shape[0] == hidden else v  # not num_batches_tracked
+                elif k.startswith(f"{p}.2."):  # the projection: its input channels
+                    out[k] = v[:, idx] if k == f"{p}.2.0.weight" else v
     return out
 
 
