@@ -79,7 +79,7 @@ def main():
                     help="the crop's side (a multiple of 16, the network's stride; the C++ KeyPointLoc reads it "
                          "from the model)")
     ap.add_argument("--arch", choices=KeyPointLoc.ARCHS, default="base",
-                    help="base (the paper-sized network), lite or slim (fewer blocks and channels for the server's "
+                    help="base (the paper-sized network), lite, slim or trim (fewer blocks and channels for the server's "
                          "CPU; --init from a base run's checkpoint cuts them down, see models.KeyPointLoc)")
     ap.add_argument("--teacher", metavar="CHECKPOINT",
                     help="distillation: a trained base KeyPointLoc's checkpoint whose maps the network also learns "

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""KeyPointLoc(arch="slim" / "lite"), the cheaper networks for the server's CPU (models.py): they
+"""KeyPointLoc(arch="slim" / "lite" / "trim"), the cheaper networks for the server's CPU (models.py): they
 exports at opset 10 and OpenCV DNN computes what PyTorch does; a trained base network's
 state cuts down to it (slim_state_from_base) with every tensor in place, the hidden
 channels kept being those that feed the block's output most; and a warm start from a
@@ -57,6 +57,18 @@ class SlimKeyPointLoc(unittest.TestCase):
         for k in ("stage1.body.0.0.weight", "leg.2.0.weight", "leg.4.weight"):
             self.assertTrue(torch.equal(cut[k], base[k]), k)
         self.assertTrue(torch.equal(cut["stage4.1.body.0.0.weight"], base["stage4.2.body.0.0.weight"]))
+
+    def test_trim_drops_only_the_residual_blocks(self):
+        base = trained_like(KeyPointLoc(width=0.75)).state_dict()
+        cut = slim_state_from_base(base, arch="trim")
+        trim = KeyPointLoc(width=0.75, arch="trim")
+        trim.load_state_dict(cut, strict=True)
+        self.assertIsInstance(trim.stage1, torch.nn.Identity)
+        self.assertFalse(any(k.startswith("stage1.") for k in cut))
+        for k in ("stage2.0.body.0.0.weight", "stage3.1.body.2.0.weight", "leg.2.0.weight", "leg.4.weight"):
+            self.assertTrue(torch.equal(cut[k], base[k]), k)  # no channel cut, the leg branch whole
+        self.assertTrue(torch.equal(cut["stage4.1.body.0.0.weight"], base["stage4.2.body.0.0.weight"]))
+        self.assertLess(count_flops(trim, (3, 128, 128)), count_flops(KeyPointLoc(width=0.75), (3, 128, 128)))
 
     def test_exports_and_runs_in_opencv(self):
         slim = trained_like(KeyPointLoc(width=0.75, arch="slim"))

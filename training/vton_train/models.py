@@ -49,27 +49,33 @@ class KeyPointLoc(nn.Module):
     depthwise + pointwise pair in the leg branch. At a 128 crop, width 0.75: 37.8 against
     49.3 MFLOPs, 1.51 against 2.01 ms per crop in OpenCV DNN (one thread, batch 2).
     arch "lite" makes only the two middle cuts (expansion 3, no middle stage-4 block).
-    slim_state_from_base() starts either from a trained base network.
+    arch "trim" drops only the two residual blocks (stage 1 and the middle stage-4 one),
+    so that its warm start computes nearly what the base network does.
+    slim_state_from_base() starts any of them from a trained base network.
     """
 
-    ARCHS = ("base", "lite", "slim")
+    ARCHS = ("base", "lite", "slim", "trim")
+    # Per arch, its cuts: no stage-1 block, expansion 3 in stages 2-3, no middle stage-4
+    # block, one depthwise + pointwise pair in the leg branch.
+    CUTS = {"base": set(), "lite": {"expansion", "stage4"}, "slim": {"stage1", "expansion", "stage4", "leg"},
+            "trim": {"stage1", "stage4"}}
 
     def __init__(self, num_keypoints=40, width=1.0, arch="base"):
         super().__init__()
         if arch not in self.ARCHS:
             raise ValueError(f"KeyPointLoc arch = {arch!r}: must be one of {', '.join(self.ARCHS)}")
         self.arch = arch
-        slim, cut = arch == "slim", arch != "base"  # slim: all four cuts; lite: the middle two
+        cuts = self.CUTS[arch]
         c = lambda n: max(8, int(n * width))  # noqa: E731
-        e = 3 if cut else 4  # stage 2 and 3 expansion
+        e = 3 if "expansion" in cuts else 4  # stage 2 and 3 expansion
         self.stem = conv_bn(3, c(16), 3, 2)                                    # 80
-        self.stage1 = nn.Identity() if slim else InvertedResidual(c(16), c(16), 1, 1)  # 80
+        self.stage1 = nn.Identity() if "stage1" in cuts else InvertedResidual(c(16), c(16), 1, 1)  # 80
         self.stage2 = nn.Sequential(InvertedResidual(c(16), c(24), 2, e),
                                     InvertedResidual(c(24), c(24), 1, e))      # 40
         self.stage3 = nn.Sequential(InvertedResidual(c(24), c(32), 2, e),
                                     InvertedResidual(c(32), c(32), 1, e))      # 20
         self.stage4 = nn.Sequential(*[InvertedResidual(c(32), c(64), 2, 4)] +
-                                    ([] if cut else [InvertedResidual(c(64), c(64), 1, 4)]) +
+                                    ([] if "stage4" in cuts else [InvertedResidual(c(64), c(64), 1, 4)]) +
                                     [InvertedResidual(c(64), c(96), 1, 4)])    # 10
         self.up = nn.Upsample(scale_factor=2, mode="nearest")
         self.lat3 = conv_bn(c(32), c(96), 1, act=False)
@@ -78,7 +84,7 @@ class KeyPointLoc(nn.Module):
         self.dec2 = nn.Sequential(conv_bn(c(64), c(64), 3, groups=c(64)), conv_bn(c(64), c(48), 1))  # 40
         self.heatmaps = nn.Conv2d(c(48), num_keypoints, 1)
         self.leg = nn.Sequential(*[conv_bn(c(48), c(48), 3, groups=c(48)), conv_bn(c(48), c(32), 1)] +
-                                 ([] if slim else [conv_bn(c(32), c(32), 3, groups=c(32)), conv_bn(c(32), c(32), 1)]) +
+                                 ([] if "leg" in cuts else [conv_bn(c(32), c(32), 3, groups=c(32)), conv_bn(c(32), c(32), 1)]) +
                                  [nn.Conv2d(c(32), 1, 1)])
         # Heads start near their targets' background: heatmaps ~0, leg logit at a ~25 % prior.
         nn.init.normal_(self.heatmaps.weight, std=0.001)
@@ -103,11 +109,13 @@ class KeyPointLoc(nn.Module):
 
 
 def slim_state_from_base(base_state, arch="slim"):
-    """A state dict for KeyPointLoc(arch="slim" or "lite") cut from a trained base one: the removed
-    blocks dropped (stage 1 and the middle stage-4 block are residual, so the rest still
-    fits together), the stage-2/3 blocks' hidden channels cut to the three quarters that
-    matter most (by the L1 norm of their weights into the block's output), the leg branch
-    closed by its last 1 x 1 conv. Fine-tuning then recovers what the cuts cost."""
+    """A state dict for a cut KeyPointLoc (arch "slim", "lite" or "trim") from a trained base
+    one: the removed blocks dropped (stage 1 and the middle stage-4 block are residual, so
+    the rest still fits together), with "expansion" the stage-2/3 blocks' hidden channels
+    cut to the three quarters that matter most (by the L1 norm of their weights into the
+    block's output), with "leg" the leg branch closed by its last 1 x 1 conv. Fine-tuning
+    then recovers what the cuts cost."""
+    cuts = KeyPointLoc.CUTS[arch]
     src = base_state
     out = {}
 
@@ -118,16 +126,24 @@ def slim_state_from_base(base_state, arch="slim"):
 
     for name in ("stem", "lat3", "dec3", "lat2", "dec2", "heatmaps"):
         take(name, name)
+    if "stage1" not in cuts:
+        take("stage1", "stage1")
     take("stage4.0", "stage4.0")
-    take("stage4.1", "stage4.2")
-    if arch == "slim":
+    if "stage4" in cuts:
+        take("stage4.1", "stage4.2")
+    else:
+        take("stage4.1", "stage4.1")
+        take("stage4.2", "stage4.2")
+    if "leg" in cuts:
         take("leg.0", "leg.0")
         take("leg.1", "leg.1")
         take("leg.2", "leg.4")
     else:
-        take("stage1", "stage1")
         take("leg", "leg")
     for stage in ("stage2", "stage3"):
+        if "expansion" not in cuts:
+            take(stage, stage)
+            continue
         for b in ("0", "1"):
             p = f"{stage}.{b}.body"
             expand_w, dw_w, proj_w = src[f"{p}.0.0.weight"], src[f"{p}.1.0.weight"], src[f"{p}.2.0.weight"]
