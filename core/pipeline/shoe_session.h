@@ -73,7 +73,12 @@ struct SessionPolicy {
   // A track whose side has settled asks the classifier only on every Nth frame (1 =
   // every frame); on the others the pair-of-feet prior alone adds side evidence. The
   // side filter (a window of raw sides) needs a vote now and then, not every frame.
-  int classify_settled_every = 3;
+  // 6, not 3 (2026-12-17): on the test / unseen clips and side clips s31-s33, tracked side
+  // Acc 1.000 / 0.982 / 0.998 / 0.979 / 0.977 against 1.000 / 0.982 / 0.998 / 0.980 / 0.977,
+  // recall 0.915 against 0.917 and OPA 10.52 against 10.56 degrees (means of the five);
+  // on the demo clip at 8 x 15 fps 0.86 classifier rows per frame instead of 1.10, about
+  // 0.2 ms of server CPU.
+  int classify_settled_every = 6;
   // A track whose side is still unsettled gets two KeyPointLoc crops (as left and as
   // right) rather than one as its newest guess: twice the network cost on such frames.
   // Off: on 22 further synthetic clips (1320 frames, vton-synth seeds 31-33) the tracked
