@@ -68,7 +68,7 @@ add_test(NAME training.fast_depthwise COMMAND /usr/bin/python3
   "${PROJECT_SOURCE_DIR}/tests/training/fast_depthwise_test.py" "${CMAKE_CURRENT_BINARY_DIR}/fast_depthwise")
 set_tests_properties(training.fast_depthwise PROPERTIES TIMEOUT 300)
 
-# The slim and lite KeyPointLoc (cheaper networks for the server's CPU; not shipped): export, the cut
+# The slim, lite and trim KeyPointLoc (cheaper networks for the server's CPU; not shipped): export, the cut
 # from a base network, the warm start through it.
 add_test(NAME training.slim_keypointloc COMMAND /usr/bin/python3
   "${PROJECT_SOURCE_DIR}/tests/training/slim_keypointloc_test.py" "${CMAKE_CURRENT_BINARY_DIR}/slim_keypointloc")

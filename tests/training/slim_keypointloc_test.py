@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""KeyPointLoc(arch="slim" / "lite" / "trim"), the cheaper networks for the server's CPU (models.py): they
+"""KeyPointLoc(arch="slim" / "lite" / "trim"), the cheaper networks for the server's CPU (models.py): each
 exports at opset 10 and OpenCV DNN computes what PyTorch does; a trained base network's
 state cuts down to it (slim_state_from_base) with every tensor in place, the hidden
 channels kept being those that feed the block's output most; and a warm start from a

@@ -49,16 +49,17 @@ class KeyPointLoc(nn.Module):
     depthwise + pointwise pair in the leg branch. At a 128 crop, width 0.75: 37.8 against
     49.3 MFLOPs, 1.51 against 2.01 ms per crop in OpenCV DNN (one thread, batch 2).
     arch "lite" makes only the two middle cuts (expansion 3, no middle stage-4 block).
-    arch "trim" drops only the two residual blocks (stage 1 and the middle stage-4 one),
-    so that its warm start computes nearly what the base network does.
+    arch "trim" drops only the two residual blocks (stage 1 and the middle stage-4 one) and
+    cuts no channels (44.6 MFLOPs, 1.84 against 2.10 ms per crop); its warm start is still
+    far from the base network (held-out MPJPE 35 px before fine-tuning).
     slim_state_from_base() starts any of them from a trained base network.
     """
 
-    ARCHS = ("base", "lite", "slim", "trim")
     # Per arch, its cuts: no stage-1 block, expansion 3 in stages 2-3, no middle stage-4
     # block, one depthwise + pointwise pair in the leg branch.
     CUTS = {"base": set(), "lite": {"expansion", "stage4"}, "slim": {"stage1", "expansion", "stage4", "leg"},
             "trim": {"stage1", "stage4"}}
+    ARCHS = tuple(CUTS)
 
     def __init__(self, num_keypoints=40, width=1.0, arch="base"):
         super().__init__()
@@ -93,7 +94,7 @@ class KeyPointLoc(nn.Module):
 
     def convert_state(self, state):
         """A warm start's source state in this network's layout (a base network's state
-        cut down for a slim one; anything else unchanged)."""
+        cut down for a cut arch; anything else unchanged)."""
         if self.arch != "base" and "stage4.2.body.0.0.weight" in state:  # a base network's
             return slim_state_from_base(state, arch=self.arch)
         return state
