@@ -26,6 +26,14 @@ find_package(gRPC CONFIG REQUIRED)
 find_package(Threads REQUIRED)
 find_package(nlohmann_json 3 CONFIG REQUIRED)
 find_package(CLI11 CONFIG REQUIRED)
+# XNNPACK (Debian's libxnnpack-dev, with libpthreadpool-dev for its header) ships no CMake
+# config: the default inference backend (core/inference/xnnpack_net.h).
+find_path(XNNPACK_INCLUDE_DIR xnnpack.h REQUIRED)
+find_path(PTHREADPOOL_INCLUDE_DIR pthreadpool.h REQUIRED)
+find_library(XNNPACK_LIBRARY XNNPACK REQUIRED)
+add_library(XNNPACK::XNNPACK UNKNOWN IMPORTED)
+set_target_properties(XNNPACK::XNNPACK PROPERTIES IMPORTED_LOCATION "${XNNPACK_LIBRARY}"
+  INTERFACE_INCLUDE_DIRECTORIES "${XNNPACK_INCLUDE_DIR};${PTHREADPOOL_INCLUDE_DIR}")
 
 # Warnings as errors for project code only: vton_add_flags() is called per target.
 add_library(vton_warnings INTERFACE)

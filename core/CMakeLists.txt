@@ -41,11 +41,11 @@ target_link_libraries(vton_core_dataset
 target_link_libraries(vton_core INTERFACE vton_core_dataset)
 
 add_library(vton_core_inference STATIC
-  inference/onnx_model.cc inference/preprocess.cc inference/keypointloc.cc inference/detector.cc
-  inference/side_classifier.cc)
+  inference/onnx_model.cc inference/onnx_graph.cc inference/xnnpack_net.cc inference/preprocess.cc
+  inference/keypointloc.cc inference/detector.cc inference/side_classifier.cc)
 target_link_libraries(vton_core_inference
   PUBLIC vton_core_geometry vton_core_shoe opencv_core absl::status absl::statusor
-  PRIVATE opencv_dnn opencv_imgproc absl::strings vton_warnings)
+  PRIVATE opencv_dnn opencv_imgproc absl::strings XNNPACK::XNNPACK vton_warnings)
 target_link_libraries(vton_core INTERFACE vton_core_inference)
 
 add_library(vton_core_pipeline STATIC pipeline/frame_pipeline.cc pipeline/shoe_session.cc pipeline/plausibility.cc)

@@ -12,7 +12,8 @@ BUILD=(cmake ninja-build g++ pkg-config git clang-format openssl)
 LIBS=(libopencv-dev libeigen3-dev libabsl-dev libspdlog-dev libfmt-dev
       libgrpc++-dev libgrpc-dev protobuf-compiler protobuf-compiler-grpc libprotobuf-dev
       libtinygltf-dev nlohmann-json3-dev libgtest-dev libgmock-dev libbenchmark-dev
-      libcli11-dev libyaml-cpp-dev libcpp-httplib-dev libjpeg62-turbo-dev)
+      libcli11-dev libyaml-cpp-dev libcpp-httplib-dev libjpeg62-turbo-dev
+      libxnnpack-dev libpthreadpool-dev)
 RENDER=(libegl-dev libgles-dev libegl-mesa0 libgl1-mesa-dri libgbm1)
 # The wire-contract test talks to the server from Python (code generated from the proto);
 # the load tester's HTML report is checked in headless Chromium.

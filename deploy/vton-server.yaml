@@ -56,6 +56,7 @@ detect-every: 15                 # ...but run it at least every N frames (0 = on
 classify-settled-every: 6        # a track whose side has settled asks the classifier every Nth frame
 track-max-size-change: 1.5       # re-detect a track whose box side changed this much since its detection (0 = off)
 unsettled-two-crops: false       # true: an unsettled track gets KeyPointLoc crops as both sides (2x its cost)
+inference-backend: xnnpack       # xnnpack (about twice as fast here), or opencv (OpenCV DNN)
 decode-crops-only: true          # a tracked frame's JPEG is decoded only where its crops read
 render: true                     # the render thread (EGL) for sessions that ask for rendered_frame
 

@@ -99,6 +99,7 @@ absl::StatusOr<ServerConfig> ParseServerConfig(int argc, char** argv, int* exit_
   ServerConfig c;
   const std::string assets = VTON_SOURCE_DIR "/assets";
   std::string models = assets + "/models";
+  std::string backend = core::inference::BackendName(c.engine.backend);
   c.engine.catalog = assets + "/shoes/catalog.json";
   c.engine.keypoints = assets + "/keypoints/canonical_shoe_40.json";
   bool no_batching = false;
@@ -186,6 +187,8 @@ absl::StatusOr<ServerConfig> ParseServerConfig(int argc, char** argv, int* exit_
   app.add_option("--classify-settled-every", c.service.policy.classify_settled_every,
                  "a track whose side has settled goes to the side classifier every N frames")
       ->capture_default_str()->check(CLI::Range(1, 1000))->group(eng);
+  app.add_option("--inference-backend", backend, "the engine that runs the networks: xnnpack, or opencv (OpenCV DNN)")
+      ->capture_default_str()->check(CLI::IsMember({"xnnpack", "opencv"}))->group(eng);
   app.add_option("--decode-crops-only", c.engine.decode_crops_only,
                  "decode a tracked frame only where its crops read (not when the detector runs or a rendered frame "
                  "is asked for)")->capture_default_str()->group(eng);
@@ -204,6 +207,7 @@ absl::StatusOr<ServerConfig> ParseServerConfig(int argc, char** argv, int* exit_
     return absl::InvalidArgumentError("");
   }
   *exit_code = 0;
+  c.engine.backend = *core::inference::ParseBackend(backend);  // checked by IsMember above
   c.engine.detector_model = models + "/detector.onnx";
   c.engine.classifier_model = models + "/classifier.onnx";
   c.engine.keypointloc_model = models + "/keypointloc.onnx";

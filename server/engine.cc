@@ -99,19 +99,19 @@ absl::StatusOr<std::unique_ptr<Engine>> Engine::Create(const EngineOptions& opti
   const core::inference::CropRow row{&grey, {200, 150, 160, 120}, core::shoe::Side::kRight};
   auto det = StartStage(
       count(options.detector_instances), options.detector_batch, metrics, &e->detectors_,
-      [&] { return core::inference::ShoeDetector::Create({options.detector_model}, options.detector); },
+      [&] { return core::inference::ShoeDetector::Create({options.detector_model, options.backend}, options.detector); },
       [&](const core::inference::ShoeDetector& d) { return d.Prepare(grey); });
   if (!det.ok()) return det.status();
   e->detect_batcher_ = std::move(*det);
   auto cls = StartStage(
       count(options.classifier_instances), options.classifier_batch, metrics, &e->classifiers_,
-      [&] { return core::inference::SideClassifier::Create({options.classifier_model}, options.classifier); },
+      [&] { return core::inference::SideClassifier::Create({options.classifier_model, options.backend}, options.classifier); },
       [&](const core::inference::SideClassifier& c) { return c.Prepare(row); });
   if (!cls.ok()) return cls.status();
   e->classify_batcher_ = std::move(*cls);
   auto kpl = StartStage(
       count(options.keypointloc_instances), options.keypointloc_batch, metrics, &e->keypointlocs_,
-      [&] { return core::inference::KeyPointLoc::Create({options.keypointloc_model}, options.keypointloc); },
+      [&] { return core::inference::KeyPointLoc::Create({options.keypointloc_model, options.backend}, options.keypointloc); },
       [&](const core::inference::KeyPointLoc& k) { return k.Prepare(row); });
   if (!kpl.ok()) return kpl.status();
   e->keypoint_batcher_ = std::move(*kpl);

@@ -25,6 +25,8 @@ namespace vton::server {
 // Sessions hand work in and get callbacks; nothing here blocks the caller.
 struct EngineOptions {
   std::string detector_model, classifier_model, keypointloc_model;  // .onnx paths
+  // The engine that runs all three (XNNPACK, about twice OpenCV DNN's speed here).
+  core::inference::Backend backend = core::inference::Backend::kXnnpack;
   std::string keypoints;  // assets/keypoints/canonical_keypoints.json
   std::string catalog;    // assets/shoes/catalog.json
   core::inference::DetectorOptions detector;

@@ -1,6 +1,8 @@
 #include "core/inference/onnx_model.h"
 
+#include <array>
 #include <filesystem>
+#include <map>
 #include <fstream>
 #include <iterator>
 #include <optional>
@@ -9,82 +11,13 @@
 #include <opencv2/dnn.hpp>
 
 #include "absl/strings/str_cat.h"
+#include "core/inference/onnx_graph.h"
+#include "core/inference/xnnpack_net.h"
+#include "core/inference/protobuf_wire.h"
 
 namespace vton::core::inference {
 
-namespace {
-
-// Just enough of the protobuf wire format to walk ONNX's nested messages.
-class WireReader {
- public:
-  explicit WireReader(std::string_view bytes) : p_(bytes.data()), end_(bytes.data() + bytes.size()) {}
-  bool ok() const { return ok_; }
-  // The next field of this message: false at its end or on malformed input (ok() says which).
-  bool Next(int* field, int* wire) {
-    if (p_ >= end_ || !ok_) return false;
-    const uint64_t key = Varint();
-    *field = static_cast<int>(key >> 3);
-    *wire = static_cast<int>(key & 7);
-    return ok_;
-  }
-  uint64_t Varint() {
-    uint64_t v = 0;
-    for (int shift = 0; shift < 64 && p_ < end_; shift += 7) {
-      const uint8_t b = static_cast<uint8_t>(*p_++);
-      v |= uint64_t(b & 0x7f) << shift;
-      if (!(b & 0x80)) return v;
-    }
-    ok_ = false;
-    return 0;
-  }
-  std::string_view Bytes() {
-    const uint64_t n = Varint();
-    if (!ok_ || n > static_cast<uint64_t>(end_ - p_)) {
-      ok_ = false;
-      return {};
-    }
-    std::string_view v(p_, n);
-    p_ += n;
-    return v;
-  }
-  void Skip(int wire) {
-    switch (wire) {
-      case 0: Varint(); break;
-      case 1: Advance(8); break;
-      case 2: Bytes(); break;
-      case 5: Advance(4); break;
-      default: ok_ = false;  // groups (3, 4) are not in ONNX
-    }
-  }
-
- private:
-  void Advance(size_t n) {
-    if (n > static_cast<size_t>(end_ - p_)) ok_ = false;
-    else p_ += n;
-  }
-  const char* p_;
-  const char* end_;
-  bool ok_ = true;
-};
-
-// The first length-delimited field `field` of a message: nullopt when absent, an error
-// when the message is malformed.
-absl::StatusOr<std::optional<std::string_view>> FirstMessage(std::string_view message, int field) {
-  WireReader r(message);
-  int f, wire;
-  while (r.Next(&f, &wire)) {
-    if (f == field && wire == 2) {
-      std::string_view v = r.Bytes();
-      if (!r.ok()) break;
-      return std::optional<std::string_view>(v);
-    }
-    r.Skip(wire);
-  }
-  if (!r.ok()) return absl::InvalidArgumentError("malformed protobuf");
-  return std::optional<std::string_view>();
-}
-
-}  // namespace
+using wire::FirstMessage;
 
 absl::StatusOr<std::vector<int64_t>> ReadOnnxInputShape(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
@@ -105,14 +38,14 @@ absl::StatusOr<std::vector<int64_t>> ReadOnnxInputShape(const std::string& path)
     dims = *next;
     if (!dims) return shape;  // declared without a shape
   }
-  WireReader r(*dims);
+  wire::Reader r(*dims);
   int f, wire;
   while (r.Next(&f, &wire)) {
     if (f != 1 || wire != 2) {
       r.Skip(wire);
       continue;
     }
-    WireReader d(r.Bytes());
+    wire::Reader d(r.Bytes());
     int64_t value = -1;  // dim_param (a name) or nothing: dynamic
     int g, w;
     while (d.Next(&g, &w)) {
@@ -126,8 +59,32 @@ absl::StatusOr<std::vector<int64_t>> ReadOnnxInputShape(const std::string& path)
   return shape;
 }
 
+absl::StatusOr<Backend> ParseBackend(std::string_view name) {
+  if (name == "xnnpack") return Backend::kXnnpack;
+  if (name == "opencv") return Backend::kOpenCvDnn;
+  return absl::InvalidArgumentError(absl::StrCat("inference backend '", std::string(name), "' is not one of: xnnpack, opencv"));
+}
+
+const char* BackendName(Backend backend) { return backend == Backend::kXnnpack ? "xnnpack" : "opencv"; }
+
 struct OnnxModel::Impl {
-  cv::dnn::Net net;
+  cv::dnn::Net net;  // kOpenCvDnn
+  // kXnnpack: the graph, and its compilation per input C x H x W.
+  OnnxGraph graph;
+  std::map<std::array<int, 3>, std::unique_ptr<XnnpackNet>> compiled;
+
+  absl::StatusOr<XnnpackNet*> Compiled(int c, int h, int w, const std::string& path) {
+    auto& slot = compiled[{c, h, w}];
+    if (!slot) {
+      auto net = XnnpackNet::Create(graph, c, h, w, path);
+      if (!net.ok()) {
+        compiled.erase({c, h, w});
+        return net.status();
+      }
+      slot = std::move(*net);
+    }
+    return slot.get();
+  }
 };
 
 absl::Status OnnxModelOptions::Validate() const {
@@ -143,6 +100,23 @@ absl::StatusOr<std::unique_ptr<OnnxModel>> OnnxModel::Create(const OnnxModelOpti
   std::unique_ptr<OnnxModel> m(new OnnxModel());
   m->impl_ = std::make_unique<Impl>();
   m->path_ = options.path;
+  m->backend_ = options.backend;
+  auto shape = ReadOnnxInputShape(options.path);
+  if (!shape.ok()) return shape.status();
+  m->input_shape_ = std::move(*shape);
+  if (options.backend == Backend::kXnnpack) {
+    std::ifstream in(options.path, std::ios::binary);
+    const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    auto graph = ParseOnnxGraph(bytes);
+    if (!graph.ok()) return absl::InvalidArgumentError(absl::StrCat("model '", options.path, "': ", graph.status().message()));
+    m->impl_->graph = std::move(*graph);
+    const std::vector<int64_t>& s = m->input_shape_;
+    if (s.size() == 4 && s[1] > 0 && s[2] > 0 && s[3] > 0) {  // compile now: an unsupported node fails here
+      auto net = m->impl_->Compiled(static_cast<int>(s[1]), static_cast<int>(s[2]), static_cast<int>(s[3]), options.path);
+      if (!net.ok()) return net.status();
+    }
+    return m;
+  }
   try {
     m->impl_->net = cv::dnn::readNetFromONNX(options.path);
     m->impl_->net.setPreferableBackend(cv::dnn::DNN_BACKEND_OPENCV);
@@ -151,9 +125,6 @@ absl::StatusOr<std::unique_ptr<OnnxModel>> OnnxModel::Create(const OnnxModelOpti
     return absl::InvalidArgumentError(absl::StrCat("model '", options.path, "' cannot be loaded by OpenCV DNN: ", e.what()));
   }
   if (m->impl_->net.empty()) return absl::InvalidArgumentError(absl::StrCat("model '", options.path, "' is empty"));
-  auto shape = ReadOnnxInputShape(options.path);
-  if (!shape.ok()) return shape.status();
-  m->input_shape_ = std::move(*shape);
   return m;
 }
 
@@ -163,6 +134,11 @@ absl::StatusOr<cv::Mat> OnnxModel::Run(const cv::Mat& blob) {
   if (blob.dims != 4 || blob.type() != CV_32F || blob.size[0] < 1) {
     return absl::InvalidArgumentError(absl::StrCat("model input must be an N x C x H x W float blob, got ", blob.dims,
                                                    " dims of type ", blob.type()));
+  }
+  if (backend_ == Backend::kXnnpack) {
+    auto net = impl_->Compiled(blob.size[1], blob.size[2], blob.size[3], path_);
+    if (!net.ok()) return net.status();
+    return (*net)->Run(blob);
   }
   try {
     impl_->net.setInput(blob);

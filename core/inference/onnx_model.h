@@ -4,27 +4,36 @@
 #include <memory>
 #include <opencv2/core/mat.hpp>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "absl/status/statusor.h"
 
 namespace vton::core::inference {
 
-// Which engine runs a model. Only OpenCV DNN exists today; the interface leaves room
-// for ONNX Runtime or TensorRT (the batch dimension of every model is dynamic).
-enum class Backend { kOpenCvDnn };
+// Which engine runs a model. XNNPACK (xnnpack_net.h) runs the shipped networks about
+// twice as fast as OpenCV 4.6 DNN on the same thread and is the default; OpenCV DNN runs
+// any model OpenCV imports. The interface leaves room for ONNX Runtime or TensorRT (the
+// batch dimension of every model is dynamic).
+enum class Backend { kXnnpack, kOpenCvDnn };
+
+// "xnnpack" or "opencv"; an error names the value.
+absl::StatusOr<Backend> ParseBackend(std::string_view name);
+const char* BackendName(Backend backend);
 
 struct OnnxModelOptions {
   std::string path;          // .onnx file
-  Backend backend = Backend::kOpenCvDnn;
+  Backend backend = Backend::kXnnpack;
   absl::Status Validate() const;
 };
 
-// A loaded network: NCHW float32 in, its first output out. OpenCV's thread count is
-// process-wide (cv::setNumThreads), so it is not a model option: each program sets it
-// once at start (the server from its configuration). Not thread-safe (OpenCV's
-// Net keeps per-call state): one instance per worker thread; each instance reads the
-// file (OpenCV's import, then its declared input shape).
+// A loaded network: NCHW float32 in, its first output out. It runs on the calling thread
+// (XNNPACK), or on OpenCV's threads, whose count is process-wide (cv::setNumThreads), so
+// it is not a model option: each program sets it once at start (the server from its
+// configuration). Not thread-safe (both engines keep per-call state): one instance per
+// worker thread; each instance reads the file. With XNNPACK the graph is compiled for
+// its declared input size when it is created (an unsupported node is an error then), and
+// once more for each other input size it is run at.
 class OnnxModel {
  public:
   static absl::StatusOr<std::unique_ptr<OnnxModel>> Create(const OnnxModelOptions& options);
@@ -36,6 +45,7 @@ class OnnxModel {
   // row i of the output (1 x ..., sharing the batch's buffer).
   absl::StatusOr<std::vector<cv::Mat>> RunRows(const std::vector<cv::Mat>& inputs);
   const std::string& path() const { return path_; }
+  Backend backend() const { return backend_; }
   // The shape the file declares for its first input (e.g. {-1, 3, 144, 144}: -1 for a
   // dynamic dimension such as the batch); empty when it declares none.
   const std::vector<int64_t>& declared_input_shape() const { return input_shape_; }
@@ -45,6 +55,7 @@ class OnnxModel {
   struct Impl;
   std::unique_ptr<Impl> impl_;
   std::string path_;
+  Backend backend_ = Backend::kXnnpack;
   std::vector<int64_t> input_shape_;
 };
 
