@@ -10,6 +10,7 @@
 
 #include "core/geometry/viewpoints.h"
 #include "core/inference/keypointloc.h"
+#include "core/inference/onnx_model.h"
 #include "core/inference/preprocess.h"
 #include "core/pose/gl_camera.h"
 #include "core/pose/solve_pnp.h"
@@ -170,6 +171,34 @@ void BM_PrepareCrop(benchmark::State& state) {
   for (auto _ : state) benchmark::DoNotOptimize(inference::WarpToBlob(frame, {t}, size, cv::INTER_LINEAR).data);
 }
 BENCHMARK(BM_PrepareCrop)->Arg(128)->Arg(96)->Unit(benchmark::kMicrosecond);
+
+// One forward pass of a shipped network, per row, on each inference backend, at batch
+// 1 and 2 (the server's KeyPointLoc batch), on one thread (the server's).
+// args: network (0 KeyPointLoc 128, 1 detector 144, 2 classifier 96), backend (0 XNNPACK,
+// 1 OpenCV DNN), batch.
+void BM_NetworkForward(benchmark::State& state) {
+  cv::setNumThreads(1);
+  static const char* kFiles[] = {"keypointloc.onnx", "detector.onnx", "classifier.onnx"};
+  static const int kSizes[] = {128, 144, 96};
+  const int net = static_cast<int>(state.range(0)), batch = static_cast<int>(state.range(2));
+  const inference::Backend backend = state.range(1) == 0 ? inference::Backend::kXnnpack : inference::Backend::kOpenCvDnn;
+  auto model = inference::OnnxModel::Create({std::string(VTON_SOURCE_DIR "/assets/models/") + kFiles[net], backend});
+  if (!model.ok()) {
+    state.SkipWithError(std::string(model.status().message()).c_str());
+    return;
+  }
+  const int shape[] = {batch, 3, kSizes[net], kSizes[net]};
+  cv::Mat blob(4, shape, CV_32F);
+  cv::randn(blob, 0, 1);
+  for (auto _ : state) benchmark::DoNotOptimize((*model)->Run(blob));
+  state.SetLabel(std::string(kFiles[net]) + (backend == inference::Backend::kXnnpack ? " xnnpack" : " opencv"));
+  state.counters["per_row"] =
+      benchmark::Counter(batch, benchmark::Counter::kIsIterationInvariantRate | benchmark::Counter::kInvert);
+}
+BENCHMARK(BM_NetworkForward)
+    ->ArgsProduct({{0, 1, 2}, {0, 1}, {1, 2}})
+    ->ArgNames({"net", "opencv", "batch"})
+    ->Unit(benchmark::kMillisecond);
 
 }  // namespace
 

@@ -1,8 +1,9 @@
 #!/usr/bin/env python3
 """The serving figures of the server issue, each comparison measured in one run on this
 machine: server CPU time per frame (and its stages), single-session latency at 30 fps,
-the most sessions held at 15 and 30 fps with p99 <= 60 ms, and frames/s at 8 sessions
-with batching on and off and with detection skipping on and off.
+the most sessions held at 15 and 30 fps with p99 <= 60 ms, frames/s at 8 sessions
+with batching on and off and with detection skipping on and off, and the CPU per frame
+with each inference backend (XNNPACK, OpenCV DNN), alternated.
 
   /usr/bin/python3 bench/server_figures.py [--build build/release] [--clip DIR] [--out figures.json]
   /usr/bin/python3 bench/server_figures.py --compare-models assets/models OTHER_DIR [--rounds 2]
@@ -126,7 +127,7 @@ def main():
                                   "build/server_models_compare.json)")
     ap.add_argument("--compare-models", nargs="+", metavar="DIR",
                     help="only compare the CPU per frame of these model folders, alternated")
-    ap.add_argument("--rounds", type=int, default=2, help="with --compare-models: rounds of the alternation")
+    ap.add_argument("--rounds", type=int, default=2, help="rounds of each alternation (the backends; --compare-models)")
     a = ap.parse_args()
     if not os.path.isdir(a.clip):
         sys.exit(f"--clip {a.clip}: not found (scripts/demo.sh renders it)")
@@ -167,7 +168,7 @@ def main():
     print("2. capacity: most sessions with p99 <= 60 ms and <= 1 % drops", flush=True)
     for fps in (15, 30):
         s = Server(a.build, [])
-        rep = loadtest(a.build, s.target, a.clip, ["--capacity", "-r", str(fps), "-z", z, "--max-sessions", "16"])
+        rep = loadtest(a.build, s.target, a.clip, ["--capacity", "-r", str(fps), "-z", z, "--max-sessions", "24"])
         s.stop()
         figures[f"capacity_{fps}fps"] = rep["capacity"]["sessions_held"]
         figures[f"capacity_{fps}fps_levels"] = [
@@ -185,6 +186,13 @@ def main():
         figures[f"8x15_{name}"] = {"served_fps": r["served_fps"], "p50_ms": r["latency_ms"]["p50"],
                                    "p99_ms": r["latency_ms"]["p99"], "drop_rate": r["drop_rate"],
                                    "cpu_ms_per_result": 1000 * (c1 - c0) / max(1, r["results"])}
+
+    print(f"4. the inference backends at 8 sessions x 15 fps, alternated, {a.rounds} rounds", flush=True)
+    backends = {"xnnpack": [], "opencv": []}
+    for k in range(a.rounds):
+        for b in backends:
+            backends[b].append(cpu_per_frame(a.build, a.clip, a.duration, ["--inference-backend", b]))
+    figures["backends_8x15"] = backends
 
     json.dump(figures, open(a.out, "w"), indent=2)
     st = figures["stage_median_ms_10fps"]
@@ -206,6 +214,10 @@ def main():
         f = figures[f"8x15_{name}"]
         print(f"  8 sessions x 15 fps, {name.replace('_', ' ')}: {f['served_fps']:.1f} frames/s, p50 {f['p50_ms']:.1f} ms, "
               f"p99 {f['p99_ms']:.1f} ms, drops {100 * f['drop_rate']:.1f} %, {f['cpu_ms_per_result']:.1f} ms CPU per result")
+    for b, fs in backends.items():
+        print(f"  inference on {b}, 8 sessions x 15 fps: " + " / ".join(f"{f['cpu_ms_per_frame']:.2f}" for f in fs)
+              + " ms CPU per frame (KeyPointLoc " + " / ".join(f"{f['networks']['keypointloc'][1]:.2f}" for f in fs)
+              + " ms per crop; p99 " + " / ".join(f"{f['p99_ms']:.1f}" for f in fs) + " ms)")
     print(f"  wrote {a.out}")
 
 

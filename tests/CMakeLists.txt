@@ -80,6 +80,11 @@ set(VTON_SMOKE "${CMAKE_CURRENT_BINARY_DIR}/keypointloc_smoke")
 set_tests_properties(core.inference PROPERTIES FIXTURES_REQUIRED "synth_small;keypointloc_model"
   ENVIRONMENT "VTON_TEST_KEYPOINTLOC_ONNX=${VTON_SMOKE}/keypointloc.onnx;VTON_TEST_DETECTOR_ONNX=${VTON_SMOKE}_detector/detector.onnx;VTON_TEST_CLASSIFIER_ONNX=${VTON_SMOKE}_classifier/classifier.onnx;VTON_TEST_DATASET=${VTON_TEST_DS}/test/index.json")
 
+# The XNNPACK backend against OpenCV DNN: the shipped models and the smoke-trained ones.
+vton_add_test(core xnnpack vton_core_inference opencv_dnn)
+set_tests_properties(core.xnnpack PROPERTIES FIXTURES_REQUIRED "keypointloc_model"
+  ENVIRONMENT "VTON_TEST_KEYPOINTLOC_ONNX=${VTON_SMOKE}/keypointloc.onnx;VTON_TEST_DETECTOR_ONNX=${VTON_SMOKE}_detector/detector.onnx;VTON_TEST_CLASSIFIER_ONNX=${VTON_SMOKE}_classifier/classifier.onnx")
+
 vton_add_test(core pipeline vton_core_pipeline vton_core_dataset opencv_imgcodecs)
 set_tests_properties(core.pipeline PROPERTIES FIXTURES_REQUIRED "synth_small;keypointloc_model"
   ENVIRONMENT "VTON_TEST_KEYPOINTLOC_ONNX=${VTON_SMOKE}/keypointloc.onnx;VTON_TEST_DETECTOR_ONNX=${VTON_SMOKE}_detector/detector.onnx;VTON_TEST_CLASSIFIER_ONNX=${VTON_SMOKE}_classifier/classifier.onnx;VTON_TEST_DATASET=${VTON_TEST_DS}/test/index.json")

@@ -27,6 +27,7 @@ namespace {
 
 struct Args {
   std::string data, models = VTON_SOURCE_DIR "/assets/models", detector, classifier, keypointloc, json;
+  std::string backend = vton::core::inference::BackendName(vton::core::inference::OnnxModelOptions().backend);
   std::string keypoints = VTON_SOURCE_DIR "/assets/keypoints/canonical_shoe_40.json";
   int max_images = 0;
   bool clips = true, timing = true, side_from_pose = false;
@@ -69,6 +70,7 @@ int main(int argc, char** argv) {
   app.add_flag_callback("--no-clips", [&] { args.clips = false; }, "skip Table 4 (the clips)");
   app.add_flag_callback("--no-timing", [&] { args.timing = false; }, "skip the per-network inference times");
   app.add_option("--json", args.json, "also write the figures as JSON")->type_name("FILE");
+  vton::tools::AddBackendOption(&app, &args.backend);
   app.add_flag("--side-from-pose", args.side_from_pose, "side from geometry too: PnP fits each crop as both sides");
   app.add_option("--unsettled-two-crops", args.unsettled_two_crops,
                  "clips: a track whose side is unsettled gets two KeyPointLoc crops (as left and as right)")
@@ -111,6 +113,8 @@ int main(int argc, char** argv) {
   o.pipeline.detector_model.path = args.detector;
   o.pipeline.classifier_model.path = args.classifier;
   o.pipeline.keypointloc_model.path = args.keypointloc;
+  const inference::Backend backend = *inference::ParseBackend(args.backend);  // checked by the flag
+  for (auto* m : {&o.pipeline.detector_model, &o.pipeline.classifier_model, &o.pipeline.keypointloc_model}) m->backend = backend;
   o.pipeline.session.side_from_pose = args.side_from_pose;
   o.pipeline.session.unsettled_two_crops = args.unsettled_two_crops;
   o.pipeline.session.pair_log_odds = args.pair_log_odds;
@@ -121,8 +125,8 @@ int main(int argc, char** argv) {
     absl::FPrintF(stderr, "vton-eval: %s\n", s.ToString());
     return 2;
   }
-  absl::FPrintF(stderr, "vton-eval: split '%s' (%zu images) with\n  %s\n  %s\n  %s\n", split->split,
-                split->images.size(), args.detector, args.classifier, args.keypointloc);
+  absl::FPrintF(stderr, "vton-eval: split '%s' (%zu images), inference on %s, with\n  %s\n  %s\n  %s\n", split->split,
+                split->images.size(), args.backend, args.detector, args.classifier, args.keypointloc);
 
   auto t0 = std::chrono::steady_clock::now();
   absl::FPrintF(stderr, "images: detector on frames, classifier + KeyPointLoc + PnP on true boxes ...\n");
@@ -222,7 +226,8 @@ int main(int argc, char** argv) {
                  stages.detect_ms, stages.classify_ms, stages.keypoints_ms, stages.pose_ms);
   }
   if (!timing.empty()) {
-    absl::PrintF("\n| network (OpenCV DNN, 1 thread) | batch | ms per call | ms per image | target per image |\n");
+    absl::PrintF("\n| network (%s, 1 thread) | batch | ms per call | ms per image | target per image |\n",
+                 args.backend == "xnnpack" ? "XNNPACK" : "OpenCV DNN");
     absl::PrintF("|---|---|---|---|---|\n");
     for (const auto& t : timing) {
       const char* target = t.network == "detector" ? "<= 3" : t.network == "classifier" ? "<= 0.5" : "<= 5";

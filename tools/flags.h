@@ -47,4 +47,10 @@ inline CLI::Validator NumberRule(const std::string& rule, std::function<bool(dou
       rule);
 }
 
+// --inference-backend: the engine that runs the networks (core::inference::Backend).
+inline CLI::Option* AddBackendOption(CLI::App* app, std::string* backend) {
+  return app->add_option("--inference-backend", *backend, "the engine that runs the networks: xnnpack, or opencv (OpenCV DNN)")
+      ->check(CLI::IsMember({"xnnpack", "opencv"}));
+}
+
 }  // namespace vton::tools

@@ -53,6 +53,7 @@ struct Args {
   std::string asset = "materials_variants_shoe", variant;
   std::vector<double> intrinsics;  // fx, fy, cx, cy
   std::string sheet;
+  std::string backend = core::inference::BackendName(core::inference::OnnxModelOptions().backend);
   int sheet_count = 24;
   double hfov = 60, threshold = -1;
   bool sequence = false, track = true, plausibility = true;
@@ -226,6 +227,7 @@ int main(int argc, char** argv) {
   app.add_flag("--sequence", args.sequence, "the photos are consecutive frames at 30 fps (one session)");
   app.add_option("--asset", args.asset, "catalog id of the shoe drawn on overlays")->type_name("ID");
   app.add_option("--variant", args.variant, "its variant (default: the asset's default)")->type_name("NAME");
+  vton::tools::AddBackendOption(&app, &args.backend);
   app.add_flag_callback("--no-track", [&] { args.track = false; }, "run the detector on every frame");
   app.add_option("--threshold", args.threshold, "detector score threshold (negative: the detector's default)")
       ->type_name("S");
@@ -259,6 +261,9 @@ int main(int argc, char** argv) {
   po.detector_model.path = args.models + "/detector.onnx";
   po.classifier_model.path = args.models + "/classifier.onnx";
   po.keypointloc_model.path = args.models + "/keypointloc.onnx";
+  for (auto* m : {&po.detector_model, &po.classifier_model, &po.keypointloc_model}) {
+    m->backend = *core::inference::ParseBackend(args.backend);  // checked by the flag
+  }
   po.session.track_skips_detection = args.track;
   if (args.threshold >= 0) po.detector.score_threshold = static_cast<float>(args.threshold);
   po.session.plausibility.enabled = args.plausibility;

@@ -117,6 +117,7 @@ class Compiler {
     auto out = ids_.find(g_.outputs[0]);
     if (out == ids_.end()) return Error(absl::StrCat("output '", g_.outputs[0], "' is computed by no supported node"));
     net_.output = out->second;
+    if (too_large_) return Error("has a tensor of over 2^28 floats per batch row");
     AssignSlots();
     return absl::OkStatus();
   }
@@ -130,6 +131,7 @@ class Compiler {
   }
 
   int AddValue(const std::string& name, Shape shape) {
+    too_large_ |= shape.floats() > (size_t(1) << 28);  // 1 GiB for one row: not a network of ours
     net_.values.push_back({name, shape, -1, -1});
     ids_[name] = static_cast<int>(net_.values.size()) - 1;
     return ids_[name];
@@ -208,7 +210,7 @@ class Compiler {
     if (const OnnxAttribute* a = n.Find("value")) value = a->f;
     if (const OnnxTensor* t = Initializer(n, 2); t && !t->floats.empty()) value = t->floats[0];
     if (pads.size() != 8 || pads[0] || pads[1] || pads[4] || pads[5] || value != 0.0f ||
-        *std::min_element(pads.begin(), pads.end()) < 0) {
+        *std::min_element(pads.begin(), pads.end()) < 0 || *std::max_element(pads.begin(), pads.end()) > 64) {
       return NodeError(n, "only a non-negative zero padding of H and W is supported");
     }
     auto in = Input(n, 0);
@@ -250,6 +252,12 @@ class Compiler {
     if (dilations.empty()) dilations = {1, 1};
     if (pads.empty()) pads = {0, 0, 0, 0};
     if (strides.size() != 2 || dilations.size() != 2 || pads.size() != 4) return NodeError(n, "only 2-d convolutions are supported");
+    for (int64_t v : {strides[0], strides[1], dilations[0], dilations[1], kh, kw}) {
+      if (v < 1 || v > 64) return NodeError(n, absl::StrCat("a stride, dilation or kernel side of ", v, " (1 to 64)"));
+    }
+    for (int64_t v : pads) {
+      if (v < 0 || v > 64) return NodeError(n, absl::StrCat("a padding of ", v, " (0 to 64)"));
+    }
     pad_t += pads[0], pad_l += pads[1], pad_b += pads[2], pad_r += pads[3];
     Shape os;
     os.c = static_cast<int>(out_c);
@@ -336,8 +344,8 @@ class Compiler {
       return NodeError(n, "only constant scales of 1 on N and C are supported");
     }
     const float sh = scales->floats[2], sw = scales->floats[3];
-    if (sh < 1 || sw < 1 || sh != static_cast<int>(sh) || sw != static_cast<int>(sw)) {
-      return NodeError(n, absl::StrCat("scales ", sh, " x ", sw, " (only whole numbers >= 1 are supported)"));
+    if (!(sh >= 1 && sw >= 1 && sh <= 64 && sw <= 64) || sh != static_cast<int>(sh) || sw != static_cast<int>(sw)) {
+      return NodeError(n, absl::StrCat("scales ", sh, " x ", sw, " (only whole numbers from 1 to 64 are supported)"));
     }
     // With whole scales, every coordinate mode of nearest picks input pixel out / scale,
     // except align_corners and tf_crop_and_resize.
@@ -571,6 +579,7 @@ class Compiler {
   std::map<std::string, std::vector<size_t>> consumers_;
   std::map<std::string, PadAlias> pads_;
   std::set<size_t> fused_;
+  bool too_large_ = false;
 };
 
 }  // namespace

@@ -1,0 +1,206 @@
+// The XNNPACK backend against OpenCV DNN on the same models: the shipped three, and the
+// ones this run's smoke training exported (ctest sets their paths); its graph reader on
+// broken files; its errors.
+#include "core/inference/xnnpack_net.h"
+
+#include <gtest/gtest.h>
+
+#include <cstdint>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <iterator>
+#include <opencv2/core.hpp>
+#include <string>
+#include <vector>
+
+#include "core/inference/onnx_graph.h"
+#include "core/inference/onnx_model.h"
+#include "core/inference/protobuf_wire.h"
+
+namespace vton::core::inference {
+namespace {
+
+std::string Env(const char* name) {
+  const char* v = std::getenv(name);
+  return v ? v : "";
+}
+
+std::string ReadFile(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+}
+
+cv::Mat RandomBlob(int n, int c, int h, int w, int seed) {
+  const int shape[] = {n, c, h, w};
+  cv::Mat blob(4, shape, CV_32F);
+  cv::RNG rng(seed);
+  rng.fill(blob, cv::RNG::NORMAL, 0.0, 1.0);  // the normalized crops' range, about
+  return blob;
+}
+
+struct Case {
+  std::string path;
+  int size;  // the input side it is run at
+};
+
+std::vector<Case> Models() {
+  const std::string shipped = VTON_SOURCE_DIR "/assets/models/";
+  std::vector<Case> cases = {{shipped + "keypointloc.onnx", 128}, {shipped + "detector.onnx", 144},
+                             {shipped + "classifier.onnx", 96},
+                             // another size than the file declares: compiled again for it
+                             {shipped + "keypointloc.onnx", 160}, {shipped + "detector.onnx", 96}};
+  for (const char* env : {"VTON_TEST_KEYPOINTLOC_ONNX", "VTON_TEST_DETECTOR_ONNX", "VTON_TEST_CLASSIFIER_ONNX"}) {
+    if (!Env(env).empty()) {
+      auto shape = ReadOnnxInputShape(Env(env));
+      if (shape.ok() && shape->size() == 4) cases.push_back({Env(env), static_cast<int>((*shape)[2])});
+    }
+  }
+  return cases;
+}
+
+// The same answers as OpenCV DNN to float rounding (the sums run in another order), for
+// batches of one and three, and a batch of one again after three (set up anew).
+TEST(XnnpackBackend, AnswersAsOpenCvDnnDoes) {
+  for (const Case& c : Models()) {
+    SCOPED_TRACE(c.path + " at " + std::to_string(c.size));
+    auto xnn = OnnxModel::Create({c.path, Backend::kXnnpack});
+    ASSERT_TRUE(xnn.ok()) << xnn.status();
+    auto ocv = OnnxModel::Create({c.path, Backend::kOpenCvDnn});
+    ASSERT_TRUE(ocv.ok()) << ocv.status();
+    EXPECT_EQ((*xnn)->backend(), Backend::kXnnpack);
+    for (int n : {1, 3, 1}) {
+      const cv::Mat blob = RandomBlob(n, 3, c.size, c.size, 7 + n);
+      auto a = (*xnn)->Run(blob);
+      ASSERT_TRUE(a.ok()) << a.status();
+      auto b = (*ocv)->Run(blob);
+      ASSERT_TRUE(b.ok()) << b.status();
+      ASSERT_EQ(a->dims, b->dims);
+      for (int d = 0; d < a->dims; ++d) ASSERT_EQ(a->size[d], b->size[d]) << "dimension " << d;
+      const double scale = std::max(1.0, cv::norm(*b, cv::NORM_INF));
+      EXPECT_LT(cv::norm(*a, *b, cv::NORM_INF), 1e-4 * scale) << "batch " << n;
+      EXPECT_GT(cv::norm(*b, cv::NORM_L1), 0.0);  // not a trivially equal zero output
+    }
+  }
+}
+
+cv::Mat Row(const cv::Mat& batch, int i) {
+  std::vector<cv::Range> r(4, cv::Range::all());
+  r[0] = cv::Range(i, i + 1);
+  return batch(r).clone();
+}
+
+// The rows of a batch are answered independently: row 1 of a batch is the row alone.
+TEST(XnnpackBackend, RowsOfABatchAreIndependent) {
+  auto m = OnnxModel::Create({VTON_SOURCE_DIR "/assets/models/keypointloc.onnx", Backend::kXnnpack});
+  ASSERT_TRUE(m.ok()) << m.status();
+  const cv::Mat batch = RandomBlob(3, 3, 128, 128, 1);
+  auto all = (*m)->RunRows({Row(batch, 0), Row(batch, 1), Row(batch, 2)});
+  ASSERT_TRUE(all.ok()) << all.status();
+  auto one = (*m)->RunRows({Row(batch, 1)});
+  ASSERT_TRUE(one.ok()) << one.status();
+  EXPECT_LT(cv::norm((*all)[1], (*one)[0], cv::NORM_INF), 1e-5);
+  EXPECT_GT(cv::norm((*all)[0], (*all)[1], cv::NORM_INF), 1e-3);  // different rows, different answers
+}
+
+// Minimal protobuf writing, for a model the shipped ones cannot be: one with an operator
+// the backend does not have.
+std::string Varint(uint64_t v) {
+  std::string s;
+  while (v >= 0x80) {
+    s.push_back(static_cast<char>((v & 0x7f) | 0x80));
+    v >>= 7;
+  }
+  s.push_back(static_cast<char>(v));
+  return s;
+}
+std::string Field(int field, const std::string& bytes) { return Varint(uint64_t(field) << 3 | 2) + Varint(bytes.size()) + bytes; }
+std::string IntField(int field, uint64_t v) { return Varint(uint64_t(field) << 3) + Varint(v); }
+
+std::string TinyModel(const std::string& op) {
+  std::string dims;
+  for (int d : {1, 3, 8, 8}) dims += Field(1, IntField(1, d));
+  const std::string type = Field(1, IntField(1, 1) + Field(2, dims));  // tensor_type { elem_type, shape }
+  const std::string node = Field(1, "x") + Field(2, "y") + Field(3, "the_node") + Field(4, op);
+  const std::string graph = Field(1, node) + Field(2, "g") + Field(11, Field(1, "x") + Field(2, type)) + Field(12, Field(1, "y"));
+  return IntField(1, 7) + Field(8, IntField(2, 10)) + Field(7, graph);
+}
+
+TEST(XnnpackBackend, AnUnsupportedOperatorIsAnErrorNamingTheNode) {
+  const std::string path = testing::TempDir() + "/softmax.onnx";
+  std::ofstream(path, std::ios::binary) << TinyModel("Softmax");
+  auto m = OnnxModel::Create({path, Backend::kXnnpack});
+  ASSERT_FALSE(m.ok());
+  const std::string msg(m.status().message());
+  EXPECT_NE(msg.find("softmax.onnx"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("'the_node' (Softmax)"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("--inference-backend opencv"), std::string::npos) << msg;
+  // The same file with a supported operator compiles and runs.
+  std::ofstream(path, std::ios::binary) << TinyModel("Relu");
+  auto relu = OnnxModel::Create({path, Backend::kXnnpack});
+  ASSERT_TRUE(relu.ok()) << relu.status();
+  cv::Mat blob = RandomBlob(2, 3, 8, 8, 3);
+  auto out = (*relu)->Run(blob);
+  ASSERT_TRUE(out.ok()) << out.status();
+  cv::Mat expected = cv::max(blob, 0.0f);
+  EXPECT_EQ(cv::norm(*out, expected, cv::NORM_INF), 0.0);
+}
+
+TEST(XnnpackBackend, BadInputIsAClearError) {
+  auto m = OnnxModel::Create({VTON_SOURCE_DIR "/assets/models/classifier.onnx", Backend::kXnnpack});
+  ASSERT_TRUE(m.ok()) << m.status();
+  auto wrong = (*m)->Run(RandomBlob(1, 4, 96, 96, 1));  // four channels for a three-channel graph
+  ASSERT_FALSE(wrong.ok());
+  EXPECT_NE(std::string(wrong.status().message()).find("Conv"), std::string::npos) << wrong.status();
+  auto backend = ParseBackend("tensorrt");
+  ASSERT_FALSE(backend.ok());
+  EXPECT_NE(std::string(backend.status().message()).find("'tensorrt'"), std::string::npos);
+  EXPECT_EQ(*ParseBackend("opencv"), Backend::kOpenCvDnn);
+}
+
+// Damaged model files are errors, not crashes: a real one's graph cut short (inside the
+// graph message, so the inner readers see the damage), and copies with a few bytes
+// changed at random; what still parses is compiled and run.
+TEST(OnnxGraph, DamagedFilesAreErrorsNotCrashes) {
+  const std::string bytes = ReadFile(VTON_SOURCE_DIR "/assets/models/classifier.onnx");
+  ASSERT_GT(bytes.size(), 1000u);
+  auto whole = ParseOnnxGraph(bytes);
+  ASSERT_TRUE(whole.ok()) << whole.status();
+  EXPECT_EQ(whole->inputs, std::vector<std::string>{"image"});
+  EXPECT_EQ(whole->outputs, std::vector<std::string>{"logits"});
+  EXPECT_FALSE(whole->nodes.empty());
+  for (const OnnxNode& n : whole->nodes) EXPECT_NE(n.op_type, "Constant");  // folded into initializers
+
+  auto try_run = [](const std::string& damaged) {
+    auto g = ParseOnnxGraph(damaged);
+    if (!g.ok()) return false;
+    auto net = XnnpackNet::Create(*g, 3, 96, 96, "damaged");
+    if (net.ok()) (void)(*net)->Run(RandomBlob(1, 3, 96, 96, 1));
+    return true;
+  };
+  // A graph message cut short and framed again with its new length: the inner readers
+  // see a node, tensor or attribute that stops mid-field.
+  auto graph = wire::FirstMessage(bytes, 7);
+  ASSERT_TRUE(graph.ok() && *graph);
+  const std::string graph_bytes(**graph);
+  int parsed = 0, errors = 0;
+  cv::RNG rng(5);
+  for (int i = 0; i < 400; ++i) {
+    std::string damaged;
+    if (i % 2 == 0) {
+      const int cut = rng.uniform(0, static_cast<int>(graph_bytes.size()));
+      damaged = Field(7, graph_bytes.substr(0, static_cast<size_t>(cut)));
+    } else {
+      damaged = bytes;
+      for (int k = 0; k < 3; ++k) {
+        damaged[static_cast<size_t>(rng.uniform(0, static_cast<int>(bytes.size())))] = static_cast<char>(rng.uniform(0, 256));
+      }
+    }
+    (try_run(damaged) ? parsed : errors)++;
+  }
+  EXPECT_GT(errors, 0);
+  EXPECT_GT(parsed, 0);  // most bytes are weights: changed, still a graph
+}
+
+}  // namespace
+}  // namespace vton::core::inference
