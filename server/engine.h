@@ -32,8 +32,9 @@ struct EngineOptions {
   core::inference::DetectorOptions detector;
   core::inference::SideClassifierOptions classifier;
   core::inference::KeyPointLocOptions keypointloc;
-  // Small batches on the CPU: OpenCV DNN gains nothing per row from larger ones (KeyPointLoc,
-  // one thread: 3.09 ms per crop at batch 1, 3.31 at 4, 3.53 at 16), and a long batch
+  // Small batches on the CPU: neither engine gains per row from larger ones (KeyPointLoc,
+  // one thread, OpenCV DNN: 3.09 ms per crop at batch 1, 3.31 at 4, 3.53 at 16; XNNPACK:
+  // 1.02 at 1, 1.16 at 8, vton-eval 2026-12-17), and a long batch
   // leaves the workers idle while it runs (8 sessions at 15 fps: batch 16 served 59 frames/s,
   // batch 2-4 83-90). A GPU backend would want larger ones.
   BatcherOptions detector_batch{"detector", 4, 1000};
