@@ -52,7 +52,9 @@ absl::StatusOr<std::unique_ptr<Batcher>> StartStage(int n, const BatcherOptions&
     Net* instance = net->get();
     absl::StatusOr<core::inference::PreparedRow> ex = example(*instance);
     if (!ex.ok()) return ex.status();
-    for (int rows : {batch.max_batch_size, 1}) {
+    // Every batch size it may be given: XNNPACK compiles and sets up each on its first call
+    // (about 2 ms for KeyPointLoc), better here than in a session's frame.
+    for (int rows = batch.max_batch_size; rows >= 1; --rows) {
       auto warm = instance->Forward(std::vector<cv::Mat>(static_cast<size_t>(rows), ex->input));
       if (!warm.ok()) return absl::Status(warm.status().code(), absl::StrCat(batch.name, " warm-up: ", warm.status().message()));
     }

@@ -70,8 +70,13 @@ absl::StatusOr<OnnxTensor> ParseTensor(std::string_view bytes, std::string* name
     return absl::InvalidArgumentError(
         absl::StrCat("ONNX tensor", label, ": data type ", t.data_type, " (only float (1) and int64 (7) are read)"));
   }
+  int64_t elements = 1;
   for (int64_t d : t.dims) {
     if (d < 0 || d > (int64_t(1) << 31)) return absl::InvalidArgumentError(absl::StrCat("ONNX tensor", label, ": dimension ", d));
+    elements *= d;  // no overflow: each factor <= 2^31, and the product is checked at every step
+    if (elements > (int64_t(1) << 31)) {
+      return absl::InvalidArgumentError(absl::StrCat("ONNX tensor", label, ": over 2^31 elements"));
+    }
   }
   if (has_raw) {
     const size_t elem = t.data_type == tensor_proto::kFloat ? 4 : 8;

@@ -69,16 +69,22 @@ const char* BackendName(Backend backend) { return backend == Backend::kXnnpack ?
 
 struct OnnxModel::Impl {
   cv::dnn::Net net;  // kOpenCvDnn
-  // kXnnpack: the graph, and its compilation per input C x H x W.
+  // kXnnpack: the graph, and its compilation per batch size and input C x H x W. Each
+  // batch size has its own operators and buffers, set up once: setting XNNPACK's
+  // operators up again for another batch size cost KeyPointLoc 0.1-0.3 ms each time, and
+  // the server's batches change size from one call to the next. Batches of over
+  // kMaxCachedBatch rows share one compilation that is set up again per call.
+  static constexpr int kMaxCachedBatch = 16;
   OnnxGraph graph;
-  std::map<std::array<int, 3>, std::unique_ptr<XnnpackNet>> compiled;
+  std::map<std::array<int, 4>, std::unique_ptr<XnnpackNet>> compiled;
 
-  absl::StatusOr<XnnpackNet*> Compiled(int c, int h, int w, const std::string& path) {
-    auto& slot = compiled[{c, h, w}];
+  absl::StatusOr<XnnpackNet*> Compiled(int n, int c, int h, int w, const std::string& path) {
+    const std::array<int, 4> key{n <= kMaxCachedBatch ? n : 0, c, h, w};
+    auto& slot = compiled[key];
     if (!slot) {
       auto net = XnnpackNet::Create(graph, c, h, w, path);
       if (!net.ok()) {
-        compiled.erase({c, h, w});
+        compiled.erase(key);
         return net.status();
       }
       slot = std::move(*net);
@@ -111,8 +117,9 @@ absl::StatusOr<std::unique_ptr<OnnxModel>> OnnxModel::Create(const OnnxModelOpti
     if (!graph.ok()) return absl::InvalidArgumentError(absl::StrCat("model '", options.path, "': ", graph.status().message()));
     m->impl_->graph = std::move(*graph);
     const std::vector<int64_t>& s = m->input_shape_;
-    if (s.size() == 4 && s[1] > 0 && s[2] > 0 && s[3] > 0) {  // compile now: an unsupported node fails here
-      auto net = m->impl_->Compiled(static_cast<int>(s[1]), static_cast<int>(s[2]), static_cast<int>(s[3]), options.path);
+    const auto fits = [](int64_t d) { return d > 0 && d <= (1 << 14); };
+    if (s.size() == 4 && fits(s[1]) && fits(s[2]) && fits(s[3])) {  // compile now: an unsupported node fails here
+      auto net = m->impl_->Compiled(1, static_cast<int>(s[1]), static_cast<int>(s[2]), static_cast<int>(s[3]), options.path);
       if (!net.ok()) return net.status();
     }
     return m;
@@ -136,7 +143,7 @@ absl::StatusOr<cv::Mat> OnnxModel::Run(const cv::Mat& blob) {
                                                    " dims of type ", blob.type()));
   }
   if (backend_ == Backend::kXnnpack) {
-    auto net = impl_->Compiled(blob.size[1], blob.size[2], blob.size[3], path_);
+    auto net = impl_->Compiled(blob.size[0], blob.size[1], blob.size[2], blob.size[3], path_);
     if (!net.ok()) return net.status();
     return (*net)->Run(blob);
   }

@@ -33,7 +33,8 @@ struct OnnxModelOptions {
 // configuration). Not thread-safe (both engines keep per-call state): one instance per
 // worker thread; each instance reads the file. With XNNPACK the graph is compiled for
 // its declared input size when it is created (an unsupported node is an error then), and
-// once more for each other input size it is run at.
+// once more for each other input size and batch size it is run at (the first call of a
+// new batch size costs a compilation, about a millisecond).
 class OnnxModel {
  public:
   static absl::StatusOr<std::unique_ptr<OnnxModel>> Create(const OnnxModelOptions& options);

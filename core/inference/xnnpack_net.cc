@@ -102,7 +102,7 @@ class Compiler {
   Compiler(const OnnxGraph& g, XnnpackNet::Impl& net) : g_(g), net_(net) {}
 
   absl::Status Compile() {
-    if (g_.inputs.size() != 1 || g_.outputs.empty()) {
+    if (g_.inputs.size() != 1 || g_.outputs.empty() || g_.inputs[0].empty()) {
       return Error(absl::StrCat("has ", g_.inputs.size(), " inputs and ", g_.outputs.size(),
                                 " outputs (one input and at least one output are needed)"));
     }
@@ -113,11 +113,11 @@ class Compiler {
     for (size_t i = 0; i < g_.nodes.size(); ++i) {
       if (fused_.count(i)) continue;
       if (absl::Status s = CompileNode(i); !s.ok()) return s;
+      if (bad_shape_) return NodeError(g_.nodes[i], "its output is empty or has over 2^28 floats per batch row");
     }
     auto out = ids_.find(g_.outputs[0]);
     if (out == ids_.end()) return Error(absl::StrCat("output '", g_.outputs[0], "' is computed by no supported node"));
     net_.output = out->second;
-    if (too_large_) return Error("has a tensor of over 2^28 floats per batch row");
     AssignSlots();
     return absl::OkStatus();
   }
@@ -131,7 +131,9 @@ class Compiler {
   }
 
   int AddValue(const std::string& name, Shape shape) {
-    too_large_ |= shape.floats() > (size_t(1) << 28);  // 1 GiB for one row: not a network of ours
+    // 1 GiB for one row is no network of ours; an empty tensor is none at all.
+    bad_shape_ |= shape.h < 1 || shape.w < 1 || shape.c < 1 || shape.h > (1 << 20) || shape.w > (1 << 20) ||
+                  shape.floats() > (size_t(1) << 28);
     net_.values.push_back({name, shape, -1, -1});
     ids_[name] = static_cast<int>(net_.values.size()) - 1;
     return ids_[name];
@@ -167,7 +169,9 @@ class Compiler {
     auto it = consumers_.find(name);
     if (it == consumers_.end() || it->second.size() != 1 || IsGraphOutput(name)) return -1;
     const size_t c = it->second[0];
-    return g_.nodes[c].op_type == "Relu" ? static_cast<int>(c) : -1;
+    return g_.nodes[c].op_type == "Relu" && g_.nodes[c].outputs.size() == 1 && !g_.nodes[c].outputs[0].empty()
+               ? static_cast<int>(c)
+               : -1;
   }
 
   // The name the step's result takes and its clamp: after a fused Relu, the Relu's output.
@@ -182,7 +186,7 @@ class Compiler {
 
   absl::Status CompileNode(size_t index) {
     const OnnxNode& n = g_.nodes[index];
-    if (n.outputs.empty()) return NodeError(n, "has no output");
+    if (n.outputs.empty() || n.outputs[0].empty()) return NodeError(n, "has no output");
     const std::string& op = n.op_type;
     if (op == "Pad") return CompilePad(n);
     if (op == "Conv") return CompileConv(n);
@@ -205,10 +209,17 @@ class Compiler {
   absl::Status CompilePad(const OnnxNode& n) {
     if (n.String("mode", "constant") != "constant") return NodeError(n, absl::StrCat("mode '", n.String("mode", ""), "' (only constant)"));
     std::vector<int64_t> pads = n.Ints("pads");
-    if (const OnnxTensor* t = Initializer(n, 1)) pads = t->int64s;  // opset >= 11: an input
     float value = 0;
     if (const OnnxAttribute* a = n.Find("value")) value = a->f;
-    if (const OnnxTensor* t = Initializer(n, 2); t && !t->floats.empty()) value = t->floats[0];
+    // opset >= 11: pads and the value are inputs, and must be constants; opset 18's axes
+    // are not read.
+    for (size_t k = 1; k < n.inputs.size(); ++k) {
+      if (n.inputs[k].empty()) continue;
+      const OnnxTensor* t = Initializer(n, k);
+      if (!t || k > 2) return NodeError(n, absl::StrCat("input ", k, " ('", n.inputs[k], "') must be a constant pads or value"));
+      if (k == 1) pads = t->int64s;
+      if (k == 2) value = t->floats.empty() ? 0.0f : t->floats[0];
+    }
     if (pads.size() != 8 || pads[0] || pads[1] || pads[4] || pads[5] || value != 0.0f ||
         *std::min_element(pads.begin(), pads.end()) < 0 || *std::max_element(pads.begin(), pads.end()) > 64) {
       return NodeError(n, "only a non-negative zero padding of H and W is supported");
@@ -239,9 +250,11 @@ class Compiler {
     const OnnxTensor* w = Initializer(n, 1);
     const OnnxTensor* b = Initializer(n, 2);
     if (!w || w->data_type != 1 || w->dims.size() != 4) return NodeError(n, "its weight is not a constant 4-d float tensor");
+    if (n.inputs.size() > 2 && !n.inputs[2].empty() && !b) return NodeError(n, "its bias is not a constant");
     const int64_t out_c = w->dims[0], group_in = w->dims[1], kh = w->dims[2], kw = w->dims[3];
     const int64_t groups = n.Int("group", 1);
-    if (groups < 1 || group_in * groups != is.c || out_c % groups) {
+    if (groups < 1 || groups > is.c || group_in < 1 || group_in * groups != is.c || out_c < 1 || out_c % groups ||
+        static_cast<int64_t>(w->floats.size()) != w->size()) {
       return NodeError(n, absl::StrCat("weight ", out_c, " x ", group_in, " x ", kh, " x ", kw, " with group ", groups,
                                        " does not fit an input of ", is.c, " channels"));
     }
@@ -294,7 +307,8 @@ class Compiler {
   }
 
   absl::Status CompileAdd(const OnnxNode& n) {
-    if (!ids_.count(n.inputs.size() > 1 ? n.inputs[1] : "") || !ids_.count(n.inputs[0])) return CompileBinary(n);
+    if (n.inputs.size() != 2) return NodeError(n, "needs two inputs");
+    if (!ids_.count(n.inputs[1]) || !ids_.count(n.inputs[0])) return CompileBinary(n);
     if (net_.values[ids_[n.inputs[0]]].shape.floats() != net_.values[ids_[n.inputs[1]]].shape.floats()) {
       return CompileBinary(n);
     }
@@ -347,14 +361,26 @@ class Compiler {
     if (!(sh >= 1 && sw >= 1 && sh <= 64 && sw <= 64) || sh != static_cast<int>(sh) || sw != static_cast<int>(sw)) {
       return NodeError(n, absl::StrCat("scales ", sh, " x ", sw, " (only whole numbers from 1 to 64 are supported)"));
     }
-    // With whole scales, every coordinate mode of nearest picks input pixel out / scale,
-    // except align_corners and tf_crop_and_resize.
-    const std::string mode = n.String("coordinate_transformation_mode", "half_pixel");
-    if (mode == "align_corners" || mode == "tf_crop_and_resize") return NodeError(n, absl::StrCat("coordinate mode '", mode, "'"));
+    // With whole scales s, these modes pick input pixel floor(out / s): opset 10's Resize
+    // and Upsample (x / s, floor); half_pixel and pytorch_half_pixel with either
+    // round_prefer mode ((x + 0.5) / s - 0.5 lies within 0.5 of floor(x / s)); asymmetric
+    // with floor. Others pick other pixels, so they are refused.
+    if (n.op_type == "Resize" && n.inputs.size() >= 3) {
+      const std::string mode = n.String("coordinate_transformation_mode", "half_pixel");
+      const std::string nearest = n.String("nearest_mode", "round_prefer_floor");
+      const bool half = mode == "half_pixel" || mode == "pytorch_half_pixel";
+      const bool rounds = nearest == "round_prefer_floor" || nearest == "round_prefer_ceil";
+      if (!(half && rounds) && !(mode == "asymmetric" && nearest == "floor")) {
+        return NodeError(n, absl::StrCat("coordinate mode '", mode, "' with nearest mode '", nearest,
+                                         "' (supported: half_pixel or pytorch_half_pixel with round_prefer_floor or "
+                                         "round_prefer_ceil; asymmetric with floor)"));
+      }
+    }
     Step s(StepKind::kResizeNearest, n.name);
     s.scale_h = static_cast<int>(sh), s.scale_w = static_cast<int>(sw);
     Shape os = net_.values[*in].shape;
-    os.h *= s.scale_h, os.w *= s.scale_w;
+    if (os.rank != 4) return NodeError(n, "only 4-d tensors are resized");
+    os.h *= s.scale_h, os.w *= s.scale_w;  // at most 2^14 x 64 each (Create's and AddValue's bounds)
     s.inputs = {*in};
     s.output = AddValue(n.outputs[0], os);
     net_.steps.push_back(std::move(s));
@@ -366,7 +392,10 @@ class Compiler {
     if (!in.ok()) return in.status();
     const OnnxTensor *starts = Initializer(n, 1), *ends = Initializer(n, 2), *axes = Initializer(n, 3),
                      *steps = Initializer(n, 4);
-    if (!starts || !ends || starts->int64s.size() != ends->int64s.size() || starts->int64s.empty()) {
+    const bool named_but_not_constant = (n.inputs.size() > 3 && !n.inputs[3].empty() && !axes) ||
+                                        (n.inputs.size() > 4 && !n.inputs[4].empty() && !steps);
+    if (!starts || !ends || starts->int64s.size() != ends->int64s.size() || starts->int64s.empty() ||
+        named_but_not_constant) {
       return NodeError(n, "only constant starts and ends (opset >= 10) are supported");
     }
     const Shape is = net_.values[*in].shape;
@@ -376,8 +405,8 @@ class Compiler {
     for (size_t k = 0; k < starts->int64s.size(); ++k) {
       if (axes && k >= axes->int64s.size()) return NodeError(n, "it has fewer axes than starts");
       int64_t axis = axes ? axes->int64s[k] : static_cast<int64_t>(k);
-      if (axis < 0) axis += 4;
-      if (axis < 1 || axis > 3) return NodeError(n, "only slices of C, H and W are supported");
+      if (axis < 0) axis += is.rank;
+      if (axis < 1 || axis >= is.rank) return NodeError(n, "only slices of C, H and W are supported");
       if (steps && k < steps->int64s.size() && steps->int64s[k] != 1) return NodeError(n, "only step 1 is supported");
       auto clamp = [&](int64_t v) {
         if (v < 0) v += dim[axis];
@@ -388,7 +417,6 @@ class Compiler {
     }
     Shape os{static_cast<int>(end[2] - begin[2]), static_cast<int>(end[3] - begin[3]), static_cast<int>(end[1] - begin[1]),
              is.rank};
-    if (is.rank == 2 && (begin[2] != 0 || begin[3] != 0)) return NodeError(n, "slices an axis a 2-d tensor does not have");
     if (os.h < 1 || os.w < 1 || os.c < 1) return NodeError(n, "the slice is empty");
     Step s(StepKind::kSlice, n.name);
     s.c0 = static_cast<int>(begin[1]), s.h0 = static_cast<int>(begin[2]), s.w0 = static_cast<int>(begin[3]);
@@ -424,9 +452,16 @@ class Compiler {
       }
       const OnnxTensor* t = Initializer(n, k);
       if (!t || t->data_type != 1) return NodeError(n, absl::StrCat("input '", n.inputs[k], "' is neither computed nor a float constant"));
-      const bool scalar = t->size() == 1;
-      const bool per_channel = t->size() == shape.c && (shape.h * shape.w == 1 ? !t->dims.empty() && t->dims.back() == shape.c
-                                                                               : t->dims.size() == 4 && t->dims[1] == shape.c);
+      // ONNX broadcasting: the constant's dims right-aligned against the value's N x C
+      // [x H x W]; one value, or one per channel (1 x C [x 1 x 1]).
+      std::vector<int64_t> dims(static_cast<size_t>(std::max<int>(0, shape.rank - static_cast<int>(t->dims.size()))), 1);
+      dims.insert(dims.end(), t->dims.begin(), t->dims.end());
+      // (More dims than the value's would make the output larger: neither.)
+      bool scalar = static_cast<int>(dims.size()) == shape.rank, per_channel = scalar;
+      for (size_t d = 0; d < dims.size(); ++d) {
+        scalar = scalar && dims[d] == 1;
+        per_channel = per_channel && (d == 1 ? dims[d] == shape.c : dims[d] == 1);
+      }
       if (!scalar && !per_channel) {
         return NodeError(n, absl::StrCat("constant '", n.inputs[k], "' of ", t->size(), " values (only one, or one per channel)"));
       }
@@ -502,7 +537,11 @@ class Compiler {
 
   absl::Status CompileConcat(const OnnxNode& n) {
     int64_t axis = n.Int("axis", 1);
-    if (axis != 1 && axis != -3) return NodeError(n, absl::StrCat("axis ", axis, " (only channels, 1)"));
+    if (n.inputs.empty()) return NodeError(n, "has no inputs");
+    auto first = Input(n, 0);
+    if (!first.ok()) return first.status();
+    if (axis < 0) axis += net_.values[*first].shape.rank;
+    if (axis != 1) return NodeError(n, absl::StrCat("axis ", n.Int("axis", 1), " (only channels, 1)"));
     Step s(StepKind::kConcat, n.name);
     Shape os;
     for (size_t k = 0; k < n.inputs.size(); ++k) {
@@ -510,7 +549,7 @@ class Compiler {
       if (!in.ok()) return in.status();
       const Shape is = net_.values[*in].shape;
       if (k == 0) os = {is.h, is.w, 0, is.rank};
-      if (is.h != os.h || is.w != os.w) return NodeError(n, "its inputs differ in H or W");
+      if (is.h != os.h || is.w != os.w || is.rank != os.rank) return NodeError(n, "its inputs differ in rank, H or W");
       os.c += is.c;
       s.inputs.push_back(*in);
     }
@@ -579,12 +618,13 @@ class Compiler {
   std::map<std::string, std::vector<size_t>> consumers_;
   std::map<std::string, PadAlias> pads_;
   std::set<size_t> fused_;
-  bool too_large_ = false;
+  bool bad_shape_ = false;
 };
 
 }  // namespace
 
 absl::Status XnnpackNet::Impl::Setup(int n) {
+  setup_batch = 0;  // until every operator is set up on the new buffers
   buffers.resize(slot_floats.size());
   for (size_t k = 0; k < slot_floats.size(); ++k) {
     // XNNPACK's kernels may read XNN_EXTRA_BYTES past a tensor's end.
@@ -721,7 +761,7 @@ absl::Status XnnpackNet::Impl::RunStep(const Step& s, int n) {
 absl::StatusOr<std::unique_ptr<XnnpackNet>> XnnpackNet::Create(const OnnxGraph& graph, int channels, int height,
                                                                 int width, const std::string& label) {
   if (absl::Status s = InitializeXnnpack(); !s.ok()) return s;
-  if (channels < 1 || height < 1 || width < 1) {
+  if (channels < 1 || height < 1 || width < 1 || channels > (1 << 14) || height > (1 << 14) || width > (1 << 14)) {
     return absl::InvalidArgumentError(absl::StrCat("model '", label, "': input ", channels, " x ", height, " x ", width));
   }
   std::unique_ptr<XnnpackNet> net(new XnnpackNet());

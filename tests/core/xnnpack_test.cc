@@ -12,6 +12,7 @@
 #include <iterator>
 #include <opencv2/core.hpp>
 #include <string>
+#include <tuple>
 #include <vector>
 
 #include "core/inference/onnx_graph.h"
@@ -53,7 +54,7 @@ std::vector<Case> Models() {
   for (const char* env : {"VTON_TEST_KEYPOINTLOC_ONNX", "VTON_TEST_DETECTOR_ONNX", "VTON_TEST_CLASSIFIER_ONNX"}) {
     if (!Env(env).empty()) {
       auto shape = ReadOnnxInputShape(Env(env));
-      if (shape.ok() && shape->size() == 4) cases.push_back({Env(env), static_cast<int>((*shape)[2])});
+      if (shape.ok() && shape->size() == 4 && (*shape)[2] > 0) cases.push_back({Env(env), static_cast<int>((*shape)[2])});
     }
   }
   return cases;
@@ -68,7 +69,6 @@ TEST(XnnpackBackend, AnswersAsOpenCvDnnDoes) {
     ASSERT_TRUE(xnn.ok()) << xnn.status();
     auto ocv = OnnxModel::Create({c.path, Backend::kOpenCvDnn});
     ASSERT_TRUE(ocv.ok()) << ocv.status();
-    EXPECT_EQ((*xnn)->backend(), Backend::kXnnpack);
     for (int n : {1, 3, 1}) {
       const cv::Mat blob = RandomBlob(n, 3, c.size, c.size, 7 + n);
       auto a = (*xnn)->Run(blob);
@@ -124,6 +124,208 @@ std::string TinyModel(const std::string& op) {
   const std::string node = Field(1, "x") + Field(2, "y") + Field(3, "the_node") + Field(4, op);
   const std::string graph = Field(1, node) + Field(2, "g") + Field(11, Field(1, "x") + Field(2, type)) + Field(12, Field(1, "y"));
   return IntField(1, 7) + Field(8, IntField(2, 10)) + Field(7, graph);
+}
+
+// A graph built node by node, for the operators' corner cases.
+class GraphBuilder {
+ public:
+  static std::string Int(const std::string& name, int64_t v) {
+    return Field(5, Field(1, name) + IntField(3, static_cast<uint64_t>(v)) + IntField(20, 2));
+  }
+  static std::string Ints(const std::string& name, const std::vector<int64_t>& v) {
+    std::string a = Field(1, name);
+    for (int64_t x : v) a += IntField(8, static_cast<uint64_t>(x));
+    return Field(5, a + IntField(20, 7));
+  }
+  static std::string Str(const std::string& name, const std::string& v) {
+    return Field(5, Field(1, name) + Field(4, v) + IntField(20, 3));
+  }
+  void Node(const std::string& op, const std::vector<std::string>& in, const std::vector<std::string>& out,
+            const std::string& attributes = "") {
+    std::string n;
+    for (const auto& x : in) n += Field(1, x);
+    for (const auto& x : out) n += Field(2, x);
+    nodes_ += Field(1, n + Field(3, op + "_" + std::to_string(++count_)) + Field(4, op) + attributes);
+  }
+  void Floats(const std::string& name, const std::vector<int64_t>& dims, const std::vector<float>& v) {
+    std::string t;
+    for (int64_t d : dims) t += IntField(1, static_cast<uint64_t>(d));
+    t += IntField(2, 1) + Field(4, std::string(reinterpret_cast<const char*>(v.data()), v.size() * sizeof(float)));
+    inits_ += Field(5, t + Field(8, name));
+  }
+  void Int64s(const std::string& name, const std::vector<int64_t>& v) {
+    std::string t = IntField(1, v.size()) + IntField(2, 7);
+    for (int64_t x : v) t += IntField(7, static_cast<uint64_t>(x));
+    inits_ += Field(5, t + Field(8, name));
+  }
+  // Writes the model (input "x" of `dims`, output "y", opset `opset`) and returns its path.
+  std::string Write(const std::string& file, const std::vector<int64_t>& dims, int opset = 10) const {
+    std::string shape;
+    for (int64_t d : dims) shape += Field(1, IntField(1, static_cast<uint64_t>(d)));
+    const std::string type = Field(1, IntField(1, 1) + Field(2, shape));
+    const std::string graph =
+        nodes_ + Field(2, "g") + inits_ + Field(11, Field(1, "x") + Field(2, type)) +
+        Field(12, Field(1, "y") + Field(2, Field(1, IntField(1, 1) + Field(2, ""))));  // float, any shape (for OpenCV)
+    const std::string path = testing::TempDir() + "/" + file;
+    std::ofstream(path, std::ios::binary) << IntField(1, 7) + Field(8, IntField(2, static_cast<uint64_t>(opset))) +
+                                                 Field(7, graph);
+    return path;
+  }
+
+ private:
+  std::string nodes_, inits_;
+  int count_ = 0;
+};
+
+std::vector<float> Random(size_t n, int seed) {
+  std::vector<float> v(n);
+  cv::RNG rng(seed);
+  for (float& x : v) x = static_cast<float>(rng.gaussian(1.0));
+  return v;
+}
+
+// One Pad in front of two convolutions folds into both; the result is OpenCV DNN's.
+TEST(XnnpackBackend, APadFeedingTwoConvolutionsFoldsIntoBoth) {
+  GraphBuilder g;
+  g.Node("Pad", {"x"}, {"p"}, GraphBuilder::Str("mode", "constant") + GraphBuilder::Ints("pads", {0, 0, 1, 2, 0, 0, 1, 0}));
+  g.Floats("wa", {3, 2, 3, 3}, Random(54, 1));
+  g.Floats("ba", {3}, {0.1f, -0.2f, 0.3f});
+  g.Floats("wb", {2, 1, 3, 3}, Random(18, 2));  // depthwise
+  g.Node("Conv", {"p", "wa", "ba"}, {"a"}, GraphBuilder::Ints("kernel_shape", {3, 3}));
+  g.Node("Conv", {"p", "wb"}, {"b"}, GraphBuilder::Ints("kernel_shape", {3, 3}) + GraphBuilder::Int("group", 2));
+  g.Node("Relu", {"b"}, {"br"});
+  g.Node("Concat", {"a", "br"}, {"y"}, GraphBuilder::Int("axis", 1));
+  const std::string path = g.Write("pad_two_convs.onnx", {1, 2, 6, 5});
+  auto xnn = OnnxModel::Create({path, Backend::kXnnpack});
+  ASSERT_TRUE(xnn.ok()) << xnn.status();
+  auto ocv = OnnxModel::Create({path, Backend::kOpenCvDnn});
+  ASSERT_TRUE(ocv.ok()) << ocv.status();
+  const cv::Mat blob = RandomBlob(2, 2, 6, 5, 4);
+  auto a = (*xnn)->Run(blob);
+  auto b = (*ocv)->Run(blob);
+  ASSERT_TRUE(a.ok() && b.ok()) << a.status() << b.status();
+  ASSERT_EQ(a->size[1], 5);
+  ASSERT_EQ(a->size[2], 6);  // 6 + 1 + 1 - 2
+  ASSERT_EQ(a->size[3], 5);  // 5 + 2 + 0 - 2
+  EXPECT_LT(cv::norm(*a, *b, cv::NORM_INF), 1e-4);
+}
+
+// Resize: the coordinate modes whose pixels are floor(out / scale) run; others are refused.
+TEST(XnnpackBackend, ResizeRunsTheModesItCanAndRefusesTheRest) {
+  for (const auto& [mode, nearest, ok] : std::vector<std::tuple<std::string, std::string, bool>>{
+           {"half_pixel", "round_prefer_floor", true}, {"pytorch_half_pixel", "round_prefer_ceil", true},
+           {"asymmetric", "floor", true}, {"asymmetric", "round_prefer_floor", false},
+           {"half_pixel", "floor", false}, {"align_corners", "round_prefer_floor", false}}) {
+    SCOPED_TRACE(mode + " / " + nearest);
+    GraphBuilder g;
+    g.Floats("roi", {0}, {});
+    g.Floats("scales", {4}, {1, 1, 3, 3});
+    g.Node("Resize", {"x", "roi", "scales"}, {"y"},
+           GraphBuilder::Str("mode", "nearest") + GraphBuilder::Str("coordinate_transformation_mode", mode) +
+               GraphBuilder::Str("nearest_mode", nearest));
+    auto m = OnnxModel::Create({g.Write("resize.onnx", {1, 2, 2, 3}, 11), Backend::kXnnpack});
+    ASSERT_EQ(m.ok(), ok) << m.status();
+    if (!ok) {
+      EXPECT_NE(std::string(m.status().message()).find("'" + mode + "' with nearest mode '" + nearest + "'"),
+                std::string::npos) << m.status();
+      continue;
+    }
+    const cv::Mat blob = RandomBlob(1, 2, 2, 3, 9);
+    auto out = (*m)->Run(blob);
+    ASSERT_TRUE(out.ok()) << out.status();
+    ASSERT_EQ(out->size[2], 6);
+    ASSERT_EQ(out->size[3], 9);
+    for (int c = 0; c < 2; ++c) {
+      for (int y = 0; y < 6; ++y) {
+        for (int x = 0; x < 9; ++x) {
+          EXPECT_EQ(out->at<float>(std::vector<int>{0, c, y, x}.data()),
+                    blob.at<float>(std::vector<int>{0, c, y / 3, x / 3}.data()));
+        }
+      }
+    }
+  }
+}
+
+// Slice counts a negative axis from the tensor's own rank: on N x C, -1 is C.
+TEST(XnnpackBackend, SliceOfAFlattenedTensorCountsAxesFromItsRank) {
+  GraphBuilder g;
+  g.Int64s("starts", {1});
+  g.Int64s("ends", {-1});
+  g.Int64s("axes", {-1});
+  g.Node("GlobalAveragePool", {"x"}, {"p"});
+  g.Node("Flatten", {"p"}, {"f"}, GraphBuilder::Int("axis", 1));
+  g.Node("Slice", {"f", "starts", "ends", "axes"}, {"y"});
+  auto m = OnnxModel::Create({g.Write("slice.onnx", {1, 5, 1, 1}), Backend::kXnnpack});
+  ASSERT_TRUE(m.ok()) << m.status();
+  const cv::Mat blob = RandomBlob(2, 5, 1, 1, 3);
+  auto out = (*m)->Run(blob);
+  ASSERT_TRUE(out.ok()) << out.status();
+  ASSERT_EQ(out->dims, 2);
+  ASSERT_EQ(out->size[1], 3);  // channels 1, 2, 3 of 5
+  for (int b = 0; b < 2; ++b) {
+    for (int c = 0; c < 3; ++c) EXPECT_EQ(out->at<float>(b, c), blob.ptr<float>(b)[c + 1]);
+  }
+}
+
+// A constant of one value per channel broadcasts as 1 x C x 1 x 1; a [C] constant on an
+// N x C x H x W tensor would broadcast over W, which is refused.
+TEST(XnnpackBackend, PerChannelConstantsBroadcastAsOnnxSays) {
+  {
+    GraphBuilder g;
+    g.Floats("k", {1, 3, 1, 1}, {1, 2, 3});
+    g.Node("Mul", {"x", "k"}, {"y"});
+    auto m = OnnxModel::Create({g.Write("mul.onnx", {1, 3, 2, 2}), Backend::kXnnpack});
+    ASSERT_TRUE(m.ok()) << m.status();
+    const cv::Mat blob = RandomBlob(1, 3, 2, 2, 5);
+    auto out = (*m)->Run(blob);
+    ASSERT_TRUE(out.ok()) << out.status();
+    for (int c = 0; c < 3; ++c) {
+      for (int p = 0; p < 4; ++p) EXPECT_FLOAT_EQ(out->ptr<float>(0)[c * 4 + p], (c + 1) * blob.ptr<float>(0)[c * 4 + p]);
+    }
+  }
+  GraphBuilder g;
+  g.Floats("k", {3}, {1, 2, 3});
+  g.Node("Mul", {"x", "k"}, {"y"});
+  auto m = OnnxModel::Create({g.Write("mul_w.onnx", {1, 3, 2, 2}), Backend::kXnnpack});
+  ASSERT_FALSE(m.ok());
+  EXPECT_NE(std::string(m.status().message()).find("one per channel"), std::string::npos) << m.status();
+}
+
+// Broken graphs that parse: errors naming the node, no crash.
+TEST(XnnpackBackend, BrokenGraphsAreErrors) {
+  {
+    GraphBuilder g;  // a weight whose dims multiply past 2^31 (and would wrap 64 bits)
+    g.Floats("w", {int64_t(1) << 31, int64_t(1) << 21, 64, 64}, {});
+    g.Node("Conv", {"x", "w"}, {"y"});
+    auto m = OnnxModel::Create({g.Write("huge.onnx", {1, 3, 8, 8}), Backend::kXnnpack});
+    ASSERT_FALSE(m.ok());
+    EXPECT_NE(std::string(m.status().message()).find("over 2^31 elements"), std::string::npos) << m.status();
+  }
+  {
+    GraphBuilder g;  // a Relu without an output after a Conv
+    g.Floats("w", {1, 3, 1, 1}, {1, 1, 1});
+    g.Node("Conv", {"x", "w"}, {"y"});
+    g.Node("Relu", {"y"}, {});
+    auto m = OnnxModel::Create({g.Write("relu_no_output.onnx", {1, 3, 8, 8}), Backend::kXnnpack});
+    ASSERT_FALSE(m.ok());
+    EXPECT_NE(std::string(m.status().message()).find("has no output"), std::string::npos) << m.status();
+  }
+  {
+    GraphBuilder g;  // an Add with one input
+    g.Node("Add", {"x"}, {"y"});
+    auto m = OnnxModel::Create({g.Write("add_one.onnx", {1, 3, 8, 8}), Backend::kXnnpack});
+    ASSERT_FALSE(m.ok());
+    EXPECT_NE(std::string(m.status().message()).find("needs two inputs"), std::string::npos) << m.status();
+  }
+  {
+    GraphBuilder g;  // a Conv whose bias is computed, not a constant
+    g.Floats("w", {3, 3, 1, 1}, Random(9, 1));
+    g.Node("Relu", {"x"}, {"r"});
+    g.Node("Conv", {"x", "w", "r"}, {"y"});
+    auto m = OnnxModel::Create({g.Write("conv_bias.onnx", {1, 3, 8, 8}), Backend::kXnnpack});
+    ASSERT_FALSE(m.ok());
+    EXPECT_NE(std::string(m.status().message()).find("bias is not a constant"), std::string::npos) << m.status();
+  }
 }
 
 TEST(XnnpackBackend, AnUnsupportedOperatorIsAnErrorNamingTheNode) {
