@@ -29,7 +29,7 @@ drain-timeout-s: 10              # SIGTERM: open streams end with UNAVAILABLE af
 # catalog: /opt/vton/assets/shoes/catalog.json
 # keypoints: /opt/vton/assets/keypoints/canonical_shoe_40.json
 workers: 0                       # threads for decoding, crops, PnP, filters, encoding; 0 = one per core
-cv-threads: 1                    # OpenCV threads per network call; batching gives the parallelism
+cv-threads: 1                    # OpenCV threads per call (image operations; the networks with inference-backend opencv); XNNPACK runs on the calling thread
 # Dynamic batching per network: a batch runs when it is full or its oldest request has
 # waited the delay. no-batching: true makes every call a batch of one (for comparisons).
 # Small on the CPU (OpenCV DNN gains nothing per row from larger batches); raise them for

@@ -142,7 +142,9 @@ absl::StatusOr<ServerConfig> ParseServerConfig(int argc, char** argv, int* exit_
   app.add_option("--keypoints", c.engine.keypoints, "canonical 40 keypoints")->capture_default_str()
       ->check(CLI::ExistingFile)->group(eng);
   app.add_option("--workers", c.engine.workers, "worker threads (0 = one per core)")->capture_default_str()->group(eng);
-  app.add_option("--cv-threads", c.cv_threads, "OpenCV threads per network call (cv::setNumThreads)")
+  app.add_option("--cv-threads", c.cv_threads,
+                 "OpenCV threads per call (cv::setNumThreads): its image operations, and the networks with "
+                 "--inference-backend opencv (XNNPACK runs on the calling thread)")
       ->capture_default_str()->group(eng);
   app.add_option("--detector-batch", c.engine.detector_batch.max_batch_size, "largest detector batch (frames)")
       ->capture_default_str()->group(eng);
