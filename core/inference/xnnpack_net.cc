@@ -139,6 +139,13 @@ class Compiler {
     return ids_[name];
   }
 
+  // Appends the step with its output, the value `name` of `shape`.
+  absl::Status Emit(Step s, const std::string& name, Shape shape) {
+    s.output = AddValue(name, shape);
+    net_.steps.push_back(std::move(s));
+    return absl::OkStatus();
+  }
+
   // A new name for a computed value's memory with another shape (Flatten).
   void AddAlias(const std::string& name, int of, Shape shape) {
     net_.values.push_back({name, shape, -1, of});
@@ -301,9 +308,7 @@ class Compiler {
         b ? b->floats.data() : nullptr, out_min, kInf, 0, &s.op);
     if (st != xnn_status_success) return XnnError(net_.label, n.name, "convolution", st);
     s.inputs = {in};
-    s.output = AddValue(out_name, os);
-    net_.steps.push_back(std::move(s));
-    return absl::OkStatus();
+    return Emit(std::move(s), out_name, os);
   }
 
   absl::Status CompileAdd(const OnnxNode& n) {
@@ -328,9 +333,7 @@ class Compiler {
       return XnnError(net_.label, n.name, "add", st);
     }
     s.inputs = {*a, *b};
-    s.output = AddValue(out_name, sa);
-    net_.steps.push_back(std::move(s));
-    return absl::OkStatus();
+    return Emit(std::move(s), out_name, sa);
   }
 
   absl::Status CompileRelu(const OnnxNode& n) {
@@ -343,9 +346,7 @@ class Compiler {
       return XnnError(net_.label, n.name, "clamp", st);
     }
     s.inputs = {*in};
-    s.output = AddValue(n.outputs[0], sh);
-    net_.steps.push_back(std::move(s));
-    return absl::OkStatus();
+    return Emit(std::move(s), n.outputs[0], sh);
   }
 
   absl::Status CompileResize(const OnnxNode& n) {
@@ -382,9 +383,7 @@ class Compiler {
     if (os.rank != 4) return NodeError(n, "only 4-d tensors are resized");
     os.h *= s.scale_h, os.w *= s.scale_w;  // at most 2^14 x 64 each (Create's and AddValue's bounds)
     s.inputs = {*in};
-    s.output = AddValue(n.outputs[0], os);
-    net_.steps.push_back(std::move(s));
-    return absl::OkStatus();
+    return Emit(std::move(s), n.outputs[0], os);
   }
 
   absl::Status CompileSlice(const OnnxNode& n) {
@@ -421,9 +420,7 @@ class Compiler {
     Step s(StepKind::kSlice, n.name);
     s.c0 = static_cast<int>(begin[1]), s.h0 = static_cast<int>(begin[2]), s.w0 = static_cast<int>(begin[3]);
     s.inputs = {*in};
-    s.output = AddValue(n.outputs[0], os);
-    net_.steps.push_back(std::move(s));
-    return absl::OkStatus();
+    return Emit(std::move(s), n.outputs[0], os);
   }
 
   // Add, Sub or Mul of two computed values of one shape, or of a value and a constant that
@@ -468,9 +465,7 @@ class Compiler {
       s.inputs.push_back(-1);
       s.constant[k] = t->floats;
     }
-    s.output = AddValue(n.outputs[0], shape);
-    net_.steps.push_back(std::move(s));
-    return absl::OkStatus();
+    return Emit(std::move(s), n.outputs[0], shape);
   }
 
   absl::Status CompileUnary(const OnnxNode& n) {
@@ -479,9 +474,7 @@ class Compiler {
     Step s(StepKind::kUnary, n.name);
     s.fn = n.op_type == "Sigmoid" ? Elementwise::kSigmoid : Elementwise::kLog;
     s.inputs = {*in};
-    s.output = AddValue(n.outputs[0], net_.values[*in].shape);
-    net_.steps.push_back(std::move(s));
-    return absl::OkStatus();
+    return Emit(std::move(s), n.outputs[0], net_.values[*in].shape);
   }
 
   absl::Status CompileGlobalAveragePool(const OnnxNode& n) {
@@ -489,9 +482,7 @@ class Compiler {
     if (!in.ok()) return in.status();
     Step s(StepKind::kGlobalAveragePool, n.name);
     s.inputs = {*in};
-    s.output = AddValue(n.outputs[0], {1, 1, net_.values[*in].shape.c});
-    net_.steps.push_back(std::move(s));
-    return absl::OkStatus();
+    return Emit(std::move(s), n.outputs[0], {1, 1, net_.values[*in].shape.c});
   }
 
   // N x C x 1 x 1 to N x C: the same NHWC memory, so only a new name for the value.
@@ -530,9 +521,7 @@ class Compiler {
     s.alpha = alpha ? alpha->f : 1.0f;
     s.beta = beta ? beta->f : 1.0f;
     s.inputs = {*in};
-    s.output = AddValue(n.outputs[0], {1, 1, static_cast<int>(m), 2});
-    net_.steps.push_back(std::move(s));
-    return absl::OkStatus();
+    return Emit(std::move(s), n.outputs[0], {1, 1, static_cast<int>(m), 2});
   }
 
   absl::Status CompileConcat(const OnnxNode& n) {
@@ -553,9 +542,7 @@ class Compiler {
       os.c += is.c;
       s.inputs.push_back(*in);
     }
-    s.output = AddValue(n.outputs[0], os);
-    net_.steps.push_back(std::move(s));
-    return absl::OkStatus();
+    return Emit(std::move(s), n.outputs[0], os);
   }
 
   // Buffers by liveness: a value's buffer is free again after its last reader ran, so the
