@@ -261,9 +261,8 @@ int main(int argc, char** argv) {
   po.detector_model.path = args.models + "/detector.onnx";
   po.classifier_model.path = args.models + "/classifier.onnx";
   po.keypointloc_model.path = args.models + "/keypointloc.onnx";
-  for (auto* m : {&po.detector_model, &po.classifier_model, &po.keypointloc_model}) {
-    m->backend = *core::inference::ParseBackend(args.backend);  // checked by the flag
-  }
+  const core::inference::Backend backend = *core::inference::ParseBackend(args.backend);  // checked by the flag
+  for (auto* m : {&po.detector_model, &po.classifier_model, &po.keypointloc_model}) m->backend = backend;
   po.session.track_skips_detection = args.track;
   if (args.threshold >= 0) po.detector.score_threshold = static_cast<float>(args.threshold);
   po.session.plausibility.enabled = args.plausibility;

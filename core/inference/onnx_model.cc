@@ -163,23 +163,28 @@ absl::StatusOr<std::vector<cv::Mat>> OnnxModel::RunRows(const std::vector<cv::Ma
   }
   const int n = static_cast<int>(inputs.size());
   const int shape[] = {n, first.size[1], first.size[2], first.size[3]};
-  const size_t row_floats = first.total();
-  cv::Mat blob;
-  if (n == 1) {
-    blob = first;  // a batch of one runs its row as it is
-  } else {
-    blob.create(4, shape, CV_32F);  // more rows are stacked into one blob
-    for (int i = 0; i < n; ++i) {
-      const cv::Mat& r = inputs[i];
-      if (r.dims != 4 || r.type() != CV_32F || r.size[0] != 1 || r.size[1] != shape[1] || r.size[2] != shape[2] ||
-          r.size[3] != shape[3] || !r.isContinuous()) {
-        return absl::InvalidArgumentError(
-            absl::StrCat("model input row ", i, " differs in shape from row 0 (", path_, ")"));
-      }
-      std::copy(r.ptr<float>(), r.ptr<float>() + row_floats, blob.ptr<float>(i));
+  for (int i = 0; i < n; ++i) {
+    const cv::Mat& r = inputs[i];
+    if (r.dims != 4 || r.type() != CV_32F || r.size[0] != 1 || r.size[1] != shape[1] || r.size[2] != shape[2] ||
+        r.size[3] != shape[3] || !r.isContinuous()) {
+      return absl::InvalidArgumentError(absl::StrCat("model input row ", i, " differs in shape from row 0 (", path_, ")"));
     }
   }
-  auto out = Run(blob);
+  absl::StatusOr<cv::Mat> out;
+  if (backend_ == Backend::kXnnpack) {
+    // XNNPACK reads each row where it lies (into its own NHWC input).
+    auto net = impl_->Compiled(n, shape[1], shape[2], shape[3], path_);
+    if (!net.ok()) return net.status();
+    std::vector<const float*> rows;
+    for (const cv::Mat& r : inputs) rows.push_back(r.ptr<float>());
+    out = (*net)->Run(rows);
+  } else if (n == 1) {
+    out = Run(first);  // a batch of one runs its row as it is
+  } else {
+    cv::Mat blob(4, shape, CV_32F);  // OpenCV DNN takes the rows stacked into one blob
+    for (int i = 0; i < n; ++i) std::copy(inputs[i].ptr<float>(), inputs[i].ptr<float>() + first.total(), blob.ptr<float>(i));
+    out = Run(blob);
+  }
   if (!out.ok()) return out.status();
   if (out->dims < 2 || out->size[0] != n) {
     return absl::InternalError(absl::StrCat("running '", path_, "': the output's first dimension is not the batch"));

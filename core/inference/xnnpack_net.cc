@@ -12,7 +12,6 @@
 #include <vector>
 
 #include "absl/strings/str_cat.h"
-#include "absl/strings/str_join.h"
 
 namespace vton::core::inference {
 
@@ -47,7 +46,6 @@ struct Step {
 };
 
 struct Value {
-  std::string name;
   Shape shape;
   int slot = -1;      // the buffer it lives in
   int alias_of = -1;  // or the value whose buffer it is
@@ -73,7 +71,6 @@ absl::Status InitializeXnnpack() {
 
 struct XnnpackNet::Impl {
   std::string label;
-  int channels = 0, height = 0, width = 0;
   std::vector<Value> values;
   std::vector<Step> steps;
   int input = -1, output = -1;
@@ -88,6 +85,7 @@ struct XnnpackNet::Impl {
   }
 
   float* Data(int value) { return buffers[values[value].slot].data(); }
+  const Shape& InputShape() const { return values[input].shape; }
 
   absl::Status Setup(int n);
   absl::Status RunStep(const Step& s, int n);
@@ -99,7 +97,7 @@ namespace {
 // in one place.
 class Compiler {
  public:
-  Compiler(const OnnxGraph& g, XnnpackNet::Impl& net) : g_(g), net_(net) {}
+  Compiler(const OnnxGraph& g, XnnpackNet::Impl& net, Shape input) : g_(g), net_(net), input_(input) {}
 
   absl::Status Compile() {
     if (g_.inputs.size() != 1 || g_.outputs.empty() || g_.inputs[0].empty()) {
@@ -109,7 +107,7 @@ class Compiler {
     for (size_t i = 0; i < g_.nodes.size(); ++i) {
       for (const std::string& in : g_.nodes[i].inputs) consumers_[in].push_back(i);
     }
-    net_.input = AddValue(g_.inputs[0], {net_.height, net_.width, net_.channels});
+    net_.input = AddValue(g_.inputs[0], input_);
     for (size_t i = 0; i < g_.nodes.size(); ++i) {
       if (fused_.count(i)) continue;
       if (absl::Status s = CompileNode(i); !s.ok()) return s;
@@ -130,11 +128,13 @@ class Compiler {
     return Error(absl::StrCat("node '", n.name, "' (", n.op_type, "): ", what));
   }
 
-  int AddValue(const std::string& name, Shape shape) {
+  // The value `name` of `shape`; with `alias_of`, a new name and shape for that value's
+  // memory (Flatten).
+  int AddValue(const std::string& name, Shape shape, int alias_of = -1) {
     // 1 GiB for one row is no network of ours; an empty tensor is none at all.
     bad_shape_ |= shape.h < 1 || shape.w < 1 || shape.c < 1 || shape.h > (1 << 20) || shape.w > (1 << 20) ||
                   shape.floats() > (size_t(1) << 28);
-    net_.values.push_back({name, shape, -1, -1});
+    net_.values.push_back({shape, -1, alias_of});
     ids_[name] = static_cast<int>(net_.values.size()) - 1;
     return ids_[name];
   }
@@ -144,12 +144,6 @@ class Compiler {
     s.output = AddValue(name, shape);
     net_.steps.push_back(std::move(s));
     return absl::OkStatus();
-  }
-
-  // A new name for a computed value's memory with another shape (Flatten).
-  void AddAlias(const std::string& name, int of, Shape shape) {
-    net_.values.push_back({name, shape, -1, of});
-    ids_[name] = static_cast<int>(net_.values.size()) - 1;
   }
 
   absl::StatusOr<int> Input(const OnnxNode& n, size_t k) const {
@@ -179,6 +173,35 @@ class Compiler {
     return g_.nodes[c].op_type == "Relu" && g_.nodes[c].outputs.size() == 1 && !g_.nodes[c].outputs[0].empty()
                ? static_cast<int>(c)
                : -1;
+  }
+
+  // The OpenCV-only rewrite of the shipped files (training/vton_train/fast_depthwise.py)
+  // pads a narrow map with extra zero columns on the right and slices their outputs off
+  // after the convolution (and its Relu). A Slice that alone consumes `name` and only
+  // drops columns on the right: the node and how many columns it drops, else -1. Those
+  // columns are then never computed: a stride-1 convolution with that much less right
+  // padding gives exactly the columns the Slice keeps.
+  int RightColumnSlice(const std::string& name, int width, int* dropped) const {
+    auto it = consumers_.find(name);
+    if (it == consumers_.end() || it->second.size() != 1 || IsGraphOutput(name)) return -1;
+    const size_t c = it->second[0];
+    const OnnxNode& sl = g_.nodes[c];
+    if (sl.op_type != "Slice" || sl.inputs.size() < 4 || sl.inputs.size() > 5 || sl.outputs.size() != 1 ||
+        sl.outputs[0].empty()) {
+      return -1;
+    }
+    const OnnxTensor *starts = Initializer(sl, 1), *ends = Initializer(sl, 2), *axes = Initializer(sl, 3);
+    const OnnxTensor* steps = sl.inputs.size() == 5 ? Initializer(sl, 4) : nullptr;
+    if (!starts || !ends || !axes || starts->int64s.size() != 1 || ends->int64s.size() != 1 ||
+        axes->int64s.size() != 1 || (axes->int64s[0] != 3 && axes->int64s[0] != -1) || starts->int64s[0] != 0 ||
+        (sl.inputs.size() == 5 && (!steps || steps->int64s.size() != 1 || steps->int64s[0] != 1))) {
+      return -1;
+    }
+    int64_t end = ends->int64s[0];
+    if (end < 0) end += width;
+    if (end < 1 || end >= width) return -1;
+    *dropped = width - static_cast<int>(end);
+    return static_cast<int>(c);
   }
 
   // The name the step's result takes and its clamp: after a fused Relu, the Relu's output.
@@ -238,16 +261,17 @@ class Compiler {
     for (size_t c : users->second) {
       if (g_.nodes[c].op_type != "Conv") return NodeError(n, "its output feeds a node that is not a Conv");
     }
-    pads_[n.outputs[0]] = {net_.values[*in].name, {pads[2], pads[3], pads[6], pads[7]}};
+    pads_[n.outputs[0]] = {n.inputs[0], {pads[2], pads[3], pads[6], pads[7]}};
     return absl::OkStatus();
   }
 
   absl::Status CompileConv(const OnnxNode& n) {
-    // The input, through any Pad nodes folded into it.
+    // The input, through the Pad node folded into it (a Pad only ever feeds convolutions,
+    // so there is at most one).
     std::string source = n.inputs.empty() ? std::string() : n.inputs[0];
     int64_t pad_t = 0, pad_l = 0, pad_b = 0, pad_r = 0;
-    for (auto p = pads_.find(source); p != pads_.end(); p = pads_.find(source)) {
-      pad_t += p->second.tlbr[0], pad_l += p->second.tlbr[1], pad_b += p->second.tlbr[2], pad_r += p->second.tlbr[3];
+    if (auto p = pads_.find(source); p != pads_.end()) {
+      pad_t = p->second.tlbr[0], pad_l = p->second.tlbr[1], pad_b = p->second.tlbr[2], pad_r = p->second.tlbr[3];
       source = p->second.source;
     }
     auto in_it = ids_.find(source);
@@ -297,7 +321,15 @@ class Compiler {
       }
     }
     float out_min;
-    const std::string out_name = FuseRelu(n, &out_min);
+    std::string out_name = FuseRelu(n, &out_min);
+    int dropped = 0;
+    if (const int slice = strides[1] == 1 ? RightColumnSlice(out_name, os.w, &dropped) : -1;
+        slice >= 0 && dropped <= pad_r) {
+      fused_.insert(slice);
+      out_name = g_.nodes[slice].outputs[0];
+      pad_r -= dropped;
+      os.w -= dropped;
+    }
     Step s(StepKind::kConv, n.name);
     const xnn_status st = xnn_create_convolution2d_nhwc_f32(
         static_cast<uint32_t>(pad_t), static_cast<uint32_t>(pad_r), static_cast<uint32_t>(pad_b),
@@ -312,27 +344,20 @@ class Compiler {
   }
 
   absl::Status CompileAdd(const OnnxNode& n) {
+    // Two computed values of one shape (a residual): XNNPACK's add, with a Relu fused;
+    // anything else is an elementwise step (a constant operand), or its error.
     if (n.inputs.size() != 2) return NodeError(n, "needs two inputs");
-    if (!ids_.count(n.inputs[1]) || !ids_.count(n.inputs[0])) return CompileBinary(n);
-    if (net_.values[ids_[n.inputs[0]]].shape.floats() != net_.values[ids_[n.inputs[1]]].shape.floats()) {
-      return CompileBinary(n);
-    }
-    auto a = Input(n, 0);
-    if (!a.ok()) return a.status();
-    auto b = Input(n, 1);
-    if (!b.ok()) return b.status();
-    const Shape sa = net_.values[*a].shape, sb = net_.values[*b].shape;
-    if (sa.h != sb.h || sa.w != sb.w || sa.c != sb.c) {
-      return NodeError(n, absl::StrCat("adds ", sa.c, " x ", sa.h, " x ", sa.w, " to ", sb.c, " x ", sb.h, " x ", sb.w,
-                                       " (only equal shapes are supported)"));
-    }
+    auto ia = ids_.find(n.inputs[0]), ib = ids_.find(n.inputs[1]);
+    if (ia == ids_.end() || ib == ids_.end()) return CompileBinary(n);
+    const Shape sa = net_.values[ia->second].shape, sb = net_.values[ib->second].shape;
+    if (sa.h != sb.h || sa.w != sb.w || sa.c != sb.c) return CompileBinary(n);
     float out_min;
     const std::string out_name = FuseRelu(n, &out_min);
     Step s(StepKind::kAdd, n.name);
     if (xnn_status st = xnn_create_add_nd_f32(out_min, kInf, 0, &s.op); st != xnn_status_success) {
       return XnnError(net_.label, n.name, "add", st);
     }
-    s.inputs = {*a, *b};
+    s.inputs = {ia->second, ib->second};
     return Emit(std::move(s), out_name, sa);
   }
 
@@ -493,7 +518,7 @@ class Compiler {
     if (n.Int("axis", 1) != 1 || sh.h != 1 || sh.w != 1) return NodeError(n, "only axis 1 of an N x C x 1 x 1 tensor is supported");
     Shape flat = sh;
     flat.rank = 2;
-    AddAlias(n.outputs[0], *in, flat);
+    AddValue(n.outputs[0], flat, *in);
     return absl::OkStatus();
   }
 
@@ -601,6 +626,7 @@ class Compiler {
   };
   const OnnxGraph& g_;
   XnnpackNet::Impl& net_;
+  const Shape input_;
   std::map<std::string, int> ids_;
   std::map<std::string, std::vector<size_t>> consumers_;
   std::map<std::string, PadAlias> pads_;
@@ -755,8 +781,7 @@ absl::StatusOr<std::unique_ptr<XnnpackNet>> XnnpackNet::Create(const OnnxGraph& 
   net->impl_ = std::make_unique<Impl>();
   Impl& impl = *net->impl_;
   impl.label = label;
-  impl.channels = channels, impl.height = height, impl.width = width;
-  Compiler compiler(graph, impl);
+  Compiler compiler(graph, impl, {height, width, channels});
   if (absl::Status s = compiler.Compile(); !s.ok()) return s;
   return net;
 }
@@ -764,24 +789,33 @@ absl::StatusOr<std::unique_ptr<XnnpackNet>> XnnpackNet::Create(const OnnxGraph& 
 XnnpackNet::~XnnpackNet() = default;
 
 absl::StatusOr<cv::Mat> XnnpackNet::Run(const cv::Mat& blob) {
-  Impl& m = *impl_;
-  if (blob.dims != 4 || blob.type() != CV_32F || blob.size[0] < 1 || blob.size[1] != m.channels ||
-      blob.size[2] != m.height || blob.size[3] != m.width || !blob.isContinuous()) {
-    return absl::InvalidArgumentError(absl::StrCat("model '", m.label, "': input must be an N x ", m.channels, " x ",
-                                                   m.height, " x ", m.width, " float blob"));
+  const Shape& is = impl_->InputShape();
+  if (blob.dims != 4 || blob.type() != CV_32F || blob.size[0] < 1 || blob.size[1] != is.c || blob.size[2] != is.h ||
+      blob.size[3] != is.w || !blob.isContinuous()) {
+    return absl::InvalidArgumentError(absl::StrCat("model '", impl_->label, "': input must be an N x ", is.c, " x ",
+                                                   is.h, " x ", is.w, " float blob"));
   }
-  const int n = blob.size[0];
+  std::vector<const float*> rows(static_cast<size_t>(blob.size[0]));
+  for (int b = 0; b < blob.size[0]; ++b) rows[b] = blob.ptr<float>(b);
+  return Run(rows);
+}
+
+absl::StatusOr<cv::Mat> XnnpackNet::Run(const std::vector<const float*>& rows) {
+  Impl& m = *impl_;
+  const int n = static_cast<int>(rows.size());
+  if (n < 1) return absl::InvalidArgumentError(absl::StrCat("model '", m.label, "': no input rows"));
   if (n != m.setup_batch) {
     if (absl::Status s = m.Setup(n); !s.ok()) return s;
   }
-  // NCHW to NHWC.
-  const size_t plane = static_cast<size_t>(m.height) * m.width;
+  // Each NCHW row straight into the NHWC input.
+  const Shape& is = m.InputShape();
+  const size_t plane = static_cast<size_t>(is.h) * is.w;
   float* in = m.Data(m.input);
   for (int b = 0; b < n; ++b) {
-    const float* src = blob.ptr<float>(b);
-    float* dst = in + b * plane * m.channels;
-    for (int c = 0; c < m.channels; ++c) {
-      for (size_t p = 0; p < plane; ++p) dst[p * m.channels + c] = src[c * plane + p];
+    const float* src = rows[b];
+    float* dst = in + b * plane * is.c;
+    for (int c = 0; c < is.c; ++c) {
+      for (size_t p = 0; p < plane; ++p) dst[p * is.c + c] = src[c * plane + p];
     }
   }
   for (const Step& s : m.steps) {

@@ -3,6 +3,7 @@
 #include <memory>
 #include <opencv2/core/mat.hpp>
 #include <string>
+#include <vector>
 
 #include "absl/status/statusor.h"
 #include "core/inference/onnx_graph.h"
@@ -34,6 +35,9 @@ class XnnpackNet {
   // blob: N x C x H x W float32 (cv::dnn's layout). Returns the graph's first output as
   // N x C' x H' x W' float32, a fresh Mat.
   absl::StatusOr<cv::Mat> Run(const cv::Mat& blob);
+  // The same for a batch of separate rows, each C x H x W float32 as Create was told (the
+  // caller checked them): read where they lie, not stacked into one blob first.
+  absl::StatusOr<cv::Mat> Run(const std::vector<const float*>& rows);
 
   struct Impl;  // the compiled graph (xnnpack_net.cc)
 

@@ -103,8 +103,7 @@ TEST(XnnpackBackend, RowsOfABatchAreIndependent) {
   EXPECT_GT(cv::norm((*all)[0], (*all)[1], cv::NORM_INF), 1e-3);  // different rows, different answers
 }
 
-// Minimal protobuf writing, for a model the shipped ones cannot be: one with an operator
-// the backend does not have.
+// Minimal protobuf writing, for models the shipped ones cannot be.
 std::string Varint(uint64_t v) {
   std::string s;
   while (v >= 0x80) {
@@ -116,15 +115,6 @@ std::string Varint(uint64_t v) {
 }
 std::string Field(int field, const std::string& bytes) { return Varint(uint64_t(field) << 3 | 2) + Varint(bytes.size()) + bytes; }
 std::string IntField(int field, uint64_t v) { return Varint(uint64_t(field) << 3) + Varint(v); }
-
-std::string TinyModel(const std::string& op) {
-  std::string dims;
-  for (int d : {1, 3, 8, 8}) dims += Field(1, IntField(1, d));
-  const std::string type = Field(1, IntField(1, 1) + Field(2, dims));  // tensor_type { elem_type, shape }
-  const std::string node = Field(1, "x") + Field(2, "y") + Field(3, "the_node") + Field(4, op);
-  const std::string graph = Field(1, node) + Field(2, "g") + Field(11, Field(1, "x") + Field(2, type)) + Field(12, Field(1, "y"));
-  return IntField(1, 7) + Field(8, IntField(2, 10)) + Field(7, graph);
-}
 
 // A graph built node by node, for the operators' corner cases.
 class GraphBuilder {
@@ -141,11 +131,12 @@ class GraphBuilder {
     return Field(5, Field(1, name) + Field(4, v) + IntField(20, 3));
   }
   void Node(const std::string& op, const std::vector<std::string>& in, const std::vector<std::string>& out,
-            const std::string& attributes = "") {
+            const std::string& attributes = "", std::string name = "") {
     std::string n;
     for (const auto& x : in) n += Field(1, x);
     for (const auto& x : out) n += Field(2, x);
-    nodes_ += Field(1, n + Field(3, op + "_" + std::to_string(++count_)) + Field(4, op) + attributes);
+    if (name.empty()) name = op + "_" + std::to_string(++count_);
+    nodes_ += Field(1, n + Field(3, name) + Field(4, op) + attributes);
   }
   void Floats(const std::string& name, const std::vector<int64_t>& dims, const std::vector<float>& v) {
     std::string t;
@@ -329,8 +320,12 @@ TEST(XnnpackBackend, BrokenGraphsAreErrors) {
 }
 
 TEST(XnnpackBackend, AnUnsupportedOperatorIsAnErrorNamingTheNode) {
-  const std::string path = testing::TempDir() + "/softmax.onnx";
-  std::ofstream(path, std::ios::binary) << TinyModel("Softmax");
+  auto one_node = [](const std::string& op) {
+    GraphBuilder g;
+    g.Node(op, {"x"}, {"y"}, "", "the_node");
+    return g.Write("softmax.onnx", {1, 3, 8, 8});
+  };
+  const std::string path = one_node("Softmax");
   auto m = OnnxModel::Create({path, Backend::kXnnpack});
   ASSERT_FALSE(m.ok());
   const std::string msg(m.status().message());
@@ -338,7 +333,7 @@ TEST(XnnpackBackend, AnUnsupportedOperatorIsAnErrorNamingTheNode) {
   EXPECT_NE(msg.find("'the_node' (Softmax)"), std::string::npos) << msg;
   EXPECT_NE(msg.find("--inference-backend opencv"), std::string::npos) << msg;
   // The same file with a supported operator compiles and runs.
-  std::ofstream(path, std::ios::binary) << TinyModel("Relu");
+  one_node("Relu");  // written to the same file
   auto relu = OnnxModel::Create({path, Backend::kXnnpack});
   ASSERT_TRUE(relu.ok()) << relu.status();
   cv::Mat blob = RandomBlob(2, 3, 8, 8, 3);
