@@ -14,7 +14,8 @@ namespace vton::core::inference {
 // only: no thread pool). It runs the convolutional networks of this project about twice
 // as fast as OpenCV 4.6 DNN on an AVX-512 machine (`assets/models/README.md`).
 //
-// Supported: Conv (any group count, with implicit or Pad-node zero padding), Relu (fused
+// Supported: Conv (any group count, with implicit or Pad-node zero padding; a Slice that
+// only drops right-hand columns of its output shrinks its right padding), Relu (fused
 // into the Conv or Add before it), Add, Sub and Mul of equal shapes or with a constant of
 // one value or one per channel, Sigmoid, Log, Resize "nearest" by integer scales, Slice on
 // the channel and spatial axes with step 1, Concat on channels, GlobalAveragePool, Flatten
