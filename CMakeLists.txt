@@ -45,6 +45,8 @@ endif()
 
 # Where the tools and tests find shipped data (assets/) when not told otherwise.
 set(VTON_SOURCE_DIR "${PROJECT_SOURCE_DIR}")
+# Where the try-on page is built (web/CMakeLists.txt) and vton-server serves it from.
+set(VTON_WEB_DIR "${CMAKE_BINARY_DIR}/web")
 
 add_subdirectory(proto)
 add_subdirectory(core)
@@ -53,6 +55,7 @@ add_subdirectory(tools)
 add_subdirectory(server)
 add_subdirectory(client)
 add_subdirectory(loadtest)
+add_subdirectory(web)
 
 if(VTON_BUILD_TESTS)
   find_package(GTest CONFIG REQUIRED)

@@ -37,7 +37,8 @@ def cpu_seconds(pid):
 class Server:
     def __init__(self, build, flags):
         self.proc = subprocess.Popen([f"{build}/server/vton-server", "--listen", "127.0.0.1:0", "--metrics-listen",
-                                      "127.0.0.1:0", "--log-level", "warn"] + flags, stdout=subprocess.PIPE, text=True)
+                                      "127.0.0.1:0", "--web-listen", "", "--log-level", "warn"] + flags,
+                                     stdout=subprocess.PIPE, text=True)
         self.target = self.metrics = None
         for line in self.proc.stdout:
             m = re.search(r"listening on (127\.0\.0\.1:\d+)", line)

@@ -21,7 +21,7 @@ if [ ! -d "$clip" ]; then
       --assets canonical,court_hightop --floors wood,tile,concrete > "$out/synth.log" 2>&1
 fi
 
-"$bin/server/vton-server" --listen 127.0.0.1:0 --metrics-listen 127.0.0.1:0 > "$out/server.log" 2>&1 &
+"$bin/server/vton-server" --listen 127.0.0.1:0 --metrics-listen 127.0.0.1:0 --web-listen "" > "$out/server.log" 2>&1 &
 server=$!
 trap 'kill $server 2>/dev/null || true' EXIT
 for _ in $(seq 100); do

@@ -3,6 +3,7 @@
 #include <unistd.h>
 
 #include <CLI/CLI.hpp>
+#include <filesystem>
 #include <fstream>
 #include <sstream>
 
@@ -92,6 +93,9 @@ absl::Status ServerConfig::Validate() const {
   if (service.idle_timeout_s < 0 || drain_timeout_s < 0 || keepalive_time_s <= 0 || keepalive_timeout_s <= 0) {
     return absl::InvalidArgumentError("--idle-timeout-s and --drain-timeout-s must be >= 0, the keepalive times > 0");
   }
+  if (!web.listen.empty()) {
+    if (absl::Status s = web.Validate(); !s.ok()) return s;
+  }
   return engine.Validate();
 }
 
@@ -105,7 +109,8 @@ absl::StatusOr<ServerConfig> ParseServerConfig(int argc, char** argv, int* exit_
   bool no_batching = false;
   CLI::App app{
       "vton-server: the VTONShoes try-on service (gRPC, proto/vton/v1/tryon.proto).\n"
-      "With no flags it serves the shipped models and catalog on 127.0.0.1:50051."};
+      "With no flags it serves the shipped models and catalog on 127.0.0.1:50051 (gRPC) and the try-on\n"
+      "page, with its WebSocket sessions, on http://127.0.0.1:8080."};
   app.config_formatter(std::make_shared<YamlConfig>(&app));
   app.set_config("--config", "", "YAML file of flag names and values (deploy/vton-server.yaml); flags win");
   app.allow_config_extras(false);
@@ -122,6 +127,18 @@ absl::StatusOr<ServerConfig> ParseServerConfig(int argc, char** argv, int* exit_
   app.add_option("--tls-key", c.tls_key, "PEM private key")->check(CLI::ExistingFile)->group(net);
   app.add_option("--auth-tokens", c.auth_tokens_file, "file of accepted bearer tokens, one per line")
       ->check(CLI::ExistingFile)->group(net);
+
+  auto* web = "Web page and WebSocket";
+  c.web.root = VTON_WEB_DIR;
+  app.add_option("--web-listen", c.web.listen,
+                 "HTTP(S) address of the try-on page and the WebSocket sessions (\"\" = off; TLS with --tls-cert)")
+      ->capture_default_str()->group(web);
+  app.add_option("--web-root", c.web.root, "folder of the built page (index.html, app.js, ...)")->capture_default_str()
+      ->group(web);
+  app.add_option("--web-allowed-origins", c.web.allowed_origins,
+                 "origins whose pages may open sessions (scheme://host[:port], or *); default: the page's own")
+      ->group(web);
+  app.add_option("--web-threads", c.web.threads, "I/O threads of the web endpoint")->capture_default_str()->group(web);
 
   auto* lim = "Limits";
   app.add_option("--max-sessions", c.service.max_sessions, "sessions held at once; more get RESOURCE_EXHAUSTED")
@@ -219,6 +236,12 @@ absl::StatusOr<ServerConfig> ParseServerConfig(int argc, char** argv, int* exit_
       b->max_queue_delay_us = 0;
     }
   }
+  c.web.tls_cert = c.tls_cert;
+  c.web.tls_key = c.tls_key;
+  c.web.assets_dir = std::filesystem::path(c.engine.catalog).parent_path().string();
+  // The WebSocket's message limit is gRPC's receive limit (main.cc): a frame over
+  // max-frame-bytes still gets its FRAME_TOO_LARGE result.
+  c.web.max_message_bytes = std::min<int64_t>(INT32_MAX, std::max<int64_t>(32 << 20, 4 * c.service.limits.max_frame_bytes));
   if (c.server_id.empty()) c.server_id = HostName();
   c.service.server_id = c.server_id;
   if (!c.auth_tokens_file.empty()) {

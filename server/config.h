@@ -5,12 +5,14 @@
 
 #include "absl/status/statusor.h"
 #include "server/engine.h"
-#include "server/service.h"
+#include "server/session_manager.h"
+#include "server/web_endpoint.h"
 
 namespace vton::server {
 
 // Everything vton-server runs with. Defaults are the embedded configuration: with no
-// flags it serves the shipped models and catalog on 127.0.0.1:50051. Flags and the YAML
+// flags it serves the shipped models and catalog on 127.0.0.1:50051 (gRPC) and the
+// try-on page on http://127.0.0.1:8080. Flags and the YAML
 // file (--config) use the same names; a flag given on the command line wins over the
 // file. deploy/vton-server.yaml documents every key.
 struct ServerConfig {
@@ -26,6 +28,9 @@ struct ServerConfig {
   std::string log_format = "text";  // text or json (logging.h)
   EngineOptions engine;
   ServiceOptions service;
+  // The page and the WebSocket transport (web_endpoint.h); TLS from tls_cert / tls_key.
+  // Default root: the build's web/ output; assets: the catalog's folder.
+  WebOptions web;
   absl::Status Validate() const;
 };
 

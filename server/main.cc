@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
+#include <filesystem>
 #include <fstream>
 #include <opencv2/core/utility.hpp>
 #include <sstream>
@@ -22,6 +23,8 @@
 #include "server/logging.h"
 #include "server/metrics.h"
 #include "server/service.h"
+#include "server/session_manager.h"
+#include "server/web_endpoint.h"
 #include "spdlog/spdlog.h"
 
 namespace {
@@ -87,7 +90,8 @@ int main(int argc, char** argv) {
                config->engine.classifier_batch.max_queue_delay_us, config->engine.keypointloc_batch.max_batch_size,
                config->engine.keypointloc_batch.max_queue_delay_us,
                (*engine)->render_available() ? "on" : (*engine)->render_error());
-  TryOnService service(engine->get(), &server_metrics, config->service);
+  SessionManager sessions(engine->get(), &server_metrics, config->service);
+  TryOnService service(&sessions);
 
   grpc::EnableDefaultHealthCheckService(true);
   grpc::reflection::InitProtoReflectionServerBuilderPlugin();
@@ -120,16 +124,34 @@ int main(int argc, char** argv) {
   std::unique_ptr<HttpEndpoint> http;
   if (!config->metrics_listen.empty()) {
     auto h = HttpEndpoint::Start(config->metrics_listen,
-                                 {[&metrics] { return metrics.RenderText(); }, [&service] { return !service.draining(); }});
+                                 {[&metrics] { return metrics.RenderText(); }, [&sessions] { return !sessions.draining(); }});
     if (!h.ok()) {
       std::fprintf(stderr, "vton-server: %s\n", std::string(h.status().message()).c_str());
       return 1;
     }
     http = std::move(*h);
   }
+  std::unique_ptr<WebEndpoint> web;
+  if (!config->web.listen.empty()) {
+    auto w = WebEndpoint::Start(config->web, &sessions);
+    if (!w.ok()) {
+      std::fprintf(stderr, "vton-server: %s\n", std::string(w.status().message()).c_str());
+      return 1;
+    }
+    web = std::move(*w);
+    if (!std::filesystem::is_regular_file(std::filesystem::path(config->web.root) / "index.html")) {
+      spdlog::warn("--web-root = '{}' has no index.html: the page is not built (cmake --build ... --target vton_web); "
+                   "the WebSocket sessions work without it", config->web.root);
+    }
+  }
   std::printf("vton-server: listening on %s:%d (%s%s); server id '%s'\n", host.c_str(), port,
               config->tls_cert.empty() ? "plaintext" : "TLS",
               config->service.bearer_tokens.empty() ? "" : ", bearer tokens required", config->server_id.c_str());
+  if (web) {
+    const std::string web_host = web->host() == "0.0.0.0" ? "127.0.0.1" : web->host();
+    std::printf("vton-server: try-on page on %s://%s:%d/ (WebSocket sessions at /v1/session)\n",
+                web->tls() ? "https" : "http", web_host.c_str(), web->port());
+  }
   if (http) std::printf("vton-server: metrics on http://%s:%d/metrics (also /healthz, /readyz)\n", http->host().c_str(), http->port());
   std::printf("vton-server: stop with Ctrl-C or SIGTERM (drains open sessions)\n");
   std::fflush(stdout);
@@ -141,13 +163,14 @@ int main(int argc, char** argv) {
   // A second signal while draining changes nothing (the drain has its own deadline): the
   // handler stays, and nobody reads the pipe any more.
   const auto t_drain = std::chrono::steady_clock::now();
-  spdlog::info("{}: draining {} sessions (at most {} s)", sig == SIGTERM ? "SIGTERM" : "SIGINT", service.sessions(),
+  spdlog::info("{}: draining {} sessions (at most {} s)", sig == SIGTERM ? "SIGTERM" : "SIGINT", sessions.sessions(),
                config->drain_timeout_s);
   server->GetHealthCheckService()->SetServingStatus("vton.v1.TryOn", false);
-  service.BeginDrain();
-  const bool drained = service.WaitForSessions(std::chrono::milliseconds(static_cast<int64_t>(config->drain_timeout_s * 1000)));
+  sessions.BeginDrain();
+  const bool drained = sessions.WaitForSessions(std::chrono::milliseconds(static_cast<int64_t>(config->drain_timeout_s * 1000)));
   server->Shutdown(std::chrono::system_clock::now() + std::chrono::seconds(1));
   (*engine)->Stop();
+  web.reset();  // after the engine: no result can reach a WebSocket the endpoint let go of
   http.reset();
   std::printf("vton-server: stopped after %.2f s of draining (%s); %.0f sessions served, %.0f frames received, "
               "%.0f results sent, %.0f dropped\n",

@@ -45,6 +45,7 @@ absl::StatusOr<SessionSetup> ValidateSessionConfig(const v1::SessionConfig& conf
                                                    const core::pipeline::SessionPolicy& base) {
   SessionSetup s;
   s.effective = config;
+  s.effective.clear_auth_token();  // never echoed back (SessionAccepted)
   const int64_t w = config.frame_width(), h = config.frame_height();
   for (auto [name, v] : {std::pair{"frame_width", w}, {"frame_height", h}}) {
     if (v < limits.min_frame_side || v > limits.max_frame_side) {

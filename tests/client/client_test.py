@@ -23,7 +23,7 @@ def free_port():
 
 
 def start_server(binary, port):
-    proc = subprocess.Popen([binary, "--listen", f"127.0.0.1:{port}", "--metrics-listen", "", "--log-level", "warn"],
+    proc = subprocess.Popen([binary, "--listen", f"127.0.0.1:{port}", "--metrics-listen", "", "--web-listen", "", "--log-level", "warn"],
                             stdout=subprocess.PIPE, text=True)
     for line in proc.stdout:
         if "stop with" in line:

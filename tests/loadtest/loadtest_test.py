@@ -24,7 +24,7 @@ def metric(text, name):
 def main():
     server_bin, loadtest_bin, clip, work = sys.argv[1:5]
     os.makedirs(work, exist_ok=True)
-    server = subprocess.Popen([server_bin, "--listen", "127.0.0.1:0", "--metrics-listen", "127.0.0.1:0",
+    server = subprocess.Popen([server_bin, "--listen", "127.0.0.1:0", "--metrics-listen", "127.0.0.1:0", "--web-listen", "",
                                "--log-level", "warn"], stdout=subprocess.PIPE, text=True)
     target = http = None
     for line in server.stdout:

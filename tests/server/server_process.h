@@ -18,12 +18,12 @@ namespace vton::testing {
 
 class ServerProcess {
  public:
-  // Extra flags after --listen 127.0.0.1:0 --metrics-listen 127.0.0.1:0.
+  // Extra flags after --listen 127.0.0.1:0 --metrics-listen 127.0.0.1:0 --web-listen 127.0.0.1:0.
   explicit ServerProcess(std::vector<std::string> flags) {
     int out[2];
     if (pipe(out) != 0) return;
     std::vector<std::string> args = {VTON_SERVER_BINARY, "--listen", "127.0.0.1:0", "--metrics-listen", "127.0.0.1:0",
-                                     "--log-level", "warn"};
+                                     "--web-listen", "127.0.0.1:0", "--log-level", "warn"};
     args.insert(args.end(), flags.begin(), flags.end());
     pid_ = fork();
     if (pid_ == 0) {
@@ -39,7 +39,8 @@ class ServerProcess {
     close(out[1]);
     out_ = fdopen(out[0], "r");
     // Wait for the address lines (the models load in well under a second).
-    const std::regex grpc_line(R"(listening on 127\.0\.0\.1:(\d+))"), http_line(R"(metrics on http://127\.0\.0\.1:(\d+))");
+    const std::regex grpc_line(R"(listening on 127\.0\.0\.1:(\d+))"), http_line(R"(metrics on http://127\.0\.0\.1:(\d+))"),
+        web_line(R"(try-on page on https?://127\.0\.0\.1:(\d+))");
     char buf[1024];
     while (fgets(buf, sizeof(buf), out_)) {
       const std::string line = buf;
@@ -47,6 +48,7 @@ class ServerProcess {
       std::smatch m;
       if (std::regex_search(line, m, grpc_line)) port_ = std::stoi(m[1]);
       if (std::regex_search(line, m, http_line)) http_port_ = std::stoi(m[1]);
+      if (std::regex_search(line, m, web_line)) web_port_ = std::stoi(m[1]);
       if (line.find("stop with") != std::string::npos) break;
     }
   }
@@ -60,6 +62,7 @@ class ServerProcess {
   bool ok() const { return port_ > 0; }
   int port() const { return port_; }
   int http_port() const { return http_port_; }
+  int web_port() const { return web_port_; }  // the page and the WebSocket sessions
   std::string target() const { return "127.0.0.1:" + std::to_string(port_); }
   pid_t pid() const { return pid_; }
   // Sends `sig`, waits for the exit and collects the rest of stdout; the exit status.
@@ -77,7 +80,7 @@ class ServerProcess {
  private:
   pid_t pid_ = -1;
   FILE* out_ = nullptr;
-  int port_ = 0, http_port_ = 0;
+  int port_ = 0, http_port_ = 0, web_port_ = 0;
   bool exited_ = false;
   std::string log_;
 };

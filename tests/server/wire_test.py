@@ -26,7 +26,7 @@ def generate(proto_dir, out):
 
 
 def start_server(binary):
-    proc = subprocess.Popen([binary, "--listen", "127.0.0.1:0", "--metrics-listen", "", "--log-level", "warn"],
+    proc = subprocess.Popen([binary, "--listen", "127.0.0.1:0", "--metrics-listen", "", "--web-listen", "", "--log-level", "warn"],
                             stdout=subprocess.PIPE, text=True)
     for line in proc.stdout:
         m = re.search(r"listening on 127\.0\.0\.1:(\d+)", line)

@@ -1,4 +1,4 @@
-#include "server/stream_session.h"
+#include "server/frame_processor.h"
 
 #include <atomic>
 #include <opencv2/imgcodecs.hpp>
@@ -21,43 +21,7 @@ uint32_t Clamp32(int64_t us) { return static_cast<uint32_t>(std::clamp<int64_t>(
 
 }  // namespace
 
-ServerMetrics::ServerMetrics(Metrics* m) : registry(m) {
-  frames_received = m->GetCounter("vton_frames_received_total", "Frames received from clients");
-  frames_dropped = m->GetCounter("vton_frames_dropped_total",
-                                 "Frames skipped by flow control (a newer frame replaced them in the queue)");
-  results_sent = m->GetCounter("vton_results_sent_total", "Results written to clients");
-  sessions_active = m->GetGauge("vton_sessions", "Sessions open now");
-  sessions_total = m->GetCounter("vton_sessions_total", "Sessions accepted since start");
-  auto stage = [m](const char* name) {
-    return m->GetHistogram("vton_stage_seconds", "Server wall time per frame and stage", Metrics::LatencyBuckets(),
-                           {{"stage", name}});
-  };
-  queue = stage("queue");
-  decode = stage("decode");
-  detect = stage("detect");
-  classify = stage("classify");
-  keypoints = stage("keypoints");
-  pose = stage("pose");
-  render = stage("render");
-  encode = stage("encode");
-  total = stage("total");
-  for (int c = v1::FrameStatusCode_MIN; c <= v1::FrameStatusCode_MAX; ++c) {
-    frame_status.push_back(m->GetCounter("vton_frames_processed_total", "Frames answered, by FrameStatusCode",
-                                         {{"status", v1::FrameStatusCode_Name(static_cast<v1::FrameStatusCode>(c))}}));
-  }
-}
-
-Metrics::Counter* ServerMetrics::FrameStatus(v1::FrameStatusCode code) {
-  // Registered once per code (the per-frame path takes no registry lock).
-  return frame_status.at(static_cast<size_t>(code));
-}
-
-Metrics::Counter* ServerMetrics::StreamEnd(const std::string& grpc_code) {
-  return registry->GetCounter("vton_streams_ended_total", "Session streams ended, by gRPC status code",
-                              {{"code", grpc_code}});
-}
-
-struct StreamSession::Job {
+struct PipelineProcessor::Job {
   v1::Frame frame;
   Clock::time_point received;
   std::optional<uint64_t> previous_sequence;  // set when this frame's sequence went backwards
@@ -77,60 +41,30 @@ struct StreamSession::Job {
   Clock::time_point round_start;
   int64_t classify_us = 0, keypoints_us = 0;
   v1::Result out;
+  FrameProcessor::Done done;
 };
 
-StreamSession::StreamSession(Engine* engine, ServerMetrics* metrics, SessionSetup setup, FrameLimits limits,
-                             ResultSink* sink)
+PipelineProcessor::PipelineProcessor(Engine* engine, ServerMetrics* metrics, SessionSetup setup, FrameLimits limits)
     : engine_(engine),
       metrics_(metrics),
       setup_(std::move(setup)),
       limits_(limits),
-      sink_(sink),
       shoe_(setup_.policy, engine->model_points()) {
   (void)shoe_.SetIntrinsics(setup_.intrinsics);  // validated by ValidateSessionConfig
 }
 
-void StreamSession::OnFrame(v1::Frame frame) {
+void PipelineProcessor::Process(FrameInput input, Done done) {
   auto job = std::make_shared<Job>();
-  job->received = Clock::now();
-  metrics_->frames_received->Add();
-  std::shared_ptr<Job> start;
-  {
-    std::lock_guard<std::mutex> lock(mu_);
-    ++received_;
-    if (detached_) {  // the stream is ending: never processed
-      ++dropped_;
-      metrics_->frames_dropped->Add();
-      return;
-    }
-    if (last_sequence_ && frame.sequence() <= *last_sequence_) {
-      job->previous_sequence = *last_sequence_;
-    } else {
-      last_sequence_ = frame.sequence();
-    }
-    job->frame = std::move(frame);
-    if (!in_flight_) {
-      in_flight_ = true;
-      start = std::move(job);
-    } else {
-      if (queued_) {
-        ++dropped_;
-        metrics_->frames_dropped->Add();
-      }
-      queued_ = std::move(job);
-    }
-  }
-  if (start) Start(std::move(start));
-}
-
-void StreamSession::Start(std::shared_ptr<Job> job) {
-  sink_->Hold();
+  job->frame = std::move(input.frame);
+  job->received = input.received;
+  job->previous_sequence = input.previous_sequence;
+  job->done = std::move(done);
   Step(job, [this, job] { Decode(job); });
 }
 
 // Every step of a frame runs on a worker through here: an exception (OpenCV's, say)
 // becomes that frame's FRAME_INTERNAL_ERROR, so the session goes on.
-void StreamSession::Step(std::shared_ptr<Job> job, std::function<void()> step) {
+void PipelineProcessor::Step(std::shared_ptr<Job> job, std::function<void()> step) {
   engine_->Post([self = shared_from_this(), job, step = std::move(step)] {
     try {
       step();
@@ -140,66 +74,7 @@ void StreamSession::Step(std::shared_ptr<Job> job, std::function<void()> step) {
   });
 }
 
-void StreamSession::OnResultWritten() {
-  auto self = shared_from_this();  // the callbacks below may release the sink that owns us
-  std::shared_ptr<Job> next;
-  std::vector<std::function<void()>> idle;
-  {
-    std::lock_guard<std::mutex> lock(mu_);
-    if (queued_ && !detached_) {
-      next = std::move(queued_);
-    } else {
-      in_flight_ = false;
-      idle.swap(on_idle_);
-    }
-  }
-  if (next) Start(std::move(next));
-  sink_->Release();  // the finished frame's hold (after Start took the next one's)
-  for (auto& f : idle) f();
-}
-
-void StreamSession::Detach() {
-  std::vector<std::function<void()>> idle;
-  {
-    std::lock_guard<std::mutex> lock(mu_);
-    detached_ = true;
-    if (queued_) {  // never processed: a drop
-      ++dropped_;
-      metrics_->frames_dropped->Add();
-      queued_.reset();
-    }
-    if (!in_flight_) idle.swap(on_idle_);
-  }
-  for (auto& f : idle) f();
-}
-
-bool StreamSession::Idle() const {
-  std::lock_guard<std::mutex> lock(mu_);
-  return !in_flight_ && !queued_;
-}
-
-void StreamSession::NotifyWhenIdle(std::function<void()> done) {
-  {
-    std::lock_guard<std::mutex> lock(mu_);
-    if (in_flight_ || queued_) {
-      on_idle_.push_back(std::move(done));
-      return;
-    }
-  }
-  done();
-}
-
-uint64_t StreamSession::frames_received() const {
-  std::lock_guard<std::mutex> lock(mu_);
-  return received_;
-}
-
-uint64_t StreamSession::frames_dropped() const {
-  std::lock_guard<std::mutex> lock(mu_);
-  return dropped_;
-}
-
-void StreamSession::Fail(std::shared_ptr<Job> job, v1::FrameStatusCode code, const std::string& message) {
+void PipelineProcessor::Fail(std::shared_ptr<Job> job, v1::FrameStatusCode code, const std::string& message) {
   job->out.mutable_status()->set_code(code);
   job->out.mutable_status()->set_message(message);
   job->out.clear_shoes();
@@ -207,17 +82,17 @@ void StreamSession::Fail(std::shared_ptr<Job> job, v1::FrameStatusCode code, con
   Emit(std::move(job));
 }
 
-void StreamSession::FailDecode(std::shared_ptr<Job> job, const absl::Status& status) {
+void PipelineProcessor::FailDecode(std::shared_ptr<Job> job, const absl::Status& status) {
   const std::string message = absl::StrCat(status.message(), " (", job->frame.jpeg().size(), " bytes)");
   Fail(std::move(job), v1::FRAME_DECODE_ERROR, message);
 }
 
-void StreamSession::RecordDecode(Job* job, int64_t us) {
+void PipelineProcessor::RecordDecode(Job* job, int64_t us) {
   job->out.mutable_timings()->set_decode_us(Clamp32(us));
   metrics_->decode->Observe(us * 1e-6);
 }
 
-void StreamSession::Decode(std::shared_ptr<Job> job) {
+void PipelineProcessor::Decode(std::shared_ptr<Job> job) {
   const auto t0 = Clock::now();
   job->out.set_sequence(job->frame.sequence());
   job->out.set_capture_time_us(job->frame.capture_time_us());
@@ -281,7 +156,7 @@ void StreamSession::Decode(std::shared_ptr<Job> job) {
   });
 }
 
-void StreamSession::PlanAndRun(std::shared_ptr<Job> job, const std::vector<core::inference::Detection>* detections) {
+void PipelineProcessor::PlanAndRun(std::shared_ptr<Job> job, const std::vector<core::inference::Detection>* detections) {
   auto plan = shoe_.Plan(job->image, detections);
   if (!plan.ok()) return Fail(job, v1::FRAME_INTERNAL_ERROR, std::string(plan.status().message()));
   job->plan = std::move(*plan);
@@ -339,7 +214,7 @@ void StreamSession::PlanAndRun(std::shared_ptr<Job> job, const std::vector<core:
   }
 }
 
-void StreamSession::FinishFrame(std::shared_ptr<Job> job) {
+void PipelineProcessor::FinishFrame(std::shared_ptr<Job> job) {
   if (!job->error.ok()) {
     return Fail(job, v1::FRAME_INTERNAL_ERROR, absl::StrCat("network round: ", job->error.message()));
   }
@@ -412,7 +287,7 @@ void StreamSession::FinishFrame(std::shared_ptr<Job> job) {
   });
 }
 
-void StreamSession::Emit(std::shared_ptr<Job> job) {
+void PipelineProcessor::Emit(std::shared_ptr<Job> job) {
   auto* timings = job->out.mutable_timings();
   metrics_->encode->Observe(timings->encode_us() * 1e-6);
   const int64_t total = Us(job->received, Clock::now());
@@ -420,12 +295,8 @@ void StreamSession::Emit(std::shared_ptr<Job> job) {
   metrics_->total->Observe(total * 1e-6);
   if (!job->out.has_status()) job->out.mutable_status()->set_code(v1::FRAME_OK);
   metrics_->FrameStatus(job->out.status().code())->Add();
-  {
-    std::lock_guard<std::mutex> lock(mu_);
-    job->out.set_frames_dropped(dropped_);
-    job->out.set_frames_received(received_);
-  }
-  sink_->SendResult(std::move(job->out));
+  auto done = std::move(job->done);
+  done(std::move(job->out));
 }
 
 }  // namespace vton::server

@@ -1,0 +1,50 @@
+#include "server/server_metrics.h"
+
+namespace vton::server {
+
+ServerMetrics::ServerMetrics(Metrics* m) : registry(m) {
+  frames_received = m->GetCounter("vton_frames_received_total", "Frames received from clients");
+  frames_dropped = m->GetCounter("vton_frames_dropped_total",
+                                 "Frames skipped by flow control (a newer frame replaced them in the queue)");
+  results_sent = m->GetCounter("vton_results_sent_total", "Results written to clients");
+  sessions_active = m->GetGauge("vton_sessions", "Sessions open now");
+  sessions_total = m->GetCounter("vton_sessions_total", "Sessions accepted since start");
+  for (Transport t : {Transport::kGrpc, Transport::kWebSocket}) {
+    const Metrics::Labels l = {{"transport", TransportName(t)}};
+    per_transport[static_cast<size_t>(t)] = {
+        m->GetGauge("vton_transport_sessions", "Sessions open now, by transport", l),
+        m->GetCounter("vton_transport_sessions_total", "Sessions accepted since start, by transport", l),
+        m->GetCounter("vton_transport_frames_received_total", "Frames received from clients, by transport", l),
+        m->GetCounter("vton_transport_frames_dropped_total", "Frames skipped by flow control, by transport", l),
+        m->GetCounter("vton_transport_results_sent_total", "Results written to clients, by transport", l)};
+  }
+  auto stage = [m](const char* name) {
+    return m->GetHistogram("vton_stage_seconds", "Server wall time per frame and stage", Metrics::LatencyBuckets(),
+                           {{"stage", name}});
+  };
+  queue = stage("queue");
+  decode = stage("decode");
+  detect = stage("detect");
+  classify = stage("classify");
+  keypoints = stage("keypoints");
+  pose = stage("pose");
+  render = stage("render");
+  encode = stage("encode");
+  total = stage("total");
+  for (int c = v1::FrameStatusCode_MIN; c <= v1::FrameStatusCode_MAX; ++c) {
+    frame_status.push_back(m->GetCounter("vton_frames_processed_total", "Frames answered, by FrameStatusCode",
+                                         {{"status", v1::FrameStatusCode_Name(static_cast<v1::FrameStatusCode>(c))}}));
+  }
+}
+
+Metrics::Counter* ServerMetrics::FrameStatus(v1::FrameStatusCode code) {
+  // Registered once per code (the per-frame path takes no registry lock).
+  return frame_status.at(static_cast<size_t>(code));
+}
+
+Metrics::Counter* ServerMetrics::StreamEnd(Transport t, const std::string& grpc_code) {
+  return registry->GetCounter("vton_streams_ended_total", "Session streams ended, by gRPC status code and transport",
+                              {{"code", grpc_code}, {"transport", TransportName(t)}});
+}
+
+}  // namespace vton::server

@@ -1,0 +1,155 @@
+#include "server/session_manager.h"
+
+#include <filesystem>
+#include <vector>
+
+#include "absl/strings/str_cat.h"
+#include "server/frame_processor.h"
+#include "spdlog/spdlog.h"
+
+namespace vton::server {
+
+using Clock = std::chrono::steady_clock;
+
+SessionManager::SessionManager(Engine* engine, ServerMetrics* metrics, ServiceOptions options, ProcessorFactory factory)
+    : engine_(engine), metrics_(metrics), options_(std::move(options)), factory_(std::move(factory)) {
+  if (options_.idle_timeout_s > 0) reaper_ = std::thread([this] { ReapIdle(); });
+}
+
+SessionManager::~SessionManager() {
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    stop_reaper_ = true;
+  }
+  cv_.notify_all();
+  if (reaper_.joinable()) reaper_.join();
+}
+
+std::shared_ptr<FrameProcessor> SessionManager::MakeProcessor(const SessionSetup& setup) const {
+  if (factory_) return factory_(setup);
+  return std::make_shared<PipelineProcessor>(engine_, metrics_, setup, options_.limits);
+}
+
+absl::Status SessionManager::CheckToken(const std::optional<std::string>& token, Transport transport) const {
+  if (options_.bearer_tokens.empty()) return absl::OkStatus();
+  if (!token) {
+    return absl::UnauthenticatedError(
+        transport == Transport::kGrpc
+            ? "no 'authorization: Bearer <token>' metadata"
+            : "no bearer token: send it in SessionConfig.auth_token or as Sec-WebSocket-Protocol 'bearer.<token>'");
+  }
+  if (!options_.bearer_tokens.count(*token)) return absl::UnauthenticatedError("the bearer token is not valid");
+  return absl::OkStatus();
+}
+
+std::shared_ptr<Session> SessionManager::Open(Transport transport, std::string peer, SessionTransport* stream,
+                                              std::optional<std::string> token) {
+  const std::string id = absl::StrCat(options_.server_id, "-", next_session_.fetch_add(1));
+  absl::Status admission;
+  bool authenticated = options_.bearer_tokens.empty();
+  if (token || transport == Transport::kGrpc) {
+    admission = CheckToken(token, transport);
+    authenticated = admission.ok();
+  }
+  auto session = std::make_shared<Session>(this, transport, id, peer, stream, authenticated);
+  if (admission.ok()) {
+    std::lock_guard<std::mutex> lock(mu_);
+    if (draining_) {
+      admission = absl::UnavailableError("the server is shutting down; reconnect to another replica");
+    } else if (static_cast<int>(sessions_.size()) >= options_.max_sessions) {
+      admission = absl::ResourceExhaustedError(
+          absl::StrCat("the server holds its maximum of ", options_.max_sessions, " sessions"));
+    } else {
+      sessions_.emplace(session.get(), session);
+    }
+  }
+  if (admission.ok()) {
+    metrics_->sessions_active->Add(1);
+    metrics_->sessions_total->Add(1);
+    metrics_->transport(transport).sessions->Add(1);
+    metrics_->transport(transport).sessions_total->Add(1);
+  } else {
+    spdlog::info("session {} ({}) from {} refused: {}", id, TransportName(transport), peer,
+                 std::string(admission.message()));
+  }
+  session->Admit(admission);
+  return session;
+}
+
+v1::ListAssetsResponse SessionManager::Assets() const {
+  v1::ListAssetsResponse response;
+  const std::filesystem::path catalog_dir = std::filesystem::path(engine_->options().catalog).parent_path();
+  for (const auto& e : engine_->catalog()) {
+    auto* a = response.add_assets();
+    a->set_id(e.id);
+    a->set_name(e.name);
+    a->set_default_variant(e.default_variant);
+    a->set_credit(e.credit);
+    for (const auto& v : e.variants) {
+      auto* pv = a->add_variants();
+      pv->set_id(v.id);
+      pv->set_name(v.name);
+    }
+    // Where the web endpoint serves the file (it serves the catalog's folder there).
+    const std::string relative = std::filesystem::path(e.path).lexically_relative(catalog_dir).generic_string();
+    if (!relative.empty() && relative.rfind("..", 0) != 0) a->set_model_url("/assets/shoes/" + relative);
+    a->set_native_side(e.native_side == core::shoe::Side::kLeft ? v1::SIDE_LEFT : v1::SIDE_RIGHT);
+    for (int c = 0; c < 4; ++c) {
+      for (int r = 0; r < 4; ++r) a->add_canonical_from_asset(static_cast<float>(e.canonical_from_asset(r, c)));
+    }
+  }
+  return response;
+}
+
+void SessionManager::Unregister(Session* s) {
+  std::lock_guard<std::mutex> lock(mu_);
+  sessions_.erase(s);
+  cv_.notify_all();
+}
+
+int SessionManager::sessions() const {
+  std::lock_guard<std::mutex> lock(mu_);
+  return static_cast<int>(sessions_.size());
+}
+
+void SessionManager::BeginDrain() {
+  std::vector<std::shared_ptr<Session>> open;
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    draining_ = true;
+    for (auto& [raw, weak] : sessions_) {
+      if (auto s = weak.lock()) open.push_back(std::move(s));
+    }
+  }
+  for (auto& s : open) s->EndWith(absl::UnavailableError("the server is shutting down; reconnect"));
+}
+
+bool SessionManager::WaitForSessions(std::chrono::milliseconds timeout) {
+  std::unique_lock<std::mutex> lock(mu_);
+  return cv_.wait_for(lock, timeout, [&] { return sessions_.empty(); });
+}
+
+void SessionManager::ReapIdle() {
+  const auto timeout = std::chrono::duration<double>(options_.idle_timeout_s);
+  std::unique_lock<std::mutex> lock(mu_);
+  while (!stop_reaper_) {
+    cv_.wait_for(lock, std::chrono::milliseconds(500));
+    if (stop_reaper_) break;
+    std::vector<std::shared_ptr<Session>> idle;
+    const auto now = Clock::now();
+    for (auto& [raw, weak] : sessions_) {
+      auto s = weak.lock();
+      if (s && now - s->last_activity() > timeout) idle.push_back(std::move(s));
+    }
+    lock.unlock();
+    for (auto& s : idle) {
+      spdlog::info("session {}: idle for {} s, ending it", s->id(), options_.idle_timeout_s);
+      s->EndWith(absl::DeadlineExceededError(
+          absl::StrCat("no message for ", options_.idle_timeout_s, " s (the server's idle timeout)")));
+    }
+    idle.clear();  // the last owner may be here: destroy outside the lock
+    lock.lock();
+  }
+}
+
+}  // namespace vton::server

@@ -1,0 +1,90 @@
+#pragma once
+
+#include <atomic>
+#include <chrono>
+#include <condition_variable>
+#include <functional>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <set>
+#include <string>
+#include <thread>
+
+#include "absl/status/status.h"
+#include "server/engine.h"
+#include "server/frame_flow.h"
+#include "server/server_metrics.h"
+#include "server/session.h"
+#include "server/session_config.h"
+#include "vton/v1/tryon.pb.h"
+
+namespace vton::server {
+
+struct ServiceOptions {
+  std::string server_id = "vton-server";
+  int max_sessions = 64;             // over all transports; one more gets RESOURCE_EXHAUSTED
+  double idle_timeout_s = 30;        // a stream with no message for this long is ended (0 = never)
+  FrameLimits limits;
+  std::set<std::string> bearer_tokens;  // empty: no authentication
+  core::pipeline::SessionPolicy policy;  // the server's defaults; SessionConfig adjusts them
+};
+
+// What every session of the server shares, whatever its transport: admission (the
+// session limit, draining, bearer tokens), the registry that the idle reaper and the
+// drain walk, the catalog answer (ListAssets, also served as JSON by the web endpoint),
+// and the processor each accepted config gets. Drain: after BeginDrain() new sessions
+// are refused with UNAVAILABLE and every open one ends, once its frame in flight is
+// answered, with UNAVAILABLE ("reconnect"), which clients take as a cue to reconnect
+// elsewhere.
+class SessionManager {
+ public:
+  // Makes a session's frame processor from its checked config (default: the engine's
+  // PipelineProcessor).
+  using ProcessorFactory = std::function<std::shared_ptr<FrameProcessor>(const SessionSetup&)>;
+  SessionManager(Engine* engine, ServerMetrics* metrics, ServiceOptions options, ProcessorFactory factory = nullptr);
+  ~SessionManager();
+
+  // A new stream. `token`: the bearer token the transport carried (gRPC metadata, the
+  // WebSocket's Sec-WebSocket-Protocol or Authorization header), if any. Without one,
+  // a WebSocket session may still send it in SessionConfig.auth_token; a gRPC one is
+  // refused. A refused session is returned too: it ends at once with its status.
+  std::shared_ptr<Session> Open(Transport transport, std::string peer, SessionTransport* stream,
+                                std::optional<std::string> token);
+
+  // OK, or UNAUTHENTICATED naming what is missing or wrong (ListAssets, /v1/assets).
+  absl::Status CheckToken(const std::optional<std::string>& token, Transport transport) const;
+  bool requires_token() const { return !options_.bearer_tokens.empty(); }
+  v1::ListAssetsResponse Assets() const;
+
+  void BeginDrain();
+  // Waits until no session is open, at most `timeout`; true if none is.
+  bool WaitForSessions(std::chrono::milliseconds timeout);
+  int sessions() const;
+  bool draining() const { return draining_; }
+
+  const ServiceOptions& options() const { return options_; }
+  Engine* engine() const { return engine_; }
+  ServerMetrics* metrics() const { return metrics_; }
+
+ private:
+  friend class Session;
+  std::shared_ptr<FrameProcessor> MakeProcessor(const SessionSetup& setup) const;
+  void Unregister(Session* s);
+  void ReapIdle();
+
+  Engine* const engine_;
+  ServerMetrics* const metrics_;
+  const ServiceOptions options_;
+  const ProcessorFactory factory_;
+  std::atomic<bool> draining_{false};
+  std::atomic<uint64_t> next_session_{1};
+  mutable std::mutex mu_;
+  std::condition_variable cv_;
+  std::map<Session*, std::weak_ptr<Session>> sessions_;
+  bool stop_reaper_ = false;
+  std::thread reaper_;
+};
+
+}  // namespace vton::server
