@@ -26,6 +26,10 @@ find_package(gRPC CONFIG REQUIRED)
 find_package(Threads REQUIRED)
 find_package(nlohmann_json 3 CONFIG REQUIRED)
 find_package(CLI11 CONFIG REQUIRED)
+# Boost.Beast (header-only, libboost-dev) for the page and the WebSocket transport, with
+# OpenSSL for HTTPS/WSS on the same port (server/web_endpoint.h; server/README.md says why).
+find_package(Boost 1.74 REQUIRED)
+find_package(OpenSSL REQUIRED)
 # XNNPACK (Debian's libxnnpack-dev, with libpthreadpool-dev for its header) ships no CMake
 # config: the default inference backend (core/inference/xnnpack_net.h).
 find_path(XNNPACK_INCLUDE_DIR xnnpack.h REQUIRED)

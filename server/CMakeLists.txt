@@ -8,10 +8,7 @@ find_package(yaml-cpp CONFIG REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET GLOBAL cpp-httplib)
 find_package(JPEG REQUIRED)  # libjpeg-turbo: frames decode straight to BGR (jpeg_decode.h)
-# Boost.Beast (header-only, libboost-dev) for the page and the WebSocket transport, with
-# OpenSSL for HTTPS/WSS on the same port (web_endpoint.h; server/README.md says why).
-find_package(Boost 1.74 REQUIRED)
-find_package(OpenSSL REQUIRED)
+
 
 add_library(vton_server STATIC
   metrics.cc logging.cc session_config.cc jpeg_decode.cc result_encoder.cc render_thread.cc engine.cc

@@ -23,6 +23,8 @@ vton_add_test(render compositor vton_render ${VTON_GLESV2} opencv_imgcodecs open
 vton_add_test(render shoe_asset vton_render)
 vton_add_test(render synth vton_render vton_core_dataset opencv_imgproc)
 vton_add_test(server batcher vton_server_batcher)
+# The flow policy (one frame in flight, one queued, the newest wins) with a fake processor.
+vton_add_test(server frame_flow vton_server)
 vton_add_test(server encoding vton_server opencv_imgcodecs opencv_imgproc)
 vton_add_test(server logging vton_server spdlog::spdlog nlohmann_json::nlohmann_json)
 
@@ -119,6 +121,14 @@ vton_add_test(server server_e2e vton_client vton_core_pipeline vton_core_evaluat
 target_compile_definitions(test_server_server_e2e PRIVATE VTON_SERVER_BINARY="$<TARGET_FILE:vton-server>")
 add_dependencies(test_server_server_e2e vton-server)
 set_tests_properties(server.server_e2e PROPERTIES FIXTURES_REQUIRED synth_eval TIMEOUT 600
+  ENVIRONMENT "VTON_EVAL_DATASET=${VTON_EVAL_DS}/test/index.json")
+# The WebSocket transport: a real WebSocket client (Boost.Beast) beside the gRPC client
+# library against the real server; the page's files (built by vton_web) are served.
+vton_add_test(server websocket_e2e vton_client vton_core_evaluation vton_core_dataset opencv_imgcodecs
+  opencv_imgproc Boost::headers)
+target_compile_definitions(test_server_websocket_e2e PRIVATE VTON_SERVER_BINARY="$<TARGET_FILE:vton-server>")
+add_dependencies(test_server_websocket_e2e vton-server vton_web)
+set_tests_properties(server.websocket_e2e PROPERTIES FIXTURES_REQUIRED synth_eval TIMEOUT 300
   ENVIRONMENT "VTON_EVAL_DATASET=${VTON_EVAL_DS}/test/index.json")
 # The wire contract from Python (python3-grpcio, code generated from the proto alone).
 add_test(NAME server.wire_python COMMAND /usr/bin/python3 "${PROJECT_SOURCE_DIR}/tests/server/wire_test.py"

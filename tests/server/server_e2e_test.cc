@@ -20,6 +20,7 @@
 #include "core/metrics/metrics.h"
 #include "core/pipeline/frame_pipeline.h"
 #include "core/shoe/canonical_keypoints.h"
+#include "tests/server/e2e_support.h"
 #include "tests/server/server_process.h"
 // Last: it pulls in <resolv.h>, whose `_res` macro breaks Eigen's headers.
 #include <httplib.h>
@@ -29,112 +30,6 @@ namespace {
 
 using namespace std::chrono_literals;
 using testing::ServerProcess;
-
-std::string Env(const char* name) {
-  const char* v = std::getenv(name);
-  return v ? v : "";
-}
-
-// The clip's frames as JPEG bytes (quality 95), with its annotations.
-struct Clip {
-  core::dataset::Dataset data;
-  std::vector<std::string> jpegs;
-  std::vector<cv::Mat> decoded;  // what the server decodes from those bytes
-};
-
-const Clip& TestClip() {
-  static const Clip* clip = [] {
-    auto* c = new Clip();
-    auto clips = core::evaluation::LoadClips(Env("VTON_EVAL_DATASET"));
-    if (!clips.ok() || clips->empty()) return c;
-    c->data = clips->front();
-    for (const auto& im : c->data.images) {
-      cv::Mat bgr = cv::imread((std::filesystem::path(c->data.root) / im.file).string(), cv::IMREAD_COLOR);
-      std::vector<uchar> jpeg;
-      cv::imencode(".jpg", bgr, jpeg, {cv::IMWRITE_JPEG_QUALITY, 95});
-      c->jpegs.emplace_back(jpeg.begin(), jpeg.end());
-      c->decoded.push_back(cv::imdecode(jpeg, cv::IMREAD_COLOR));
-    }
-    return c;
-  }();
-  return *clip;
-}
-
-v1::SessionConfig ClipConfig(const Clip& clip) {
-  const auto& k = clip.data.images.front().intrinsics;
-  v1::SessionConfig c;
-  c.set_frame_width(k.width);
-  c.set_frame_height(k.height);
-  c.mutable_intrinsics()->set_fx(k.fx);
-  c.mutable_intrinsics()->set_fy(k.fy);
-  c.mutable_intrinsics()->set_cx(k.cx);
-  c.mutable_intrinsics()->set_cy(k.cy);
-  c.mutable_outputs()->set_pose(true);
-  c.mutable_outputs()->set_keypoints(true);
-  c.set_client_name("e2e-test");
-  return c;
-}
-
-v1::Frame MakeFrame(uint64_t seq, std::string jpeg, double fps = 30) {
-  v1::Frame f;
-  f.set_sequence(seq);
-  f.set_capture_time_us(static_cast<int64_t>(1'000'000 + seq * 1e6 / fps));
-  f.set_jpeg(std::move(jpeg));
-  return f;
-}
-
-// A stream whose results are collected; Next() waits for the next one.
-class Collector {
- public:
-  client::StreamCallbacks Callbacks() {
-    return {[this](const v1::SessionAccepted& a) {
-              std::lock_guard<std::mutex> l(mu_);
-              accepted_ = a;
-            },
-            [this](v1::Result r) {
-              std::lock_guard<std::mutex> l(mu_);
-              results_.push_back(std::move(r));
-              cv_.notify_all();
-            },
-            [this](const grpc::Status& s) {
-              std::lock_guard<std::mutex> l(mu_);
-              status_ = s;
-              done_ = true;
-              cv_.notify_all();
-            }};
-  }
-  // Waits until `n` results have arrived (or the stream ended); whether they did.
-  bool WaitFor(size_t n, std::chrono::milliseconds timeout = 20s) {
-    std::unique_lock<std::mutex> l(mu_);
-    return cv_.wait_for(l, timeout, [&] { return results_.size() >= n || done_; }) && results_.size() >= n;
-  }
-  std::vector<v1::Result> results() {
-    std::lock_guard<std::mutex> l(mu_);
-    return results_;
-  }
-  v1::SessionAccepted accepted() {
-    std::lock_guard<std::mutex> l(mu_);
-    return accepted_;
-  }
-
- private:
-  std::mutex mu_;
-  std::condition_variable cv_;
-  std::vector<v1::Result> results_;
-  v1::SessionAccepted accepted_;
-  grpc::Status status_;
-  bool done_ = false;
-};
-
-std::unique_ptr<client::TryOnClient> Connect(const ServerProcess& server, const std::string& token = "") {
-  client::ClientOptions o;
-  o.target = server.target();
-  o.bearer_token = token;
-  auto c = client::TryOnClient::Connect(o);
-  EXPECT_TRUE(c.ok()) << c.status();
-  EXPECT_TRUE((*c)->WaitConnected(10s));
-  return std::move(*c);
-}
 
 class ServerE2E : public ::testing::Test {
  protected:
@@ -416,16 +311,22 @@ TEST_F(ServerE2E, AFastSenderSeesDropsNotGrowingLatency) {
   // training); the frame first in flight and the last one queued always are.
   ASSERT_GE(results.size(), 2u);
   EXPECT_LT(results.size(), static_cast<size_t>(sent));
-  uint64_t prev = 0, max_total_us = 0;
-  for (const auto& r : results) {
-    EXPECT_GT(r.sequence(), prev);
-    prev = r.sequence();
-    max_total_us = std::max<uint64_t>(max_total_us, r.timings().total_us());
+  // The mechanism, not the clock: the newest frame wins, so the frame served after a
+  // result is never older than the newest one the server had received when it sent that
+  // result (sequences are 1..sent in order, so frames_received is the newest sequence).
+  // Nothing piles up, whatever the machine's speed: latency cannot grow with the
+  // stream's length, and every frame not served is counted as dropped.
+  uint64_t prev = 0;
+  for (size_t i = 0; i < results.size(); ++i) {
+    EXPECT_GT(results[i].sequence(), prev);
+    prev = results[i].sequence();
+    if (i > 0) {
+      EXPECT_GE(results[i].sequence(), results[i - 1].frames_received())
+          << "result " << i << " answers a frame older than the newest one received before it";
+    }
   }
   EXPECT_EQ(results.back().frames_received(), static_cast<uint64_t>(sent));
   EXPECT_EQ(results.back().frames_dropped() + results.size(), static_cast<uint64_t>(sent));
-  // One frame in flight and one queued: a frame waits for at most about two frame times.
-  EXPECT_LT(max_total_us, 400'000u) << results.size() << " results";
   EXPECT_EQ(server.Stop(), 0);
 }
 

@@ -1,0 +1,201 @@
+// The real-time flow policy (server/frame_flow.h) on its own, with a fake processor
+// that finishes frames when the test says so: one frame in flight and one queued, the
+// newest wins, drops counted, results in frame order, whatever the transport.
+#include "server/frame_flow.h"
+
+#include <gtest/gtest.h>
+
+#include <deque>
+#include <mutex>
+#include <thread>
+
+namespace vton::server {
+namespace {
+
+// Holds every frame it is given until Finish() answers the oldest.
+class FakeProcessor : public FrameProcessor {
+ public:
+  void Process(FrameInput input, Done done) override {
+    std::lock_guard<std::mutex> lock(mu_);
+    ++concurrent_;
+    max_concurrent_ = std::max(max_concurrent_, concurrent_);
+    pending_.push_back({std::move(input), std::move(done)});
+  }
+  // Answers the oldest frame given: its sequence, and FRAME_OUT_OF_ORDER when the flow
+  // flagged it. Returns the sequence answered.
+  uint64_t Finish() {
+    std::pair<FrameInput, Done> p;
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      EXPECT_FALSE(pending_.empty());
+      p = std::move(pending_.front());
+      pending_.pop_front();
+      --concurrent_;
+    }
+    v1::Result r;
+    r.set_sequence(p.first.frame.sequence());
+    r.mutable_status()->set_code(p.first.previous_sequence ? v1::FRAME_OUT_OF_ORDER : v1::FRAME_OK);
+    const uint64_t seq = r.sequence();
+    p.second(std::move(r));
+    return seq;
+  }
+  size_t pending() {
+    std::lock_guard<std::mutex> lock(mu_);
+    return pending_.size();
+  }
+  int max_concurrent() {
+    std::lock_guard<std::mutex> lock(mu_);
+    return max_concurrent_;
+  }
+
+ private:
+  std::mutex mu_;
+  std::deque<std::pair<FrameInput, Done>> pending_;
+  int concurrent_ = 0, max_concurrent_ = 0;
+};
+
+v1::Frame Frame(uint64_t seq) {
+  v1::Frame f;
+  f.set_sequence(seq);
+  return f;
+}
+
+// A flow whose results are collected; `accept_writes` false plays a stream that is gone.
+struct Harness {
+  explicit Harness(bool accept_writes = true) : accept(accept_writes) {
+    Metrics::Counter *r = metrics.GetCounter("received", "r"), *d = metrics.GetCounter("dropped", "d");
+    flow = std::make_shared<FrameFlow>(
+        processor,
+        [this](v1::Result res) {
+          std::lock_guard<std::mutex> lock(mu);
+          results.push_back(std::move(res));
+          return accept;
+        },
+        FrameFlow::Counters{{r}, {d}});
+  }
+  std::vector<v1::Result> Results() {
+    std::lock_guard<std::mutex> lock(mu);
+    return results;
+  }
+  Metrics metrics;
+  std::shared_ptr<FakeProcessor> processor = std::make_shared<FakeProcessor>();
+  std::shared_ptr<FrameFlow> flow;
+  std::mutex mu;
+  std::vector<v1::Result> results;
+  bool accept;
+};
+
+TEST(FrameFlow, OneFrameInFlightOneQueuedAndTheNewestWins) {
+  Harness h;
+  h.flow->OnFrame(Frame(1));  // in flight
+  h.flow->OnFrame(Frame(2));  // queued
+  h.flow->OnFrame(Frame(3));  // replaces 2: a drop
+  h.flow->OnFrame(Frame(4));  // replaces 3: a drop
+  EXPECT_EQ(h.processor->pending(), 1u);
+  EXPECT_FALSE(h.flow->Idle());
+  EXPECT_EQ(h.processor->Finish(), 1u);
+  // Frame 1's result is being written: 4 waits until the write is done.
+  EXPECT_EQ(h.processor->pending(), 0u);
+  h.flow->OnResultWritten();
+  EXPECT_EQ(h.processor->pending(), 1u);
+  EXPECT_EQ(h.processor->Finish(), 4u);
+  h.flow->OnResultWritten();
+  EXPECT_TRUE(h.flow->Idle());
+
+  const auto results = h.Results();
+  ASSERT_EQ(results.size(), 2u);
+  EXPECT_EQ(results[0].sequence(), 1u);
+  EXPECT_EQ(results[1].sequence(), 4u);
+  EXPECT_EQ(results[0].frames_received(), 4u);
+  EXPECT_EQ(results[1].frames_dropped(), 2u);
+  EXPECT_EQ(h.flow->frames_received(), 4u);
+  EXPECT_EQ(h.flow->frames_dropped(), 2u);
+  EXPECT_EQ(h.metrics.GetCounter("received", "r")->value(), 4);
+  EXPECT_EQ(h.metrics.GetCounter("dropped", "d")->value(), 2);
+  EXPECT_EQ(h.processor->max_concurrent(), 1);
+}
+
+TEST(FrameFlow, AFrameThatGoesBackwardsIsFlaggedAndTheSessionGoesOn) {
+  Harness h;
+  h.flow->OnFrame(Frame(5));
+  h.processor->Finish();
+  h.flow->OnResultWritten();
+  h.flow->OnFrame(Frame(5));  // not greater than 5
+  h.processor->Finish();
+  h.flow->OnResultWritten();
+  h.flow->OnFrame(Frame(6));  // greater than the last good one
+  h.processor->Finish();
+  h.flow->OnResultWritten();
+  const auto results = h.Results();
+  ASSERT_EQ(results.size(), 3u);
+  EXPECT_EQ(results[0].status().code(), v1::FRAME_OK);
+  EXPECT_EQ(results[1].status().code(), v1::FRAME_OUT_OF_ORDER);
+  EXPECT_EQ(results[2].status().code(), v1::FRAME_OK);
+}
+
+TEST(FrameFlow, DetachDropsTheQueuedFrameAndLaterOnesButFinishesTheOneInFlight) {
+  Harness h;
+  h.flow->OnFrame(Frame(1));
+  h.flow->OnFrame(Frame(2));
+  bool idle = false;
+  h.flow->NotifyWhenIdle([&] { idle = true; });
+  h.flow->Detach();
+  EXPECT_EQ(h.flow->frames_dropped(), 1u);  // frame 2, never processed
+  h.flow->OnFrame(Frame(3));                // after the stream ended
+  EXPECT_EQ(h.flow->frames_dropped(), 2u);
+  EXPECT_FALSE(idle);
+  EXPECT_EQ(h.processor->Finish(), 1u);
+  h.flow->OnResultWritten();
+  EXPECT_TRUE(idle);
+  EXPECT_EQ(h.processor->pending(), 0u);
+  EXPECT_EQ(h.Results().size(), 1u);
+}
+
+TEST(FrameFlow, AResultThatCannotBeWrittenMovesTheFlowOnAtOnce) {
+  Harness h(/*accept_writes=*/false);  // the stream is gone: no OnResultWritten will come
+  h.flow->OnFrame(Frame(1));
+  h.flow->OnFrame(Frame(2));
+  h.processor->Finish();                 // 1's result refused: 2 starts at once
+  EXPECT_EQ(h.processor->pending(), 1u);
+  h.processor->Finish();
+  EXPECT_TRUE(h.flow->Idle());
+}
+
+TEST(FrameFlow, NotifyWhenIdleRunsAtOnceWhenIdle) {
+  Harness h;
+  int calls = 0;
+  h.flow->NotifyWhenIdle([&] { ++calls; });
+  EXPECT_EQ(calls, 1);
+}
+
+// Frames from one thread, results from another, as the transports and the workers do:
+// every frame is either answered or counted as dropped, answers in order, never two at
+// once.
+TEST(FrameFlow, ConcurrentFramesAndResultsKeepTheirInvariants) {
+  Harness h;
+  std::atomic<bool> stop{false};
+  std::thread finisher([&] {
+    while (!stop || h.processor->pending() > 0) {
+      if (h.processor->pending() > 0) {
+        h.processor->Finish();
+        h.flow->OnResultWritten();
+      } else {
+        std::this_thread::yield();
+      }
+    }
+  });
+  const int n = 5000;
+  for (int i = 1; i <= n; ++i) h.flow->OnFrame(Frame(i));
+  while (!h.flow->Idle()) std::this_thread::yield();
+  stop = true;
+  finisher.join();
+  const auto results = h.Results();
+  ASSERT_FALSE(results.empty());
+  EXPECT_EQ(results.back().sequence(), static_cast<uint64_t>(n));  // the newest is always served
+  for (size_t i = 1; i < results.size(); ++i) EXPECT_GT(results[i].sequence(), results[i - 1].sequence());
+  EXPECT_EQ(h.flow->frames_dropped() + results.size(), static_cast<uint64_t>(n));
+  EXPECT_EQ(h.processor->max_concurrent(), 1);
+}
+
+}  // namespace
+}  // namespace vton::server
