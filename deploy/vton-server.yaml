@@ -17,6 +17,16 @@ keepalive-timeout-s: 10
 # The standard health service stays open for load balancers.
 # auth-tokens: /etc/vton/tokens
 
+# --- the web page and its WebSocket sessions (server/README.md) -------------------------
+# One port for the page (phones and kiosks open it), the shoes, /v1/assets and the
+# sessions at /v1/session. With tls-cert/tls-key above it speaks HTTPS/WSS, which a phone
+# needs before it grants the camera (deploy/README.md: a real certificate).
+web-listen: 127.0.0.1:8080       # 0.0.0.0:8443 to serve phones on the network; "" = off
+# web-root: /opt/vton/web        # the built page (default: the build folder's web/)
+# Origins whose pages may open sessions; default: only the page's own origin.
+# web-allowed-origins: [https://shop.example.com, https://kiosk.example.com]
+web-threads: 1                   # I/O threads (the work runs on the workers)
+
 # --- limits ----------------------------------------------------------------------------
 max-sessions: 64                 # one more session gets RESOURCE_EXHAUSTED
 max-frame-bytes: 2097152         # a larger JPEG gets FRAME_TOO_LARGE (the session goes on)
