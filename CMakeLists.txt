@@ -50,7 +50,7 @@ endif()
 # Where the tools and tests find shipped data (assets/) when not told otherwise.
 set(VTON_SOURCE_DIR "${PROJECT_SOURCE_DIR}")
 # Where the try-on page is built (web/CMakeLists.txt) and vton-server serves it from.
-set(VTON_WEB_DIR "${CMAKE_BINARY_DIR}/web")
+set(VTON_WEB_DIR "${CMAKE_BINARY_DIR}/web/dist")
 
 add_subdirectory(proto)
 add_subdirectory(core)

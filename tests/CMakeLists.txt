@@ -137,6 +137,15 @@ add_test(NAME server.wire_python COMMAND /usr/bin/python3 "${PROJECT_SOURCE_DIR}
 set_tests_properties(server.wire_python PROPERTIES FIXTURES_REQUIRED synth_eval TIMEOUT 120
   PASS_REGULAR_EXPRESSION "wire contract: ok")
 
+# The try-on page: its pure modules (Node's test runner), and the page in headless
+# Chromium with a fake camera playing the synthetic clip, against the real server.
+add_test(NAME web.unit COMMAND node --test "${PROJECT_SOURCE_DIR}/web/test/unit.test.mjs")
+set_tests_properties(web.unit PROPERTIES PASS_REGULAR_EXPRESSION "# fail 0")
+add_test(NAME web.page_e2e COMMAND node "${PROJECT_SOURCE_DIR}/tests/web/page_e2e.mjs" $<TARGET_FILE:vton-server>
+  "${VTON_EVAL_DS}/test/clips/clip_000/images" "${CMAKE_CURRENT_BINARY_DIR}/page_e2e")
+set_tests_properties(web.page_e2e PROPERTIES FIXTURES_REQUIRED synth_eval TIMEOUT 600
+  PASS_REGULAR_EXPRESSION "page e2e: ok")
+
 # Every command-line tool's flags (CLI11): --help, and a bad value or an unknown flag is an
 # error naming it, exit status 2.
 add_test(NAME tools.flags COMMAND /usr/bin/python3 "${PROJECT_SOURCE_DIR}/tests/tools/flags_test.py"
