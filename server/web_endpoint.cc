@@ -583,7 +583,13 @@ absl::Status WebEndpoint::Impl::Listen() {
 void WebEndpoint::Impl::Accept() {
   acceptor_.async_accept(net::make_strand(ioc_), [this](beast::error_code ec, tcp::socket socket) {
     if (ec == net::error::operation_aborted) return;
-    if (!ec) std::make_shared<Detector>(this, std::move(socket))->Run();
+    if (!ec) {
+      // Results are small messages that must leave at once: no Nagle delay (with the
+      // browser's delayed ACKs it held them up to 40 ms).
+      boost::system::error_code ignored;
+      socket.set_option(tcp::no_delay(true), ignored);
+      std::make_shared<Detector>(this, std::move(socket))->Run();
+    }
     Accept();
   });
 }

@@ -3,9 +3,11 @@
 folder of frames (a vton-synth clip's images), so that the page's camera sees real
 renders with ground truth. Chromium loops the file.
 
-usage: make_y4m.py IMAGES_DIR OUT.y4m [--fps 30] [--repeat N] [--pingpong]
+usage: make_y4m.py IMAGES_DIR OUT.y4m [--fps 30] [--repeat N] [--pingpong] [--hold N] [--count N]
        make_y4m.py --solid GREY OUT.y4m [--size 640x480] [--frames 30]
   --pingpong  play the frames forwards then backwards (a loop with no jump)
+  --hold N    show each image for N frames (still photos as a clip); images of another
+              size than the first are then skipped; --count N takes the first N
   --solid     frames of one grey level instead (an empty floor, or a dark room at 5)
 """
 import argparse
@@ -26,6 +28,8 @@ def main():
     ap.add_argument("--fps", type=int, default=30)
     ap.add_argument("--repeat", type=int, default=1)
     ap.add_argument("--pingpong", action="store_true")
+    ap.add_argument("--hold", type=int, default=1)
+    ap.add_argument("--count", type=int, default=0)
     a = ap.parse_args()
     if a.solid is not None:
         w, h = (int(x) for x in a.size.split("x"))
@@ -49,10 +53,16 @@ def main():
             for f in order:
                 bgr = cv2.imread(os.path.join(a.images, f))
                 if bgr.shape[:2] != (h, w):
+                    if a.hold > 1:
+                        continue
                     sys.exit(f"make_y4m: {f} is {bgr.shape[1]}x{bgr.shape[0]}, not {w}x{h}")
-                out.write(b"FRAME\n")
-                out.write(cv2.cvtColor(bgr, cv2.COLOR_BGR2YUV_I420).tobytes())
-                n += 1
+                if a.count and n >= a.count * a.hold:
+                    break
+                frame = cv2.cvtColor(bgr, cv2.COLOR_BGR2YUV_I420).tobytes()
+                for _ in range(a.hold):
+                    out.write(b"FRAME\n")
+                    out.write(frame)
+                    n += 1
     print(f"make_y4m: wrote {n} frames {w}x{h} at {a.fps} fps to {a.out}")
 
 

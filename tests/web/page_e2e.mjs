@@ -10,15 +10,12 @@
 // server's poses put them (the screenshot's shoe pixels against the canonical shoe's 40
 // keypoints projected with the result's GL matrices); render mode shows the server's
 // frames; a broken WebSocket message and a wrong or missing token get their status while
-// another session goes on; closing the tab frees the session (/metrics).
-import { spawn, spawnSync } from 'node:child_process';
+// another session goes on; closing the tab frees the session (/metrics); the page
+// reconnects after a server restart; the hints for an empty floor and a dark room.
 import fs from 'node:fs';
 import path from 'node:path';
-import { fileURLToPath } from 'node:url';
 
-const here = path.dirname(fileURLToPath(import.meta.url));
-const root = path.resolve(here, '../..');
-const { chromium } = await import(path.join(root, 'web/node_modules/playwright-core/index.mjs'));
+import { clipHfov, launchBrowser, makeY4m, metric, pageState as state, root, sleep, startServer as start, waitFor } from './harness.mjs';
 
 const [serverBin, clipDir, work] = process.argv.slice(2, 5);
 if (!work) {
@@ -35,64 +32,17 @@ function check(name, ok, detail = '') {
   console.log(`${ok ? 'PASS' : 'FAIL'} ${name}${detail ? ': ' + detail : ''}`);
   return ok;
 }
-const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
 
-// The clip's horizontal field of view, from its index (the page sends it in the config).
-function clipHfov() {
-  if (hfovArg > 0) return Number(process.argv[hfovArg + 1]);
-  const index = JSON.parse(fs.readFileSync(path.join(clipDir, '..', 'index.json'), 'utf8'));
-  const im = index.images[0];
-  return (2 * Math.atan(im.width / 2 / im.intrinsics[0]) * 180) / Math.PI;
-}
-const hfov = clipHfov();
-
+const hfov = hfovArg > 0 ? Number(process.argv[hfovArg + 1]) : clipHfov(clipDir);
 // The fake camera: the clip forwards then backwards, so its loop does not jump.
 const y4m = path.join(work, 'clip.y4m');
-const made = spawnSync('/usr/bin/python3', [path.join(here, 'make_y4m.py'), clipDir, y4m, '--pingpong'], { encoding: 'utf8' });
-if (made.status !== 0) {
-  console.error(made.stdout, made.stderr);
-  process.exit(1);
-}
-console.log(made.stdout.trim());
+console.log(makeY4m(y4m, { images: clipDir }));
 
 // The canonical shoe's 40 keypoints (model space of the left shoe; a right shoe: z negated).
 const keypoints = JSON.parse(fs.readFileSync(path.join(root, 'assets/keypoints/canonical_shoe_40.json'), 'utf8'))
   .keypoints.map((k) => k.position_m);
 
-async function startServer(flags = [], webPort = 0) {
-  const child = spawn(serverBin, ['--listen', '127.0.0.1:0', '--metrics-listen', '127.0.0.1:0', '--web-listen', `127.0.0.1:${webPort}`,
-    '--log-level', 'warn', ...flags], { stdio: ['ignore', 'pipe', 'inherit'] });
-  let out = '';
-  const ports = await new Promise((resolve, reject) => {
-    child.stdout.on('data', (d) => {
-      out += d;
-      const web = out.match(/try-on page on (http:\/\/127\.0\.0\.1:\d+)\//), metrics = out.match(/metrics on (http:\/\/127\.0\.0\.1:\d+)/);
-      if (web && metrics && out.includes('stop with')) resolve({ web: web[1], metrics: metrics[1] });
-    });
-    child.on('exit', (code) => reject(new Error(`vton-server exited (${code}): ${out}`)));
-  });
-  const stop = () => new Promise((resolve) => {
-    child.removeAllListeners('exit');
-    child.on('exit', (code) => resolve(code));
-    child.kill('SIGTERM');
-  });
-  return { ...ports, stop };
-}
-
-async function metric(server, series) {
-  const text = await (await fetch(`${server.metrics}/metrics`)).text();
-  const line = text.split('\n').find((l) => l.startsWith(series + ' '));
-  return line ? Number(line.slice(series.length + 1)) : NaN;
-}
-
-// Headless Chromium whose camera plays `camera` (a Y4M file).
-const launchBrowser = (camera) => chromium.launch({
-  executablePath: '/usr/bin/chromium',
-  headless: true,
-  args: ['--no-sandbox', '--disable-gpu', '--disable-quic', '--no-first-run', '--disable-background-networking',
-    '--disable-component-update', '--disable-sync', '--use-fake-device-for-media-stream', '--use-fake-ui-for-media-stream',
-    `--use-file-for-fake-video-capture=${camera}`],
-});
+const startServer = (flags = [], webPort = 0) => start(serverBin, flags, webPort);
 let browser = await launchBrowser(y4m);
 
 async function openPage(url, viewport) {
@@ -107,16 +57,6 @@ async function openPage(url, viewport) {
   await page.goto(url);
   return { page, context, errors };
 }
-const state = (page) => page.evaluate(() => JSON.parse(JSON.stringify(window.vton, (k, v) => (k === 'assets' ? undefined : v))));
-async function waitFor(page, fn, arg, timeout = 30000) {
-  try {
-    await page.waitForFunction(fn, arg, { timeout, polling: 200 });
-    return true;
-  } catch {
-    return false;
-  }
-}
-
 // Pixels of a PNG screenshot, decoded by the browser itself (no image library needed):
 // per pixel, whether it is lit (not the black of video=0), in a plain array.
 async function litPixels(png) {
@@ -334,7 +274,7 @@ try {
 await browser.close();
 for (const [name, grey, words] of [['an empty floor', 128, 'Point the camera at your feet'], ['a dark room', 5, 'More light, please']]) {
   const camera = path.join(work, `grey${grey}.y4m`);
-  spawnSync('/usr/bin/python3', [path.join(here, 'make_y4m.py'), '--solid', String(grey), camera, '--frames', '10']);
+  makeY4m(camera, { solid: grey });
   browser = await launchBrowser(camera);
   const plain = await startServer();
   const { page, context } = await openPage(`${plain.web}/?mode=pose`, { width: 360, height: 740 });

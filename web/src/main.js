@@ -95,6 +95,8 @@ const V = {
   camera: null,
   hint: '',
   dark: false,
+  gl: '',            // the WebGL implementation (pose mode)
+  renderScale: 0,    // the pose canvas' drawing-buffer pixels per sent-frame pixel
   model: 'none',
 };
 window.vton = V;
@@ -182,7 +184,23 @@ tokenForm.addEventListener('submit', (ev) => {
 
 // ---------------------------------------------------------------- 3D renderer (pose mode)
 let renderer = null;
+// The WebGL implementation's name. A software one (SwiftShader, llvmpipe: no GPU, as in
+// headless Chromium here) gets no multisampling, which costs it most of a frame.
+function glRendererName() {
+  try {
+    const gl = document.createElement('canvas').getContext('webgl2') || document.createElement('canvas').getContext('webgl');
+    const ext = gl && gl.getExtension('WEBGL_debug_renderer_info');
+    const name = gl ? String(gl.getParameter(ext ? ext.UNMASKED_RENDERER_WEBGL : gl.RENDERER)) : '';
+    const lose = gl && gl.getExtension('WEBGL_lose_context');
+    if (lose) lose.loseContext();
+    return name;
+  } catch (e) {
+    return '';
+  }
+}
 if (opt.mode === 'pose') {
+  V.gl = glRendererName();
+  if (/swiftshader|llvmpipe|software/i.test(V.gl) && !query.get('aa')) opt.antialias = false;
   try {
     renderer = new ShoeRenderer(glCanvas, { shadow: opt.shadow, antialias: opt.antialias });
   } catch (e) {
@@ -261,6 +279,11 @@ function frameSize(longSide) {
 // The WebGL and overlay canvases cover exactly the video's picture (object-fit cover or
 // contain, centred), so frame pixels land on the camera picture's pixels.
 let layoutKey = '';
+// The pose canvas' drawing buffer, relative to the screen's resolution: it steps down
+// (onTick) while the page cannot keep up with the display (animation frames under 40/s
+// with shoes on screen), never below half the sent frame's own resolution.
+const RENDER_SCALES = [1, 0.75, 0.5, 0.35];
+let renderScale = 0, renderScaleSince = 0;
 function layout() {
   const W = stage.clientWidth, H = stage.clientHeight;
   const src = sourceSize();
@@ -279,8 +302,9 @@ function layout() {
   if (fs) {
     // Drawing buffer: the frame's aspect, about the screen's resolution (device pixel
     // ratio capped at dpr=, default 1.5), at most 1024 px long: fill rate on low-end phones.
-    let k = (Math.min(devicePixelRatio || 1, opt.maxDpr) * w) / fs.width;
-    k = Math.min(k, 1024 / Math.max(fs.width, fs.height));
+    let k = (Math.min(devicePixelRatio || 1, opt.maxDpr) * w * RENDER_SCALES[renderScale]) / fs.width;
+    k = Math.max(0.5, Math.min(k, 1024 / Math.max(fs.width, fs.height)));
+    V.renderScale = k;
     const bw = Math.max(1, Math.round(fs.width * k)), bh = Math.max(1, Math.round(fs.height * k));
     if (renderer) renderer.setSize(bw, bh);
     if (overlayCtx) {
@@ -911,6 +935,13 @@ function onTick() {
   V.mainThreadMsPerFrame = frames ? Math.round((mainWork.sum(now) / frames) * 100) / 100 : 0;
   for (const k in mainWorkBy) V.mainThreadMsPerSecond[k] = Math.round((mainWorkBy[k].sum(now) * 10000) / mainWorkBy[k].windowMs) / 10;
   V.fpsTarget = adapter.fps;
+  if (renderer && opt.adapt && glShowing && now - renderScaleSince > 3000 && renderScale < RENDER_SCALES.length - 1 &&
+      rafRate.perSecond(now) < 40) {
+    renderScale++;
+    renderScaleSince = now;
+    layoutKey = '';
+    layout();
+  }
   const p50 = V.latency.p50;
   statsEl.textContent = streaming ? `${Math.round(opt.mode === 'pose' ? V.fps : V.drawnFps)} fps · ${p50 === null ? '–' : Math.round(p50)} ms` : '';
   tick++;

@@ -194,7 +194,9 @@ async function encodeAndSend(msg) {
     const w = msg.width, h = msg.height;
     if (!canvas) {
       canvas = new OffscreenCanvas(w, h);
-      ctx2d = canvas.getContext('2d', { alpha: false });
+      // A CPU-backed canvas (willReadFrequently): the JPEG encoder reads every pixel, and a
+      // GPU-backed one would queue that readback behind the page's WebGL in the GPU process.
+      ctx2d = canvas.getContext('2d', { alpha: false, willReadFrequently: true });
     } else if (canvas.width !== w || canvas.height !== h) {
       canvas.width = w;
       canvas.height = h;
