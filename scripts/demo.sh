@@ -39,3 +39,4 @@ wait $server || true
 trap - EXIT
 tail -n 1 "$out/server.log"
 echo "demo: open $out/tryon_server.mp4 and $out/tryon_client.mp4"
+echo "demo: the try-on page: run $bin/server/vton-server and open http://127.0.0.1:8080/ (a phone: scripts/web-demo.sh)"
