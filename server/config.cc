@@ -238,7 +238,7 @@ absl::StatusOr<ServerConfig> ParseServerConfig(int argc, char** argv, int* exit_
   }
   c.web.tls_cert = c.tls_cert;
   c.web.tls_key = c.tls_key;
-  c.web.assets_dir = std::filesystem::path(c.engine.catalog).parent_path().string();
+  c.web.assets_dir = std::filesystem::absolute(c.engine.catalog).parent_path().string();
   // The WebSocket's message limit is gRPC's receive limit (main.cc): a frame over
   // max-frame-bytes still gets its FRAME_TOO_LARGE result.
   c.web.max_message_bytes = std::min<int64_t>(INT32_MAX, std::max<int64_t>(32 << 20, 4 * c.service.limits.max_frame_bytes));

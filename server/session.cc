@@ -147,12 +147,12 @@ void Session::OnWriteDone(bool ok) {
       for (const auto& w : writes_) unsent_results += w.second;
       writes_.clear();
     }
-    if (!writes_.empty()) {
-      next = &writes_.front().first;
-    } else {
-      writing_ = false;
-    }
+    writing_ = !writes_.empty();
+    if (writing_) next = &writes_.front().first;
   }
+  // The stream broke under a write: no later result can reach the client, so the session
+  // ends (the frame in flight still finishes).
+  if (!ok) EndWith(absl::UnavailableError("the connection broke while a message was being written"));
   const auto flow = this->flow();
   if (was_result) {
     if (ok) {
@@ -172,7 +172,7 @@ void Session::OnWriteDone(bool ok) {
 void Session::EndWith(const absl::Status& status) {
   {
     std::lock_guard<std::mutex> lock(mu_);
-    if (ending_) return;
+    if (ending_ || finished_) return;  // the first reason stands; an ended stream keeps its status
     ending_ = true;
     final_status_ = status;
   }
@@ -183,7 +183,11 @@ void Session::EndWith(const absl::Status& status) {
 void Session::WhenIdleTryFinish() {
   const auto flow = this->flow();
   if (!flow) return TryFinish();
-  flow->NotifyWhenIdle([self = shared_from_this()] { self->TryFinish(); });
+  // A weak reference: the transport owns the session until the stream is gone, and a flow
+  // that never becomes idle again (its write abandoned at shutdown) must not keep it.
+  flow->NotifyWhenIdle([weak = weak_from_this()] {
+    if (const auto self = weak.lock()) self->TryFinish();
+  });
 }
 
 void Session::TryFinish() {
@@ -194,6 +198,7 @@ void Session::TryFinish() {
     if (flow_ && !flow_->Idle()) return;  // lock order: session, then flow
     finished_ = true;
     status = ending_ ? final_status_ : absl::OkStatus();
+    final_status_ = status;  // what the stream ended with, for OnTransportDone
   }
   transport_->EndStream(status);
 }
@@ -205,7 +210,7 @@ void Session::OnTransportDone() {
   absl::Status status;
   {
     std::lock_guard<std::mutex> lock(mu_);
-    status = ending_ ? final_status_ : absl::OkStatus();
+    status = finished_ || ending_ ? final_status_ : absl::OkStatus();
   }
   ServerMetrics* m = manager_->metrics();
   if (admitted_) {

@@ -5,6 +5,7 @@
 #include <boost/asio/dispatch.hpp>
 #include <boost/asio/ip/tcp.hpp>
 #include <boost/asio/ssl.hpp>
+#include <boost/asio/steady_timer.hpp>
 #include <boost/asio/strand.hpp>
 #include <boost/beast/core.hpp>
 #include <boost/beast/http.hpp>
@@ -38,6 +39,7 @@ using tcp = net::ip::tcp;
 constexpr char kSubprotocol[] = "vton.v1";
 constexpr char kSessionPath[] = "/v1/session";
 constexpr char kAssetsPrefix[] = "/assets/shoes/";
+constexpr size_t kFirstMessageMax = 64 << 10;
 
 std::string MimeType(const std::string& path) {
   static const std::map<std::string, std::string> types = {
@@ -102,7 +104,15 @@ class WebEndpoint::Impl {
     for (int i = 0; i < std::max(1, options_.threads); ++i) {
       threads_.emplace_back([this] {
         pthread_setname_np(pthread_self(), "vton-web");
-        ioc_.run();
+        // A handler's exception ends that connection's work, never the process.
+        for (;;) {
+          try {
+            ioc_.run();
+            return;
+          } catch (const std::exception& e) {
+            spdlog::error("web endpoint: {}", e.what());
+          }
+        }
       });
     }
   }
@@ -147,6 +157,7 @@ class WebEndpoint::Impl {
   std::map<WebConnection*, std::weak_ptr<WebConnection>> connections_;
   net::io_context ioc_;
   tcp::acceptor acceptor_;
+  net::steady_timer retry_{ioc_};
   std::optional<ssl::context> tls_;
   std::vector<std::thread> threads_;
   std::string host_;
@@ -176,13 +187,20 @@ class WsConnection final : public WebConnection,
 
   void Run(http::request<http::string_body> req) {
     beast::get_lowest_layer(ws_).expires_never();  // the websocket's own timeouts from here
-    ws_.set_option(websocket::stream_base::timeout::suggested(beast::role_type::server));
+    // A peer that vanishes is noticed within 20 s: pings after 10 s of silence (browsers
+    // answer them), the connection closed after 20 s without a byte from the peer.
+    websocket::stream_base::timeout timeout = websocket::stream_base::timeout::suggested(beast::role_type::server);
+    timeout.idle_timeout = std::chrono::seconds(20);
+    timeout.keep_alive_pings = true;
+    ws_.set_option(timeout);
     const bool answer = answer_subprotocol_;
     ws_.set_option(websocket::stream_base::decorator([answer](websocket::response_type& res) {
       res.set(http::field::server, "vton-server");
       if (answer) res.set(http::field::sec_websocket_protocol, kSubprotocol);
     }));
-    ws_.read_message_max(static_cast<size_t>(endpoint_->options().max_message_bytes));
+    // Until the config is accepted, a message is at most a SessionConfig (small): nobody
+    // gets the server to buffer 32 MB before saying who they are.
+    ws_.read_message_max(kFirstMessageMax);
     ws_.binary(true);
     endpoint_->Register(this, this->weak_from_this());
     ws_.async_accept(req, [self = this->shared_from_this()](beast::error_code ec) { self->OnAccept(ec); });
@@ -223,13 +241,15 @@ class WsConnection final : public WebConnection,
   void OnRead(beast::error_code ec, size_t bytes) {
     if (ec) {
       if (ec == websocket::error::message_too_big) {
-        session_->EndWith(absl::ResourceExhaustedError(
-            absl::StrCat("a WebSocket message over the server's limit of ", endpoint_->options().max_message_bytes,
-                         " bytes")));
+        session_->EndWith(absl::ResourceExhaustedError(absl::StrCat(
+            "a WebSocket message over the server's limit of ",
+            messages_ == 0 ? static_cast<int64_t>(kFirstMessageMax) : endpoint_->options().max_message_bytes, " bytes")));
+      } else if (ec != websocket::error::closed) {
+        session_->EndWith(absl::CancelledError(absl::StrCat("the connection broke: ", ec.message())));
       }
       return session_->OnReadsDone();  // the client closed, or the connection broke
     }
-    ++messages_;
+    if (messages_++ == 0) ws_.read_message_max(static_cast<size_t>(endpoint_->options().max_message_bytes));
     if (!ws_.got_binary()) {
       in_.consume(in_.size());
       return session_->OnBadMessage(absl::StrCat("WebSocket message ", messages_,
@@ -238,6 +258,7 @@ class WsConnection final : public WebConnection,
     v1::ClientMessage message;
     const bool parsed = message.ParseFromArray(in_.data().data(), static_cast<int>(in_.size()));
     in_.consume(in_.size());
+    if (in_.capacity() > (1 << 20)) in_.shrink_to_fit();  // one large frame does not pin its buffer
     if (!parsed) {
       return session_->OnBadMessage(absl::StrCat("WebSocket message ", messages_, " (", bytes, " bytes) does not parse"));
     }
@@ -318,9 +339,11 @@ class HttpConnection final : public std::enable_shared_from_this<HttpConnection<
     Handle(req);
   }
 
-  // The page's own origin, as a browser on it would send it.
-  std::string OwnOrigin(const http::request<http::string_body>& req) const {
-    return absl::StrCat(kIsTls<Stream> ? "https://" : "http://", std::string(req[http::field::host]));
+  // Whether `origin` is the page's own: the request's Host, whatever the scheme (behind a
+  // proxy that ends TLS the browser's origin is https:// while this port speaks http).
+  static bool IsOwnOrigin(const std::string& origin, const http::request<http::string_body>& req) {
+    const std::string host(req[http::field::host]);
+    return !host.empty() && (origin == "http://" + host || origin == "https://" + host);
   }
 
   void Upgrade(http::request<http::string_body> req) {
@@ -337,7 +360,7 @@ class HttpConnection final : public std::enable_shared_from_this<HttpConnection<
     const std::string origin(req[http::field::origin]);
     if (!origin.empty()) {
       const auto& allowed = endpoint_->options().allowed_origins;
-      const bool ok = allowed.empty() ? origin == OwnOrigin(req)
+      const bool ok = allowed.empty() ? IsOwnOrigin(origin, req)
                                       : std::find(allowed.begin(), allowed.end(), "*") != allowed.end() ||
                                             std::find(allowed.begin(), allowed.end(), origin) != allowed.end();
       if (!ok) {
@@ -377,6 +400,7 @@ class HttpConnection final : public std::enable_shared_from_this<HttpConnection<
     }
     const std::string target(req.target());
     const std::string path = target.substr(0, target.find('?'));
+    if (path.empty() || path[0] != '/') return Text(req, http::status::bad_request, "the request target must start with '/'");
     if (path == "/v1/assets") return Assets(req);
     if (path == kSessionPath) {
       return Text(req, http::status::upgrade_required, "this is the WebSocket endpoint of the Session stream");
@@ -583,6 +607,14 @@ absl::Status WebEndpoint::Impl::Listen() {
 void WebEndpoint::Impl::Accept() {
   acceptor_.async_accept(net::make_strand(ioc_), [this](beast::error_code ec, tcp::socket socket) {
     if (ec == net::error::operation_aborted) return;
+    if (ec) {  // out of file descriptors, say: try again shortly rather than spin
+      spdlog::warn("web endpoint: accept failed: {}", ec.message());
+      retry_.expires_after(std::chrono::milliseconds(200));
+      retry_.async_wait([this](beast::error_code wait) {
+        if (!wait) Accept();
+      });
+      return;
+    }
     if (!ec) {
       // Results are small messages that must leave at once: no Nagle delay (with the
       // browser's delayed ACKs it held them up to 40 ms).

@@ -541,6 +541,20 @@ TEST_F(WebSocketE2E, ThePageTheShoesAndTheCatalogAreServed) {
   EXPECT_EQ(Get(port, "/assets/shoes/%2e%2e/catalog.json").status, 404);
   EXPECT_EQ(Get(port, "/../CMakeLists.txt").status, 404);
   EXPECT_EQ(Get(port, "/no-such-file.js").status, 404);
+  // A request target without its leading '/' (Beast's parser lets it through) is refused,
+  // and the server goes on.
+  EXPECT_EQ(Get(port, "?x").status, 400);
+  EXPECT_EQ(Get(port, "/").status, 200);
+  // Before its config, a session's message is at most 64 KiB: a larger first message
+  // closes it (1009) before the server buffers it.
+  {
+    WsClient ws;
+    ASSERT_TRUE(ws.Open(port));
+    ws.SendRaw(std::string(200 << 10, 'x'));
+    EXPECT_FALSE(ws.Read().has_value());
+    EXPECT_TRUE(ws.close_code() == static_cast<int>(websocket::close_code::too_big) || ws.close_code() == 0)
+        << ws.close_code();
+  }
   EXPECT_EQ(server.Stop(), 0);
 }
 
