@@ -18,7 +18,7 @@ export async function startServer(serverBin, flags = [], webPort = 0) {
   const ports = await new Promise((resolve, reject) => {
     child.stdout.on('data', (d) => {
       out += d;
-      const web = out.match(/try-on page on (http:\/\/127\.0\.0\.1:\d+)\//), metrics = out.match(/metrics on (http:\/\/127\.0\.0\.1:\d+)/);
+      const web = out.match(/try-on page on (https?:\/\/127\.0\.0\.1:\d+)\//), metrics = out.match(/metrics on (http:\/\/127\.0\.0\.1:\d+)/);
       if (web && metrics && out.includes('stop with')) resolve({ web: web[1], metrics: metrics[1] });
     });
     child.on('exit', (code) => reject(new Error(`vton-server exited (${code}): ${out}`)));

@@ -11,7 +11,9 @@
 // keypoints projected with the result's GL matrices); render mode shows the server's
 // frames; a broken WebSocket message and a wrong or missing token get their status while
 // another session goes on; closing the tab frees the session (/metrics); the page
-// reconnects after a server restart; the hints for an empty floor and a dark room.
+// reconnects after a server restart; it streams over HTTPS/WSS; the hints for an empty
+// floor and a dark room.
+import { spawnSync } from 'node:child_process';
 import fs from 'node:fs';
 import path from 'node:path';
 
@@ -270,7 +272,32 @@ try {
   await second.stop();
 }
 
-// 7. The hints when nothing has been drawn for a while: an empty floor, a dark room.
+// 7. HTTPS and WSS on the same port (a phone needs them): the page streams over TLS, and
+// plain HTTP on that port is redirected to https.
+{
+  const cert = path.join(work, 'cert.pem'), key = path.join(work, 'key.pem');
+  const made = spawnSync('openssl', ['req', '-x509', '-newkey', 'rsa:2048', '-nodes', '-days', '1', '-subj', '/CN=127.0.0.1',
+    '-addext', 'subjectAltName=IP:127.0.0.1', '-keyout', key, '-out', cert], { encoding: 'utf8' });
+  check('a test certificate is made', made.status === 0, made.status === 0 ? '' : made.stderr.slice(-300));
+  const tls = await startServer(['--tls-cert', cert, '--tls-key', key]);
+  try {
+    const context = await browser.newContext({ viewport: { width: 360, height: 740 }, ignoreHTTPSErrors: true });
+    await context.grantPermissions(['camera']);
+    const page = await context.newPage();
+    await page.goto(`${tls.web}/?mode=pose&fov=${hfov.toFixed(2)}`);
+    const ok = await waitFor(page, () => window.vton.resultsReceived >= 5 && window.vton.state === 'streaming');
+    check('the page streams over HTTPS and WSS', tls.web.startsWith('https://') && ok,
+      `${tls.web}, ${(await state(page)).resultsReceived} results`);
+    await context.close();
+    const plain = await fetch(tls.web.replace('https://', 'http://') + '/', { redirect: 'manual' });
+    check('plain HTTP on the TLS port is redirected to https', plain.status === 301 &&
+      (plain.headers.get('location') || '').startsWith('https://'), `${plain.status} ${plain.headers.get('location')}`);
+  } finally {
+    await tls.stop();
+  }
+}
+
+// 8. The hints when nothing has been drawn for a while: an empty floor, a dark room.
 await browser.close();
 for (const [name, grey, words] of [['an empty floor', 128, 'Point the camera at your feet'], ['a dark room', 5, 'More light, please']]) {
   const camera = path.join(work, `grey${grey}.y4m`);
