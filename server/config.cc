@@ -239,9 +239,7 @@ absl::StatusOr<ServerConfig> ParseServerConfig(int argc, char** argv, int* exit_
   c.web.tls_cert = c.tls_cert;
   c.web.tls_key = c.tls_key;
   c.web.assets_dir = std::filesystem::absolute(c.engine.catalog).parent_path().string();
-  // The WebSocket's message limit is gRPC's receive limit (main.cc): a frame over
-  // max-frame-bytes still gets its FRAME_TOO_LARGE result.
-  c.web.max_message_bytes = std::min<int64_t>(INT32_MAX, std::max<int64_t>(32 << 20, 4 * c.service.limits.max_frame_bytes));
+  c.web.max_message_bytes = MaxMessageBytes(c.service.limits);
   if (c.server_id.empty()) c.server_id = HostName();
   c.service.server_id = c.server_id;
   if (!c.auth_tokens_file.empty()) {

@@ -108,7 +108,7 @@ int main(int argc, char** argv) {
   // gRPC's own limit well above the frame limit: an oversized frame then gets its
   // FRAME_TOO_LARGE result and the session goes on, instead of gRPC ending the stream.
   builder.SetMaxReceiveMessageSize(
-      static_cast<int>(std::min<int64_t>(INT32_MAX, std::max<int64_t>(32 << 20, 4 * config->service.limits.max_frame_bytes))));
+      static_cast<int>(MaxMessageBytes(config->service.limits)));
   builder.AddChannelArgument(GRPC_ARG_KEEPALIVE_TIME_MS, static_cast<int>(config->keepalive_time_s * 1000));
   builder.AddChannelArgument(GRPC_ARG_KEEPALIVE_TIMEOUT_MS, static_cast<int>(config->keepalive_timeout_s * 1000));
   builder.AddChannelArgument(GRPC_ARG_HTTP2_MIN_RECV_PING_INTERVAL_WITHOUT_DATA_MS, 5000);

@@ -3,20 +3,17 @@
 #include <optional>
 #include <string>
 
-#include "absl/strings/match.h"
 #include "server/status.h"
 
 namespace vton::server {
 namespace {
 
-// The bearer token of `authorization: Bearer <token>` metadata; a value in another
-// form is returned whole, so that it fails the check; none: nullopt.
+// The bearer token of `authorization` metadata (BearerToken); none: nullopt.
 std::optional<std::string> MetadataToken(const grpc::CallbackServerContext& ctx) {
   const auto& md = ctx.client_metadata();
   auto it = md.find("authorization");
   if (it == md.end()) return std::nullopt;
-  const std::string value(it->second.data(), it->second.size());
-  return absl::StartsWith(value, "Bearer ") ? value.substr(7) : value;
+  return BearerToken(std::string(it->second.data(), it->second.size()));
 }
 
 // One Session stream: reads go to the Session one at a time, writes come from it one at

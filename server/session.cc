@@ -210,7 +210,7 @@ void Session::OnTransportDone() {
   absl::Status status;
   {
     std::lock_guard<std::mutex> lock(mu_);
-    status = finished_ || ending_ ? final_status_ : absl::OkStatus();
+    status = final_status_;  // set by TryFinish, which EndStream follows
   }
   ServerMetrics* m = manager_->metrics();
   if (admitted_) {

@@ -65,7 +65,6 @@ class Session : public std::enable_shared_from_this<Session> {
   bool reading() const;
   Clock::time_point last_activity() const { return last_activity_.load(); }
   const std::string& id() const { return id_; }
-  Transport transport_kind() const { return kind_; }
 
  private:
   friend class SessionManager;
@@ -89,7 +88,7 @@ class Session : public std::enable_shared_from_this<Session> {
   std::shared_ptr<FrameFlow> flow_;  // set once, by the config (under mu_)
   std::deque<std::pair<v1::ServerMessage, bool>> writes_;  // front: in flight; bool: a Result
   bool writing_ = false, broken_ = false, read_closed_ = false, ending_ = false, finished_ = false;
-  absl::Status final_status_;
+  absl::Status final_status_;  // EndWith's reason; from TryFinish on, what the stream ended with
 };
 
 }  // namespace vton::server

@@ -1,5 +1,6 @@
 #pragma once
 
+#include <algorithm>
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -18,6 +19,13 @@ struct FrameLimits {
   int64_t max_frame_pixels = 1920 * 1080;     // frame_width * frame_height
   int min_frame_side = 32, max_frame_side = 4096;
 };
+
+// The largest message a transport reads (gRPC's receive limit, the WebSocket's message
+// limit): well above the frame limit, so that an oversized frame still gets its
+// FRAME_TOO_LARGE result and the session goes on; at least 32 MiB.
+inline int64_t MaxMessageBytes(const FrameLimits& limits) {
+  return std::min<int64_t>(INT32_MAX, std::max<int64_t>(32 << 20, 4 * limits.max_frame_bytes));
+}
 
 // A SessionConfig checked and turned into what the session runs with.
 struct SessionSetup {

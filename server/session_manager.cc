@@ -11,6 +11,10 @@ namespace vton::server {
 
 using Clock = std::chrono::steady_clock;
 
+std::string BearerToken(const std::string& authorization) {
+  return authorization.rfind("Bearer ", 0) == 0 ? authorization.substr(7) : authorization;
+}
+
 SessionManager::SessionManager(Engine* engine, ServerMetrics* metrics, ServiceOptions options, ProcessorFactory factory)
     : engine_(engine), metrics_(metrics), options_(std::move(options)), factory_(std::move(factory)) {
   if (options_.idle_timeout_s > 0) reaper_ = std::thread([this] { ReapIdle(); });

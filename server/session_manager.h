@@ -22,6 +22,10 @@
 
 namespace vton::server {
 
+// The token of an `authorization: Bearer <token>` header or metadata value; a value in
+// another form is returned whole, so that it fails the token check.
+std::string BearerToken(const std::string& authorization);
+
 struct ServiceOptions {
   std::string server_id = "vton-server";
   int max_sessions = 64;             // over all transports; one more gets RESOURCE_EXHAUSTED
@@ -55,7 +59,6 @@ class SessionManager {
 
   // OK, or UNAUTHENTICATED naming what is missing or wrong (ListAssets, /v1/assets).
   absl::Status CheckToken(const std::optional<std::string>& token, Transport transport) const;
-  bool requires_token() const { return !options_.bearer_tokens.empty(); }
   v1::ListAssetsResponse Assets() const;
 
   void BeginDrain();

@@ -74,13 +74,18 @@ std::string CloseReason(absl::string_view message) {
   return std::string(message.substr(0, n));
 }
 
-std::string ErrorJson(const absl::Status& s) {
+// A status as the page reads it: the last WebSocket message, or an HTTP error's body.
+v1::SessionEnded Ended(const absl::Status& s) {
   v1::SessionEnded e;
   e.set_code(static_cast<int>(s.code()));
   e.set_code_name(absl::StatusCodeToString(s.code()));
   e.set_message(std::string(s.message()));
+  return e;
+}
+
+std::string ErrorJson(const absl::Status& s) {
   std::string json;
-  (void)google::protobuf::util::MessageToJsonString(e, &json);
+  (void)google::protobuf::util::MessageToJsonString(Ended(s), &json);
   return json;
 }
 
@@ -272,10 +277,7 @@ class WsConnection final : public WebConnection,
                              [self = this->shared_from_this()](beast::error_code) { self->Done(); });
     }
     v1::ServerMessage m;
-    auto* e = m.mutable_ended();
-    e->set_code(static_cast<int>(status.code()));
-    e->set_code_name(absl::StatusCodeToString(status.code()));
-    e->set_message(std::string(status.message()));
+    *m.mutable_ended() = Ended(status);
     m.SerializeToString(&out_);
     ws_.async_write(net::buffer(out_), [self = this->shared_from_this(), status](beast::error_code ec, size_t) {
       if (ec || !self->ws_.is_open()) return self->Done();
@@ -386,9 +388,7 @@ class HttpConnection final : public std::enable_shared_from_this<HttpConnection<
                   absl::StrCat("Sec-WebSocket-Protocol must include '", kSubprotocol, "'"));
     }
     const std::string authorization(req[http::field::authorization]);
-    if (!token && !authorization.empty()) {
-      token = absl::StartsWith(authorization, "Bearer ") ? authorization.substr(7) : authorization;
-    }
+    if (!token && !authorization.empty()) token = BearerToken(authorization);
     beast::get_lowest_layer(stream_).expires_never();
     std::make_shared<WsConnection<Stream>>(endpoint_, std::move(stream_), peer_, std::move(token), offered)
         ->Run(std::move(req));
@@ -437,37 +437,37 @@ class HttpConnection final : public std::enable_shared_from_this<HttpConnection<
     body.open(send.c_str(), beast::file_mode::scan, ec);
     if (ec) return Text(req, http::status::internal_server_error, absl::StrCat("cannot read ", path));
     const auto size = body.size();
+    auto headers = [&](auto& res) {
+      res.set(http::field::server, "vton-server");
+      res.set(http::field::content_type, MimeType(file.string()));
+      res.set(http::field::cache_control, cacheable ? "public, max-age=3600" : "no-cache");
+      res.set("X-Content-Type-Options", "nosniff");
+      if (gzip) res.set(http::field::content_encoding, "gzip");
+      res.set(http::field::vary, "Accept-Encoding");
+      res.content_length(size);
+      res.keep_alive(req.keep_alive());
+    };
+    if (req.method() == http::verb::head) {
+      http::response<http::empty_body> res{http::status::ok, req.version()};
+      headers(res);
+      return Send(std::move(res));
+    }
     http::response<http::file_body> res{std::piecewise_construct, std::make_tuple(std::move(body)),
                                         std::make_tuple(http::status::ok, req.version())};
-    res.set(http::field::server, "vton-server");
-    res.set(http::field::content_type, MimeType(file.string()));
-    res.set(http::field::cache_control, cacheable ? "public, max-age=3600" : "no-cache");
-    res.set("X-Content-Type-Options", "nosniff");
-    if (gzip) res.set(http::field::content_encoding, "gzip");
-    res.set(http::field::vary, "Accept-Encoding");
-    res.content_length(size);
-    res.keep_alive(req.keep_alive());
-    if (req.method() == http::verb::head) {
-      http::response<http::empty_body> head{http::status::ok, req.version()};
-      for (const auto& f : res) head.set(f.name_string(), f.value());
-      head.keep_alive(req.keep_alive());
-      return Send(std::move(head));
-    }
+    headers(res);
     Send(std::move(res));
   }
 
   void Assets(const http::request<http::string_body>& req) {
     SessionManager* sessions = endpoint_->sessions();
-    if (sessions->requires_token()) {
-      const std::string authorization(req[http::field::authorization]);
-      if (authorization.empty()) {
-        return Json(req, http::status::unauthorized,
-                    ErrorJson(absl::UnauthenticatedError("no 'Authorization: Bearer <token>' header")));
-      }
-      const std::string token = absl::StartsWith(authorization, "Bearer ") ? authorization.substr(7) : authorization;
-      if (absl::Status s = sessions->CheckToken(token, Transport::kWebSocket); !s.ok()) {
-        return Json(req, http::status::unauthorized, ErrorJson(s));
-      }
+    const std::string authorization(req[http::field::authorization]);
+    if (authorization.empty() && !sessions->options().bearer_tokens.empty()) {
+      return Json(req, http::status::unauthorized,
+                  ErrorJson(absl::UnauthenticatedError("no 'Authorization: Bearer <token>' header")));
+    }
+    const auto token = authorization.empty() ? std::nullopt : std::optional<std::string>(BearerToken(authorization));
+    if (absl::Status s = sessions->CheckToken(token, Transport::kWebSocket); !s.ok()) {
+      return Json(req, http::status::unauthorized, ErrorJson(s));
     }
     std::string json;
     google::protobuf::util::JsonPrintOptions options;

@@ -934,7 +934,6 @@ function onTick() {
   const frames = drawnRate.count(now) || rafRate.count(now);
   V.mainThreadMsPerFrame = frames ? Math.round((mainWork.sum(now) / frames) * 100) / 100 : 0;
   for (const k in mainWorkBy) V.mainThreadMsPerSecond[k] = Math.round((mainWorkBy[k].sum(now) * 10000) / mainWorkBy[k].windowMs) / 10;
-  V.fpsTarget = adapter.fps;
   if (renderer && opt.adapt && glShowing && now - renderScaleSince > 3000 && renderScale < RENDER_SCALES.length - 1 &&
       rafRate.perSecond(now) < 40) {
     renderScale++;
