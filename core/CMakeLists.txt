@@ -54,7 +54,7 @@ target_link_libraries(vton_core_pipeline
   PRIVATE absl::strings vton_warnings)
 target_link_libraries(vton_core INTERFACE vton_core_pipeline)
 
-add_library(vton_core_evaluation STATIC evaluation/evaluation.cc evaluation/cover.cc)
+add_library(vton_core_evaluation STATIC evaluation/evaluation.cc evaluation/cover.cc evaluation/pseudo_labels.cc)
 target_link_libraries(vton_core_evaluation
   PUBLIC vton_core_pipeline vton_core_dataset
   PRIVATE vton_core_metrics opencv_imgcodecs opencv_imgproc absl::strings absl::str_format vton_warnings)

@@ -112,6 +112,12 @@ add_test(NAME tools.eval COMMAND vton-eval --data "${VTON_EVAL_DS}/test/index.js
   --json "${VTON_EVAL_DS}/eval.json")
 set_tests_properties(tools.eval PROPERTIES FIXTURES_REQUIRED synth_eval
   PASS_REGULAR_EXPRESSION "detection AP50 .*single frames: drawn-on-shoe rate.*tracking skips detection: drawn-on-shoe rate.*Table 3.*Table 4 on 1 clips.*keypointloc \\| 8 \\|")
+# Pseudo-labels from shoe masks, on renders where the truth is known: the summary gives the
+# labels' keypoint error beside KeyPointLoc's own.
+add_test(NAME tools.pseudo_label COMMAND vton-pseudo-label --data "${VTON_EVAL_DS}/test/index.json"
+  --out "${VTON_EVAL_DS}/test/pseudo.json" --max-images 12)
+set_tests_properties(tools.pseudo_label PROPERTIES FIXTURES_REQUIRED synth_eval
+  PASS_REGULAR_EXPRESSION "12 images, [0-9]+ shoes: [1-9][0-9]* labelled.*fitted 0\\.[5-9].*the labels [0-9.]+; label side right.*wrote ")
 add_test(NAME tools.infer COMMAND /usr/bin/python3 "${PROJECT_SOURCE_DIR}/tests/tools/infer_test.py"
   $<TARGET_FILE:vton-infer> "${VTON_TEST_DS}/test" "${CMAKE_CURRENT_BINARY_DIR}/infer_out")
 set_tests_properties(tools.infer PROPERTIES FIXTURES_REQUIRED synth_small PASS_REGULAR_EXPRESSION "vton-infer: ok")
@@ -153,9 +159,9 @@ set_tests_properties(web.page_e2e PROPERTIES FIXTURES_REQUIRED synth_eval TIMEOU
 add_test(NAME tools.flags COMMAND /usr/bin/python3 "${PROJECT_SOURCE_DIR}/tests/tools/flags_test.py"
   "${CMAKE_CURRENT_BINARY_DIR}/flags_test" $<TARGET_FILE:vton-annotate-view> $<TARGET_FILE:vton-catalog>
   $<TARGET_FILE:vton-eval> $<TARGET_FILE:vton-geometry-demo> $<TARGET_FILE:vton-infer>
-  $<TARGET_FILE:vton-keypoints> $<TARGET_FILE:vton-pnp-accuracy> $<TARGET_FILE:vton-render-preview>
-  $<TARGET_FILE:vton-synth>)
-set_tests_properties(tools.flags PROPERTIES PASS_REGULAR_EXPRESSION "flags: ok \\(9 tools\\)")
+  $<TARGET_FILE:vton-keypoints> $<TARGET_FILE:vton-pnp-accuracy> $<TARGET_FILE:vton-pseudo-label>
+  $<TARGET_FILE:vton-render-preview> $<TARGET_FILE:vton-synth>)
+set_tests_properties(tools.flags PROPERTIES PASS_REGULAR_EXPRESSION "flags: ok \\(10 tools\\)")
 
 # vton-loadtest end to end against the real server: report vs /metrics, HTML in Chromium.
 add_test(NAME loadtest.end_to_end COMMAND /usr/bin/python3 "${PROJECT_SOURCE_DIR}/tests/loadtest/loadtest_test.py"

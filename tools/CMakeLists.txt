@@ -40,3 +40,7 @@ add_executable(vton-infer infer_main.cc)
 target_link_libraries(vton-infer PRIVATE CLI11::CLI11 vton_core vton_render opencv_imgcodecs opencv_imgproc opencv_videoio
   absl::str_format absl::strings nlohmann_json::nlohmann_json vton_warnings)
 target_compile_definitions(vton-infer PRIVATE VTON_SOURCE_DIR="${VTON_SOURCE_DIR}")
+
+add_executable(vton-pseudo-label pseudo_label_main.cc)
+target_link_libraries(vton-pseudo-label PRIVATE CLI11::CLI11 vton_core vton_render absl::str_format vton_warnings)
+target_compile_definitions(vton-pseudo-label PRIVATE VTON_SOURCE_DIR="${VTON_SOURCE_DIR}")

@@ -73,6 +73,9 @@ def main():
     add_common_args(ap, steps=29000, batch=32, lr=2e-3, width=0.75)
     ap.add_argument("--strong", type=float, default=0.0, metavar="P",
                     help="share of crops with strong photometric augmentation (sim-to-real)")
+    ap.add_argument("--negatives", type=float, default=0.0, metavar="P",
+                    help="share of samples cropped off the shoe (up the leg, beside it) with no keypoint: "
+                         "KeyPointLoc learns to be unsure there (issue 27)")
     ap.add_argument("--fg-weight", type=float, default=10.0,
                     help="heatmap pixels count (1 + w * G) times in eq. 4 (0 = the paper's plain sum)")
     ap.add_argument("--input-size", type=int, default=160, metavar="N",
@@ -96,7 +99,7 @@ def main():
     torch.manual_seed(args.seed)
     os.makedirs(args.out, exist_ok=True)
     data = KeyPointLocData(args.train, size=size, augment=not args.no_augment, seed=args.seed,
-                          strong=args.strong)
+                          strong=args.strong, negatives=args.negatives)
     vals = [(p, KeyPointLocData([p], size=size, augment=False)) for p in args.val]
     model = KeyPointLoc(width=args.width, arch=args.arch)
     print(f"KeyPointLoc ({args.arch}): {count_parameters(model) / 1e3:.1f} K parameters, "

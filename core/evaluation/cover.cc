@@ -227,14 +227,26 @@ absl::Status CeilingOptions::Validate() const {
   if (view_directions < 1) return absl::InvalidArgumentError(absl::StrCat("view_directions = ", view_directions));
   if (rolls < 1) return absl::InvalidArgumentError(absl::StrCat("rolls = ", rolls));
   if (refine_best < 0) return absl::InvalidArgumentError(absl::StrCat("refine_best = ", refine_best));
+  if (!(max_turn_deg > 0)) return absl::InvalidArgumentError(absl::StrCat("max_turn_deg = ", max_turn_deg));
   return absl::OkStatus();
 }
 
-double CoverCeiling(const DrawnShoeModel& model, const cv::Mat& truth, const geometry::Intrinsics& k,
-                    const std::vector<DrawnShoe>& starts, const CeilingOptions& o) {
-  if (!model.silhouette || !model.coarse || truth.empty()) return 0;
+SilhouetteFit FitSilhouette(const DrawnShoeModel& model, const cv::Mat& truth, const geometry::Intrinsics& k,
+                            const std::vector<DrawnShoe>& starts, const CeilingOptions& o) {
+  SilhouetteFit fit;
+  if (!model.silhouette || !model.coarse || truth.empty()) return fit;
   const CeilingSearch search(model, truth, k, o.window_px);
-  if (search.empty()) return 0;
+  if (search.empty()) return fit;
+  // A grid pose is kept when its side is allowed and it turns at most max_turn_deg from
+  // some start (any pose when there is no start).
+  const double max_turn = o.max_turn_deg * M_PI / 180;
+  auto allowed = [&](const DrawnShoe& d) {
+    if (o.side && d.side != *o.side) return false;
+    if (starts.empty() || o.max_turn_deg >= 180) return true;
+    return std::any_of(starts.begin(), starts.end(), [&](const DrawnShoe& s) {
+      return s.side == d.side && s.cam_from_model.rotation.angularDistance(d.cam_from_model.rotation) <= max_turn;
+    });
+  };
   // The grid: view directions on a Fibonacci sphere, from above down to 15 degrees below
   // the sole's plane (cameras look down at feet, or across them), times the roll.
   std::vector<std::pair<double, DrawnShoe>> grid;
@@ -246,8 +258,10 @@ double CoverCeiling(const DrawnShoeModel& model, const cv::Mat& truth, const geo
     const Eigen::Vector3d view(r * std::cos(a), y, r * std::sin(a));
     for (int j = 0; j < o.rolls; ++j) {
       for (shoe::Side side : {shoe::Side::kLeft, shoe::Side::kRight}) {
-        const DrawnShoe d = search.Place(LookFrom(view, 2 * M_PI * j / o.rolls), side);
-        grid.emplace_back(search.Score(d, false), d);
+        const DrawnShoe d{Rigid3d(LookFrom(view, 2 * M_PI * j / o.rolls), Eigen::Vector3d::Zero()), side};
+        if (!allowed(d)) continue;
+        const DrawnShoe placed = search.Place(d.cam_from_model.rotation, side);
+        grid.emplace_back(search.Score(placed, false), placed);
       }
     }
   }
@@ -261,15 +275,24 @@ double CoverCeiling(const DrawnShoeModel& model, const cv::Mat& truth, const geo
     auto r = search.Refine(c, /*fine=*/false, 5);
     if (r.second > best.second) best = r;
   }
-  double ceiling = 0;
-  for (const DrawnShoe& s : starts) ceiling = std::max(ceiling, search.ScoreFull(s));
+  for (const DrawnShoe& s : starts) {
+    const double iou = search.ScoreFull(s);
+    if (iou > fit.iou) fit = {s, iou};
+  }
   if (best.second >= 0) {
     // The fine model's last word, at twice the resolution, from the coarse search's steps
     // on down.
     const CeilingSearch sharp(model, truth, k, 2 * o.window_px);
-    ceiling = std::max(ceiling, sharp.ScoreFull(sharp.Refine(best.first, /*fine=*/true, 3, 0.25).first));
+    const DrawnShoe refined = sharp.Refine(best.first, /*fine=*/true, 3, 0.25).first;
+    const double iou = sharp.ScoreFull(refined);
+    if (iou > fit.iou) fit = {refined, iou};
   }
-  return ceiling;
+  return fit;
+}
+
+double CoverCeiling(const DrawnShoeModel& model, const cv::Mat& truth, const geometry::Intrinsics& k,
+                    const std::vector<DrawnShoe>& starts, const CeilingOptions& o) {
+  return FitSilhouette(model, truth, k, starts, o).iou;
 }
 
 void CoverStats::Add(const CoverMatch& m) {

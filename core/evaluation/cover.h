@@ -1,6 +1,7 @@
 #pragma once
 
 #include <memory>
+#include <optional>
 #include <opencv2/core/mat.hpp>
 #include <string>
 #include <vector>
@@ -64,8 +65,20 @@ struct CeilingOptions {
   int view_directions = 64;  // on the sphere, those with the camera at most 15 deg below the sole
   int rolls = 16;
   int refine_best = 8;       // grid poses refined (besides the starts)
+  // Fits (FitSilhouette) may narrow the grid: to one side, and to poses that turn at
+  // most max_turn_deg from a start of the same side (180: the whole grid).
+  std::optional<shoe::Side> side;
+  double max_turn_deg = 180;
   absl::Status Validate() const;
 };
+// The search's best pose and its IoU (the starts' own, when no refined pose beats them;
+// iou 0 and a default pose for an empty truth).
+struct SilhouetteFit {
+  DrawnShoe pose;
+  double iou = 0;
+};
+SilhouetteFit FitSilhouette(const DrawnShoeModel& model, const cv::Mat& truth, const geometry::Intrinsics& k,
+                            const std::vector<DrawnShoe>& starts, const CeilingOptions& options = {});
 double CoverCeiling(const DrawnShoeModel& model, const cv::Mat& truth, const geometry::Intrinsics& k,
                     const std::vector<DrawnShoe>& starts, const CeilingOptions& options = {});
 

@@ -168,6 +168,44 @@ TEST(CoverCeiling, FindsThePoseOfAShoeOfTheSameShapeWithoutBeingToldIt) {
   EXPECT_EQ(evaluation::CoverCeiling(m, cv::Mat::zeros(480, 640, CV_8U), k, {}), 0);
 }
 
+// The pseudo-labels' fit (core/evaluation/pseudo_labels.h): a pose that is off by a
+// turn and a shift, refined to the outline of the shoe it should cover, comes back to the
+// true pose's outline, on the side it was given. An outline pins the pose only so far
+// (turns of 10-15 deg change it little): the fit is judged by what it covers, and by
+// staying near the truth, not on it.
+TEST(FitSilhouette, RefinesAPoseThatIsOffBackOntoTheOutline) {
+  const evaluation::DrawnShoeModel m = Model();
+  const geometry::Intrinsics k = Camera();
+  evaluation::CeilingOptions o;
+  o.refine_best = 3;
+  o.max_turn_deg = 30;
+  std::mt19937 rng(9);
+  std::uniform_real_distribution<double> yaw(0, 360), pitch(25, 70), depth(0.45, 0.9), unit(-1, 1);
+  for (int i = 0; i < 4; ++i) {
+    const Rigid3d truth_pose = FloorView(yaw(rng), pitch(rng), depth(rng));
+    const Side side = i % 2 ? Side::kRight : Side::kLeft;
+    o.side = side;
+    const cv::Mat truth = m.silhouette->Draw(truth_pose, side, k);
+    Rigid3d start = truth_pose;
+    const Eigen::Vector3d axis = Eigen::Vector3d(unit(rng), unit(rng), unit(rng)).normalized();
+    start.rotation = (Eigen::Quaterniond(Eigen::AngleAxisd(15 * M_PI / 180, axis)) * start.rotation).normalized();
+    start.translation += Eigen::Vector3d(0.02, -0.015, 0.04);
+    const double before = IoU(m.silhouette->Draw(start, side, k), truth);
+    const evaluation::SilhouetteFit fit = evaluation::FitSilhouette(m, truth, k, {{start, side}}, o);
+    const double turn_deg = fit.pose.cam_from_model.rotation.angularDistance(truth_pose.rotation) * 180 / M_PI;
+    std::printf("view %d: IoU %.3f -> %.3f, %.1f deg from the true pose\n", i, before, fit.iou, turn_deg);
+    EXPECT_EQ(fit.pose.side, side) << "view " << i;
+    EXPECT_GT(fit.iou, 0.9) << "view " << i;
+    EXPECT_GT(fit.iou, before + 0.04) << "view " << i;
+    EXPECT_LT(turn_deg, 20.0) << "view " << i;
+    // The fit's IoU is the fitted pose's own, measured as the cover IoU is.
+    EXPECT_NEAR(fit.iou, IoU(m.silhouette->Draw(fit.pose.cam_from_model, side, k), truth), 1e-9) << "view " << i;
+  }
+  // A bad option is refused by name.
+  o.max_turn_deg = 0;
+  EXPECT_NE(o.Validate().message().find("max_turn_deg"), std::string::npos);
+}
+
 TEST(LoadShoeSilhouettes, SplitsARealShoeMaskByTheBoxes) {
   const std::string dir = ::testing::TempDir() + "/cover_masks";
   std::filesystem::create_directories(dir);

@@ -23,6 +23,7 @@ def bad_lines(work):
         "vton-infer": ["--images", work, "--out", os.path.join(work, "x.json"), "--sheet-count", "401"],
         "vton-keypoints": ["--no-such-flag"],
         "vton-pnp-accuracy": ["--views", "many"],
+        "vton-pseudo-label": ["--data", existing_file, "--out", os.path.join(work, "p.json"), "--min-iou", "2"],
         "vton-render-preview": ["--out", os.path.join(work, "p.png"), "--no-such-flag"],
         "vton-synth": ["--out", os.path.join(work, "synth"), "--count", "-3"],
     }

@@ -73,9 +73,12 @@ def gaussian_heatmaps(points, valid, size, sigma):
 class KeyPointLocData:
     """Samples for KeyPointLoc from one or more dataset indexes (numpy, no torch)."""
 
-    def __init__(self, index_paths, size=160, stride=4, sigma=1.5, augment=True, seed=0, strong=0.0):
+    def __init__(self, index_paths, size=160, stride=4, sigma=1.5, augment=True, seed=0, strong=0.0, negatives=0.0):
         self.size, self.stride, self.sigma, self.augment = size, stride, sigma, augment
         self.strong = strong  # share of crops with strong_photometric (sim-to-real)
+        # Share of samples that are crops off the shoe (negative_sample): up the leg, or
+        # beside the shoe, with no keypoint, so that KeyPointLoc learns to be unsure there.
+        self.negatives = negatives
         self.rng = np.random.default_rng(seed)
         self.items = []
         for p in index_paths:
@@ -165,7 +168,88 @@ class KeyPointLocData:
                 crop = np.clip(crop * r.uniform(0.75, 1.25, 3) + r.uniform(-20, 20), 0, 255)
         return crop, mask, m, flip
 
+    def _negative_box(self, i):
+        """A box of shoe i's size moved off every shoe of its image: up onto the leg (where
+        a tracked box drifts, issue 27) or beside the shoe; None when none fits in 8 tries."""
+        _, image, shoe = self.items[i]
+        x, y, w, h = shoe["box"]
+        boxes = [s["box"] for s in image["shoes"]]
+        r = self.rng
+        # The widest crop of such a box (scale_range's top) may hold at most a fifth of any
+        # shoe's box: a crop with most of a shoe in it is not a negative.
+        reach = max(w, h, 1.0) * self.scale_range[1] * (1 + self.shift_range)
+        for _ in range(8):
+            if r.random() < 0.6:
+                dx, dy = r.uniform(-0.4, 0.4) * w, -r.uniform(0.9, 1.8) * h
+            else:
+                dx, dy = r.choice([-1.0, 1.0]) * r.uniform(1.3, 2.5) * w, r.uniform(-0.6, 0.4) * h
+            cx, cy = x + dx + w / 2, y + dy + h / 2
+            if not (0 <= cx < image["width"] and 0 <= cy < image["height"]):
+                continue
+            square = [cx - reach / 2, cy - reach / 2, reach, reach]
+            if all(_covered(o, square) <= 0.2 for o in boxes):
+                return [x + dx, y + dy, w, h]
+        return None
+
+    def negative_sample(self, i):
+        """A crop off the shoes of item i's image (_negative_box): all heatmaps zero, every
+        keypoint weighted, the leg mask where the image has one; None when no box fits.
+        Where the image has a shoe mask (real data labels shoes that have no box, in the
+        mask only), a crop that holds more than 3 % shoe pixels is tried again."""
+        root, image, _ = self.items[i]
+        r = self.rng
+        s = self.shift_range
+        shoes = image.get("shoe_mask") or image.get("shoe_labels")
+        img = shoe_mask = None
+        for _ in range(4):
+            box = self._negative_box(i)
+            if box is None:
+                return None
+            m = crop_transform(box, self.size, scale=r.uniform(*self.scale_range),
+                               shift=(r.uniform(-s, s), r.uniform(-s, s)),
+                               angle_deg=r.uniform(-self.angle_range, self.angle_range), flip=bool(r.random() < 0.5))
+            if not shoes:
+                break
+            if shoe_mask is None:
+                shoe_mask = cv2.imread(os.path.join(root, shoes), cv2.IMREAD_GRAYSCALE)
+                if shoe_mask is None:
+                    raise FileNotFoundError(os.path.join(root, shoes))
+            if (cv2.warpAffine(shoe_mask, m, (self.size, self.size), flags=cv2.INTER_NEAREST) > 0).mean() <= 0.03:
+                break
+        else:
+            return None
+        img = cv2.imread(os.path.join(root, image["file"]), cv2.IMREAD_COLOR)
+        if img is None:
+            raise FileNotFoundError(os.path.join(root, image["file"]))
+        crop = cv2.warpAffine(img, m, (self.size, self.size), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT,
+                              borderValue=(114, 114, 114))
+        if r.random() < self.strong:
+            crop = strong_photometric(crop, r).astype(np.float32)
+        else:
+            crop = np.clip(crop.astype(np.float32) * r.uniform(0.75, 1.25, 3) + r.uniform(-20, 20), 0, 255)
+        hm_size = self.size // self.stride
+        leg = np.zeros((hm_size, hm_size), np.float32)
+        if image.get("mask"):
+            mask = cv2.imread(os.path.join(root, image["mask"]), cv2.IMREAD_GRAYSCALE)
+            if mask is None:
+                raise FileNotFoundError(os.path.join(root, image["mask"]))
+            crop_mask = cv2.warpAffine(mask, m, (self.size, self.size), flags=cv2.INTER_LINEAR)
+            leg = (cv2.resize(crop_mask, (hm_size, hm_size), interpolation=cv2.INTER_AREA) > 127).astype(np.float32)
+        return {
+            "image": normalize(crop),
+            "heatmaps": np.zeros((NUM_KEYPOINTS, hm_size, hm_size), np.float32),
+            "weights": np.ones(NUM_KEYPOINTS, np.float32),
+            "keypoints": np.zeros((NUM_KEYPOINTS, 2), np.float32),
+            "visible": np.zeros(NUM_KEYPOINTS, np.float32),
+            "leg": leg,
+            "leg_valid": np.float32(bool(image.get("mask"))),
+        }
+
     def sample(self, i):
+        if self.augment and self.negatives > 0 and self.rng.random() < self.negatives:
+            negative = self.negative_sample(i)
+            if negative is not None:
+                return negative
         shoe = self.items[i][2]
         crop, crop_mask, m, _ = self._crop(i)
         labelled = len(shoe.get("keypoints", [])) == NUM_KEYPOINTS
@@ -394,6 +478,13 @@ class ShoeCutouts:
             ys, xs = np.nonzero(alpha > 127)
             if len(xs):
                 boxes.append([px + xs.min(), py + ys.min(), xs.max() - xs.min() + 1, ys.max() - ys.min() + 1])
+
+
+def _covered(a, b):
+    """The share of box a's area inside box b."""
+    ix = max(0.0, min(a[0] + a[2], b[0] + b[2]) - max(a[0], b[0]))
+    iy = max(0.0, min(a[1] + a[3], b[1] + b[3]) - max(a[1], b[1]))
+    return ix * iy / max(1e-6, a[2] * a[3])
 
 
 def _overlap(a, b):
