@@ -3,7 +3,7 @@
 // to its mask with the catalog shoe, gives the 40 keypoints and the side.
 //
 //   vton-pseudo-label --data DIR/index.json --out DIR/NAME.json [--models DIR]
-//                     [--min-iou X] [--max-turn DEG] [--max-images N] [--asset ID] [--shard I/N]
+//                     [--min-iou X] [--min-side-confidence P] [--max-turn DEG] [--max-images N] [--asset ID] [--shard I/N]
 //
 // The labelled index goes next to the input (its paths are relative to that folder).
 // Run it on a render split first: there the true keypoints are known, and the summary
@@ -39,6 +39,9 @@ int main(int argc, char** argv) {
   app.add_option("--asset", asset, "the catalog shoe fitted to the masks");
   app.add_option("--cover-scale", cover_scale, "the fitted shoe's scale, as the compositor's")->check(CLI::Range(0.5, 2.0));
   app.add_option("--min-iou", o.min_iou, "keep a label whose fitted pose covers the mask at least this well")
+      ->check(CLI::Range(0.0, 1.0));
+  app.add_option("--min-side-confidence", o.min_side_confidence,
+                 "keep a label whose side (classifier and pair of feet) has at least this probability")
       ->check(CLI::Range(0.0, 1.0));
   app.add_option("--max-turn", o.max_turn_deg, "... and turned at most this far from the networks' pose (deg)")
       ->check(CLI::Range(1.0, 180.0));

@@ -36,6 +36,9 @@ absl::Status PseudoLabelOptions::Validate() const {
   if (!(max_turn_deg > 0 && max_turn_deg <= 180)) {
     return absl::InvalidArgumentError(absl::StrCat("max_turn_deg = ", max_turn_deg, " (0..180]"));
   }
+  if (!(min_side_confidence >= 0 && min_side_confidence <= 1)) {
+    return absl::InvalidArgumentError(absl::StrCat("min_side_confidence = ", min_side_confidence, " (0..1)"));
+  }
   if (!(min_box_px >= 0)) return absl::InvalidArgumentError(absl::StrCat("min_box_px = ", min_box_px));
   if (max_images < 0) return absl::InvalidArgumentError(absl::StrCat("max_images = ", max_images));
   return absl::OkStatus();
@@ -79,6 +82,20 @@ absl::StatusOr<PseudoLabelReport> PseudoLabel(const shoe::CanonicalKeypoints& ke
     as.resize(2 * m, shoe::Side::kRight);
     auto kps = (*kpl)->Run(frame, both, as);
     if (!kps.ok()) return kps.status();
+    // Each shoe's side as the pipeline decides it on a frame: its own evidence, then the
+    // pair of feet (DecideSides); the labels take that side's keypoints.
+    std::vector<pipeline::SideFits> fits;
+    std::vector<inference::SidePrediction> own;
+    std::vector<std::optional<geometry::Rigid3d>> own_pose;
+    for (size_t j = 0; j < m; ++j) {
+      fits.push_back(pipeline::FitBothSides(model.left, model.right, (*kps)[j], (*kps)[m + j], (*sides)[j],
+                                            im.intrinsics, po.session.pnp, po.session.side_pose_sigma_px));
+      own.push_back(po.session.side_from_pose ? fits.back().side : (*sides)[j]);
+      const auto& f = fits.back().For(own.back().side);
+      own_pose.push_back(f.ok() ? std::optional<geometry::Rigid3d>(f->cam_from_model) : std::nullopt);
+    }
+    const auto decided =
+        pipeline::DecideSides(own, own_pose, im.intrinsics, po.session.pair_log_odds, po.session.pair_max_distance_m);
     for (size_t j = 0; j < m; ++j) {
       dataset::ShoeAnnotation& shoe = im.shoes[j];
       ++r.shoes;
@@ -88,11 +105,12 @@ absl::StatusOr<PseudoLabelReport> PseudoLabel(const shoe::CanonicalKeypoints& ke
         ++r.no_mask;
         continue;
       }
-      const pipeline::SideFits fits =
-          pipeline::FitBothSides(model.left, model.right, (*kps)[j], (*kps)[m + j], (*sides)[j], im.intrinsics,
-                                 po.session.pnp, po.session.side_pose_sigma_px);
-      const shoe::Side side = po.session.side_from_pose ? fits.side.side : (*sides)[j].side;
-      const auto& start_fit = fits.For(side);
+      if (decided[j].confidence < o.min_side_confidence) {
+        ++r.unsure_side;
+        continue;
+      }
+      const shoe::Side side = decided[j].side;
+      const auto& start_fit = fits[j].For(side);
       if (!start_fit.ok()) {
         ++r.no_pose;
         continue;
@@ -168,10 +186,10 @@ absl::StatusOr<PseudoLabelReport> PseudoLabel(const shoe::CanonicalKeypoints& ke
 
 std::string FormatPseudoLabelReport(const PseudoLabelReport& r) {
   std::string out = absl::StrFormat(
-      "%d images, %d shoes: %d labelled (%.0f %%); left out: %d without a mask (or too small), %d without a pose, "
-      "%d covered less than the minimum IoU, %d turned too far\n",
-      r.images, r.shoes, r.labelled, r.shoes ? 100.0 * r.labelled / r.shoes : 0.0, r.no_mask, r.no_pose, r.low_iou,
-      r.turned);
+      "%d images, %d shoes: %d labelled (%.0f %%); left out: %d without a mask (or too small), %d of unsure side, "
+      "%d without a pose, %d covered less than the minimum IoU, %d turned too far\n",
+      r.images, r.shoes, r.labelled, r.shoes ? 100.0 * r.labelled / r.shoes : 0.0, r.no_mask, r.unsure_side, r.no_pose,
+      r.low_iou, r.turned);
   if (!r.fit_iou.empty()) {
     absl::StrAppendFormat(&out, "cover IoU of the labelled shoes' poses, median: the networks' %.3f -> fitted %.3f\n",
                           metrics::Median(r.start_iou), metrics::Median(r.fit_iou));

@@ -15,7 +15,10 @@ namespace vton::core::evaluation {
 // for KeyPointLoc). Real photos have shoe masks but no keypoints. For each labelled shoe:
 //
 //  1. the networks as the pipeline runs them on the true box (classifier, KeyPointLoc as
-//     either side, PnP of both, the combined side): a pose and a side, right or wrong;
+//     either side, PnP of both, the side decided with the pair of feet, DecideSides): a
+//     pose and a side, right or wrong. A shoe whose side is unsure is left out: a label of
+//     the wrong side teaches KeyPointLoc a mirrored labelling, and the pipeline tells the
+//     sides apart partly by which labelling fits (side_from_pose);
 //  2. that pose refined to the shoe's mask (FitSilhouette, the side kept, the grid
 //     narrowed to poses near it): the catalog shoe's pose that covers the real shoe best;
 //  3. the 40 canonical keypoints projected at the refined pose. A keypoint is visible when
@@ -39,6 +42,7 @@ struct PseudoLabelOptions {
   CeilingOptions fit = NearStartFit();
   double min_iou = 0.7;
   double max_turn_deg = 30;
+  double min_side_confidence = 0.8;  // the decided side's probability
   double min_box_px = 24;     // smaller shoes are left unlabelled
   int max_images = 0;         // 0: all
   absl::Status Validate() const;
@@ -47,6 +51,7 @@ struct PseudoLabelOptions {
 struct PseudoLabelReport {
   int images = 0, shoes = 0;
   int no_mask = 0;      // shoes without a silhouette (or too small)
+  int unsure_side = 0;  // the decided side's probability under min_side_confidence
   int no_pose = 0;      // PnP failed for the networks' side
   int low_iou = 0;      // the refined pose covers the mask less than min_iou
   int turned = 0;       // the refined pose turned more than max_turn_deg
