@@ -67,6 +67,39 @@ class RealData(unittest.TestCase):
         self.assertTrue((b["leg_valid"] == 1).all())
         self.assertGreater(float(b["leg"].mean()), 0.05)  # the legs above the shoes
 
+    def test_keypointloc_negatives_are_off_every_shoe_and_weighted(self):
+        # --negatives 1: every sample a crop moved off the shoes (when one fits), with all
+        # heatmaps zero and every keypoint weighted; the crop holds at most 3 % shoe pixels.
+        data = KeyPointLocData([self.index], seed=2, negatives=1.0)
+        b = data.batch(range(len(data)))
+        negative = b["weights"].sum(axis=1) == 40
+        self.assertGreater(int(negative.sum()), len(data) // 2)
+        self.assertEqual(float(b["heatmaps"][negative].sum()), 0.0)
+        for i in range(len(data)):
+            box = data._negative_box(i)
+            if box is None:
+                continue
+            for other in data.items[i][1]["shoes"]:
+                bx, by, bw, bh = other["box"]
+                ix = max(0.0, min(box[0] + box[2], bx + bw) - max(box[0], bx))
+                iy = max(0.0, min(box[1] + box[3], by + bh) - max(box[1], by))
+                self.assertLess(ix * iy / (bw * bh), 0.2)
+        # A false box (training/mine_false_boxes.py: "negative": true) is cropped where it
+        # is and teaches no shoe there; the real shoes beside it still teach only the leg.
+        with open(self.index) as f:
+            index = json.load(f)
+        im = index["images"][0]
+        im["shoes"] = im["shoes"] + [{"box": [5, 5, 60, 60], "side": "unknown", "track": 9, "asset": "real",
+                                      "variant": "", "negative": True}]
+        path = os.path.join(self.work, "false_boxes.json")
+        with open(path, "w") as f:
+            json.dump({"format": "vton-dataset/1", "split": "x", "fps": 0, "images": [im]}, f)
+        data = KeyPointLocData([path], seed=0)
+        b = data.batch(range(len(data)))
+        self.assertEqual(b["weights"][:-1].sum(), 0.0)
+        self.assertEqual(float(b["weights"][-1].sum()), 40.0)
+        self.assertEqual(float(b["heatmaps"].sum()), 0.0)
+
     def test_side_classifier_skips_unknown_sides(self):
         with self.assertRaisesRegex(ValueError, "no shoe with a known side"):
             SideData([self.index])

@@ -227,13 +227,20 @@ class KeyPointLocData:
             crop = strong_photometric(crop, r).astype(np.float32)
         else:
             crop = np.clip(crop.astype(np.float32) * r.uniform(0.75, 1.25, 3) + r.uniform(-20, 20), 0, 255)
-        hm_size = self.size // self.stride
-        leg = np.zeros((hm_size, hm_size), np.float32)
+        crop_mask = None
         if image.get("mask"):
             mask = cv2.imread(os.path.join(root, image["mask"]), cv2.IMREAD_GRAYSCALE)
             if mask is None:
                 raise FileNotFoundError(os.path.join(root, image["mask"]))
             crop_mask = cv2.warpAffine(mask, m, (self.size, self.size), flags=cv2.INTER_LINEAR)
+        return self._no_shoe(crop, crop_mask)
+
+    def _no_shoe(self, crop, crop_mask):
+        """The sample of a crop with no shoe in it: all heatmaps zero and every keypoint
+        weighted (KeyPointLoc learns low peaks there), the leg mask where there is one."""
+        hm_size = self.size // self.stride
+        leg = np.zeros((hm_size, hm_size), np.float32)
+        if crop_mask is not None:
             leg = (cv2.resize(crop_mask, (hm_size, hm_size), interpolation=cv2.INTER_AREA) > 127).astype(np.float32)
         return {
             "image": normalize(crop),
@@ -242,16 +249,19 @@ class KeyPointLocData:
             "keypoints": np.zeros((NUM_KEYPOINTS, 2), np.float32),
             "visible": np.zeros(NUM_KEYPOINTS, np.float32),
             "leg": leg,
-            "leg_valid": np.float32(bool(image.get("mask"))),
+            "leg_valid": np.float32(crop_mask is not None),
         }
 
     def sample(self, i):
-        if self.augment and self.negatives > 0 and self.rng.random() < self.negatives:
+        if (self.augment and self.negatives > 0 and not self.items[i][2].get("negative")
+                and self.rng.random() < self.negatives):
             negative = self.negative_sample(i)
             if negative is not None:
                 return negative
         shoe = self.items[i][2]
         crop, crop_mask, m, _ = self._crop(i)
+        if shoe.get("negative"):  # a false box (mine_false_boxes.py): no shoe in the crop
+            return self._no_shoe(crop, crop_mask)
         labelled = len(shoe.get("keypoints", [])) == NUM_KEYPOINTS
         kps = np.asarray(shoe["keypoints"], np.float32) if labelled else np.zeros((NUM_KEYPOINTS, 3), np.float32)
         pts = np.c_[kps[:, :2], np.ones(NUM_KEYPOINTS)] @ m.T  # crop pixels
