@@ -117,7 +117,7 @@ set_tests_properties(tools.eval PROPERTIES FIXTURES_REQUIRED synth_eval
 add_test(NAME tools.pseudo_label COMMAND vton-pseudo-label --data "${VTON_EVAL_DS}/test/index.json"
   --out "${VTON_EVAL_DS}/test/pseudo.json" --max-images 12)
 set_tests_properties(tools.pseudo_label PROPERTIES FIXTURES_REQUIRED synth_eval
-  PASS_REGULAR_EXPRESSION "12 images, [0-9]+ shoes: [1-9][0-9]* labelled.*fitted 0\\.[5-9].*the labels [0-9.]+; label side right.*wrote ")
+  PASS_REGULAR_EXPRESSION "12 images, [0-9]+ shoes: [1-9][0-9]* labelled.*fitted 0\\.[5-9].*the labels 1?[0-9]\\.[0-9]+; label side right.*wrote ")
 add_test(NAME tools.infer COMMAND /usr/bin/python3 "${PROJECT_SOURCE_DIR}/tests/tools/infer_test.py"
   $<TARGET_FILE:vton-infer> "${VTON_TEST_DS}/test" "${CMAKE_CURRENT_BINARY_DIR}/infer_out")
 set_tests_properties(tools.infer PROPERTIES FIXTURES_REQUIRED synth_small PASS_REGULAR_EXPRESSION "vton-infer: ok")

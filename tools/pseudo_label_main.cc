@@ -25,7 +25,7 @@ int main(int argc, char** argv) {
   std::string data, out, models = VTON_SOURCE_DIR "/assets/models";
   std::string keypoints_path = VTON_SOURCE_DIR "/assets/keypoints/canonical_shoe_40.json";
   std::string catalog_path = VTON_SOURCE_DIR "/assets/shoes/catalog.json", asset = "materials_variants_shoe";
-  double cover_scale = 1.04;
+  double cover_scale = 1.0;  // the canonical keypoints' own size (the compositor draws at 1.04)
   evaluation::PseudoLabelOptions o;
   CLI::App app{"vton-pseudo-label: KeyPointLoc keypoints for real photos, fitted to their shoe masks"};
   vton::tools::UseToolDefaults(&app);
@@ -37,7 +37,7 @@ int main(int argc, char** argv) {
   app.add_option("--keypoints", keypoints_path, "the canonical keypoints")->type_name("FILE");
   app.add_option("--catalog", catalog_path, "the shoe catalog")->type_name("FILE")->check(vton::tools::ExistingFile());
   app.add_option("--asset", asset, "the catalog shoe fitted to the masks");
-  app.add_option("--cover-scale", cover_scale, "the fitted shoe's scale, as the compositor's")->check(CLI::Range(0.5, 2.0));
+  app.add_option("--cover-scale", cover_scale, "the fitted shoe's scale (1: the size the keypoints live on)")->check(CLI::Range(0.5, 2.0));
   app.add_option("--min-iou", o.min_iou, "keep a label whose fitted pose covers the mask at least this well")
       ->check(CLI::Range(0.0, 1.0));
   app.add_option("--min-side-confidence", o.min_side_confidence,
@@ -73,7 +73,9 @@ int main(int argc, char** argv) {
   }
   if (!shard.empty()) {
     int index = -1, count = 0;
-    if (std::sscanf(shard.c_str(), "%d/%d", &index, &count) != 2 || count < 1 || index < 0 || index >= count) {
+    int read = 0;
+    if (std::sscanf(shard.c_str(), "%d/%d%n", &index, &count, &read) != 2 || read != static_cast<int>(shard.size()) ||
+        count < 1 || index < 0 || index >= count) {
       absl::FPrintF(stderr, "vton-pseudo-label: --shard '%s' is not I/N with 0 <= I < N\n", shard);
       return 2;
     }

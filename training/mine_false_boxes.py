@@ -7,8 +7,9 @@
 
 A detection of vton-infer (every shoe it reports, shown or hidden) is a false box when it
 overlaps no labelled shoe (IoU < --max-iou, and under --max-covered of every shoe box inside
-it) and holds under --max-shoe-pixels of shoe mask. The output index has the split's images
-with those boxes as shoes marked "negative": true (and side "unknown"): KeyPointLocData crops
+it) and holds under --max-shoe-pixels of the image's shoe_mask. The output index has the split's images
+with those boxes as shoes marked "negative": true (and side "unknown"; the images' shoe masks
+are left out, since their labels would name the wrong shoes): KeyPointLocData crops
 them as it crops shoes, with all heatmaps zero and every keypoint weighted, so that KeyPointLoc
 learns to be unsure on what the detector mistakes for a shoe (trousers, bags, dark corners).
 Shown boxes, the ones a user would see drawn on nothing, are listed first in the summary.
@@ -16,6 +17,7 @@ Shown boxes, the ones a user would see drawn on nothing, are listed first in the
 import argparse
 import json
 import os
+import sys
 
 import cv2
 import numpy as np
@@ -42,8 +44,16 @@ def main():
     root = os.path.dirname(os.path.abspath(args.index))
     with open(args.index) as f:
         index = json.load(f)
+    for name in ("max_iou", "max_covered", "max_shoe_pixels"):
+        if not 0 <= getattr(args, name) <= 1:
+            ap.error(f"--{name.replace('_', '-')} must be in [0, 1], got {getattr(args, name)}")
     with open(args.infer) as f:
-        frames = {os.path.basename(fr["name"]): fr for fr in json.load(f)["frames"]}
+        frames = {}
+        for fr in json.load(f)["frames"]:
+            name = os.path.basename(fr["name"])
+            if name in frames:
+                sys.exit(f"mine_false_boxes: {args.infer}: two frames named {name!r} (results are matched by file name)")
+            frames[name] = fr
     images, counts = [], {"shown": 0, "held": 0, "hidden": 0}
     detections = kept = 0
     for i, im in enumerate(index["images"]):
@@ -63,8 +73,12 @@ def main():
             if im.get("shoe_mask"):
                 if shoe_mask is None:
                     shoe_mask = cv2.imread(os.path.join(root, im["shoe_mask"]), cv2.IMREAD_GRAYSCALE)
-                x0, y0 = max(0, int(b[0])), max(0, int(b[1]))
-                patch = shoe_mask[y0:int(b[1] + b[3]) + 1, x0:int(b[0] + b[2]) + 1]
+                    if shoe_mask is None:
+                        sys.exit(f"mine_false_boxes: cannot read {os.path.join(root, im['shoe_mask'])}")
+                h, w = shoe_mask.shape
+                x0, y0 = min(w, max(0, int(b[0]))), min(h, max(0, int(b[1])))
+                x1, y1 = min(w, max(0, int(b[0] + b[2]) + 1)), min(h, max(0, int(b[1] + b[3]) + 1))
+                patch = shoe_mask[y0:y1, x0:x1]
                 if patch.size and (patch > 0).mean() > args.max_shoe_pixels:
                     continue
             negatives.append({"box": b, "side": "unknown", "track": len(negatives), "asset": "real",
@@ -72,7 +86,7 @@ def main():
             counts[s["display"]] = counts.get(s["display"], 0) + 1
         if negatives:
             kept += len(negatives)
-            out = {k: v for k, v in im.items() if k != "shoes"}
+            out = {k: v for k, v in im.items() if k not in ("shoes", "shoe_mask", "shoe_labels", "shoe_silhouettes")}
             out["shoes"] = negatives
             images.append(out)
     with open(args.out, "w") as f:

@@ -46,6 +46,9 @@ namespace vton::core::dataset {
 //  "shoe_labels": 8-bit, pixel = 1 + the index in "shoes" of the shoe seen there (0 =
 //    none): each shoe's visible part.
 // Real data has "shoe_mask" (the visible shoes), split among the shoes by their boxes.
+// A shoe marked "negative": true is no shoe: a false box for KeyPointLoc's training
+// (training/mine_false_boxes.py writes indexes of them, with no shoe masks); the C++
+// loader reads such an index as shoes, so do not evaluate on one.
 
 struct ShoeAnnotation {
   geometry::Box2f box_px;

@@ -239,14 +239,17 @@ SilhouetteFit FitSilhouette(const DrawnShoeModel& model, const cv::Mat& truth, c
   if (search.empty()) return fit;
   // A grid pose is kept when its side is allowed and it turns at most max_turn_deg from
   // some start (any pose when there is no start).
+  // The same holds for every refined pose: a refinement that turned further is not kept
+  // (the best pose within the limit is), so that the limit bounds the answer, not only
+  // the seeds.
   const double max_turn = o.max_turn_deg * M_PI / 180;
-  auto allowed = [&](const DrawnShoe& d) {
-    if (o.side && d.side != *o.side) return false;
+  auto near_a_start = [&](const DrawnShoe& d) {
     if (starts.empty() || o.max_turn_deg >= 180) return true;
     return std::any_of(starts.begin(), starts.end(), [&](const DrawnShoe& s) {
       return s.side == d.side && s.cam_from_model.rotation.angularDistance(d.cam_from_model.rotation) <= max_turn;
     });
   };
+  auto allowed = [&](const DrawnShoe& d) { return (!o.side || d.side == *o.side) && near_a_start(d); };
   // The grid: view directions on a Fibonacci sphere, from above down to 15 degrees below
   // the sole's plane (cameras look down at feet, or across them), times the roll.
   std::vector<std::pair<double, DrawnShoe>> grid;
@@ -273,9 +276,11 @@ SilhouetteFit FitSilhouette(const DrawnShoeModel& model, const cv::Mat& truth, c
   std::pair<DrawnShoe, double> best{DrawnShoe{}, -1};
   for (const DrawnShoe& c : candidates) {
     auto r = search.Refine(c, /*fine=*/false, 5);
-    if (r.second > best.second) best = r;
+    if (!allowed(r.first)) r = {c, search.Score(c, false)};  // turned too far: the candidate as it was
+    if (r.second > best.second && allowed(r.first)) best = r;
   }
   for (const DrawnShoe& s : starts) {
+    if (o.side && s.side != *o.side) continue;
     const double iou = search.ScoreFull(s);
     if (iou > fit.iou) fit = {s, iou};
   }
@@ -283,7 +288,8 @@ SilhouetteFit FitSilhouette(const DrawnShoeModel& model, const cv::Mat& truth, c
     // The fine model's last word, at twice the resolution, from the coarse search's steps
     // on down.
     const CeilingSearch sharp(model, truth, k, 2 * o.window_px);
-    const DrawnShoe refined = sharp.Refine(best.first, /*fine=*/true, 3, 0.25).first;
+    DrawnShoe refined = sharp.Refine(best.first, /*fine=*/true, 3, 0.25).first;
+    if (!allowed(refined)) refined = best.first;
     const double iou = sharp.ScoreFull(refined);
     if (iou > fit.iou) fit = {refined, iou};
   }

@@ -65,14 +65,17 @@ struct CeilingOptions {
   int view_directions = 64;  // on the sphere, those with the camera at most 15 deg below the sole
   int rolls = 16;
   int refine_best = 8;       // grid poses refined (besides the starts)
-  // Fits (FitSilhouette) may narrow the grid: to one side, and to poses that turn at
-  // most max_turn_deg from a start of the same side (180: the whole grid).
+  // Fits (FitSilhouette) may narrow the search: to one side, and to poses that turn at
+  // most max_turn_deg from a start of the same side (180: no limit). Both bound the
+  // answer, not only the grid's seeds.
   std::optional<shoe::Side> side;
   double max_turn_deg = 180;
   absl::Status Validate() const;
 };
-// The search's best pose and its IoU (the starts' own, when no refined pose beats them;
-// iou 0 and a default pose for an empty truth).
+// The search's best pose of the catalog shoe (OpenCV camera from model, k's pixels) and
+// its IoU with the truth over the whole frame: the starts' own when no refined pose beats
+// them; iou 0 and a default pose for an empty truth. Used by the ceiling (the IoU) and
+// by the pseudo-labels (the pose, core/evaluation/pseudo_labels.h).
 struct SilhouetteFit {
   DrawnShoe pose;
   double iou = 0;

@@ -31,7 +31,8 @@ void AddError(const std::vector<Eigen::Vector2d>& points, const dataset::ShoeAnn
 absl::Status PseudoLabelOptions::Validate() const {
   if (absl::Status s = pipeline.Validate(); !s.ok()) return s;
   if (absl::Status s = fit.Validate(); !s.ok()) return s;
-  if (!drawn_shoe.silhouette || !drawn_shoe.coarse) return absl::InvalidArgumentError("drawn_shoe: no silhouette");
+  if (!drawn_shoe.silhouette) return absl::InvalidArgumentError("drawn_shoe.silhouette: none (the fine model)");
+  if (!drawn_shoe.coarse) return absl::InvalidArgumentError("drawn_shoe.coarse: none (the search's model)");
   if (!(min_iou >= 0 && min_iou <= 1)) return absl::InvalidArgumentError(absl::StrCat("min_iou = ", min_iou, " (0..1)"));
   if (!(max_turn_deg > 0 && max_turn_deg <= 180)) {
     return absl::InvalidArgumentError(absl::StrCat("max_turn_deg = ", max_turn_deg, " (0..180]"));
@@ -69,6 +70,10 @@ absl::StatusOr<PseudoLabelReport> PseudoLabel(const shoe::CanonicalKeypoints& ke
     const std::string path = split->root + "/" + im.file;
     const cv::Mat frame = cv::imread(path, cv::IMREAD_COLOR);
     if (frame.empty()) return absl::NotFoundError(absl::StrCat("cannot read image '", path, "'"));
+    if (frame.cols != im.width || frame.rows != im.height) {
+      return absl::InvalidArgumentError(absl::StrCat("image '", path, "' is ", frame.cols, "x", frame.rows,
+                                                     ", its annotation says ", im.width, "x", im.height));
+    }
     auto silhouettes = LoadShoeSilhouettes(*split, im);
     if (!silhouettes.ok()) return silhouettes.status();
     std::vector<geometry::Box2f> boxes;

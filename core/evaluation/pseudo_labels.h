@@ -24,9 +24,9 @@ namespace vton::core::evaluation {
 //  3. the 40 canonical keypoints projected at the refined pose. A keypoint is visible when
 //     its surface faces the camera and it lands on the mask (within 3 px).
 //
-// The label is kept when the refined pose covers the mask well (min_iou) and did not have
-// to turn far from the networks' pose (max_turn_deg: a fit that turns far has found
-// another reading of the outline, say toe for heel, more likely wrong than right).
+// The search keeps to poses within max_turn_deg of the networks' pose (a fit that turns
+// far has found another reading of the outline, say toe for heel, more likely wrong than
+// right), and the label is kept when the refined pose covers the mask well (min_iou).
 // The teacher is judged where the truth is known: run on renders, the report gives the
 // labels' keypoint error beside the network's own on the same shoes.
 inline CeilingOptions NearStartFit() {
@@ -54,7 +54,7 @@ struct PseudoLabelReport {
   int unsure_side = 0;  // the decided side's probability under min_side_confidence
   int no_pose = 0;      // PnP failed for the networks' side
   int low_iou = 0;      // the refined pose covers the mask less than min_iou
-  int turned = 0;       // the refined pose turned more than max_turn_deg
+  int turned = 0;       // the refined pose turned more than max_turn_deg (a guard: the search keeps within it)
   int labelled = 0;
   std::vector<double> start_iou, fit_iou;  // labelled shoes: before and after the fit
   // Renders only (shoes with true keypoints), over the labelled shoes: mean error of the

@@ -191,7 +191,9 @@ TEST(FitSilhouette, RefinesAPoseThatIsOffBackOntoTheOutline) {
     start.rotation = (Eigen::Quaterniond(Eigen::AngleAxisd(15 * M_PI / 180, axis)) * start.rotation).normalized();
     start.translation += Eigen::Vector3d(0.02, -0.015, 0.04);
     const double before = IoU(m.silhouette->Draw(start, side, k), truth);
-    const evaluation::SilhouetteFit fit = evaluation::FitSilhouette(m, truth, k, {{start, side}}, o);
+    // A start of the other side too (a mirrored reading): o.side keeps it out.
+    const Side other = side == Side::kLeft ? Side::kRight : Side::kLeft;
+    const evaluation::SilhouetteFit fit = evaluation::FitSilhouette(m, truth, k, {{start, side}, {start, other}}, o);
     const double turn_deg = fit.pose.cam_from_model.rotation.angularDistance(truth_pose.rotation) * 180 / M_PI;
     std::printf("view %d: IoU %.3f -> %.3f, %.1f deg from the true pose\n", i, before, fit.iou, turn_deg);
     EXPECT_EQ(fit.pose.side, side) << "view " << i;
@@ -201,6 +203,18 @@ TEST(FitSilhouette, RefinesAPoseThatIsOffBackOntoTheOutline) {
     // The fit's IoU is the fitted pose's own, measured as the cover IoU is.
     EXPECT_NEAR(fit.iou, IoU(m.silhouette->Draw(fit.pose.cam_from_model, side, k), truth), 1e-9) << "view " << i;
   }
+  // The turn limit bounds the answer: from a start 40 deg off, a fit allowed 15 deg ends
+  // within 15 deg of the start, however much better a pose beyond would cover.
+  const Rigid3d truth_pose = FloorView(30, 50, 0.6);
+  const cv::Mat truth = m.silhouette->Draw(truth_pose, Side::kLeft, k);
+  Rigid3d start = truth_pose;
+  start.rotation = (Eigen::Quaterniond(Eigen::AngleAxisd(40 * M_PI / 180, Eigen::Vector3d::UnitZ())) * start.rotation).normalized();
+  o.side = Side::kLeft;
+  o.max_turn_deg = 15;
+  const evaluation::SilhouetteFit bounded = evaluation::FitSilhouette(m, truth, k, {{start, Side::kLeft}}, o);
+  EXPECT_LE(bounded.pose.cam_from_model.rotation.angularDistance(start.rotation) * 180 / M_PI, 15.0 + 1e-6);
+  o.max_turn_deg = 180;
+  EXPECT_GT(evaluation::FitSilhouette(m, truth, k, {{start, Side::kLeft}}, o).iou, bounded.iou);
   // A bad option is refused by name.
   o.max_turn_deg = 0;
   EXPECT_NE(o.Validate().message().find("max_turn_deg"), std::string::npos);

@@ -68,13 +68,15 @@ class RealData(unittest.TestCase):
         self.assertGreater(float(b["leg"].mean()), 0.05)  # the legs above the shoes
 
     def test_keypointloc_negatives_are_off_every_shoe_and_weighted(self):
-        # --negatives 1: every sample a crop moved off the shoes (when one fits), with all
-        # heatmaps zero and every keypoint weighted; the crop holds at most 3 % shoe pixels.
+        # --negatives 1: every sample a crop moved off the shoes (when one fits), every
+        # keypoint weighted (these real shoes have no keypoints: a weighted sample is a
+        # negative); its boxes stay off every shoe box (the crop's shoe-pixel limit is
+        # not checked here).
         data = KeyPointLocData([self.index], seed=2, negatives=1.0)
         b = data.batch(range(len(data)))
         negative = b["weights"].sum(axis=1) == 40
         self.assertGreater(int(negative.sum()), len(data) // 2)
-        self.assertEqual(float(b["heatmaps"][negative].sum()), 0.0)
+        self.assertEqual(float(b["weights"][~negative].sum()), 0.0)
         for i in range(len(data)):
             box = data._negative_box(i)
             if box is None:
