@@ -127,6 +127,21 @@ bool HasSilhouettes(const dataset::ImageAnnotation& im) {
 
 }  // namespace
 
+absl::StatusOr<KeypointsBothSides> RunBothSides(inference::KeyPointLoc& kpl, const cv::Mat& frame_bgr,
+                                                const std::vector<geometry::Box2f>& boxes_px) {
+  const size_t n = boxes_px.size();
+  std::vector<geometry::Box2f> both = boxes_px;
+  both.insert(both.end(), boxes_px.begin(), boxes_px.end());
+  std::vector<shoe::Side> as(n, shoe::Side::kLeft);
+  as.resize(2 * n, shoe::Side::kRight);
+  auto kps = kpl.Run(frame_bgr, both, as);
+  if (!kps.ok()) return kps.status();
+  KeypointsBothSides out;
+  out.as_left.assign(std::make_move_iterator(kps->begin()), std::make_move_iterator(kps->begin() + n));
+  out.as_right.assign(std::make_move_iterator(kps->begin() + n), std::make_move_iterator(kps->end()));
+  return out;
+}
+
 absl::StatusOr<ImageMetrics> EvaluateImages(const dataset::Dataset& split, const shoe::CanonicalKeypoints& keypoints,
                                             const EvalOptions& options) {
   const auto& po = options.pipeline;
@@ -224,23 +239,18 @@ absl::StatusOr<ImageMetrics> EvaluateImages(const dataset::Dataset& split, const
     }
     auto sides = (*cls)->Run(*frame, boxes);
     if (!sides.ok()) return sides.status();
-    // KeyPointLoc labels each crop as a left shoe and as a right one (one batch): the
-    // true side's labelling measures the network on its own, the pipeline's side's
+    // The true side's labelling measures the network on its own, the pipeline's side's
     // labelling gives the pipeline's pose.
     const size_t n = boxes.size();
-    std::vector<geometry::Box2f> both = boxes;
-    both.insert(both.end(), boxes.begin(), boxes.end());
-    std::vector<shoe::Side> as(n, shoe::Side::kLeft);
-    as.resize(2 * n, shoe::Side::kRight);
-    auto kps = (*kpl)->Run(*frame, both, as);
+    auto kps = RunBothSides(**kpl, *frame, boxes);
     if (!kps.ok()) return kps.status();
     std::vector<inference::SidePrediction> own;  // each shoe's own side (classifier, + PnP when on)
     std::vector<std::optional<geometry::Rigid3d>> own_pose;
     std::vector<pipeline::SideFits> image_fits;
     for (size_t j = 0; j < n; ++j) {
       const auto& s = im.shoes[j];
-      const auto& as_left = (*kps)[j];
-      const auto& as_right = (*kps)[n + j];
+      const auto& as_left = kps->as_left[j];
+      const auto& as_right = kps->as_right[j];
       // Told the true side, or the classifier's where the side is not labelled.
       const shoe::Side told = s.side_known ? s.side : (*sides)[j].side;
       const auto& kp = told == shoe::Side::kLeft ? as_left : as_right;

@@ -7,6 +7,7 @@
 #include "absl/status/statusor.h"
 #include "core/dataset/dataset.h"
 #include "core/evaluation/cover.h"
+#include "core/inference/keypointloc.h"
 #include "core/pipeline/frame_pipeline.h"
 #include "core/shoe/canonical_keypoints.h"
 
@@ -103,6 +104,14 @@ struct NetworkTiming {
 struct StageTiming {  // medians over the clip frames of the default configuration
   double detect_ms = 0, classify_ms = 0, keypoints_ms = 0, pose_ms = 0;
 };
+
+// KeyPointLoc on each box labelled as a left shoe and as a right one, in one batch: the
+// evaluation measures the true side's labelling, PnP of both decides the side.
+struct KeypointsBothSides {
+  std::vector<inference::ShoeKeypoints> as_left, as_right;  // one per box
+};
+absl::StatusOr<KeypointsBothSides> RunBothSides(inference::KeyPointLoc& kpl, const cv::Mat& frame_bgr,
+                                                const std::vector<geometry::Box2f>& boxes_px);
 
 absl::StatusOr<ImageMetrics> EvaluateImages(const dataset::Dataset& split, const shoe::CanonicalKeypoints& keypoints,
                                             const EvalOptions& options);

@@ -7,6 +7,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "core/evaluation/evaluation.h"
 #include "core/geometry/camera.h"
 #include "core/inference/keypointloc.h"
 #include "core/inference/side_classifier.h"
@@ -81,11 +82,7 @@ absl::StatusOr<PseudoLabelReport> PseudoLabel(const shoe::CanonicalKeypoints& ke
     auto sides = (*cls)->Run(frame, boxes);
     if (!sides.ok()) return sides.status();
     const size_t m = boxes.size();
-    std::vector<geometry::Box2f> both = boxes;
-    both.insert(both.end(), boxes.begin(), boxes.end());
-    std::vector<shoe::Side> as(m, shoe::Side::kLeft);
-    as.resize(2 * m, shoe::Side::kRight);
-    auto kps = (*kpl)->Run(frame, both, as);
+    auto kps = RunBothSides(**kpl, frame, boxes);
     if (!kps.ok()) return kps.status();
     // Each shoe's side as the pipeline decides it on a frame: its own evidence, then the
     // pair of feet (DecideSides); the labels take that side's keypoints.
@@ -93,7 +90,7 @@ absl::StatusOr<PseudoLabelReport> PseudoLabel(const shoe::CanonicalKeypoints& ke
     std::vector<inference::SidePrediction> own;
     std::vector<std::optional<geometry::Rigid3d>> own_pose;
     for (size_t j = 0; j < m; ++j) {
-      fits.push_back(pipeline::FitBothSides(model.left, model.right, (*kps)[j], (*kps)[m + j], (*sides)[j],
+      fits.push_back(pipeline::FitBothSides(model.left, model.right, kps->as_left[j], kps->as_right[j], (*sides)[j],
                                             im.intrinsics, po.session.pnp, po.session.side_pose_sigma_px));
       own.push_back(po.session.side_from_pose ? fits.back().side : (*sides)[j]);
       const auto& f = fits.back().For(own.back().side);
@@ -170,7 +167,8 @@ absl::StatusOr<PseudoLabelReport> PseudoLabel(const shoe::CanonicalKeypoints& ke
         r.side_right += shoe.side_known && shoe.side == side;
         const double to_crop =
             160.0 / (kpl_options.crop_scale * std::max<double>({shoe.box_px.width, shoe.box_px.height, 1.0}));
-        AddError((*kps)[side == shoe::Side::kLeft ? j : m + j].keypoints_px, shoe, to_crop, &network_sum, &network_n);
+        const auto& network = side == shoe::Side::kLeft ? kps->as_left[j] : kps->as_right[j];
+        AddError(network.keypoints_px, shoe, to_crop, &network_sum, &network_n);
         AddError(start_points, shoe, to_crop, &start_sum, &start_n);
         AddError(points, shoe, to_crop, &label_sum, &label_n);
       }
