@@ -45,6 +45,10 @@ struct Args {
   bool redetect_on_rejection = vton::core::pipeline::SessionPolicy().redetect_on_rejection;
   double track_max_leg_share = vton::core::pipeline::SessionPolicy().track_max_leg_share;
   float nms_covered = vton::core::inference::DetectorOptions().nms_covered;
+  float score_threshold = vton::core::inference::DetectorOptions().score_threshold;
+  bool plausibility = vton::core::pipeline::PlausibilityOptions().enabled;
+  double max_reprojection_fraction = vton::core::pipeline::PlausibilityOptions().max_reprojection_fraction;
+  double min_render_box_iou = vton::core::pipeline::PlausibilityOptions().min_render_box_iou;
   std::string catalog = VTON_SOURCE_DIR "/assets/shoes/catalog.json", asset = "materials_variants_shoe", worst;
   double cover_scale = vton::render::CompositorOptions().cover_scale;
   bool cover = true, ceiling = true;
@@ -106,6 +110,18 @@ int main(int argc, char** argv) {
                  "lower-scored is dropped (> 1 = off)")
       ->type_name("X")->check(vton::tools::NumberRule("> 0", [](double v) { return v > 0; }))
       ->capture_default_str();
+  app.add_option("--score-threshold", args.score_threshold, "detector: the operating threshold of a detection's score")
+      ->type_name("X")->check(CLI::Range(0.0, 1.0))->capture_default_str();
+  app.add_option("--plausibility", args.plausibility,
+                 "the plausibility rules (off: every pose PnP finds is drawn, to measure what the rules keep off the "
+                 "screen)")
+      ->capture_default_str();
+  app.add_option("--max-reprojection-fraction", args.max_reprojection_fraction,
+                 "plausibility: the keypoints' reprojection RMS bound, as a share of the box's longer side")
+      ->type_name("X")->check(vton::tools::NumberRule("> 0", [](double v) { return v > 0; }))->capture_default_str();
+  app.add_option("--min-render-box-iou", args.min_render_box_iou,
+                 "plausibility: the least IoU of the drawn shoe's box with the shoe's box (0 = off)")
+      ->type_name("X")->check(CLI::Range(0.0, 1.0))->capture_default_str();
   app.add_option("--asset", args.asset, "cover IoU: the catalog shoe drawn at each pose")->capture_default_str();
   app.add_option("--catalog", args.catalog, "the shoe catalog")->type_name("FILE")->check(vton::tools::ExistingFile());
   app.add_option("--cover-scale", args.cover_scale, "cover IoU: the drawn shoe's scale, as the compositor's")
@@ -152,6 +168,10 @@ int main(int argc, char** argv) {
   o.pipeline.session.redetect_on_rejection = args.redetect_on_rejection;
   o.pipeline.session.track_max_leg_share = args.track_max_leg_share;
   o.pipeline.detector.nms_covered = args.nms_covered;
+  o.pipeline.detector.score_threshold = args.score_threshold;
+  o.pipeline.session.plausibility.enabled = args.plausibility;
+  o.pipeline.session.plausibility.max_reprojection_fraction = args.max_reprojection_fraction;
+  o.pipeline.session.plausibility.min_render_box_iou = args.min_render_box_iou;
   if (absl::Status s = o.pipeline.Validate(); !s.ok()) {
     absl::FPrintF(stderr, "vton-eval: %s\n", s.ToString());
     return 2;

@@ -4,7 +4,7 @@
   /usr/bin/python3 training/compare_evals.py runs/eval_shipped runs/eval_5f [...]
 
 Real photos first (AP50, leg mIoU, what the user sees: drawn-on-shoe, median cover, drawn
-on nothing), then renders: the network alone (MPJPE, OPA), single frames, and tracked clips
+on nothing; shoes drawn on shoe-free photos), then renders: the network alone (MPJPE, OPA), single frames, and tracked clips
 (tracking skips detection, as the server runs). A dash: that split was not measured.
 """
 import json
@@ -23,6 +23,8 @@ ROWS = [
     ("real: median cover IoU / of the drawn ones", "real",
      lambda j: f"{j['cover']['cover_iou_median']:.3f} / {j['cover']['cover_iou_median_drawn']:.3f}"),
     ("real: drawn / on nothing", "real", lambda j: f"{j['cover']['drawn_shoes']} / {j['cover']['drawn_on_nothing']}"),
+    ("shoe-free photos (clothing, held out): drawn on nothing", "negatives",
+     lambda j: f"{j['drawn']} of {j['photos']}"),
     ("focus_feet: AP50", "focus", lambda j: j["ap50"]),
     ("focus_feet: poses shown", "focus", lambda j: f"{j['pipeline_shown']} of {j['pipeline_shoes']}"),
     ("test: MPJPE (px, 160 crop) / leg mIoU", "test", lambda j: f"{j['mpjpe_px_160']:.2f} / {j['leg_miou']:.3f}"),

@@ -38,4 +38,22 @@ eval_split focus assets/real/focus_feet/index.json --no-clips "$@"
 for split in test unseen demo; do eval_split "$split" "$data/$split/index.json" "$@"; done
 eval_split clips12 "$data/clips12/test/index.json" "$@"
 eval_split clips6u "$data/clips6u/unseen/index.json" "$@"
+# Shoe-free photos (clothing-dataset-small's held-out test folder, not mined for negatives):
+# vton-infer has --models only, so the candidate's files are linked into one folder.
+neg=${NEGATIVES:-$data/clothing_all/negatives}
+if [ -f "$neg/test_part.json" ]; then
+  echo "eval_candidate: negatives ($neg/test_part.json) ..."
+  models="$out/models"; mkdir -p "$models"
+  for n in detector classifier keypointloc; do ln -sf "$PWD/assets/models/$n.onnx" "$models/$n.onnx"; done
+  args=("$@")
+  for ((i = 0; i + 1 < ${#args[@]}; ++i)); do
+    case ${args[i]} in --detector|--classifier|--keypointloc)
+      ln -sf "$(realpath "${args[i+1]}")" "$models/${args[i]#--}.onnx";; esac
+  done
+  "$bin/vton-infer" --images "$neg/images" --models "$models" --out "$out/negatives_infer.json" > "$out/negatives.log" 2>&1
+  /usr/bin/python3 training/count_drawn_on_negatives.py --index "$neg/test_part.json" --infer "$out/negatives_infer.json" \
+    --json "$out/negatives.json" | tee "$out/negatives.txt"
+else
+  echo "eval_candidate: negatives: no $neg/test_part.json, skipped (training/README.md: the clothing negatives)"
+fi
 echo "eval_candidate: wrote $out/*.json, *.md (real worst frames: $out/real_frames.jpg)"

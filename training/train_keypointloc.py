@@ -76,6 +76,9 @@ def main():
     ap.add_argument("--negatives", type=float, default=0.0, metavar="P",
                     help="share of samples cropped off the shoe (up the leg, beside it) with no keypoint: "
                          "KeyPointLoc learns to be unsure there (issue 27)")
+    ap.add_argument("--drift", type=float, default=0.0, metavar="P",
+                    help="share of shoe crops shifted 0.2-0.38 box sizes off their box (up the leg or aside), the "
+                         "keypoints labelled where the shoe is: a drifted tracked box still finds its shoe (issue 27)")
     ap.add_argument("--fg-weight", type=float, default=10.0,
                     help="heatmap pixels count (1 + w * G) times in eq. 4 (0 = the paper's plain sum)")
     ap.add_argument("--input-size", type=int, default=160, metavar="N",
@@ -99,7 +102,7 @@ def main():
     torch.manual_seed(args.seed)
     os.makedirs(args.out, exist_ok=True)
     data = KeyPointLocData(args.train, size=size, augment=not args.no_augment, seed=args.seed,
-                          strong=args.strong, negatives=args.negatives)
+                          strong=args.strong, negatives=args.negatives, drift=args.drift)
     vals = [(p, KeyPointLocData([p], size=size, augment=False)) for p in args.val]
     model = KeyPointLoc(width=args.width, arch=args.arch)
     print(f"KeyPointLoc ({args.arch}): {count_parameters(model) / 1e3:.1f} K parameters, "

@@ -73,12 +73,17 @@ def gaussian_heatmaps(points, valid, size, sigma):
 class KeyPointLocData:
     """Samples for KeyPointLoc from one or more dataset indexes (numpy, no torch)."""
 
-    def __init__(self, index_paths, size=160, stride=4, sigma=1.5, augment=True, seed=0, strong=0.0, negatives=0.0):
+    def __init__(self, index_paths, size=160, stride=4, sigma=1.5, augment=True, seed=0, strong=0.0, negatives=0.0,
+                 drift=0.0):
         self.size, self.stride, self.sigma, self.augment = size, stride, sigma, augment
         self.strong = strong  # share of crops with strong_photometric (sim-to-real)
         # Share of samples that are crops off the shoe (negative_sample): up the leg, or
         # beside the shoe, with no keypoint, so that KeyPointLoc learns to be unsure there.
         self.negatives = negatives
+        # Share of shoe crops shifted well off their box (drift_shift), the keypoints
+        # labelled where the shoe is: a tracked box that has drifted up the leg (issue 27)
+        # still sees the shoe it left, and its keypoints pull the next box back onto it.
+        self.drift = drift
         self.rng = np.random.default_rng(seed)
         self.items = []
         for p in index_paths:
@@ -147,7 +152,13 @@ class KeyPointLocData:
             flip = bool(self.augment and r.random() < 0.5)
         else:
             flip = bool(self.augment and r.random() < 0.5)
-        if self.augment:
+        if self.augment and self.drift > 0 and not shoe.get("negative") and r.random() < self.drift:
+            # Within the cached square (CACHE_SPAN / 2 = 1.1 box sizes from the centre):
+            # scale / 2 + shift <= 1.1.
+            m = crop_transform(shoe["box"], self.size, scale=r.uniform(*self.drift_scale_range),
+                               shift=self.drift_shift(r),
+                               angle_deg=r.uniform(-self.angle_range, self.angle_range), flip=flip)
+        elif self.augment:
             s = self.shift_range
             m = crop_transform(shoe["box"], self.size, scale=r.uniform(*self.scale_range),
                                shift=(r.uniform(-s, s), r.uniform(-s, s)),
@@ -167,6 +178,17 @@ class KeyPointLocData:
             else:
                 crop = np.clip(crop * r.uniform(0.75, 1.25, 3) + r.uniform(-20, 20), 0, 255)
         return crop, mask, m, flip
+
+    drift_scale_range, drift_range = (1.15, 1.45), (0.2, 0.38)
+
+    @classmethod
+    def drift_shift(cls, r):
+        """A drifted crop's centre, in box sizes from the box's: up the leg (60 %; image y
+        grows downwards) or to either side."""
+        d = r.uniform(*cls.drift_range)
+        if r.random() < 0.6:
+            return (r.uniform(-0.3, 0.3) * d, -d)
+        return (r.choice([-1.0, 1.0]) * d, r.uniform(-0.3, 0.3) * d)
 
     def _negative_box(self, i):
         """A box of shoe i's size moved off every shoe of its image: up onto the leg (where
