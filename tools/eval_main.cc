@@ -43,6 +43,7 @@ struct Args {
   float track_duplicate_iou = vton::core::pipeline::FramePipelineOptions().session.track_duplicate_iou;
   double track_max_size_change = vton::core::pipeline::FramePipelineOptions().session.track_max_size_change;
   bool redetect_on_rejection = vton::core::pipeline::SessionPolicy().redetect_on_rejection;
+  int detect_every = vton::core::pipeline::SessionPolicy().detect_every;
   double track_max_leg_share = vton::core::pipeline::SessionPolicy().track_max_leg_share;
   float nms_covered = vton::core::inference::DetectorOptions().nms_covered;
   float score_threshold = vton::core::inference::DetectorOptions().score_threshold;
@@ -102,6 +103,9 @@ int main(int argc, char** argv) {
   app.add_option("--redetect-on-rejection", args.redetect_on_rejection,
                  "clips: re-detect a track whose pose failed the plausibility rules on a tracked frame")
       ->capture_default_str();
+  app.add_option("--detect-every", args.detect_every,
+                 "clips: while tracking, the detector still runs on every Nth frame (0 = only when a track is lost)")
+      ->type_name("N")->check(CLI::NonNegativeNumber)->capture_default_str();
   app.add_option("--track-max-leg-share", args.track_max_leg_share,
                  "clips: re-detect a track with this share of its confident keypoints on its leg mask (1 = off)")
       ->type_name("X")->check(CLI::Range(0.01, 1.0))->capture_default_str();
@@ -166,6 +170,7 @@ int main(int argc, char** argv) {
   o.pipeline.session.track_duplicate_iou = args.track_duplicate_iou;
   o.pipeline.session.track_max_size_change = args.track_max_size_change;
   o.pipeline.session.redetect_on_rejection = args.redetect_on_rejection;
+  o.pipeline.session.detect_every = args.detect_every;
   o.pipeline.session.track_max_leg_share = args.track_max_leg_share;
   o.pipeline.detector.nms_covered = args.nms_covered;
   o.pipeline.detector.score_threshold = args.score_threshold;
@@ -289,8 +294,8 @@ int main(int argc, char** argv) {
                  c.median_cover(), c.mean_cover());
     absl::PrintF("| %s: cover IoU median of the shoes drawn on | %.3f |\n", where, c.median_cover_drawn());
     if (!c.ceiling.empty()) {
-      absl::PrintF("| %s: %s, median / mean | %.3f / %.3f |\n", where, ceiling_what, c.median_ceiling(),
-                   c.mean_ceiling());
+      absl::PrintF("| %s: %s, median / mean / share >= 0.5 | %.3f / %.3f / %.3f |\n", where, ceiling_what,
+                   c.median_ceiling(), c.mean_ceiling(), c.ceiling_over_half());
     }
     absl::PrintF("| %s: drawn on nothing (IoU < 0.1 with every true shoe) | %d of %d drawn |\n", where,
                  c.drawn_on_nothing, c.drawn_shoes);
@@ -370,7 +375,8 @@ int main(int argc, char** argv) {
           {"cover_iou_median", num(c.median_cover())}, {"cover_iou_mean", num(c.mean_cover())},
           {"cover_iou_median_drawn", num(c.median_cover_drawn())},
           {"ceiling_median", c.ceiling.empty() ? nlohmann::ordered_json(nullptr) : num(c.median_ceiling())},
-          {"ceiling_mean", c.ceiling.empty() ? nlohmann::ordered_json(nullptr) : num(c.mean_ceiling())}};
+          {"ceiling_mean", c.ceiling.empty() ? nlohmann::ordered_json(nullptr) : num(c.mean_ceiling())},
+          {"ceiling_over_half", c.ceiling.empty() ? nlohmann::ordered_json(nullptr) : num(c.ceiling_over_half())}};
     };
     j["cover_asset"] = o.drawn_shoe.asset_id;
     j["cover"] = cover_json(im->cover);

@@ -322,6 +322,10 @@ double CoverStats::median_cover_drawn() const {
 }
 double CoverStats::mean_ceiling() const { return Mean(ceiling); }
 double CoverStats::median_ceiling() const { return Median(ceiling); }
+double CoverStats::ceiling_over_half() const {
+  if (ceiling.empty()) return 0;
+  return double(std::count_if(ceiling.begin(), ceiling.end(), [](double v) { return v >= 0.5; })) / ceiling.size();
+}
 
 double FrameCoverScore(const CoverMatch& m) {
   double nothing = 0;

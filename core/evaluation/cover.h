@@ -104,6 +104,9 @@ struct CoverStats {
   double mean_cover() const;
   double mean_ceiling() const;
   double median_ceiling() const;
+  // The share of `ceiling` at least 0.5: the drawn-on-shoe rate a perfect pose would give
+  // (single frames: at best; clips: at the true pose).
+  double ceiling_over_half() const;
 };
 
 // A frame for a person to look at: the frame with the true silhouettes outlined (green)
