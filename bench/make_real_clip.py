@@ -5,7 +5,7 @@ detection, tracking and encoding see real content (issue 28).
 
   /usr/bin/python3 bench/make_real_clip.py --out build/real_clip
       [--data assets/real/ccp_eval/index.json assets/real/focus_feet/index.json]
-      [--frames-per-photo 30] [--max-photos 120] [--seed 0] [--quality 95]
+      [--frames-per-photo 30] [--max-photos 60] [--seed 0] [--quality 95]
 
 Each photo with at least one labelled shoe becomes one shot of --frames-per-photo frames
 (a camera held over the feet for a second at 30 fps): the view starts around the shoes and
@@ -96,7 +96,7 @@ def main():
     ap.add_argument("--out", required=True, help="the clip's folder (OUT/images, OUT/clip.json, OUT/README.md)")
     ap.add_argument("--data", nargs="+", default=DEFAULT_DATA, help="real splits (DESIGN.md dataset format)")
     ap.add_argument("--frames-per-photo", type=int, default=30)
-    ap.add_argument("--max-photos", type=int, default=120, help="0 = every labelled photo")
+    ap.add_argument("--max-photos", type=int, default=60, help="0 = every labelled photo")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--quality", type=int, default=95, help="JPEG quality of the written frames (vton-loadtest "
                                                               "re-encodes them at its --jpeg-quality)")

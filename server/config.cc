@@ -196,6 +196,9 @@ absl::StatusOr<ServerConfig> ParseServerConfig(int argc, char** argv, int* exit_
   app.add_option("--redetect-on-rejection", c.service.policy.redetect_on_rejection,
                  "re-detect a tracked shoe whose pose failed the plausibility rules (its box may have left the shoe)")
       ->capture_default_str()->group(eng);
+  app.add_option("--roi-from-pose", c.service.policy.roi_from_pose,
+                 "a tracked shoe's next box is its model's at the drawn pose, not its keypoints' box")
+      ->capture_default_str()->group(eng);
   app.add_option("--track-max-size-change", c.service.policy.track_max_size_change,
                  "re-detect a track whose box side changed this much since its detection (0 = off)")
       ->capture_default_str()

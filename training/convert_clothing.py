@@ -114,11 +114,19 @@ class Writer:
                             "source": source, "shoes": [], **extra})
 
     def save(self):
-        index = {"format": "vton-dataset/1", "split": self.split, "fps": 0,
-                 "source": SOURCE.format(commit=(self.commit or "unknown commit")[:7]),
-                 "labels": self.labels, "images": self.images}
-        with open(os.path.join(self.root, "index.json"), "w") as f:
-            json.dump(index, f, indent=1)
+        """index.json, and beside it train_part.json (the source's train and validation
+        folders) and test_part.json (its test folder): mine training negatives from the
+        first, measure shoes drawn on nothing on the second."""
+        def write(name, split, images):
+            index = {"format": "vton-dataset/1", "split": split, "fps": 0,
+                     "source": SOURCE.format(commit=(self.commit or "unknown commit")[:7]),
+                     "labels": self.labels, "images": images}
+            with open(os.path.join(self.root, name), "w") as f:
+                json.dump(index, f, indent=1)
+        write("index.json", self.split, self.images)
+        test = [im for im in self.images if "/test/" in im["source"]]
+        write("train_part.json", self.split + "_train_part", [im for im in self.images if im not in test])
+        write("test_part.json", self.split + "_test_part", test)
 
 
 def main():
@@ -189,7 +197,8 @@ def main():
                 per[folder] += v
         sizes = Counter((im["width"], im["height"]) for im in w.images).most_common(3)
         print(f"convert_clothing: {split}: {len(w.images)} images "
-              f"({', '.join(f'{per[f]} {f}' for f in FOLDERS)}) -> {w.root}/index.json; commonest sizes {sizes}")
+              f"({', '.join(f'{per[f]} {f}' for f in FOLDERS)}) -> {w.root}/index.json (and train_part.json, test_part.json: the train + validation and the test folders); "
+              f"commonest sizes {sizes}")
     print(f"convert_clothing: {resized} photos made smaller (longer side > {args.max_side}), "
           f"{unreadable} unreadable, in {time.time() - t0:.0f} s")
     return 0

@@ -49,6 +49,19 @@ std::optional<geometry::Box2f> KeypointBox(const std::vector<Eigen::Vector2d>& p
   return geometry::Box2f{float(x0), float(y0), float(x1 - x0), float(y1 - y0)};
 }
 
+// The box of a model's points projected at a pose (clipped to the frame), or none when a
+// point lies behind the camera.
+std::optional<geometry::Box2f> ProjectedBox(const geometry::Rigid3d& cam_from_model,
+                                            const std::vector<Eigen::Vector3d>& model, const geometry::Intrinsics& k) {
+  std::vector<Eigen::Vector2d> pts;
+  for (const Eigen::Vector3d& p : model) {
+    const Eigen::Vector3d c = cam_from_model * p;
+    if (c.z() <= 0) return std::nullopt;
+    pts.push_back(geometry::Project(k, c));
+  }
+  return KeypointBox(pts, std::vector<double>(pts.size(), 1.0), 0.0, k.width, k.height);
+}
+
 }  // namespace
 
 inference::SidePrediction CombineSide(const inference::SidePrediction& classifier, std::optional<double> rms_left,
@@ -372,8 +385,13 @@ absl::StatusOr<FrameResult> ShoeSession::Finish(const FramePlan& plan,
                                  : std::accumulate(t.keypoint_confidences.begin(), t.keypoint_confidences.end(), 0.0) /
                                        t.keypoint_confidences.size();
     if (mean_conf >= policy_.track_min_confidence) {
-      if (auto roi = KeypointBox(t.keypoints_px, t.keypoint_confidences, 0.5 * policy_.track_min_confidence, k.width,
-                                 k.height)) {
+      // A track goes on where enough keypoints are confident; a shown one's ROI is its model.
+      std::optional<geometry::Box2f> roi =
+          KeypointBox(t.keypoints_px, t.keypoint_confidences, 0.5 * policy_.track_min_confidence, k.width, k.height);
+      if (roi && policy_.roi_from_pose && s.display == PoseDisplay::kShown && s.cam_from_model) {
+        if (auto drawn = ProjectedBox(*s.cam_from_model, models_->For(labelled[i]), k)) roi = drawn;
+      }
+      if (roi) {
         Roi next;
         // The size reference: the keypoint box of the frame the track was detected on
         // (like with like: keypoint boxes are tighter than the detector's).

@@ -98,6 +98,46 @@ TEST_F(PlausibilityTest, TwoTracksOnOneShoeAreNotCarriedOn) {
   EXPECT_NE(bad.Validate().message().find("track_duplicate_iou"), std::string::npos);
 }
 
+// A shown track's next ROI is its model's box at the drawn pose (roi_from_pose): three
+// confident stray keypoints up the leg (a crop that has begun to drift) stretch the
+// keypoints' box upwards, but PnP (RANSAC, Huber) leaves them out, so the model's box stays
+// on the shoe. With the option off the ROI is the stretched keypoints' box.
+TEST_F(PlausibilityTest, AShownTracksNextRoiIsItsModelNotItsStrayKeypoints) {
+  const auto pose = PoseAt(0.8);
+  const geometry::Box2f box = BoxOf(pose);
+  const cv::Mat frame(k_.height, k_.width, CV_8UC3, cv::Scalar::all(90));
+  inference::ShoeKeypoints stray = KeypointsAt(pose);
+  for (int j : {3, 17, 29}) stray.keypoints_px[j].y() -= 2.5 * box.height;
+  for (bool from_pose : {true, false}) {
+    SCOPED_TRACE(testing::Message() << "roi_from_pose " << from_pose);
+    SessionPolicy policy;
+    policy.max_shoes = 1;
+    policy.roi_from_pose = from_pose;
+    ShoeSession session(policy, models_);
+    ASSERT_TRUE(session.SetIntrinsics(k_).ok());
+    const std::vector<inference::Detection> dets{{box, 0.9f}};
+    auto plan = session.Plan(frame, &dets);
+    ASSERT_TRUE(plan.ok()) << plan.status();
+    std::vector<inference::SidePrediction> sides(plan->classifier_rows.size(), {shoe::Side::kRight, 0.9f});
+    std::vector<inference::ShoeKeypoints> kp(plan->keypoint_rows.size(), stray);
+    auto r = session.Finish(*plan, sides, kp, 0.0);
+    ASSERT_TRUE(r.ok()) << r.status();
+    ASSERT_EQ(r->shoes.size(), 1u);
+    ASSERT_EQ(r->shoes[0].display, PoseDisplay::kShown) << r->shoes[0].rejection_detail;
+    ASSERT_FALSE(session.NeedsDetection());
+    auto next = session.Plan(frame, nullptr);
+    ASSERT_TRUE(next.ok()) << next.status();
+    ASSERT_EQ(next->rois.size(), 1u);
+    const geometry::Box2f roi = next->rois[0].box_px;
+    if (from_pose) {
+      EXPECT_GT(geometry::IoU(roi, box), 0.9f) << "the model's box at the pose is the shoe's";
+    } else {
+      EXPECT_LT(roi.y, box.y - box.height) << "the keypoints' box reaches the stray points up the leg";
+      EXPECT_LT(geometry::IoU(roi, box), 0.5f);
+    }
+  }
+}
+
 // Keypoints that collapse onto part of a shoe (or spread beyond it) give a box much smaller
 // (larger) than the keypoint box of the frame the track was detected on: that track is not
 // carried on, the detector runs on the next frame, and the detection on that shoe keeps
