@@ -250,6 +250,9 @@ void PipelineProcessor::FinishFrame(std::shared_ptr<Job> job) {
   const std::vector<core::pipeline::PipelineShoe>& shoes = result->shoes;
   timings->set_pose_us(Clamp32(result->times.pose_us));
   metrics_->pose->Observe(result->times.pose_us * 1e-6);
+  metrics_->pnp_from_prior->Add(result->pnp.from_prior);
+  metrics_->pnp_searched->Add(result->pnp.solves - result->pnp.from_prior);
+  metrics_->pnp_hypotheses->Add(result->pnp.ransac_iterations);
 
   const auto t0 = Clock::now();
   const v1::OutputOptions& outputs = setup_.effective.outputs();

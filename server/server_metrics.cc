@@ -31,6 +31,11 @@ ServerMetrics::ServerMetrics(Metrics* m) : registry(m) {
   render = stage("render");
   encode = stage("encode");
   total = stage("total");
+  pnp_from_prior = m->GetCounter("vton_pnp_solves_total", "PnP solves, by path: the track's prior pose refined, or a "
+                                 "search (RANSAC)", {{"path", "prior"}});
+  pnp_searched = m->GetCounter("vton_pnp_solves_total", "PnP solves, by path: the track's prior pose refined, or a "
+                               "search (RANSAC)", {{"path", "search"}});
+  pnp_hypotheses = m->GetCounter("vton_pnp_ransac_hypotheses_total", "RANSAC hypotheses PnP solved (EPnP on a sample)");
   for (int c = v1::FrameStatusCode_MIN; c <= v1::FrameStatusCode_MAX; ++c) {
     frame_status.push_back(m->GetCounter("vton_frames_processed_total", "Frames answered, by FrameStatusCode",
                                          {{"status", v1::FrameStatusCode_Name(static_cast<v1::FrameStatusCode>(c))}}));

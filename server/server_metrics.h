@@ -33,6 +33,9 @@ struct ServerMetrics {
   PerTransport& transport(Transport t) { return per_transport[static_cast<size_t>(t)]; }
   std::array<PerTransport, 2> per_transport;
   Metrics::Histogram *queue, *decode, *detect, *classify, *keypoints, *pose, *render, *encode, *total;
+  // PnP: solves that took the track's prior pose, solves that ran RANSAC (or fitted all
+  // points), and RANSAC's hypotheses (vton_pnp_solves_total{path}, vton_pnp_ransac_hypotheses_total).
+  Metrics::Counter *pnp_from_prior, *pnp_searched, *pnp_hypotheses;
   Metrics::Counter* FrameStatus(v1::FrameStatusCode code);  // vton_frames_processed_total{status}
   std::vector<Metrics::Counter*> frame_status;              // by code
   // vton_streams_ended_total{code, transport}; code: a gRPC code name ("UNAVAILABLE").

@@ -176,6 +176,10 @@ absl::Status SessionPolicy::Validate() const {
                                                    ", detect_every = ", detect_every, ", detect_every_when_missing = ",
                                                    detect_every_when_missing, " are invalid"));
   }
+  if (!(pnp_threshold_box_fraction >= 0 && pnp_threshold_box_fraction < 1)) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("pnp_threshold_box_fraction = ", pnp_threshold_box_fraction, " (must be in [0, 1))"));
+  }
   if (classify_settled_every < 1 || classify_settled_every > 1000) {
     return absl::InvalidArgumentError(
         absl::StrCat("classify_settled_every = ", classify_settled_every, " (must be 1..1000)"));
@@ -292,7 +296,17 @@ absl::StatusOr<FrameResult> ShoeSession::Finish(const FramePlan& plan,
   auto fit = [&](size_t i, shoe::Side s, const inference::ShoeKeypoints& kp) {
     const Roi& roi = plan.rois[i];
     const geometry::Rigid3d* prior = roi.prior_cam_from_model ? &*roi.prior_cam_from_model : nullptr;
-    return pose::SolvePnp(models_->For(s), kp.keypoints_px, kp.confidences, k, policy_.pnp, prior);
+    pose::PnpOptions pnp = policy_.pnp;
+    if (policy_.pnp_threshold_box_fraction > 0) {
+      const double bound = policy_.pnp_threshold_box_fraction * std::max(roi.box_px.width, roi.box_px.height);
+      const double scale = std::max(1.0, bound / pnp.ransac_threshold_px);
+      pnp.ransac_threshold_px *= scale;
+      pnp.huber_px *= scale;
+    }
+    auto r = pose::SolvePnp(models_->For(s), kp.keypoints_px, kp.confidences, k, pnp, prior);
+    ++result.pnp.solves;
+    if (r.ok()) result.pnp.from_prior += r->from_prior, result.pnp.ransac_iterations += r->ransac_iterations;
+    return r;
   };
   auto row_of = [&](size_t i, shoe::Side s) { return plan.keypoint_row[i][s == shoe::Side::kLeft ? 0 : 1]; };
   // The side each ROI's keypoints are labelled as (its only crop's, or the classifier's

@@ -125,6 +125,11 @@ struct SessionPolicy {
   double pair_log_odds = 2.0;
   double pair_max_distance_m = 0.6;
   pose::PnpOptions pnp;
+  // PnP's inlier threshold and Huber scale grow with the shoe: at least this share of its
+  // box's longer side (0 = pnp's pixels alone). KeyPointLoc's error is a share of its
+  // crop, so a fixed pixel bound that suits a far shoe calls most keypoints of a close one
+  // outliers: its tracked prior is refused and RANSAC runs all its hypotheses.
+  double pnp_threshold_box_fraction = 0;
   // What a pose must pass to be drawn (plausibility.h); a failing pose is not given to
   // the pose filter either.
   PlausibilityOptions plausibility;
@@ -231,10 +236,17 @@ struct StageTimes {
   int64_t detect_us = 0, classify_us = 0, keypoints_us = 0, pose_us = 0;
 };
 
+// How the frame's poses were found (the server's vton_pnp_* metrics): PnP solves, those
+// that took the track's prior pose (no RANSAC), and the RANSAC hypotheses of the others.
+struct PnpStats {
+  int solves = 0, from_prior = 0, ransac_iterations = 0;
+};
+
 struct FrameResult {
   std::vector<PipelineShoe> shoes;
   bool detector_ran = false;
   StageTimes times;
+  PnpStats pnp;
 };
 
 // What round 2 of one frame needs, from Plan(); the frame must outlive it.
