@@ -6,6 +6,8 @@ target_compile_definitions(vton-bench-core PRIVATE VTON_SOURCE_DIR="${VTON_SOURC
 if(VTON_BUILD_TESTS)
   add_test(NAME bench.core_smoke COMMAND vton-bench-core --benchmark_min_time=0.001
     --benchmark_filter=Filter|Smoother|Tracker|dlt_paper)
+  # The real-photo serving clip (bench/make_real_clip.py), made small.
+  add_test(NAME bench.make_real_clip COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/make_real_clip_test.py)
 endif()
 
 add_executable(vton-bench-render render_bench.cc)
