@@ -90,12 +90,13 @@ struct SessionPolicy {
   // keypoints projected at the drawn pose (a rigid shoe's extent, which a few stray
   // keypoints cannot stretch, shrink or drag up the leg), not the box of its confident
   // keypoints (still the ROI of a track shown held or hidden). Tracked drawn-on-shoe off ->
-  // on (vton-eval --roi-from-pose, 2026-12-21, shipped models): test clips 0.896 -> 0.912,
-  // 12 more test-like clips 0.909 -> 0.930, 6 more unseen clips 0.881 -> 0.903, the demo
-  // clip 0.633 -> 0.617; tracked OPA mean 9.45 -> 9.14, 8.89 -> 7.93, 7.89 -> 7.59, 41.1 ->
-  // 36.3 deg; drawn on nothing 3 -> 7, 0 -> 2, 9 -> 8 (the new ones: a shoe mostly hidden
-  // behind the other leg, drawn at the leg's edge). Halfway between the two boxes gave
-  // 0.898, 0.912, 0.886 and 0.661.
+  // on (vton-eval --roi-from-pose, 2026-12-21, shipped models): test clips 0.896 -> 0.908,
+  // 12 more test-like clips 0.909 -> 0.929, unseen 0.812 -> 0.842, 6 more unseen clips
+  // 0.881 -> 0.892, the demo clip 0.633 -> 0.617; tracked OPA mean lower except on the demo
+  // clip (9.45 -> 8.94, 8.89 -> 7.89, 13.5 -> 11.9, 7.89 -> 7.59, 41.1 -> 42.4 deg); drawn on
+  // nothing 0 -> 0, 3 -> 7, 1 -> 6, 0 -> 7, 9 -> 4 (a shoe hidden behind the other foot drawn
+  // small on its heel; two close feet, the back one drawn between them). Halfway between
+  // the two boxes gave 0.898, 0.912, -, 0.886 and 0.661 (docs/perception.md).
   bool roi_from_pose = true;
   // A track whose side has settled asks the classifier only on every Nth frame (1 =
   // every frame); on the others the pair-of-feet prior alone adds side evidence. The
