@@ -304,6 +304,11 @@ absl::StatusOr<FrameResult> ShoeSession::Finish(const FramePlan& plan,
       pnp.huber_px *= scale;
     }
     auto r = pose::SolvePnp(models_->For(s), kp.keypoints_px, kp.confidences, k, pnp, prior);
+    // The rules judge the pose by the fixed threshold's measure, whatever the search used.
+    if (r.ok() && pnp.ransac_threshold_px != policy_.pnp.ransac_threshold_px) {
+      r->rms_reprojection_px =
+          pose::ConsensusRms(models_->For(s), kp.keypoints_px, kp.confidences, k, r->cam_from_model, policy_.pnp);
+    }
     ++result.pnp.solves;
     if (r.ok()) result.pnp.from_prior += r->from_prior, result.pnp.ransac_iterations += r->ransac_iterations;
     return r;

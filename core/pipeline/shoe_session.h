@@ -129,8 +129,18 @@ struct SessionPolicy {
   // PnP's inlier threshold and Huber scale grow with the shoe: at least this share of its
   // box's longer side (0 = pnp's pixels alone). KeyPointLoc's error is a share of its
   // crop, so a fixed pixel bound that suits a far shoe calls most keypoints of a close one
-  // outliers: its tracked prior is refused and RANSAC runs all its hypotheses.
-  double pnp_threshold_box_fraction = 0;
+  // outliers: its tracked prior is refused and RANSAC runs all its hypotheses (on the
+  // real-photo clip, bench/make_real_clip.py, every search ran to the cap: 1,122 of 2,230
+  // solves searched, 111,841 hypotheses). The plausibility rules still judge the pose by
+  // pnp's own threshold (pose::ConsensusRms), so only the search changes. 0 -> 0.06
+  // (2026-12-21, AMD EPYC 2-core): the real clip at 8 x 15 fps, 5 alternated rounds, server
+  // CPU per frame 6.87 / 7.41 / 6.94 / 7.28 / 8.24 -> 6.56 / 5.94 / 6.20 / 6.21 / 7.42 ms
+  // (pose stage median 2.10 -> 0.34 ms, 497 searches); real photos drawn-on-shoe 0.408 ->
+  // 0.439, drawn on nothing 8 -> 11; tracked clips 0.908 -> 0.917 (test), 0.929 -> 0.926,
+  // 0.842 -> 0.817 (unseen, 240 shoe-frames), 0.892 -> 0.899, demo 0.617 -> 0.617 (its shoes
+  // are under 100 px: the threshold stays 6 px), drawn on nothing 7 -> 2 and 7 -> 0 on the
+  // 12 and 6 more clips.
+  double pnp_threshold_box_fraction = 0.06;
   // What a pose must pass to be drawn (plausibility.h); a failing pose is not given to
   // the pose filter either.
   PlausibilityOptions plausibility;

@@ -400,6 +400,22 @@ double WeightedRms(const Problem& pr, const std::vector<int>& idx, const Rigid3d
 
 }  // namespace
 
+double ConsensusRms(const std::vector<Eigen::Vector3d>& points_model, const std::vector<Eigen::Vector2d>& keypoints_px,
+                    const std::vector<double>& confidences, const Intrinsics& intrinsics, const Rigid3d& cam_from_model,
+                    const PnpOptions& options) {
+  const size_t n = std::min(points_model.size(), keypoints_px.size());
+  Problem pr{points_model, keypoints_px, std::vector<double>(n, 1.0), intrinsics};
+  std::vector<int> usable, within;
+  for (size_t i = 0; i < n; ++i) {
+    const double c = confidences.empty() ? 1.0 : (i < confidences.size() ? confidences[i] : 0.0);
+    pr.w[i] = c;
+    if (!(c >= options.min_confidence && c > 0)) continue;
+    usable.push_back(static_cast<int>(i));
+    if (ReprojError(pr, cam_from_model, static_cast<int>(i)) < options.ransac_threshold_px) within.push_back(static_cast<int>(i));
+  }
+  return WeightedRms(pr, within.size() >= 6 ? within : usable, cam_from_model);
+}
+
 absl::StatusOr<Rigid3d> SolveDlt(const std::vector<Eigen::Vector3d>& points_model,
                                  const std::vector<Eigen::Vector2d>& keypoints_px,
                                  const std::vector<double>& weights,

@@ -76,6 +76,15 @@ absl::StatusOr<PnpResult> SolvePnp(const std::vector<Eigen::Vector3d>& points_mo
                                    const PnpOptions& options = {},
                                    const geometry::Rigid3d* prior = nullptr);
 
+// The reprojection RMS (px) a pose leaves on the keypoints it explains, as SolvePnp
+// reports it with these options: the confidence-weighted RMS of the usable keypoints
+// (confidence >= options.min_confidence) within options.ransac_threshold_px of their
+// projection when at least 6 are, else of all usable ones (no consensus). For judging a
+// pose that was searched with other options (a wider threshold) by this one's measure.
+double ConsensusRms(const std::vector<Eigen::Vector3d>& points_model, const std::vector<Eigen::Vector2d>& keypoints_px,
+                    const std::vector<double>& confidences, const geometry::Intrinsics& intrinsics,
+                    const geometry::Rigid3d& cam_from_model, const PnpOptions& options = {});
+
 // The calibrated DLT alone (paper §3.5): linear solve of [R | t] from >= 6 weighted
 // correspondences (weights in [0, 1], empty = all 1), then the closest rotation.
 // Exposed for tests and benchmarks.

@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <map>
 #include <opencv2/imgcodecs.hpp>
 
 #include "core/dataset/dataset.h"
@@ -136,6 +137,53 @@ TEST_F(PlausibilityTest, AShownTracksNextRoiIsItsModelNotItsStrayKeypoints) {
       EXPECT_LT(geometry::IoU(roi, box), 0.5f);
     }
   }
+}
+
+// A close shoe (a box of ~300 px) whose keypoints are all 8 px off in x and y: KeyPointLoc's
+// error grows with the crop. PnP's fixed 6 px threshold then refuses the track's prior
+// and finds no consensus; scaled with the box (pnp_threshold_box_fraction) it takes the
+// prior, with no RANSAC. Either way the rules judge by the 6 px measure, so the verdict
+// does not change with the search.
+TEST_F(PlausibilityTest, ACloseShoesTrackedPriorIsTakenWhenPnpsThresholdScalesWithItsBox) {
+  const auto pose = PoseAt(0.35);
+  const geometry::Box2f box = BoxOf(pose);
+  ASSERT_GT(std::max(box.width, box.height), 250.f);
+  const cv::Mat frame(k_.height, k_.width, CV_8UC3, cv::Scalar::all(90));
+  inference::ShoeKeypoints noisy = KeypointsAt(pose);
+  for (size_t j = 0; j < noisy.keypoints_px.size(); ++j) {
+    noisy.keypoints_px[j] += Eigen::Vector2d(j % 2 ? 8 : -8, (j / 2) % 2 ? 8 : -8);
+  }
+  std::map<double, PoseDisplay> shown;
+  for (double fraction : {0.0, 0.06}) {
+    SCOPED_TRACE(testing::Message() << "pnp_threshold_box_fraction " << fraction);
+    SessionPolicy policy;
+    policy.max_shoes = 1;
+    policy.pnp_threshold_box_fraction = fraction;
+    ShoeSession session(policy, models_);
+    ASSERT_TRUE(session.SetIntrinsics(k_).ok());
+    auto finish = [&](const FramePlan& p, double t) {
+      std::vector<inference::SidePrediction> sides(p.classifier_rows.size(), {shoe::Side::kRight, 0.9f});
+      std::vector<inference::ShoeKeypoints> kp(p.keypoint_rows.size(), noisy);
+      return session.Finish(p, sides, kp, t);
+    };
+    const std::vector<inference::Detection> dets{{box, 0.9f}};
+    auto plan = session.Plan(frame, &dets);
+    ASSERT_TRUE(plan.ok()) << plan.status();
+    auto first = finish(*plan, 0.0);
+    ASSERT_TRUE(first.ok()) << first.status();
+    ASSERT_FALSE(session.NeedsDetection());
+    auto tracked = session.Plan(frame, nullptr);
+    ASSERT_TRUE(tracked.ok()) << tracked.status();
+    auto second = finish(*tracked, 1 / 30.0);
+    ASSERT_TRUE(second.ok()) << second.status();
+    ASSERT_EQ(second->pnp.solves, 1);
+    EXPECT_EQ(second->pnp.from_prior, fraction > 0 ? 1 : 0);
+    if (fraction == 0) {
+      EXPECT_GT(second->pnp.ransac_iterations, 0);
+    }
+    shown[fraction] = second->shoes[0].display;
+  }
+  EXPECT_EQ(shown[0.0], shown[0.06]) << "the rules' verdict does not depend on the search";
 }
 
 // Keypoints that collapse onto part of a shoe (or spread beyond it) give a box much smaller

@@ -187,6 +187,28 @@ TEST(SolvePnp, APriorPoseReplacesRansacOnlyWhenItExplainsTheKeypoints) {
   EXPECT_GT(from_prior, 90);  // the near prior is taken for (nearly) every view
 }
 
+// ConsensusRms measures a pose as SolvePnp's own result does: the RMS of the keypoints
+// within the threshold when at least 6 are (the outliers left out), else of all of them.
+TEST(SolvePnp, ConsensusRmsIsTheSolvesOwnMeasure) {
+  const auto model = ModelPoints();
+  const auto views = testing::SphereViews(model, 40, 23);
+  std::mt19937 rng(9);
+  std::normal_distribution<double> noise(0.0, 1.0);
+  for (const auto& view : views) {
+    std::vector<Eigen::Vector2d> px = view.keypoints_px;
+    for (auto& p : px) p += Eigen::Vector2d(noise(rng), noise(rng));
+    for (int k = 0; k < 4; ++k) px[k * 9] += Eigen::Vector2d(60, -45);
+    auto r = SolvePnp(model, px, {}, testing::PhoneCamera());
+    ASSERT_TRUE(r.ok()) << r.status();
+    EXPECT_NEAR(ConsensusRms(model, px, {}, testing::PhoneCamera(), r->cam_from_model), r->rms_reprojection_px, 0.05);
+    EXPECT_LT(r->rms_reprojection_px, 3.0) << "the outliers are not in it";
+    // No consensus (every keypoint 20 px off): the RMS of them all.
+    std::vector<Eigen::Vector2d> off = view.keypoints_px;
+    for (size_t i = 0; i < off.size(); ++i) off[i] += Eigen::Vector2d(i % 2 ? 20 : -20, 0);
+    EXPECT_NEAR(ConsensusRms(model, off, {}, testing::PhoneCamera(), view.cam_from_model), 20.0, 1e-6);
+  }
+}
+
 TEST(SolvePnp, ConfidencesDownweightBadPoints) {
   const auto model = ModelPoints();
   const auto views = testing::SphereViews(model, 20, 5);
