@@ -412,8 +412,8 @@ absl::StatusOr<FrameResult> ShoeSession::Finish(const FramePlan& plan,
       }
       if (roi) {
         Roi next;
-        // The size reference: the keypoint box of the frame the track was detected on
-        // (like with like: keypoint boxes are tighter than the detector's).
+        // The size reference: this ROI box (keypoints' or model's) on the frame the track
+        // was detected on (like with like: both are tighter than the detector's box).
         const float side = std::sqrt(roi->width * roi->height);
         next.reference_side_px = plan.detector_ran ? side : plan.rois[i].reference_side_px;
         const double max_change = policy_.track_max_size_change;

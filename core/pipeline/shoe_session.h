@@ -248,7 +248,8 @@ struct StageTimes {
 };
 
 // How the frame's poses were found (the server's vton_pnp_* metrics): PnP solves, those
-// that took the track's prior pose (no RANSAC), and the RANSAC hypotheses of the others.
+// that took the track's prior pose (no RANSAC), and the RANSAC hypotheses of the others
+// (side_from_pose's fits of each crop as both sides are not counted).
 struct PnpStats {
   int solves = 0, from_prior = 0, ransac_iterations = 0;
 };
