@@ -122,21 +122,39 @@ def loadtest(build, target, clip, args):
         return json.load(open(f.name))
 
 
+def measure_level(build, server, clip, args):
+    """One load level on a running server: the loadtest's level, the server's CPU ms per
+    result (/proc), and per network its rows per frame, CPU ms per row and per frame
+    (/metrics), with "everything else" the rest."""
+    c0, n0 = cpu_seconds(server.proc.pid), server.networks()
+    r = loadtest(build, server.target, clip, args)["levels"][0]
+    c1, n1 = cpu_seconds(server.proc.pid), server.networks()
+    results = max(1, r["results"])
+    total = 1000 * (c1 - c0) / results
+    split = {}
+    for net in ("detector", "classifier", "keypointloc"):
+        cpu = n1[("cpu_seconds", net)] - n0[("cpu_seconds", net)]
+        rows = n1[("rows", net)] - n0[("rows", net)]
+        split[net] = {"rows_per_frame": rows / results, "cpu_ms_per_row": 1000 * cpu / max(1, rows),
+                      "cpu_ms_per_frame": 1000 * cpu / results}
+    split["everything else"] = {"cpu_ms_per_frame": total - sum(v["cpu_ms_per_frame"] for v in split.values())}
+    return r, total, split
+
+
+def warm_up(build, server, clip):
+    loadtest(build, server.target, clip, ["-c", "1", "-r", "10", "-z", "2", "--warmup", "0.5"])
+
+
 def cpu_per_frame(build, clip, duration, flags):
     """One 8 x 15 fps level on a fresh server: CPU ms per result, and per network (rows per
-    frame, CPU ms per row), from /proc and the server's /metrics."""
+    frame, CPU ms per row)."""
     s = Server(build, flags)
-    loadtest(build, s.target, clip, ["-c", "1", "-r", "10", "-z", "2", "--warmup", "0.5"])  # warm-up
-    c0, n0 = cpu_seconds(s.proc.pid), s.networks()
-    r = loadtest(build, s.target, clip, ["-c", "8", "-r", "15", "-z", str(duration), "--warmup", "0"])["levels"][0]
-    c1, n1 = cpu_seconds(s.proc.pid), s.networks()
+    warm_up(build, s, clip)
+    r, total, split = measure_level(build, s, clip, ["-c", "8", "-r", "15", "-z", str(duration), "--warmup", "0"])
     s.stop()
-    results = max(1, r["results"])
-    nets = {}
-    for net in ("detector", "classifier", "keypointloc"):
-        rows = n1[("rows", net)] - n0[("rows", net)]
-        nets[net] = (rows / results, 1000 * (n1[("cpu_seconds", net)] - n0[("cpu_seconds", net)]) / max(1, rows))
-    return {"cpu_ms_per_frame": 1000 * (c1 - c0) / results, "p99_ms": r["latency_ms"]["p99"], "networks": nets}
+    nets = {net: (split[net]["rows_per_frame"], split[net]["cpu_ms_per_row"])
+            for net in ("detector", "classifier", "keypointloc")}
+    return {"cpu_ms_per_frame": total, "p99_ms": r["latency_ms"]["p99"], "networks": nets}
 
 
 def compare_models(a):
@@ -167,20 +185,9 @@ def cpu_section(build, clip, z):
     CPU saturated), and single-session latency at 30 fps, on one fresh server."""
     figures = {}
     s = Server(build, [])
-    loadtest(build, s.target, clip, ["-c", "1", "-r", "10", "-z", "2", "--warmup", "0.5"])  # warm-up
+    warm_up(build, s, clip)
     for key, args in (("1x10", ["-c", "1", "-r", "10"]), ("8x15", ["-c", "8", "-r", "15"])):
-        c0, n0 = cpu_seconds(s.proc.pid), s.networks()
-        r = loadtest(build, s.target, clip, args + ["-z", z, "--warmup", "0"])["levels"][0]
-        c1, n1 = cpu_seconds(s.proc.pid), s.networks()
-        results = max(1, r["results"])
-        total = 1000 * (c1 - c0) / results
-        split = {}
-        for net in ("detector", "classifier", "keypointloc"):
-            cpu = n1[("cpu_seconds", net)] - n0[("cpu_seconds", net)]
-            rows = n1[("rows", net)] - n0[("rows", net)]
-            split[net] = {"rows_per_frame": rows / results, "cpu_ms_per_row": 1000 * cpu / max(1, rows),
-                          "cpu_ms_per_frame": 1000 * cpu / results}
-        split["everything else"] = {"cpu_ms_per_frame": total - sum(v["cpu_ms_per_frame"] for v in split.values())}
+        r, total, split = measure_level(build, s, clip, args + ["-z", z, "--warmup", "0"])
         figures[f"cpu_{key}"] = {"cpu_ms_per_frame": total, "by_stage": split, "served_fps": r["served_fps"],
                                  "p99_ms": r["latency_ms"]["p99"], "stage_median_ms": r["server_stage_median_ms"]}
     figures["cpu_ms_per_frame"] = figures["cpu_1x10"]["cpu_ms_per_frame"]
@@ -224,7 +231,7 @@ def print_clip(name, f):
               f"{f['capacity_30fps']} at 30 fps")
 
 
-def real_clip(build, path):
+def real_clip(path):
     """The real-photo clip: made by bench/make_real_clip.py when the default is missing."""
     if os.path.isdir(path):
         return path
@@ -262,7 +269,7 @@ def main():
     z = str(a.duration)
     clips = {"synthetic": a.clip}
     if a.real_clip:
-        clips["real"] = real_clip(a.build, a.real_clip)
+        clips["real"] = real_clip(a.real_clip)
     figures = {"machine": host, "date": time.strftime("%Y-%m-%d %H:%M"), "network_forward_ms_per_row": {},
                "clips": {name: {"path": path} for name, path in clips.items()}}
 

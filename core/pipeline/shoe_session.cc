@@ -49,17 +49,21 @@ std::optional<geometry::Box2f> KeypointBox(const std::vector<Eigen::Vector2d>& p
   return geometry::Box2f{float(x0), float(y0), float(x1 - x0), float(y1 - y0)};
 }
 
-// The box of a model's points projected at a pose (clipped to the frame), or none when a
-// point lies behind the camera.
+// The box of a model's points projected at a pose, clipped to the frame (as KeypointBox
+// clips), or none when a point lies behind the camera or the box is under 4 px or outside.
 std::optional<geometry::Box2f> ProjectedBox(const geometry::Rigid3d& cam_from_model,
                                             const std::vector<Eigen::Vector3d>& model, const geometry::Intrinsics& k) {
-  std::vector<Eigen::Vector2d> pts;
+  double x0 = 1e18, y0 = 1e18, x1 = -1e18, y1 = -1e18;
   for (const Eigen::Vector3d& p : model) {
     const Eigen::Vector3d c = cam_from_model * p;
     if (c.z() <= 0) return std::nullopt;
-    pts.push_back(geometry::Project(k, c));
+    const Eigen::Vector2d u = geometry::Project(k, c);
+    x0 = std::min(x0, u.x()), y0 = std::min(y0, u.y()), x1 = std::max(x1, u.x()), y1 = std::max(y1, u.y());
   }
-  return KeypointBox(pts, std::vector<double>(pts.size(), 1.0), 0.0, k.width, k.height);
+  if (model.size() < 6 || x1 - x0 < 4 || y1 - y0 < 4) return std::nullopt;
+  const geometry::Box2f box = geometry::ClippedBox(x0, y0, x1, y1, k.width, k.height);
+  if (box.width <= 0 || box.height <= 0) return std::nullopt;
+  return box;
 }
 
 }  // namespace
@@ -296,16 +300,16 @@ absl::StatusOr<FrameResult> ShoeSession::Finish(const FramePlan& plan,
   auto fit = [&](size_t i, shoe::Side s, const inference::ShoeKeypoints& kp) {
     const Roi& roi = plan.rois[i];
     const geometry::Rigid3d* prior = roi.prior_cam_from_model ? &*roi.prior_cam_from_model : nullptr;
+    // pnp_threshold_box_fraction: the search's pixel bounds grow with a large box.
+    const double scale = std::max(1.0, policy_.pnp_threshold_box_fraction *
+                                           std::max(roi.box_px.width, roi.box_px.height) /
+                                           policy_.pnp.ransac_threshold_px);
     pose::PnpOptions pnp = policy_.pnp;
-    if (policy_.pnp_threshold_box_fraction > 0) {
-      const double bound = policy_.pnp_threshold_box_fraction * std::max(roi.box_px.width, roi.box_px.height);
-      const double scale = std::max(1.0, bound / pnp.ransac_threshold_px);
-      pnp.ransac_threshold_px *= scale;
-      pnp.huber_px *= scale;
-    }
+    pnp.ransac_threshold_px *= scale;
+    pnp.huber_px *= scale;
     auto r = pose::SolvePnp(models_->For(s), kp.keypoints_px, kp.confidences, k, pnp, prior);
     // The rules judge the pose by the fixed threshold's measure, whatever the search used.
-    if (r.ok() && pnp.ransac_threshold_px != policy_.pnp.ransac_threshold_px) {
+    if (r.ok() && scale > 1) {
       r->rms_reprojection_px =
           pose::ConsensusRms(models_->For(s), kp.keypoints_px, kp.confidences, k, r->cam_from_model, policy_.pnp);
     }

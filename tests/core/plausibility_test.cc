@@ -50,6 +50,14 @@ class PlausibilityTest : public ::testing::Test {
     kp.confidences.assign(kp.keypoints_px.size(), 0.9);
     return kp;
   }
+  // Round 2 of a planned frame: the classifier says "right, 0.9" on every row and
+  // KeyPointLoc answers `kp` for every crop.
+  static absl::StatusOr<FrameResult> FinishAs(ShoeSession& session, const FramePlan& plan,
+                                              const inference::ShoeKeypoints& kp, double time_s) {
+    std::vector<inference::SidePrediction> sides(plan.classifier_rows.size(), {shoe::Side::kRight, 0.9f});
+    std::vector<inference::ShoeKeypoints> keypoints(plan.keypoint_rows.size(), kp);
+    return session.Finish(plan, sides, keypoints, time_s);
+  }
   PoseEvidence Evidence(const geometry::Box2f& box, double rms = 2.0, double conf = 0.8) const {
     return {box, std::vector<double>(40, conf), rms};
   }
@@ -85,9 +93,7 @@ TEST_F(PlausibilityTest, TwoTracksOnOneShoeAreNotCarriedOn) {
     auto plan = session.Plan(frame, &dets);
     ASSERT_TRUE(plan.ok()) << plan.status();
     ASSERT_EQ(plan->rois.size(), 2u);
-    std::vector<inference::SidePrediction> sides(plan->classifier_rows.size(), {shoe::Side::kRight, 0.9f});
-    std::vector<inference::ShoeKeypoints> keypoints(plan->keypoint_rows.size(), kp);
-    auto r = session.Finish(*plan, sides, keypoints, 0.0);
+    auto r = FinishAs(session, *plan, kp, 0.0);
     ASSERT_TRUE(r.ok()) << r.status();
     ASSERT_FALSE(session.NeedsDetection());
     auto next = session.Plan(frame, nullptr);
@@ -119,9 +125,7 @@ TEST_F(PlausibilityTest, AShownTracksNextRoiIsItsModelNotItsStrayKeypoints) {
     const std::vector<inference::Detection> dets{{box, 0.9f}};
     auto plan = session.Plan(frame, &dets);
     ASSERT_TRUE(plan.ok()) << plan.status();
-    std::vector<inference::SidePrediction> sides(plan->classifier_rows.size(), {shoe::Side::kRight, 0.9f});
-    std::vector<inference::ShoeKeypoints> kp(plan->keypoint_rows.size(), stray);
-    auto r = session.Finish(*plan, sides, kp, 0.0);
+    auto r = FinishAs(session, *plan, stray, 0.0);
     ASSERT_TRUE(r.ok()) << r.status();
     ASSERT_EQ(r->shoes.size(), 1u);
     ASSERT_EQ(r->shoes[0].display, PoseDisplay::kShown) << r->shoes[0].rejection_detail;
@@ -161,20 +165,15 @@ TEST_F(PlausibilityTest, ACloseShoesTrackedPriorIsTakenWhenPnpsThresholdScalesWi
     policy.pnp_threshold_box_fraction = fraction;
     ShoeSession session(policy, models_);
     ASSERT_TRUE(session.SetIntrinsics(k_).ok());
-    auto finish = [&](const FramePlan& p, double t) {
-      std::vector<inference::SidePrediction> sides(p.classifier_rows.size(), {shoe::Side::kRight, 0.9f});
-      std::vector<inference::ShoeKeypoints> kp(p.keypoint_rows.size(), noisy);
-      return session.Finish(p, sides, kp, t);
-    };
     const std::vector<inference::Detection> dets{{box, 0.9f}};
     auto plan = session.Plan(frame, &dets);
     ASSERT_TRUE(plan.ok()) << plan.status();
-    auto first = finish(*plan, 0.0);
+    auto first = FinishAs(session, *plan, noisy, 0.0);
     ASSERT_TRUE(first.ok()) << first.status();
     ASSERT_FALSE(session.NeedsDetection());
     auto tracked = session.Plan(frame, nullptr);
     ASSERT_TRUE(tracked.ok()) << tracked.status();
-    auto second = finish(*tracked, 1 / 30.0);
+    auto second = FinishAs(session, *tracked, noisy, 1 / 30.0);
     ASSERT_TRUE(second.ok()) << second.status();
     ASSERT_EQ(second->pnp.solves, 1);
     EXPECT_EQ(second->pnp.from_prior, fraction > 0 ? 1 : 0);
@@ -269,11 +268,7 @@ TEST_F(PlausibilityTest, ATrackWhosePoseFailsTheRulesIsRedetected) {
     policy.redetect_on_rejection = rule;
     ShoeSession session(policy, models_);
     ASSERT_TRUE(session.SetIntrinsics(k_).ok());
-    auto finish = [&](const FramePlan& p, bool scrambled, double t) {
-      std::vector<inference::SidePrediction> sides(p.classifier_rows.size(), {shoe::Side::kRight, 0.9f});
-      std::vector<inference::ShoeKeypoints> kp(p.keypoint_rows.size(), keypoints(scrambled));
-      return session.Finish(p, sides, kp, t);
-    };
+    auto finish = [&](const FramePlan& p, bool scrambled, double t) { return FinishAs(session, p, keypoints(scrambled), t); };
     const std::vector<inference::Detection> dets{{box, 0.9f}};
     auto plan = session.Plan(frame, &dets);
     ASSERT_TRUE(plan.ok()) << plan.status();
