@@ -56,6 +56,22 @@ absl::Status XnnError(const std::string& label, const std::string& node, const c
                                           "' failed (xnn_status ", static_cast<int>(s), ")"));
 }
 
+// dst (cols x rows) = the transpose of src (rows x cols), both row-major, in tiles that
+// stay in L1: column by column over the whole matrix, a KeyPointLoc row's 41 x 1024 output
+// puts every store 4 KiB from the last, and that one loop was 39 % of its forward.
+void Transpose(const float* src, size_t rows, size_t cols, float* dst) {
+  constexpr size_t kTile = 16;
+  for (size_t r0 = 0; r0 < rows; r0 += kTile) {
+    const size_t r1 = std::min(rows, r0 + kTile);
+    for (size_t c0 = 0; c0 < cols; c0 += kTile) {
+      const size_t c1 = std::min(cols, c0 + kTile);
+      for (size_t c = c0; c < c1; ++c) {
+        for (size_t r = r0; r < r1; ++r) dst[c * rows + r] = src[r * cols + c];
+      }
+    }
+  }
+}
+
 absl::Status InitializeXnnpack() {
   static xnn_status status = xnn_status_uninitialized;
   static std::once_flag once;
@@ -811,13 +827,7 @@ absl::StatusOr<cv::Mat> XnnpackNet::Run(const std::vector<const float*>& rows) {
   const Shape& is = m.InputShape();
   const size_t plane = static_cast<size_t>(is.h) * is.w;
   float* in = m.Data(m.input);
-  for (int b = 0; b < n; ++b) {
-    const float* src = rows[b];
-    float* dst = in + b * plane * is.c;
-    for (int c = 0; c < is.c; ++c) {
-      for (size_t p = 0; p < plane; ++p) dst[p * is.c + c] = src[c * plane + p];
-    }
-  }
+  for (int b = 0; b < n; ++b) Transpose(rows[b], is.c, plane, in + b * plane * is.c);
   for (const Step& s : m.steps) {
     if (absl::Status st = m.RunStep(s, n); !st.ok()) return st;
   }
@@ -827,13 +837,7 @@ absl::StatusOr<cv::Mat> XnnpackNet::Run(const std::vector<const float*>& rows) {
   cv::Mat out(os.rank, shape, CV_32F);
   const size_t out_plane = static_cast<size_t>(os.h) * os.w;
   const float* res = m.Data(m.output);
-  for (int b = 0; b < n; ++b) {
-    const float* src = res + b * out_plane * os.c;
-    float* dst = out.ptr<float>(b);
-    for (size_t p = 0; p < out_plane; ++p) {
-      for (int c = 0; c < os.c; ++c) dst[c * out_plane + p] = src[p * os.c + c];
-    }
-  }
+  for (int b = 0; b < n; ++b) Transpose(res + b * out_plane * os.c, out_plane, os.c, out.ptr<float>(b));
   return out;
 }
 
