@@ -28,6 +28,7 @@ import signal
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 import urllib.request
 
@@ -53,6 +54,8 @@ class Server:
             if m:
                 self.metrics = m.group(1)
             if self.target and self.metrics:
+                # Keep reading what it prints, so that a full pipe never stalls it.
+                threading.Thread(target=self.proc.stdout.read, daemon=True).start()
                 return
         raise SystemExit("vton-server did not start")
 
@@ -66,7 +69,7 @@ class Server:
 
     def stop(self):
         self.proc.send_signal(signal.SIGTERM)
-        self.proc.communicate(timeout=60)
+        self.proc.wait(timeout=60)
 
 
 DEMO_HFOV = 69  # the demo clip's camera (scripts/demo.sh renders it with vton-synth --hfov 69)

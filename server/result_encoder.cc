@@ -81,22 +81,30 @@ void EncodeShoe(const core::pipeline::PipelineShoe& s, const core::geometry::Int
     SetVector(s.pose_velocity.angular_radps, out->mutable_angular_velocity());
   }
   if (outputs.leg_mask() && !s.leg_mask.empty()) {
-    const cv::Mat mask = s.leg_mask.InFrame(cv::Size(k.width, k.height));
+    const cv::Size frame(k.width, k.height);
     auto* lm = out->mutable_leg_mask();
-    lm->set_width(mask.cols);
-    lm->set_height(mask.rows);
+    lm->set_width(frame.width);
+    lm->set_height(frame.height);
     if (outputs.mask_encoding() == v1::MASK_ENCODING_PNG) {
       std::vector<uchar> png;
-      cv::imencode(".png", mask, png, {cv::IMWRITE_PNG_COMPRESSION, 1});
+      cv::imencode(".png", s.leg_mask.InFrame(frame), png, {cv::IMWRITE_PNG_COMPRESSION, 1});
       lm->set_png(png.data(), png.size());
-    } else {
-      for (uint32_t run : EncodeRle(mask, s.leg_mask.footprint_px)) lm->add_rle(run);
+    } else {  // from the footprint alone: no frame-sized mask is made
+      const cv::Rect at = s.leg_mask.footprint_px & cv::Rect(cv::Point(), frame);
+      const cv::Mat part = at == s.leg_mask.footprint_px ? s.leg_mask.InFootprint() : cv::Mat();
+      const std::vector<uint32_t> runs = part.empty() ? EncodeRle(s.leg_mask.InFrame(frame)) : EncodeRle(frame, part, at.tl());
+      lm->mutable_rle()->Add(runs.begin(), runs.end());
     }
   }
 }
 
 std::vector<uint32_t> EncodeRle(const cv::Mat& mask, cv::Rect content) {
   content &= cv::Rect(0, 0, mask.cols, mask.rows);
+  return EncodeRle(mask.size(), mask(content), content.tl());
+}
+
+std::vector<uint32_t> EncodeRle(cv::Size frame, const cv::Mat& part, cv::Point at) {
+  const cv::Rect content = cv::Rect(at, part.size()) & cv::Rect(cv::Point(), frame);
   std::vector<uint32_t> runs;
   bool value = false;
   uint32_t run = 0;
@@ -109,22 +117,22 @@ std::vector<uint32_t> EncodeRle(const cv::Mat& mask, cv::Rect content) {
     }
     run += static_cast<uint32_t>(n);
   };
-  for (int r = 0; r < mask.rows; ++r) {
+  for (int r = 0; r < frame.height; ++r) {
     if (r < content.y || r >= content.br().y || content.width == 0) {
-      zeros(mask.cols);
+      zeros(frame.width);
       continue;
     }
     zeros(content.x);
-    const uchar* row = mask.ptr<uchar>(r);
+    const uchar* row = part.ptr<uchar>(r - at.y);
     for (int c = content.x; c < content.br().x; ++c) {
-      if ((row[c] != 0) != value) {
+      if ((row[c - at.x] != 0) != value) {
         runs.push_back(run);
         run = 0;
         value = !value;
       }
       ++run;
     }
-    zeros(mask.cols - content.br().x);
+    zeros(frame.width - content.br().x);
   }
   runs.push_back(run);
   return runs;

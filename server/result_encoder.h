@@ -25,4 +25,7 @@ void EncodeShoe(const core::pipeline::PipelineShoe& shoe, const core::geometry::
 // `content`: where the mask may be non-zero (all of it by default); the rest is taken
 // as zero without being read, so a shoe's mask costs its footprint, not the frame.
 std::vector<uint32_t> EncodeRle(const cv::Mat& mask, cv::Rect content = cv::Rect(0, 0, INT32_MAX, INT32_MAX));
+// The same of a frame of `frame` pixels that is zero but for `part` (CV_8U), whose
+// top-left pixel is frame pixel `at`; what of `part` falls outside the frame is ignored.
+std::vector<uint32_t> EncodeRle(cv::Size frame, const cv::Mat& part, cv::Point at);
 }  // namespace vton::server

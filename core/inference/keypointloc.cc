@@ -64,16 +64,57 @@ absl::StatusOr<std::unique_ptr<KeyPointLoc>> KeyPointLoc::Create(const OnnxModel
   return k;
 }
 
+cv::Mat LegMaskCrop::InFootprint() const {
+  if (empty() || footprint_px.area() <= 0) return cv::Mat();
+  const cv::Matx23d& t = heatmap_from_frame;
+  const int w = footprint_px.width, h = footprint_px.height;
+  if (t(0, 1) != 0 || t(1, 0) != 0) {  // a rotated crop: OpenCV's warp
+    cv::Matx23d hm_from_roi = t;       // ROI pixel (x, y) is frame (x + x0, y + y0)
+    hm_from_roi(0, 2) += t(0, 0) * footprint_px.x + t(0, 1) * footprint_px.y;
+    hm_from_roi(1, 2) += t(1, 0) * footprint_px.x + t(1, 1) * footprint_px.y;
+    cv::Mat prob;
+    cv::warpAffine(logits, prob, cv::Mat(hm_from_roi), footprint_px.size(), cv::INTER_LINEAR | cv::WARP_INVERSE_MAP,
+                   cv::BORDER_CONSTANT, cv::Scalar(-kOutsideLogit));
+    return prob > 0;
+  }
+  // The crops are axis-aligned (CropFromFrame), so bilinear sampling is separable: each
+  // heatmap row interpolated along x once, then each footprint row a blend of two of them.
+  // warpAffine on the float logits was 8 % of the server's CPU on real frames.
+  const int hw = logits.cols, hh = logits.rows;
+  std::vector<int> col(w);
+  std::vector<float> wx(w);
+  for (int x = 0; x < w; ++x) {
+    const double u = t(0, 0) * (x + footprint_px.x) + t(0, 2);
+    const double u0 = std::floor(u);
+    col[x] = static_cast<int>(std::clamp(u0, -2.0, double(hw)));  // past the edges: the border
+    wx[x] = static_cast<float>(u - u0);
+  }
+  auto logit = [&](int r, int c) {
+    return r < 0 || r >= hh || c < 0 || c >= hw ? -kOutsideLogit : logits.at<float>(r, c);
+  };
+  // Rows -1 .. hh: the heatmap's and a border row each side.
+  std::vector<float> across(static_cast<size_t>(hh + 2) * w);
+  for (int r = -1; r <= hh; ++r) {
+    float* a = &across[static_cast<size_t>(r + 1) * w];
+    for (int x = 0; x < w; ++x) a[x] = logit(r, col[x]) * (1 - wx[x]) + logit(r, col[x] + 1) * wx[x];
+  }
+  cv::Mat out(h, w, CV_8U, cv::Scalar(0));
+  for (int y = 0; y < h; ++y) {
+    const double v = t(1, 1) * (y + footprint_px.y) + t(1, 2);
+    const double v0 = std::floor(v);
+    if (v0 < -1 || v0 >= hh) continue;  // both rows are border: no leg
+    const float wy = static_cast<float>(v - v0);
+    const float* a = &across[static_cast<size_t>(v0 + 1) * w];
+    const float* b = a + w;
+    uchar* o = out.ptr<uchar>(y);
+    for (int x = 0; x < w; ++x) o[x] = a[x] * (1 - wy) + b[x] * wy > 0 ? 255 : 0;
+  }
+  return out;
+}
+
 void LegMaskCrop::PasteInto(cv::Mat* frame_mask) const {
   if (empty() || footprint_px.area() <= 0) return;
-  const cv::Matx23d& t = heatmap_from_frame;
-  cv::Matx23d hm_from_roi = t;  // ROI pixel (x, y) is frame (x + x0, y + y0)
-  hm_from_roi(0, 2) += t(0, 0) * footprint_px.x + t(0, 1) * footprint_px.y;
-  hm_from_roi(1, 2) += t(1, 0) * footprint_px.x + t(1, 1) * footprint_px.y;
-  cv::Mat prob;
-  cv::warpAffine(logits, prob, cv::Mat(hm_from_roi), footprint_px.size(), cv::INTER_LINEAR | cv::WARP_INVERSE_MAP,
-                 cv::BORDER_CONSTANT, cv::Scalar(-100));
-  (*frame_mask)(footprint_px).setTo(255, prob > 0);
+  (*frame_mask)(footprint_px).setTo(255, InFootprint());
 }
 
 cv::Mat LegMaskCrop::InFrame(cv::Size frame_size) const {

@@ -33,6 +33,10 @@ struct LegMaskCrop {
   cv::Matx23d heatmap_from_frame;  // frame pixel -> heatmap pixel
   cv::Rect footprint_px;           // the crop's square in the frame, clipped to it
   bool empty() const { return logits.empty(); }
+  // The mask over the footprint only: CV_8U of footprint_px's size, 255 = leg (bilinear
+  // logits > 0, outside the heatmap a logit of -kOutsideLogit); empty when there is none.
+  cv::Mat InFootprint() const;
+  static constexpr float kOutsideLogit = 100;
   // Sets 255 where the crop sees leg, inside the footprint, in a CV_8U frame-sized mask.
   void PasteInto(cv::Mat* frame_mask) const;
   // A fresh CV_8U mask of the frame's size (255 = leg, 0 elsewhere).

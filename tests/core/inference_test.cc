@@ -127,6 +127,50 @@ TEST(CropSourceRect, HoldsEveryPixelTheCropReads) {
   EXPECT_TRUE(CropSourceRect(CropFromFrame({900, 900, 20, 20}, 96, 1.35), 96, frame.size()).empty());
 }
 
+// The separable fast path gives OpenCV's warpAffine mask but for pixels on the outline,
+// where the two round the sampling position differently (OpenCV to 1/32 pixel).
+TEST(LegMaskCrop, InFootprintIsTheWarpedMaskOfItsLogits) {
+  cv::RNG rng(5);
+  const geometry::Box2f boxes[] = {{300, 200, 60, 40}, {0, 0, 50, 90}, {600, 440, 80, 60}, {-30, 200, 500, 300}};
+  for (const auto& b : boxes) {
+    for (bool mirror : {false, true}) {
+      LegMaskCrop leg;
+      leg.logits.create(32, 32, CV_32F);
+      rng.fill(leg.logits, cv::RNG::UNIFORM, -4, 4);
+      cv::GaussianBlur(leg.logits, leg.logits, cv::Size(5, 5), 1.5);
+      leg.heatmap_from_frame = CropFromFrame(b, 128, 1.35, mirror) * 0.25;
+      leg.heatmap_from_frame(0, 2) += 0.125 - 0.5;
+      leg.heatmap_from_frame(1, 2) += 0.125 - 0.5;
+      leg.footprint_px = CropSourceRect(CropFromFrame(b, 128, 1.35, mirror), 128, cv::Size(640, 480));
+      ASSERT_GT(leg.footprint_px.area(), 0);
+      const cv::Mat got = leg.InFootprint();
+      ASSERT_EQ(got.size(), leg.footprint_px.size());
+      cv::Matx23d m = leg.heatmap_from_frame;
+      m(0, 2) += m(0, 0) * leg.footprint_px.x;
+      m(1, 2) += m(1, 1) * leg.footprint_px.y;
+      cv::Mat prob;
+      cv::warpAffine(leg.logits, prob, cv::Mat(m), leg.footprint_px.size(), cv::INTER_LINEAR | cv::WARP_INVERSE_MAP,
+                     cv::BORDER_CONSTANT, cv::Scalar(-LegMaskCrop::kOutsideLogit));
+      const cv::Mat want = prob > 0;
+      const cv::Mat differ = got != want;
+      EXPECT_GT(cv::countNonZero(want), 0);
+      EXPECT_LE(cv::countNonZero(differ), 0.01 * got.total()) << "box x " << b.x << (mirror ? " mirrored" : "");
+      // Where they differ, the logit is within rounding of the threshold.
+      for (int y = 0; y < got.rows; ++y) {
+        for (int x = 0; x < got.cols; ++x) {
+          if (differ.at<uchar>(y, x)) {
+            EXPECT_LT(std::abs(prob.at<float>(y, x)), 0.2f) << x << ", " << y;
+          }
+        }
+      }
+      // And the frame-sized mask is the footprint's, pasted.
+      const cv::Mat frame = leg.InFrame(cv::Size(640, 480));
+      EXPECT_EQ(cv::countNonZero(frame), cv::countNonZero(got));
+      EXPECT_EQ(cv::countNonZero(frame(leg.footprint_px) != got), 0);
+    }
+  }
+}
+
 // The smoke-trained KeyPointLoc and the small synthetic set (ctest sets both paths).
 class TrainedKeyPointLoc : public ::testing::Test {
  protected:

@@ -149,5 +149,20 @@ TEST(EncodeRle, FootprintOnlyEqualsTheWholeScan) {
   EXPECT_EQ(Rle(cv::Mat::ones(2, 2, CV_8U)), (std::vector<uint32_t>{0, 4}));
 }
 
+TEST(EncodeRle, APartPlacedInTheFrameEqualsTheFrameItMakes) {
+  cv::RNG rng(11);
+  const cv::Size frame(64, 48);
+  for (int trial = 0; trial < 50; ++trial) {
+    // Some parts hang over the frame's edges: what falls outside is not encoded.
+    const cv::Point at(rng.uniform(-10, 60), rng.uniform(-10, 45));
+    cv::Mat part(rng.uniform(1, 30), rng.uniform(1, 30), CV_8U);
+    rng.fill(part, cv::RNG::UNIFORM, 0, 2);
+    cv::Mat whole = cv::Mat::zeros(frame, CV_8U);
+    const cv::Rect inside = cv::Rect(at, part.size()) & cv::Rect(cv::Point(), frame);
+    if (inside.area() > 0) part(inside - at).copyTo(whole(inside));
+    EXPECT_EQ(EncodeRle(frame, part, at), Rle(whole)) << "trial " << trial;
+  }
+}
+
 }  // namespace
 }  // namespace vton::server
