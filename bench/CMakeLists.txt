@@ -13,3 +13,7 @@ endif()
 add_executable(vton-bench-render render_bench.cc)
 target_link_libraries(vton-bench-render PRIVATE vton_render opencv_imgproc benchmark::benchmark vton_warnings)
 target_compile_definitions(vton-bench-render PRIVATE VTON_SOURCE_DIR="${VTON_SOURCE_DIR}")
+
+# KeyPointLoc's convolutions on XNNPACK in float and in int8 (issue 28's step 3).
+add_executable(vton-bench-int8 int8_bench.cc)
+target_link_libraries(vton-bench-int8 PRIVATE XNNPACK::XNNPACK benchmark::benchmark vton_warnings)

@@ -60,6 +60,12 @@ absl::Status XnnError(const std::string& label, const std::string& node, const c
 // stay in L1: column by column over the whole matrix, a KeyPointLoc row's 41 x 1024 output
 // puts every store 4 KiB from the last, and that one loop was 39 % of its forward.
 void Transpose(const float* src, size_t rows, size_t cols, float* dst) {
+  if (rows <= 4) {  // an image's 3 planes: read each plane in order, write whole pixels
+    for (size_t c = 0; c < cols; ++c) {
+      for (size_t r = 0; r < rows; ++r) dst[c * rows + r] = src[r * cols + c];
+    }
+    return;
+  }
   constexpr size_t kTile = 16;
   for (size_t r0 = 0; r0 < rows; r0 += kTile) {
     const size_t r1 = std::min(rows, r0 + kTile);
