@@ -66,16 +66,16 @@ struct Problem {
   const Intrinsics& k;
 };
 
-Eigen::Vector2d ProjectPx(const Intrinsics& k, const Rigid3d& cam_from_model,
-                          const Eigen::Vector3d& p) {
-  const Eigen::Vector3d c = cam_from_model * p;
+// A point in the camera to pixels.
+Eigen::Vector2d ProjectCamPx(const Intrinsics& k, const Eigen::Vector3d& c) {
   return {k.fx * c.x() / c.z() + k.cx, k.fy * c.y() / c.z() + k.cy};
 }
 
+// RANSAC calls this 40 times per hypothesis: the point is moved into the camera once.
 double ReprojError(const Problem& pr, const Rigid3d& pose, int i) {
   const Eigen::Vector3d c = pose * pr.x[i];
   if (c.z() <= 1e-9) return std::numeric_limits<double>::infinity();
-  return (ProjectPx(pr.k, pose, pr.x[i]) - pr.u[i]).norm();
+  return (ProjectCamPx(pr.k, c) - pr.u[i]).norm();
 }
 
 absl::StatusOr<Rigid3d> SolveOpenCv(const Problem& pr, const std::vector<int>& idx, PnpInit init) {
@@ -328,7 +328,7 @@ Refined Refine(const Problem& pr, const std::vector<int>& idx, Rigid3d pose, int
     for (int i : idx) {
       const Eigen::Vector3d cam = p * pr.x[i];
       if (cam.z() <= 1e-9) return std::numeric_limits<double>::infinity();
-      const double e = (ProjectPx(pr.k, p, pr.x[i]) - pr.u[i]).norm();
+      const double e = (ProjectCamPx(pr.k, cam) - pr.u[i]).norm();
       const double rho =
           (huber_px > 0 && e > huber_px) ? 2 * huber_px * e - huber_px * huber_px : e * e;
       c += pr.w[i] * rho;
@@ -431,6 +431,25 @@ absl::StatusOr<Rigid3d> SolveDlt(const std::vector<Eigen::Vector3d>& points_mode
   return r->cam_from_model;
 }
 
+namespace internal {
+
+// One draw of std::discrete_distribution<int>(w) from rng, as libstdc++ computes it (the
+// weights normalized by their sum, their partial sums with the last set to 1, the first
+// not below a canonical double), without its two vectors per draw: RANSAC made six of
+// those per hypothesis. `cumulative` is scratch. tests/core/solve_pnp_test.cc checks that
+// the draws are std::discrete_distribution's.
+int WeightedDraw(const std::vector<double>& w, std::mt19937& rng, std::vector<double>& cumulative) {
+  const double sum = std::accumulate(w.begin(), w.end(), 0.0);
+  cumulative.resize(w.size());
+  double running = 0;
+  for (size_t i = 0; i < w.size(); ++i) cumulative[i] = running += w[i] / sum;
+  cumulative.back() = 1.0;
+  const double p = std::generate_canonical<double, std::numeric_limits<double>::digits>(rng);
+  return static_cast<int>(std::lower_bound(cumulative.begin(), cumulative.end(), p) - cumulative.begin());
+}
+
+}  // namespace internal
+
 absl::StatusOr<PnpResult> SolvePnp(const std::vector<Eigen::Vector3d>& points_model,
                                    const std::vector<Eigen::Vector2d>& keypoints_px,
                                    const std::vector<double>& confidences,
@@ -498,13 +517,13 @@ absl::StatusOr<PnpResult> SolvePnp(const std::vector<Eigen::Vector3d>& points_mo
     int max_iter = options.ransac_max_iterations;
     const int s = options.ransac_sample_size;
     int it = 0;
+    std::vector<double> cumulative;
     for (; it < max_iter; ++it) {
       // Confidence-weighted sampling without replacement (high-confidence points first).
       std::vector<double> w = sample_w;
       std::vector<int> sample;
       for (int k = 0; k < s; ++k) {
-        std::discrete_distribution<int> pick(w.begin(), w.end());
-        const int j = pick(rng);
+        const int j = internal::WeightedDraw(w, rng, cumulative);
         sample.push_back(usable[j]);
         w[j] = 0;
       }

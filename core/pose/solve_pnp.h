@@ -2,6 +2,7 @@
 
 #include <Eigen/Core>
 #include <cstdint>
+#include <random>
 #include <vector>
 
 #include "absl/status/statusor.h"
@@ -92,5 +93,12 @@ absl::StatusOr<geometry::Rigid3d> SolveDlt(const std::vector<Eigen::Vector3d>& p
                                            const std::vector<Eigen::Vector2d>& keypoints_px,
                                            const std::vector<double>& weights,
                                            const geometry::Intrinsics& intrinsics);
+
+namespace internal {
+// RANSAC's sampler: one draw of std::discrete_distribution<int>(w.begin(), w.end())(rng),
+// the same index for the same generator state, without allocating (`cumulative` is
+// scratch). Exposed for its test.
+int WeightedDraw(const std::vector<double>& w, std::mt19937& rng, std::vector<double>& cumulative);
+}  // namespace internal
 
 }  // namespace vton::core::pose

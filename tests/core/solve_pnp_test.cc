@@ -209,6 +209,27 @@ TEST(SolvePnp, ConsensusRmsIsTheSolvesOwnMeasure) {
   }
 }
 
+// RANSAC's allocation-free sampler draws what std::discrete_distribution draws, for the
+// same generator, including weights zeroed by earlier draws (sampling without
+// replacement), so that replacing it changed no sample and no pose.
+TEST(SolvePnp, RansacsSamplerDrawsWhatDiscreteDistributionDraws) {
+  std::mt19937 weights_rng(3);
+  std::uniform_real_distribution<double> conf(0.05, 1.0);
+  std::vector<double> scratch;
+  for (int trial = 0; trial < 200; ++trial) {
+    std::vector<double> w(7 + trial % 34);
+    for (double& v : w) v = conf(weights_rng);
+    std::mt19937 a(trial), b(trial);
+    for (int draw = 0; draw < 6; ++draw) {
+      std::discrete_distribution<int> pick(w.begin(), w.end());
+      const int want = pick(a);
+      const int got = internal::WeightedDraw(w, b, scratch);
+      ASSERT_EQ(got, want) << "trial " << trial << " draw " << draw;
+      w[got] = 0;
+    }
+  }
+}
+
 TEST(SolvePnp, ConfidencesDownweightBadPoints) {
   const auto model = ModelPoints();
   const auto views = testing::SphereViews(model, 20, 5);
