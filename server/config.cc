@@ -199,6 +199,9 @@ absl::StatusOr<ServerConfig> ParseServerConfig(int argc, char** argv, int* exit_
   app.add_option("--pnp-threshold-box-fraction", c.service.policy.pnp_threshold_box_fraction,
                  "PnP's inlier threshold is at least this share of the shoe's box (0 = its pixels alone)")
       ->capture_default_str()->check(CLI::Range(0.0, 0.99))->group(eng);
+  app.add_option("--ransac-max-iterations", c.service.policy.pnp.ransac_max_iterations,
+                 "PnP: most RANSAC hypotheses per search, when a track's previous pose does not explain its keypoints")
+      ->capture_default_str()->check(CLI::Range(1, 100000))->group(eng);
   app.add_option("--roi-from-pose", c.service.policy.roi_from_pose,
                  "a tracked shoe's next box is its model's at the drawn pose, not its keypoints' box")
       ->capture_default_str()->group(eng);

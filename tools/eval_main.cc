@@ -46,6 +46,7 @@ struct Args {
   int detect_every = vton::core::pipeline::SessionPolicy().detect_every;
   double pnp_threshold_box_fraction = vton::core::pipeline::SessionPolicy().pnp_threshold_box_fraction;
   bool roi_from_pose = vton::core::pipeline::SessionPolicy().roi_from_pose;
+  int ransac_max_iterations = vton::core::pipeline::SessionPolicy().pnp.ransac_max_iterations;
   double track_max_leg_share = vton::core::pipeline::SessionPolicy().track_max_leg_share;
   float nms_covered = vton::core::inference::DetectorOptions().nms_covered;
   float score_threshold = vton::core::inference::DetectorOptions().score_threshold;
@@ -111,6 +112,9 @@ int main(int argc, char** argv) {
   app.add_option("--pnp-threshold-box-fraction", args.pnp_threshold_box_fraction,
                  "PnP's inlier threshold is at least this share of the box's longer side (0 = its pixels alone)")
       ->type_name("X")->check(CLI::Range(0.0, 0.99))->capture_default_str();
+  app.add_option("--ransac-max-iterations", args.ransac_max_iterations,
+                 "PnP: most RANSAC hypotheses per search (a track's previous pose, when it explains the keypoints, needs none)")
+      ->type_name("N")->check(CLI::Range(1, 100000))->capture_default_str();
   app.add_option("--roi-from-pose", args.roi_from_pose,
                  "clips: a shown track's next ROI is its model's box at the drawn pose (not its keypoints' box)")
       ->capture_default_str();
@@ -180,6 +184,7 @@ int main(int argc, char** argv) {
   o.pipeline.session.redetect_on_rejection = args.redetect_on_rejection;
   o.pipeline.session.detect_every = args.detect_every;
   o.pipeline.session.roi_from_pose = args.roi_from_pose;
+  o.pipeline.session.pnp.ransac_max_iterations = args.ransac_max_iterations;
   o.pipeline.session.pnp_threshold_box_fraction = args.pnp_threshold_box_fraction;
   o.pipeline.session.track_max_leg_share = args.track_max_leg_share;
   o.pipeline.detector.nms_covered = args.nms_covered;
