@@ -67,6 +67,9 @@ classify-settled-every: 6        # a track whose side has settled asks the class
 track-max-size-change: 1.5       # re-detect a track whose box side changed this much since its detection (0 = off)
 redetect-on-rejection: true      # re-detect a tracked shoe whose pose failed the plausibility rules (box off its shoe)
 unsettled-two-crops: false       # true: an unsettled track gets KeyPointLoc crops as both sides (2x its cost)
+roi-from-pose: true              # a shown track's next box is its model's at the drawn pose, not its keypoints' box
+pnp-threshold-box-fraction: 0.06 # PnP's inlier threshold is at least this share of the shoe's box (0 = 6 px alone)
+ransac-max-iterations: 100       # PnP's most RANSAC hypotheses per search (50: ~0.2 ms a frame less, 6 fewer of 358 real shoes)
 inference-backend: xnnpack       # xnnpack (about twice as fast here), or opencv (OpenCV DNN)
 decode-crops-only: true          # a tracked frame's JPEG is decoded only where its crops read
 render: true                     # the render thread (EGL) for sessions that ask for rendered_frame
