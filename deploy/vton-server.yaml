@@ -28,7 +28,9 @@ web-listen: 127.0.0.1:8080       # 0.0.0.0:8443 to serve phones on the network; 
 web-threads: 1                   # I/O threads (the work runs on the workers)
 
 # --- limits ----------------------------------------------------------------------------
-max-sessions: 64                 # one more session gets RESOURCE_EXHAUSTED
+max-sessions: 64                 # sessions with an accepted config; one more gets RESOURCE_EXHAUSTED
+max-pending-sessions: 256        # streams that have not sent their config yet (no session slot); one more: RESOURCE_EXHAUSTED
+config-timeout-s: 5              # a stream without its SessionConfig this long ends with DEADLINE_EXCEEDED; 0 = never
 max-frame-bytes: 2097152         # a larger JPEG gets FRAME_TOO_LARGE (the session goes on)
 max-frame-pixels: 2073600        # frame_width x frame_height of a SessionConfig (1920x1080)
 idle-timeout-s: 30               # a stream silent this long ends with DEADLINE_EXCEEDED; 0 = never

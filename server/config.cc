@@ -84,6 +84,13 @@ absl::Status ServerConfig::Validate() const {
   if (service.max_sessions < 1) {
     return absl::InvalidArgumentError(absl::StrCat("--max-sessions = ", service.max_sessions, ": must be >= 1"));
   }
+  if (service.max_pending_sessions < 1) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("--max-pending-sessions = ", service.max_pending_sessions, ": must be >= 1"));
+  }
+  if (!(service.config_timeout_s >= 0)) {
+    return absl::InvalidArgumentError(absl::StrCat("--config-timeout-s = ", service.config_timeout_s, ": must be >= 0"));
+  }
   if (service.limits.max_frame_bytes < 1024) {
     return absl::InvalidArgumentError(absl::StrCat("--max-frame-bytes = ", service.limits.max_frame_bytes, ": must be >= 1024"));
   }
@@ -147,6 +154,12 @@ absl::StatusOr<ServerConfig> ParseServerConfig(int argc, char** argv, int* exit_
   app.add_option("--max-frame-pixels", c.service.limits.max_frame_pixels, "largest frame_width x frame_height")
       ->capture_default_str()->group(lim);
   app.add_option("--idle-timeout-s", c.service.idle_timeout_s, "end a stream silent this long (0 = never)")
+      ->capture_default_str()->group(lim);
+  app.add_option("--config-timeout-s", c.service.config_timeout_s,
+                 "end a stream that has not sent its SessionConfig this long after it opened (0 = never)")
+      ->capture_default_str()->group(lim);
+  app.add_option("--max-pending-sessions", c.service.max_pending_sessions,
+                 "streams waiting for their SessionConfig at once (they hold no session slot); more get RESOURCE_EXHAUSTED")
       ->capture_default_str()->group(lim);
   app.add_option("--drain-timeout-s", c.drain_timeout_s, "on SIGTERM, how long open streams may take to end")
       ->capture_default_str()->group(lim);

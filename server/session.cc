@@ -59,6 +59,11 @@ bool Session::OnMessage(v1::ClientMessage in) {
       EndWith(setup.status());
       return false;
     }
+    if (absl::Status slot = manager_->Configure(this); !slot.ok()) {
+      spdlog::info("session {}: refused: {}", id_, std::string(slot.message()));
+      EndWith(slot);
+      return false;
+    }
     v1::ServerMessage accepted;
     auto* a = accepted.mutable_accepted();
     a->set_session_id(id_);

@@ -1,6 +1,7 @@
 #include "server/session_config.h"
 
 #include <cmath>
+#include <tuple>
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
@@ -44,6 +45,16 @@ absl::StatusOr<SessionSetup> ValidateSessionConfig(const v1::SessionConfig& conf
                                                    bool render_available,
                                                    const core::pipeline::SessionPolicy& base) {
   SessionSetup s;
+  // Strings are bounded: they are logged and echoed back (client_name), or compared.
+  for (auto [name, value, most] : {std::tuple{"client_name", &config.client_name(), kMaxClientNameBytes},
+                                   {"auth_token", &config.auth_token(), kMaxTokenBytes},
+                                   {"shoe_asset_id", &config.shoe_asset_id(), kMaxNameBytes},
+                                   {"shoe_variant", &config.shoe_variant(), kMaxNameBytes}}) {
+    if (value->size() > most) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("config.", name, " is ", value->size(), " bytes: at most ", most));
+    }
+  }
   s.effective = config;
   s.effective.clear_auth_token();  // never echoed back (SessionAccepted)
   const int64_t w = config.frame_width(), h = config.frame_height();

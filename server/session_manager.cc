@@ -17,7 +17,7 @@ std::string BearerToken(const std::string& authorization) {
 
 SessionManager::SessionManager(Engine* engine, ServerMetrics* metrics, ServiceOptions options, ProcessorFactory factory)
     : engine_(engine), metrics_(metrics), options_(std::move(options)), factory_(std::move(factory)) {
-  if (options_.idle_timeout_s > 0) reaper_ = std::thread([this] { ReapIdle(); });
+  if (options_.idle_timeout_s > 0 || options_.config_timeout_s > 0) reaper_ = std::thread([this] { ReapIdle(); });
 }
 
 SessionManager::~SessionManager() {
@@ -60,9 +60,9 @@ std::shared_ptr<Session> SessionManager::Open(Transport transport, std::string p
     std::lock_guard<std::mutex> lock(mu_);
     if (draining_) {
       admission = absl::UnavailableError("the server is shutting down; reconnect to another replica");
-    } else if (static_cast<int>(sessions_.size()) >= options_.max_sessions) {
-      admission = absl::ResourceExhaustedError(
-          absl::StrCat("the server holds its maximum of ", options_.max_sessions, " sessions"));
+    } else if (static_cast<int>(sessions_.size() - configured_.size()) >= options_.max_pending_sessions) {
+      admission = absl::ResourceExhaustedError(absl::StrCat("the server holds its maximum of ", options_.max_pending_sessions,
+                                                            " streams that have not sent their SessionConfig"));
     } else {
       sessions_.emplace(session.get(), session);
     }
@@ -108,12 +108,28 @@ v1::ListAssetsResponse SessionManager::Assets() const {
 void SessionManager::Unregister(Session* s) {
   std::lock_guard<std::mutex> lock(mu_);
   sessions_.erase(s);
+  configured_.erase(s);
   cv_.notify_all();
+}
+
+absl::Status SessionManager::Configure(Session* s) {
+  std::lock_guard<std::mutex> lock(mu_);
+  if (draining_) return absl::UnavailableError("the server is shutting down; reconnect to another replica");
+  if (static_cast<int>(configured_.size()) >= options_.max_sessions) {
+    return absl::ResourceExhaustedError(absl::StrCat("the server holds its maximum of ", options_.max_sessions, " sessions"));
+  }
+  configured_.insert(s);
+  return absl::OkStatus();
 }
 
 int SessionManager::sessions() const {
   std::lock_guard<std::mutex> lock(mu_);
   return static_cast<int>(sessions_.size());
+}
+
+int SessionManager::configured_sessions() const {
+  std::lock_guard<std::mutex> lock(mu_);
+  return static_cast<int>(configured_.size());
 }
 
 void SessionManager::BeginDrain() {
@@ -134,24 +150,34 @@ bool SessionManager::WaitForSessions(std::chrono::milliseconds timeout) {
 }
 
 void SessionManager::ReapIdle() {
-  const auto timeout = std::chrono::duration<double>(options_.idle_timeout_s);
+  const auto idle_timeout = std::chrono::duration<double>(options_.idle_timeout_s);
+  const auto config_timeout = std::chrono::duration<double>(options_.config_timeout_s);
   std::unique_lock<std::mutex> lock(mu_);
   while (!stop_reaper_) {
-    cv_.wait_for(lock, std::chrono::milliseconds(500));
+    cv_.wait_for(lock, std::chrono::milliseconds(options_.config_timeout_s > 0 && options_.config_timeout_s < 2 ? 100 : 500));
     if (stop_reaper_) break;
-    std::vector<std::shared_ptr<Session>> idle;
+    std::vector<std::pair<std::shared_ptr<Session>, absl::Status>> ending;
     const auto now = Clock::now();
     for (auto& [raw, weak] : sessions_) {
       auto s = weak.lock();
-      if (s && now - s->last_activity() > timeout) idle.push_back(std::move(s));
+      if (!s) continue;
+      // A stream that has sent no config has sent nothing yet: its last activity is its start.
+      const auto silent = now - s->last_activity();
+      if (!configured_.count(raw) && options_.config_timeout_s > 0 && silent > config_timeout) {
+        ending.emplace_back(std::move(s), absl::DeadlineExceededError(absl::StrCat(
+                                              "no SessionConfig within ", options_.config_timeout_s,
+                                              " s of the stream's start (the server's config timeout)")));
+      } else if (options_.idle_timeout_s > 0 && silent > idle_timeout) {
+        ending.emplace_back(std::move(s), absl::DeadlineExceededError(absl::StrCat(
+                                              "no message for ", options_.idle_timeout_s, " s (the server's idle timeout)")));
+      }
     }
     lock.unlock();
-    for (auto& s : idle) {
-      spdlog::info("session {}: idle for {} s, ending it", s->id(), options_.idle_timeout_s);
-      s->EndWith(absl::DeadlineExceededError(
-          absl::StrCat("no message for ", options_.idle_timeout_s, " s (the server's idle timeout)")));
+    for (auto& [s, status] : ending) {
+      spdlog::info("session {}: {}, ending it", s->id(), std::string(status.message()));
+      s->EndWith(status);
     }
-    idle.clear();  // the last owner may be here: destroy outside the lock
+    ending.clear();  // the last owner may be here: destroy outside the lock
     lock.lock();
   }
 }

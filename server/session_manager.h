@@ -28,7 +28,14 @@ std::string BearerToken(const std::string& authorization);
 
 struct ServiceOptions {
   std::string server_id = "vton-server";
-  int max_sessions = 64;             // over all transports; one more gets RESOURCE_EXHAUSTED
+  int max_sessions = 64;             // configured sessions, over all transports; one more gets RESOURCE_EXHAUSTED
+  // Streams that have not sent their SessionConfig yet are a pool of their own: they hold
+  // no session slot, at most this many wait at once (one more is refused with
+  // RESOURCE_EXHAUSTED), and each gets config_timeout_s to send its config before it ends
+  // with DEADLINE_EXCEEDED. So silent connections cannot keep real users out for longer
+  // than the config timeout, and never out of the sessions already running.
+  int max_pending_sessions = 256;
+  double config_timeout_s = 5;       // 0 = no deadline (the idle timeout still applies)
   double idle_timeout_s = 30;        // a stream with no message for this long is ended (0 = never)
   FrameLimits limits;
   std::set<std::string> bearer_tokens;  // empty: no authentication
@@ -64,7 +71,8 @@ class SessionManager {
   void BeginDrain();
   // Waits until no session is open, at most `timeout`; true if none is.
   bool WaitForSessions(std::chrono::milliseconds timeout);
-  int sessions() const;
+  int sessions() const;            // open streams, configured or not
+  int configured_sessions() const;
   bool draining() const { return draining_; }
 
   const ServiceOptions& options() const { return options_; }
@@ -75,6 +83,9 @@ class SessionManager {
   friend class Session;
   std::shared_ptr<FrameProcessor> MakeProcessor(const SessionSetup& setup) const;
   void Unregister(Session* s);
+  // A session whose config was accepted takes a session slot: OK, or RESOURCE_EXHAUSTED
+  // when max_sessions are configured, or UNAVAILABLE while draining (Session::OnMessage).
+  absl::Status Configure(Session* s);
   void ReapIdle();
 
   Engine* const engine_;
@@ -85,7 +96,8 @@ class SessionManager {
   std::atomic<uint64_t> next_session_{1};
   mutable std::mutex mu_;
   std::condition_variable cv_;
-  std::map<Session*, std::weak_ptr<Session>> sessions_;
+  std::map<Session*, std::weak_ptr<Session>> sessions_;  // every open stream
+  std::set<Session*> configured_;                         // those with an accepted config
   bool stop_reaper_ = false;
   std::thread reaper_;
 };

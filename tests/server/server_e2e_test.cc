@@ -217,6 +217,8 @@ TEST_F(ServerE2E, BadConfigsAreRefusedWithTheFieldAndValue) {
       {"unknown variant", [](auto* c) { c->set_shoe_asset_id("canonical"), c->set_shoe_variant("plaid"); },
        grpc::StatusCode::NOT_FOUND, "config.shoe_variant = 'plaid'"},
       {"max shoes", [](auto* c) { c->set_max_shoes(9); }, grpc::StatusCode::INVALID_ARGUMENT, "config.max_shoes = 9"},
+      {"200 KB name", [](auto* c) { c->set_client_name(std::string(200000, 'x')); }, grpc::StatusCode::INVALID_ARGUMENT,
+       "config.client_name is 200000 bytes: at most 256"},
   };
   for (const auto& c : cases) {
     v1::SessionConfig config = ClipConfig(clip);
@@ -374,6 +376,95 @@ TEST_F(ServerE2E, LimitsOnSessionsAndIdleStreams) {
   EXPECT_EQ(idle.error_code(), grpc::StatusCode::DEADLINE_EXCEEDED) << idle.error_message();
   EXPECT_NE(idle.error_message().find("idle timeout"), std::string::npos);
   s2->Wait();
+  EXPECT_EQ(server.Stop(), 0);
+}
+
+// Streams that open and send nothing (a client's bug, or a denial of service) hold no
+// session slot and end with DEADLINE_EXCEEDED after the config timeout; real sessions
+// beside them are admitted and served; when the pool of streams waiting for their
+// config is full, one more is refused at once.
+TEST_F(ServerE2E, SilentStreamsHoldNoSessionSlotAndEndAtTheConfigTimeout) {
+  ServerProcess server({"--max-sessions", "2", "--max-pending-sessions", "8", "--config-timeout-s", "1"});
+  ASSERT_TRUE(server.ok()) << server.log();
+  auto channel = grpc::CreateChannel(server.target(), grpc::InsecureChannelCredentials());
+  auto stub = v1::TryOn::NewStub(channel);
+  struct Silent {
+    grpc::ClientContext context;
+    std::unique_ptr<grpc::ClientReaderWriter<v1::ClientMessage, v1::ServerMessage>> stream;
+  };
+  std::vector<std::unique_ptr<Silent>> silent;
+  auto open_silent = [&] {
+    auto s = std::make_unique<Silent>();
+    s->context.set_wait_for_ready(true);
+    s->stream = stub->Session(&s->context);
+    silent.push_back(std::move(s));
+  };
+  httplib::Client http("127.0.0.1", server.http_port());
+  auto open_streams = [&] {  // the server's gauge of open streams, configured or not
+    auto m = http.Get("/metrics");
+    std::smatch v;
+    static const std::regex gauge(R"(\nvton_sessions (\d+))");
+    return m && std::regex_search(m->body, v, gauge) ? std::stoi(v[1]) : -1;
+  };
+  // More than max-sessions, and room left in the pool for the two real streams below until
+  // their configs arrive.
+  for (int i = 0; i < 6; ++i) open_silent();
+  // Let the server see them (a stream exists for it once its headers arrive).
+  for (int i = 0; i < 250 && open_streams() < 6; ++i) std::this_thread::sleep_for(20ms);
+  ASSERT_EQ(open_streams(), 6);
+  // Two real sessions are still admitted and served beside the six.
+  auto client = Connect(server);
+  const Clip& clip = TestClip();
+  Collector a, b;
+  auto s1 = client->Open(ClipConfig(clip), a.Callbacks());
+  auto s2 = client->Open(ClipConfig(clip), b.Callbacks());
+  ASSERT_TRUE(s1->WaitAccepted(10s) && s2->WaitAccepted(10s));
+  ASSERT_TRUE(s1->Send(MakeFrame(1, clip.jpegs[0])));
+  ASSERT_TRUE(a.WaitFor(1));
+  EXPECT_EQ(a.results()[0].status().code(), v1::FRAME_OK);
+  // A third configured session is over max-sessions: the slots are the configured ones.
+  Collector c;
+  auto s3 = client->Open(ClipConfig(clip), c.Callbacks());
+  const grpc::Status refused = s3->Wait();
+  EXPECT_EQ(refused.error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED) << refused.error_message();
+  EXPECT_NE(refused.error_message().find("maximum of 2 sessions"), std::string::npos) << refused.error_message();
+  // Every silent stream ends with DEADLINE_EXCEEDED naming the config timeout.
+  for (auto& q : silent) {
+    v1::ServerMessage m;
+    while (q->stream->Read(&m)) {
+    }
+    const grpc::Status st = q->stream->Finish();
+    EXPECT_EQ(st.error_code(), grpc::StatusCode::DEADLINE_EXCEEDED) << st.error_message();
+    EXPECT_NE(st.error_message().find("no SessionConfig within 1 s"), std::string::npos) << st.error_message();
+  }
+  silent.clear();
+  // Every ended stream leaves the server's registry: only the two real sessions stay open.
+  for (int i = 0; i < 250 && open_streams() > 2; ++i) std::this_thread::sleep_for(20ms);
+  ASSERT_EQ(open_streams(), 2);
+  // The pool: eight silent streams fill it, a ninth is refused at once.
+  for (int i = 0; i < 9; ++i) open_silent();
+  v1::ServerMessage m;
+  int refused_now = 0, timed_out = 0;
+  for (auto& q : silent) {
+    while (q->stream->Read(&m)) {
+    }
+    const grpc::Status st = q->stream->Finish();
+    if (st.error_code() == grpc::StatusCode::RESOURCE_EXHAUSTED) {
+      ++refused_now;
+      EXPECT_NE(st.error_message().find("have not sent their SessionConfig"), std::string::npos) << st.error_message();
+    }
+    timed_out += st.error_code() == grpc::StatusCode::DEADLINE_EXCEEDED;
+  }
+  EXPECT_EQ(refused_now, 1);
+  EXPECT_EQ(timed_out, 8);
+  // The real sessions were not disturbed.
+  ASSERT_TRUE(s2->Send(MakeFrame(1, clip.jpegs[1])));
+  ASSERT_TRUE(b.WaitFor(1));
+  EXPECT_EQ(b.results()[0].status().code(), v1::FRAME_OK);
+  s1->CloseSend();
+  s2->CloseSend();
+  EXPECT_TRUE(s1->Wait().ok());
+  EXPECT_TRUE(s2->Wait().ok());
   EXPECT_EQ(server.Stop(), 0);
 }
 
