@@ -109,12 +109,16 @@ void SessionManager::Unregister(Session* s) {
   std::lock_guard<std::mutex> lock(mu_);
   sessions_.erase(s);
   configured_.erase(s);
+  expiring_.erase(s);
   cv_.notify_all();
 }
 
 absl::Status SessionManager::Configure(Session* s) {
   std::lock_guard<std::mutex> lock(mu_);
   if (draining_) return absl::UnavailableError("the server is shutting down; reconnect to another replica");
+  // The reaper picked this stream for the config timeout and ends it outside the lock: its
+  // config came too late, and it must not take a slot (nor be accepted, then ended).
+  if (expiring_.count(s) || !sessions_.count(s)) return ConfigTimeoutError();
   if (static_cast<int>(configured_.size()) >= options_.max_sessions) {
     return absl::ResourceExhaustedError(absl::StrCat("the server holds its maximum of ", options_.max_sessions, " sessions"));
   }
@@ -125,6 +129,11 @@ absl::Status SessionManager::Configure(Session* s) {
 int SessionManager::sessions() const {
   std::lock_guard<std::mutex> lock(mu_);
   return static_cast<int>(sessions_.size());
+}
+
+absl::Status SessionManager::ConfigTimeoutError() const {
+  return absl::DeadlineExceededError(absl::StrCat("no SessionConfig within ", options_.config_timeout_s,
+                                                  " s of the stream's start (the server's config timeout)"));
 }
 
 int SessionManager::configured_sessions() const {
@@ -164,9 +173,8 @@ void SessionManager::ReapIdle() {
       // A stream that has sent no config has sent nothing yet: its last activity is its start.
       const auto silent = now - s->last_activity();
       if (!configured_.count(raw) && options_.config_timeout_s > 0 && silent > config_timeout) {
-        ending.emplace_back(std::move(s), absl::DeadlineExceededError(absl::StrCat(
-                                              "no SessionConfig within ", options_.config_timeout_s,
-                                              " s of the stream's start (the server's config timeout)")));
+        if (!expiring_.insert(raw).second) continue;  // already being ended
+        ending.emplace_back(std::move(s), ConfigTimeoutError());
       } else if (options_.idle_timeout_s > 0 && silent > idle_timeout) {
         ending.emplace_back(std::move(s), absl::DeadlineExceededError(absl::StrCat(
                                               "no message for ", options_.idle_timeout_s, " s (the server's idle timeout)")));

@@ -86,6 +86,7 @@ class SessionManager {
   // A session whose config was accepted takes a session slot: OK, or RESOURCE_EXHAUSTED
   // when max_sessions are configured, or UNAVAILABLE while draining (Session::OnMessage).
   absl::Status Configure(Session* s);
+  absl::Status ConfigTimeoutError() const;
   void ReapIdle();
 
   Engine* const engine_;
@@ -98,6 +99,7 @@ class SessionManager {
   std::condition_variable cv_;
   std::map<Session*, std::weak_ptr<Session>> sessions_;  // every open stream
   std::set<Session*> configured_;                         // those with an accepted config
+  std::set<Session*> expiring_;  // ended by the config timeout: a config arriving now is too late
   bool stop_reaper_ = false;
   std::thread reaper_;
 };

@@ -439,7 +439,10 @@ namespace internal {
 // those per hypothesis. `cumulative` is scratch. tests/core/solve_pnp_test.cc checks that
 // the draws are std::discrete_distribution's.
 int WeightedDraw(const std::vector<double>& w, std::mt19937& rng, std::vector<double>& cumulative) {
+  // libstdc++ draws nothing for fewer than two weights; RANSAC never asks (> 6, not all zero).
+  if (w.size() < 2) return 0;
   const double sum = std::accumulate(w.begin(), w.end(), 0.0);
+  if (!(sum > 0)) return 0;
   cumulative.resize(w.size());
   double running = 0;
   for (size_t i = 0; i < w.size(); ++i) cumulative[i] = running += w[i] / sum;

@@ -384,7 +384,7 @@ TEST_F(ServerE2E, LimitsOnSessionsAndIdleStreams) {
 // beside them are admitted and served; when the pool of streams waiting for their
 // config is full, one more is refused at once.
 TEST_F(ServerE2E, SilentStreamsHoldNoSessionSlotAndEndAtTheConfigTimeout) {
-  ServerProcess server({"--max-sessions", "2", "--max-pending-sessions", "8", "--config-timeout-s", "1"});
+  ServerProcess server({"--max-sessions", "2", "--max-pending-sessions", "8", "--config-timeout-s", "1.5"});
   ASSERT_TRUE(server.ok()) << server.log();
   auto channel = grpc::CreateChannel(server.target(), grpc::InsecureChannelCredentials());
   auto stub = v1::TryOn::NewStub(channel);
@@ -396,6 +396,7 @@ TEST_F(ServerE2E, SilentStreamsHoldNoSessionSlotAndEndAtTheConfigTimeout) {
   auto open_silent = [&] {
     auto s = std::make_unique<Silent>();
     s->context.set_wait_for_ready(true);
+    s->context.set_deadline(std::chrono::system_clock::now() + 15s);  // a regression fails, not hangs
     s->stream = stub->Session(&s->context);
     silent.push_back(std::move(s));
   };
@@ -435,7 +436,7 @@ TEST_F(ServerE2E, SilentStreamsHoldNoSessionSlotAndEndAtTheConfigTimeout) {
     }
     const grpc::Status st = q->stream->Finish();
     EXPECT_EQ(st.error_code(), grpc::StatusCode::DEADLINE_EXCEEDED) << st.error_message();
-    EXPECT_NE(st.error_message().find("no SessionConfig within 1 s"), std::string::npos) << st.error_message();
+    EXPECT_NE(st.error_message().find("no SessionConfig within 1.5 s"), std::string::npos) << st.error_message();
   }
   silent.clear();
   // Every ended stream leaves the server's registry: only the two real sessions stay open.
