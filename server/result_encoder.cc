@@ -89,10 +89,8 @@ void EncodeShoe(const core::pipeline::PipelineShoe& s, const core::geometry::Int
       std::vector<uchar> png;
       cv::imencode(".png", s.leg_mask.InFrame(frame), png, {cv::IMWRITE_PNG_COMPRESSION, 1});
       lm->set_png(png.data(), png.size());
-    } else {  // from the footprint alone: no frame-sized mask is made
-      const cv::Rect at = s.leg_mask.footprint_px & cv::Rect(cv::Point(), frame);
-      const cv::Mat part = at == s.leg_mask.footprint_px ? s.leg_mask.InFootprint() : cv::Mat();
-      const std::vector<uint32_t> runs = part.empty() ? EncodeRle(s.leg_mask.InFrame(frame)) : EncodeRle(frame, part, at.tl());
+    } else {  // from the footprint alone (what falls outside the frame is left out): no frame-sized mask
+      const std::vector<uint32_t> runs = EncodeRle(frame, s.leg_mask.InFootprint(), s.leg_mask.footprint_px.tl());
       lm->mutable_rle()->Add(runs.begin(), runs.end());
     }
   }

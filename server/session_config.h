@@ -13,13 +13,13 @@
 
 namespace vton::server {
 
-// What the server allows a session and a frame (ServerConfig fills it).
 // The longest strings a SessionConfig may carry (bytes); longer ones are INVALID_ARGUMENT
 // naming the field and its length.
 inline constexpr size_t kMaxClientNameBytes = 256;
 inline constexpr size_t kMaxTokenBytes = 4096;
 inline constexpr size_t kMaxNameBytes = 256;  // shoe_asset_id, shoe_variant
 
+// What the server allows a session and a frame (ServerConfig fills it).
 struct FrameLimits {
   int64_t max_frame_bytes = 2 << 20;          // JPEG bytes of one frame
   int64_t max_frame_pixels = 1920 * 1080;     // frame_width * frame_height

@@ -117,7 +117,8 @@ absl::Status SessionManager::Configure(Session* s) {
   std::lock_guard<std::mutex> lock(mu_);
   if (draining_) return absl::UnavailableError("the server is shutting down; reconnect to another replica");
   // The reaper picked this stream for the config timeout and ends it outside the lock: its
-  // config came too late, and it must not take a slot (nor be accepted, then ended).
+  // config came too late, and it must not take a slot (nor be accepted, then ended). A
+  // stream not in the registry must not take one either: Unregister would never free it.
   if (expiring_.count(s) || !sessions_.count(s)) return ConfigTimeoutError();
   if (static_cast<int>(configured_.size()) >= options_.max_sessions) {
     return absl::ResourceExhaustedError(absl::StrCat("the server holds its maximum of ", options_.max_sessions, " sessions"));
@@ -134,11 +135,6 @@ int SessionManager::sessions() const {
 absl::Status SessionManager::ConfigTimeoutError() const {
   return absl::DeadlineExceededError(absl::StrCat("no SessionConfig within ", options_.config_timeout_s,
                                                   " s of the stream's start (the server's config timeout)"));
-}
-
-int SessionManager::configured_sessions() const {
-  std::lock_guard<std::mutex> lock(mu_);
-  return static_cast<int>(configured_.size());
 }
 
 void SessionManager::BeginDrain() {
@@ -161,9 +157,11 @@ bool SessionManager::WaitForSessions(std::chrono::milliseconds timeout) {
 void SessionManager::ReapIdle() {
   const auto idle_timeout = std::chrono::duration<double>(options_.idle_timeout_s);
   const auto config_timeout = std::chrono::duration<double>(options_.config_timeout_s);
+  // A short config timeout is kept to a tenth of a second, the rest to half a second.
+  const auto tick = std::chrono::milliseconds(options_.config_timeout_s > 0 && options_.config_timeout_s < 2 ? 100 : 500);
   std::unique_lock<std::mutex> lock(mu_);
   while (!stop_reaper_) {
-    cv_.wait_for(lock, std::chrono::milliseconds(options_.config_timeout_s > 0 && options_.config_timeout_s < 2 ? 100 : 500));
+    cv_.wait_for(lock, tick);
     if (stop_reaper_) break;
     std::vector<std::pair<std::shared_ptr<Session>, absl::Status>> ending;
     const auto now = Clock::now();

@@ -71,8 +71,7 @@ class SessionManager {
   void BeginDrain();
   // Waits until no session is open, at most `timeout`; true if none is.
   bool WaitForSessions(std::chrono::milliseconds timeout);
-  int sessions() const;            // open streams, configured or not
-  int configured_sessions() const;
+  int sessions() const;  // open streams, configured or not
   bool draining() const { return draining_; }
 
   const ServiceOptions& options() const { return options_; }

@@ -58,6 +58,14 @@ class PlausibilityTest : public ::testing::Test {
     std::vector<inference::ShoeKeypoints> keypoints(plan.keypoint_rows.size(), kp);
     return session.Finish(plan, sides, keypoints, time_s);
   }
+  // A whole frame: planned on `detections` (nullptr: tracking), then finished as FinishAs.
+  static absl::StatusOr<FrameResult> PlanAndFinish(ShoeSession& session, const cv::Mat& frame,
+                                                   const std::vector<inference::Detection>* detections,
+                                                   const inference::ShoeKeypoints& kp, double time_s) {
+    auto plan = session.Plan(frame, detections);
+    if (!plan.ok()) return plan.status();
+    return FinishAs(session, *plan, kp, time_s);
+  }
   PoseEvidence Evidence(const geometry::Box2f& box, double rms = 2.0, double conf = 0.8) const {
     return {box, std::vector<double>(40, conf), rms};
   }
@@ -123,9 +131,7 @@ TEST_F(PlausibilityTest, AShownTracksNextRoiIsItsModelNotItsStrayKeypoints) {
     ShoeSession session(policy, models_);
     ASSERT_TRUE(session.SetIntrinsics(k_).ok());
     const std::vector<inference::Detection> dets{{box, 0.9f}};
-    auto plan = session.Plan(frame, &dets);
-    ASSERT_TRUE(plan.ok()) << plan.status();
-    auto r = FinishAs(session, *plan, stray, 0.0);
+    auto r = PlanAndFinish(session, frame, &dets, stray, 0.0);
     ASSERT_TRUE(r.ok()) << r.status();
     ASSERT_EQ(r->shoes.size(), 1u);
     ASSERT_EQ(r->shoes[0].display, PoseDisplay::kShown) << r->shoes[0].rejection_detail;
@@ -166,14 +172,10 @@ TEST_F(PlausibilityTest, ACloseShoesTrackedPriorIsTakenWhenPnpsThresholdScalesWi
     ShoeSession session(policy, models_);
     ASSERT_TRUE(session.SetIntrinsics(k_).ok());
     const std::vector<inference::Detection> dets{{box, 0.9f}};
-    auto plan = session.Plan(frame, &dets);
-    ASSERT_TRUE(plan.ok()) << plan.status();
-    auto first = FinishAs(session, *plan, noisy, 0.0);
+    auto first = PlanAndFinish(session, frame, &dets, noisy, 0.0);
     ASSERT_TRUE(first.ok()) << first.status();
     ASSERT_FALSE(session.NeedsDetection());
-    auto tracked = session.Plan(frame, nullptr);
-    ASSERT_TRUE(tracked.ok()) << tracked.status();
-    auto second = FinishAs(session, *tracked, noisy, 1 / 30.0);
+    auto second = PlanAndFinish(session, frame, nullptr, noisy, 1 / 30.0);
     ASSERT_TRUE(second.ok()) << second.status();
     ASSERT_EQ(second->pnp.solves, 1);
     EXPECT_EQ(second->pnp.from_prior, fraction > 0 ? 1 : 0);
@@ -270,9 +272,7 @@ TEST_F(PlausibilityTest, ATrackWhosePoseFailsTheRulesIsRedetected) {
     ASSERT_TRUE(session.SetIntrinsics(k_).ok());
     auto finish = [&](const FramePlan& p, bool scrambled, double t) { return FinishAs(session, p, keypoints(scrambled), t); };
     const std::vector<inference::Detection> dets{{box, 0.9f}};
-    auto plan = session.Plan(frame, &dets);
-    ASSERT_TRUE(plan.ok()) << plan.status();
-    auto first = finish(*plan, false, 0.0);
+    auto first = PlanAndFinish(session, frame, &dets, keypoints(false), 0.0);
     ASSERT_TRUE(first.ok()) << first.status();
     ASSERT_EQ(first->shoes.size(), 1u);
     ASSERT_EQ(first->shoes[0].display, PoseDisplay::kShown) << first->shoes[0].rejection_detail;
