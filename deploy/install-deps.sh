@@ -22,10 +22,13 @@ WIRE=(python3-grpcio python3-protobuf chromium)
 # web/package-lock.json and installed below with `npm ci`. Node.js and npm come from
 # Debian when the machine has no node of its own.
 TRAIN=(python3 python3-numpy python3-scipy python3-torch python3-onnx python3-opencv libopenblas0-pthread)
+# Scale-out: the failover test runs three replicas behind Debian's nginx (grpc_pass,
+# WebSocket proxying, TLS); deploy/nginx/ is its configuration.
+SCALE=(nginx)
 # Background pictures for vton-synth's domain randomization (CC BY-SA 3.0 / GPL-2+,
 # see /usr/share/doc/gnome-backgrounds/copyright).
 DATA=(gnome-backgrounds)
-PACKAGES=("${BUILD[@]}" "${LIBS[@]}" "${RENDER[@]}" "${WIRE[@]}" "${TRAIN[@]}" "${DATA[@]}")
+PACKAGES=("${BUILD[@]}" "${LIBS[@]}" "${RENDER[@]}" "${WIRE[@]}" "${SCALE[@]}" "${TRAIN[@]}" "${DATA[@]}")
 
 # The web page's bundler runs on Node.js; a machine without node gets Debian's.
 if ! command -v node >/dev/null 2>&1 || ! command -v npm >/dev/null 2>&1; then
@@ -66,6 +69,12 @@ else
   export DEBIAN_FRONTEND=noninteractive
   start=$(date +%s)
   apt-get update -qq
+  # Packages with a service (nginx) are installed, not started: the tests start their own.
+  made_policy=0
+  if [[ ! -e /usr/sbin/policy-rc.d ]]; then
+    printf '#!/bin/sh\nexit 101\n' >/usr/sbin/policy-rc.d && chmod +x /usr/sbin/policy-rc.d && made_policy=1
+  fi
+  trap '[[ $made_policy -eq 1 ]] && rm -f /usr/sbin/policy-rc.d' EXIT
   apt-get install -y -qq --no-install-recommends "${missing[@]}" >/tmp/vton-install-deps.log 2>&1 || {
     echo "install-deps: apt-get install failed; last lines of /tmp/vton-install-deps.log:" >&2
     tail -n 30 /tmp/vton-install-deps.log >&2

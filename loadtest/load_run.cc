@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <fstream>
 #include <mutex>
+#include <optional>
 #include <opencv2/imgcodecs.hpp>
 #include <thread>
 
@@ -35,6 +36,7 @@ struct SessionRun {
   uint64_t results = 0, errors = 0, dropped = 0, skipped = 0;
   bool cancelled = false;
   grpc::Status status;
+  SessionReport report;
 };
 
 }  // namespace
@@ -113,6 +115,9 @@ absl::StatusOr<LoadReport> RunLoad(const LoadOptions& o, const Clip& clip) {
   client::ClientOptions co;
   co.target = o.target;
   co.bearer_token = o.bearer_token;
+  co.tls = o.tls;
+  co.tls_root_certs_pem = o.tls_root_certs_pem;
+  co.tls_server_name = o.tls_server_name;
   co.max_queued_frames = 100000;  // the client never skips: the server's flow control decides
   std::vector<std::unique_ptr<client::TryOnClient>> clients;
   for (int i = 0; i < (o.shared_channel ? 1 : o.sessions); ++i) {
@@ -147,36 +152,53 @@ absl::StatusOr<LoadReport> RunLoad(const LoadOptions& o, const Clip& clip) {
     threads.emplace_back([&, s] {
       SessionRun* run = runs[s].get();
       auto& client = clients[o.shared_channel ? 0 : s];
-      client::StreamCallbacks cb;
-      cb.on_result = [run, counted_from, t0](v1::Result r) {
-        const auto now = Clock::now();
-        std::lock_guard<std::mutex> l(run->mu);
-        run->dropped = r.frames_dropped();
-        if (r.sequence() < 1 || r.sequence() > run->due.size()) return;
-        const auto due = run->due[r.sequence() - 1];
-        const double latency = std::chrono::duration<double, std::milli>(now - due).count();
-        run->arrivals.emplace_back(std::chrono::duration<double>(now - t0).count(), latency);
-        if (due < counted_from) return;
-        ++run->results;
-        if (r.status().code() != v1::FRAME_OK) ++run->errors;
-        run->latency_ms.push_back(latency);
-        const auto& t = r.timings();
-        for (auto [name, us] : {std::pair{"queue", t.queue_us()}, {"decode", t.decode_us()}, {"detect", t.detect_us()},
-                                {"classify", t.classify_us()}, {"keypoints", t.keypoints_us()}, {"pose", t.pose_us()},
-                                {"render", t.render_us()}, {"encode", t.encode_us()}, {"total", t.total_us()}}) {
-          run->stages_ms[name].push_back(us / 1000.0);
-        }
+      // Each stream's own counts, so that a broken one's unanswered frames can be told apart.
+      struct StreamCount {
+        uint64_t results = 0, dropped = 0;
+        std::optional<Clock::time_point> ended;
       };
-      cb.on_done = [run](const grpc::Status& st) {
-        std::lock_guard<std::mutex> l(run->mu);
-        run->status = st;
+      auto make_callbacks = [run, counted_from, t0](std::shared_ptr<StreamCount> count) {
+        client::StreamCallbacks cb;
+        cb.on_accepted = [run](const v1::SessionAccepted& a) {
+          std::lock_guard<std::mutex> l(run->mu);
+          run->report.replicas.push_back(a.server_id());
+        };
+        cb.on_result = [run, counted_from, t0, count](v1::Result r) {
+          const auto now = Clock::now();
+          std::lock_guard<std::mutex> l(run->mu);
+          ++count->results;
+          count->dropped = r.frames_dropped();
+          if (r.sequence() < 1 || r.sequence() > run->due.size()) return;
+          const auto due = run->due[r.sequence() - 1];
+          const double latency = std::chrono::duration<double, std::milli>(now - due).count();
+          run->arrivals.emplace_back(std::chrono::duration<double>(now - t0).count(), latency);
+          if (due < counted_from) return;
+          ++run->results;
+          if (r.status().code() != v1::FRAME_OK) ++run->errors;
+          run->latency_ms.push_back(latency);
+          const auto& t = r.timings();
+          for (auto [name, us] : {std::pair{"queue", t.queue_us()}, {"decode", t.decode_us()}, {"detect", t.detect_us()},
+                                  {"classify", t.classify_us()}, {"keypoints", t.keypoints_us()}, {"pose", t.pose_us()},
+                                  {"render", t.render_us()}, {"encode", t.encode_us()}, {"total", t.total_us()}}) {
+            run->stages_ms[name].push_back(us / 1000.0);
+          }
+        };
+        cb.on_done = [run, count](const grpc::Status& st) {
+          std::lock_guard<std::mutex> l(run->mu);
+          run->status = st;
+          count->ended = Clock::now();
+        };
+        return cb;
       };
       // Sessions start as the schedule says (constant: spread over one frame period, as
       // independent cameras would) and all stop at the end of the duration.
       const auto start = t0 + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(o.StartOf(s)));
+      const auto end = t0 + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(o.duration_s));
       const int64_t frames = static_cast<int64_t>(std::floor((o.duration_s - o.StartOf(s)) * o.fps));
       std::this_thread::sleep_until(start);
-      auto stream = client->Open(config, cb);
+      auto count = std::make_shared<StreamCount>();
+      auto stream = client->Open(config, make_callbacks(count));
+      uint64_t stream_sent = 0;
       for (int64_t i = 0; i < frames; ++i) {
         const auto due = start + period * i;
         std::this_thread::sleep_until(due);
@@ -188,8 +210,50 @@ absl::StatusOr<LoadReport> RunLoad(const LoadOptions& o, const Clip& clip) {
         f.set_sequence(i + 1);
         f.set_capture_time_us(std::chrono::duration_cast<std::chrono::microseconds>(due - t0).count() + 1);
         f.set_jpeg(clip.jpegs[(i + s * 7) % clip.jpegs.size()]);
-        if (!stream->Send(std::move(f))) break;
-        ++sent[s];
+        if (stream->Send(std::move(f))) {
+          ++sent[s];
+          ++stream_sent;
+          continue;
+        }
+        // The stream ended under the session.
+        const grpc::Status why = stream->Wait();
+        if (!o.reconnect || !client::TryOnClient::ShouldReconnect(why)) break;
+        Clock::time_point broke;
+        {
+          std::lock_guard<std::mutex> l(run->mu);
+          broke = count->ended.value_or(Clock::now());
+          run->report.break_codes.push_back(CodeName(why.error_code()));
+          // Sent on it, neither answered nor counted dropped by the server: lost with it.
+          const uint64_t accounted = count->results + count->dropped;
+          run->report.frames_lost += stream_sent > accounted ? stream_sent - accounted : 0;
+          run->dropped += count->dropped;
+        }
+        // Reopen (through the balancer: another replica) with a short backoff until a
+        // SessionAccepted comes or the run's time is up.
+        bool accepted = false;
+        auto backoff = std::chrono::milliseconds(50);
+        while (!accepted && Clock::now() < end) {
+          count = std::make_shared<StreamCount>();
+          stream = client->Open(config, make_callbacks(count));
+          accepted = stream->WaitAccepted(std::chrono::seconds(5));
+          if (!accepted) {
+            if (!client::TryOnClient::ShouldReconnect(stream->Wait())) break;
+            std::this_thread::sleep_for(backoff);
+            backoff = std::min(backoff * 2, std::chrono::milliseconds(1000));
+          }
+        }
+        if (!accepted) break;
+        stream_sent = 0;
+        const auto back = Clock::now();
+        // The frames due while reconnecting are not sent; the session goes on from the next.
+        const int64_t next = static_cast<int64_t>(std::ceil((back - start) / period));
+        {
+          std::lock_guard<std::mutex> l(run->mu);
+          ++run->report.reconnects;
+          run->report.reconnect_ms.push_back(std::chrono::duration<double, std::milli>(back - broke).count());
+          run->report.frames_not_sent += std::max<int64_t>(0, std::min(next, frames) - i - 1);
+        }
+        i = std::max(i, next - 1);  // the loop's ++i makes it `next`
       }
       stream->CloseSend();
       // A stalled server cannot hold the run past its bound: cancel after the grace time.
@@ -200,6 +264,7 @@ absl::StatusOr<LoadReport> RunLoad(const LoadOptions& o, const Clip& clip) {
       }
       stream->Wait();
       std::lock_guard<std::mutex> l(run->mu);
+      run->dropped += count->dropped;
       run->skipped = stream->frames_skipped();
     });
   }
@@ -207,7 +272,7 @@ absl::StatusOr<LoadReport> RunLoad(const LoadOptions& o, const Clip& clip) {
   LoadReport rep;
   rep.options = o;
   rep.elapsed_s = std::chrono::duration<double>(Clock::now() - counted_from).count();
-  std::vector<double> all;
+  std::vector<double> all, reconnect_ms;
   std::vector<std::pair<double, double>> arrivals;
   std::map<std::string, std::vector<double>> stages;
   for (int s = 0; s < o.sessions; ++s) {
@@ -222,7 +287,15 @@ absl::StatusOr<LoadReport> RunLoad(const LoadOptions& o, const Clip& clip) {
     all.insert(all.end(), r.latency_ms.begin(), r.latency_ms.end());
     for (auto& [k, v] : r.stages_ms) stages[k].insert(stages[k].end(), v.begin(), v.end());
     if (!r.status.ok()) ++rep.errors_by_code[CodeName(r.status.error_code())];
+    rep.reconnects += r.report.reconnects;
+    rep.frames_lost += r.report.frames_lost;
+    rep.frames_not_sent += r.report.frames_not_sent;
+    reconnect_ms.insert(reconnect_ms.end(), r.report.reconnect_ms.begin(), r.report.reconnect_ms.end());
+    rep.per_session.push_back(r.report);
   }
+  std::sort(reconnect_ms.begin(), reconnect_ms.end());
+  rep.reconnect_p50_ms = Percentile(reconnect_ms, 50);
+  rep.reconnect_max_ms = reconnect_ms.empty() ? 0 : reconnect_ms.back();
   std::sort(all.begin(), all.end());
   rep.served_fps = rep.results / std::max(1e-9, o.duration_s - o.warmup_s);
   rep.p50_ms = Percentile(all, 50);

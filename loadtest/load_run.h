@@ -24,6 +24,13 @@ const char* ScheduleName(Schedule s);
 struct LoadOptions {
   std::string target = "127.0.0.1:50051";
   std::string bearer_token;
+  bool tls = false;
+  std::string tls_root_certs_pem;  // trusted roots (PEM text); empty = the system's
+  std::string tls_server_name;     // the name the certificate must carry, if not the target's
+  // A stream that breaks (a replica killed or draining, the balancer's failover) is
+  // reopened, as the client library's users do, and the session goes on with the frames
+  // due from then; frames due while it reconnects are not sent (counted).
+  bool reconnect = true;
   int sessions = 1;           // concurrency
   double fps = 30;            // per session
   double duration_s = 10;
@@ -49,6 +56,16 @@ struct TimePoint {
   double p50_ms = 0, p99_ms = 0;
 };
 
+// One session's streams: which replica served each, and what its breaks cost.
+struct SessionReport {
+  std::vector<std::string> replicas;  // SessionAccepted.server_id of each stream, in order
+  int reconnects = 0;
+  std::vector<double> reconnect_ms;   // per break: from the stream's end to the next SessionAccepted
+  uint64_t frames_lost = 0;           // sent on a stream that broke, neither answered nor counted dropped
+  uint64_t frames_not_sent = 0;       // due while the session was reconnecting
+  std::vector<std::string> break_codes;  // the gRPC code each broken stream ended with
+};
+
 // What one level measured.
 struct LoadReport {
   LoadOptions options;
@@ -61,6 +78,10 @@ struct LoadReport {
   uint64_t client_skipped = 0;                     // frames the client library skipped (link busy)
   int streams_cancelled = 0;                       // streams still open grace_s after the end
   std::vector<TimePoint> timeline;                 // per second, warm-up included
+  std::vector<SessionReport> per_session;
+  int reconnects = 0;                              // over all sessions
+  uint64_t frames_lost = 0, frames_not_sent = 0;   // over all sessions (SessionReport)
+  double reconnect_p50_ms = 0, reconnect_max_ms = 0;
   std::vector<std::pair<double, uint64_t>> histogram;  // latency bins: upper bound (ms), count
   double drop_rate() const { return frames_sent ? double(frames_dropped) / frames_sent : 0; }
 };

@@ -42,6 +42,12 @@ nlohmann::json ToJson(const LoadReport& r) {
                         {"p50_ms", p.served_fps > 0 ? nlohmann::json(p.p50_ms) : nlohmann::json(nullptr)},
                         {"p99_ms", p.served_fps > 0 ? nlohmann::json(p.p99_ms) : nlohmann::json(nullptr)}});
   }
+  nlohmann::json sessions = nlohmann::json::array();
+  for (const auto& p : r.per_session) {
+    sessions.push_back({{"replicas", p.replicas}, {"reconnects", p.reconnects}, {"reconnect_ms", p.reconnect_ms},
+                        {"frames_lost", p.frames_lost}, {"frames_not_sent", p.frames_not_sent},
+                        {"break_codes", p.break_codes}});
+  }
   nlohmann::json histogram = nlohmann::json::array();
   for (const auto& [le, n] : r.histogram) histogram.push_back({{"le_ms", le}, {"count", n}});
   return {{"concurrency", r.options.sessions},
@@ -61,6 +67,11 @@ nlohmann::json ToJson(const LoadReport& r) {
           {"streams_cancelled_after_grace", r.streams_cancelled},
           {"latency_ms", {{"p50", r.p50_ms}, {"p90", r.p90_ms}, {"p99", r.p99_ms}, {"p99.9", r.p999_ms}, {"max", r.max_ms}}},
           {"errors_by_code", errors},
+          {"reconnects", r.reconnects},
+          {"reconnect_ms", {{"p50", r.reconnect_p50_ms}, {"max", r.reconnect_max_ms}}},
+          {"frames_lost_on_broken_streams", r.frames_lost},
+          {"frames_not_sent_while_reconnecting", r.frames_not_sent},
+          {"sessions", sessions},
           {"server_stage_median_ms", stages},
           {"timeline", timeline},
           {"latency_histogram", histogram}};
@@ -107,6 +118,12 @@ int main(int argc, char** argv) {
   app.add_option("--target", o.target, "server address host:port")->capture_default_str();
   app.add_option("--allow-host", allow_hosts, "a non-loopback host that may be targeted (repeat for several)");
   app.add_option("--token", o.bearer_token, "bearer token");
+  std::string tls_ca;
+  app.add_flag("--tls", o.tls, "TLS to the server (or the balancer in front of it)");
+  app.add_option("--tls-ca", tls_ca, "PEM file of the roots to trust (default: the system's)")->check(CLI::ExistingFile);
+  app.add_option("--tls-server-name", o.tls_server_name, "the name the server's certificate must carry");
+  app.add_option("--reconnect", o.reconnect, "reopen a session whose stream breaks (failover) and go on")
+      ->capture_default_str();
   auto* clip_opt = app.add_option("--clip", clip_dir, "folder of the clip's frames (.jpg/.png, one size), looped")
                        ->check(CLI::ExistingDirectory);
   auto* compare_opt = app.add_option("--compare", compare, "A.json B.json: show two reports side by side, run nothing")
@@ -152,6 +169,11 @@ int main(int argc, char** argv) {
     return 2;
   }
   o.shared_channel = channels == "shared";
+  if (!tls_ca.empty()) {
+    std::ifstream in(tls_ca);
+    o.tls_root_certs_pem.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+    o.tls = true;
+  }
   o.schedule = schedule == "step" ? vton::loadtest::Schedule::kStep
                : schedule == "ramp" ? vton::loadtest::Schedule::kRamp
                                     : vton::loadtest::Schedule::kConstant;
@@ -203,6 +225,20 @@ int main(int argc, char** argv) {
   if (last.streams_cancelled) {
     std::printf("\n  %d streams were still open %.0f s after the end and were cancelled (a stalled server)",
                 last.streams_cancelled, o.grace_s);
+  }
+  if (last.reconnects || !last.options.reconnect) {
+    std::printf("\n  reconnects: %d (stream end to the next SessionAccepted: median %.0f ms, max %.0f ms), "
+                "frames lost on broken streams %llu, not sent while reconnecting %llu",
+                last.reconnects, last.reconnect_p50_ms, last.reconnect_max_ms,
+                static_cast<unsigned long long>(last.frames_lost), static_cast<unsigned long long>(last.frames_not_sent));
+  }
+  std::map<std::string, int> by_replica;
+  for (const auto& p : last.per_session) {
+    if (!p.replicas.empty()) ++by_replica[p.replicas.back()];
+  }
+  if (by_replica.size() > 1) {
+    std::printf("\n  sessions by replica at the end:");
+    for (const auto& [k, v] : by_replica) std::printf(" %s %d", k.c_str(), v);
   }
   std::printf("\n  stream errors: ");
   if (last.errors_by_code.empty()) std::printf("none");

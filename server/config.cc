@@ -88,6 +88,14 @@ absl::Status ServerConfig::Validate() const {
     return absl::InvalidArgumentError(
         absl::StrCat("--max-pending-sessions = ", service.max_pending_sessions, ": must be >= 1"));
   }
+  if (service.max_sessions_per_peer < 0 || service.max_sessions_per_token < 0) {
+    return absl::InvalidArgumentError(absl::StrCat("--max-sessions-per-peer = ", service.max_sessions_per_peer,
+                                                   ", --max-sessions-per-token = ", service.max_sessions_per_token,
+                                                   ": must be >= 0 (0 = no limit)"));
+  }
+  if (!(service.max_fps >= 0 && service.max_fps <= 1000)) {
+    return absl::InvalidArgumentError(absl::StrCat("--max-fps = ", service.max_fps, ": must be in [0, 1000] (0 = no limit)"));
+  }
   if (!(service.config_timeout_s >= 0)) {
     return absl::InvalidArgumentError(absl::StrCat("--config-timeout-s = ", service.config_timeout_s, ": must be >= 0"));
   }
@@ -160,6 +168,14 @@ absl::StatusOr<ServerConfig> ParseServerConfig(int argc, char** argv, int* exit_
       ->capture_default_str()->group(lim);
   app.add_option("--max-pending-sessions", c.service.max_pending_sessions,
                  "streams waiting for their SessionConfig at once (they hold no session slot); more get RESOURCE_EXHAUSTED")
+      ->capture_default_str()->group(lim);
+  app.add_option("--max-sessions-per-peer", c.service.max_sessions_per_peer,
+                 "sessions one peer address may hold (0 = no limit; behind a balancer, limit there)")
+      ->capture_default_str()->group(lim);
+  app.add_option("--max-sessions-per-token", c.service.max_sessions_per_token,
+                 "sessions one bearer token may hold (0 = no limit)")->capture_default_str()->group(lim);
+  app.add_option("--max-fps", c.service.max_fps,
+                 "frames a second one session may send; faster frames are dropped on arrival and counted (0 = no limit)")
       ->capture_default_str()->group(lim);
   app.add_option("--drain-timeout-s", c.drain_timeout_s, "on SIGTERM, how long open streams may take to end")
       ->capture_default_str()->group(lim);

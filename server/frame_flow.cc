@@ -1,9 +1,22 @@
 #include "server/frame_flow.h"
 
+#include <algorithm>
+
 namespace vton::server {
 
-FrameFlow::FrameFlow(std::shared_ptr<FrameProcessor> processor, Out out, Counters counters)
-    : processor_(std::move(processor)), out_(std::move(out)), counters_(std::move(counters)) {}
+RateLimiter::RateLimiter(double rate, double burst) : rate_(rate), burst_(std::max(1.0, burst)), tokens_(burst_) {}
+
+bool RateLimiter::Take(Clock::time_point now) {
+  if (rate_ <= 0) return true;
+  if (last_) tokens_ = std::min(burst_, tokens_ + rate_ * std::chrono::duration<double>(now - *last_).count());
+  last_ = now;
+  if (tokens_ < 1) return false;
+  tokens_ -= 1;
+  return true;
+}
+
+FrameFlow::FrameFlow(std::shared_ptr<FrameProcessor> processor, Out out, Counters counters, double max_fps)
+    : processor_(std::move(processor)), out_(std::move(out)), counters_(std::move(counters)), rate_(max_fps, max_fps) {}
 
 void FrameFlow::CountDrop() {
   ++dropped_;
@@ -19,6 +32,12 @@ void FrameFlow::OnFrame(v1::Frame frame) {
     ++received_;
     if (detached_) {  // the stream is ending: never processed
       CountDrop();
+      return;
+    }
+    if (!rate_.Take(input.received)) {  // over the session's rate: never processed
+      CountDrop();
+      ++rate_limited_;
+      for (auto* c : counters_.rate_limited) c->Add();
       return;
     }
     if (last_sequence_ && input.frame.sequence() <= *last_sequence_) {
@@ -106,6 +125,11 @@ uint64_t FrameFlow::frames_received() const {
 uint64_t FrameFlow::frames_dropped() const {
   std::lock_guard<std::mutex> lock(mu_);
   return dropped_;
+}
+
+uint64_t FrameFlow::frames_rate_limited() const {
+  std::lock_guard<std::mutex> lock(mu_);
+  return rate_limited_;
 }
 
 }  // namespace vton::server

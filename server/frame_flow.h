@@ -13,6 +13,22 @@
 
 namespace vton::server {
 
+// A token bucket: at most `rate` frames a second on average, with bursts of up to
+// `burst` frames (a camera's jitter, a network hiccup's backlog). Not thread-safe; the
+// flow calls it under its lock. rate <= 0: no limit.
+class RateLimiter {
+ public:
+  using Clock = std::chrono::steady_clock;
+  RateLimiter(double rate, double burst);
+  // Whether a frame arriving at `now` is within the rate (and takes its token).
+  bool Take(Clock::time_point now);
+
+ private:
+  const double rate_, burst_;
+  double tokens_;
+  std::optional<Clock::time_point> last_;
+};
+
 // One frame as the flow hands it to a processor.
 struct FrameInput {
   v1::Frame frame;
@@ -49,9 +65,10 @@ class FrameFlow : public std::enable_shared_from_this<FrameFlow> {
   using Out = std::function<bool(v1::Result)>;
   // Optional process-wide counters, updated beside the session's own.
   struct Counters {
-    std::vector<Metrics::Counter*> received, dropped;
+    std::vector<Metrics::Counter*> received, dropped, rate_limited;
   };
-  FrameFlow(std::shared_ptr<FrameProcessor> processor, Out out, Counters counters = {});
+  // max_fps <= 0: no rate limit; otherwise bursts of up to max_fps frames (one second's).
+  FrameFlow(std::shared_ptr<FrameProcessor> processor, Out out, Counters counters = {}, double max_fps = 0);
 
   // A frame from the client: processed now, queued, or replacing the queued one.
   void OnFrame(v1::Frame frame);
@@ -66,6 +83,7 @@ class FrameFlow : public std::enable_shared_from_this<FrameFlow> {
   void NotifyWhenIdle(std::function<void()> done);
   uint64_t frames_received() const;
   uint64_t frames_dropped() const;
+  uint64_t frames_rate_limited() const;  // of frames_dropped, those over the rate
 
  private:
   void Start(FrameInput input);
@@ -80,7 +98,8 @@ class FrameFlow : public std::enable_shared_from_this<FrameFlow> {
   bool detached_ = false;
   std::optional<FrameInput> queued_;
   std::optional<uint64_t> last_sequence_;
-  uint64_t received_ = 0, dropped_ = 0;
+  RateLimiter rate_;
+  uint64_t received_ = 0, dropped_ = 0, rate_limited_ = 0;
   std::vector<std::function<void()>> on_idle_;
 };
 

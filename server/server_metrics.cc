@@ -6,6 +6,8 @@ ServerMetrics::ServerMetrics(Metrics* m) : registry(m) {
   frames_received = m->GetCounter("vton_frames_received_total", "Frames received from clients");
   frames_dropped = m->GetCounter("vton_frames_dropped_total",
                                  "Frames skipped by flow control (a newer frame replaced them in the queue)");
+  frames_rate_limited = m->GetCounter("vton_frames_rate_limited_total",
+                                      "Frames dropped on arrival because their session sent faster than --max-fps");
   results_sent = m->GetCounter("vton_results_sent_total", "Results written to clients");
   sessions_active = m->GetGauge("vton_sessions", "Sessions open now");
   sessions_total = m->GetCounter("vton_sessions_total", "Sessions accepted since start");
@@ -50,6 +52,10 @@ Metrics::Counter* ServerMetrics::FrameStatus(v1::FrameStatusCode code) {
 Metrics::Counter* ServerMetrics::StreamEnd(Transport t, const std::string& grpc_code) {
   return registry->GetCounter("vton_streams_ended_total", "Session streams ended, by gRPC status code and transport",
                               {{"code", grpc_code}, {"transport", TransportName(t)}});
+}
+
+Metrics::Counter* ServerMetrics::SessionsRefused(const std::string& limit) {
+  return registry->GetCounter("vton_sessions_refused_total", "Sessions refused by a limit, by limit", {{"limit", limit}});
 }
 
 }  // namespace vton::server

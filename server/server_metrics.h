@@ -21,6 +21,10 @@ struct ServerMetrics {
   explicit ServerMetrics(Metrics* m);
   Metrics* registry;
   Metrics::Counter *frames_received, *frames_dropped, *results_sent;
+  Metrics::Counter* frames_rate_limited;  // of frames_dropped, those over the session's --max-fps
+  // Sessions refused by a limit (vton_sessions_refused_total{limit}): "sessions",
+  // "pending", "per_peer", "per_token".
+  Metrics::Counter* SessionsRefused(const std::string& limit);
   Metrics::Gauge* sessions_active;
   Metrics::Counter* sessions_total;
   struct PerTransport {

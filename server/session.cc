@@ -49,6 +49,7 @@ bool Session::OnMessage(v1::ClientMessage in) {
         return false;
       }
       authenticated_ = true;
+      if (!manager_->options().bearer_tokens.empty()) token_ = token;
     }
     Engine* engine = manager_->engine();
     const ServiceOptions& options = manager_->options();
@@ -76,14 +77,15 @@ bool Session::OnMessage(v1::ClientMessage in) {
                  in.config().client_name(), out.pose(), out.keypoints(), out.leg_mask(), out.rendered_frame());
     ServerMetrics* m = manager_->metrics();
     FrameFlow::Counters counters{{m->frames_received, m->transport(kind_).frames_received},
-                                 {m->frames_dropped, m->transport(kind_).frames_dropped}};
+                                 {m->frames_dropped, m->transport(kind_).frames_dropped},
+                                 {m->frames_rate_limited}};
     auto flow = std::make_shared<FrameFlow>(
         manager_->MakeProcessor(*setup),
         [weak = weak_from_this()](v1::Result r) {
           const auto self = weak.lock();
           return self && self->SendResult(std::move(r));
         },
-        std::move(counters));
+        std::move(counters), options.max_fps);
     {
       std::lock_guard<std::mutex> lock(mu_);
       flow_ = std::move(flow);

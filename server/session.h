@@ -5,6 +5,7 @@
 #include <deque>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <string>
 #include <utility>
 
@@ -84,6 +85,7 @@ class Session : public std::enable_shared_from_this<Session> {
   std::atomic<Clock::time_point> last_activity_;
   bool admitted_ = false;
   bool authenticated_;
+  std::optional<std::string> token_;  // the accepted bearer token (per-token limits); set before Configure
   std::mutex mu_;
   std::shared_ptr<FrameFlow> flow_;  // set once, by the config (under mu_)
   std::deque<std::pair<v1::ServerMessage, bool>> writes_;  // front: in flight; bool: a Result

@@ -1,9 +1,12 @@
 #include "server/session_manager.h"
 
 #include <filesystem>
+#include <string_view>
 #include <vector>
 
 #include "absl/strings/str_cat.h"
+#include "openssl/crypto.h"
+#include "openssl/sha.h"
 #include "server/frame_processor.h"
 #include "spdlog/spdlog.h"
 
@@ -15,8 +18,34 @@ std::string BearerToken(const std::string& authorization) {
   return authorization.rfind("Bearer ", 0) == 0 ? authorization.substr(7) : authorization;
 }
 
+std::string PeerHost(const std::string& peer) {
+  std::string_view p = peer;
+  for (std::string_view scheme : {"ipv4:", "ipv6:", "unix:"}) {
+    if (p.starts_with(scheme)) p.remove_prefix(scheme.size());
+  }
+  if (p.starts_with("[")) {  // [v6 address]:port
+    const size_t close = p.find(']');
+    return std::string(close == std::string_view::npos ? p : p.substr(0, close + 1));
+  }
+  const size_t colon = p.rfind(':');
+  // One colon: host:port. None, or several (a bare v6 address): the whole.
+  if (colon != std::string_view::npos && p.find(':') == colon) p = p.substr(0, colon);
+  return std::string(p);
+}
+
+namespace {
+
+std::array<unsigned char, 32> Sha256(const std::string& s) {
+  std::array<unsigned char, 32> d;
+  SHA256(reinterpret_cast<const unsigned char*>(s.data()), s.size(), d.data());
+  return d;
+}
+
+}  // namespace
+
 SessionManager::SessionManager(Engine* engine, ServerMetrics* metrics, ServiceOptions options, ProcessorFactory factory)
     : engine_(engine), metrics_(metrics), options_(std::move(options)), factory_(std::move(factory)) {
+  for (const auto& t : options_.bearer_tokens) token_digests_.push_back(Sha256(t));
   if (options_.idle_timeout_s > 0 || options_.config_timeout_s > 0) reaper_ = std::thread([this] { ReapIdle(); });
 }
 
@@ -42,7 +71,12 @@ absl::Status SessionManager::CheckToken(const std::optional<std::string>& token,
             ? "no 'authorization: Bearer <token>' metadata"
             : "no bearer token: send it in SessionConfig.auth_token or as Sec-WebSocket-Protocol 'bearer.<token>'");
   }
-  if (!options_.bearer_tokens.count(*token)) return absl::UnauthenticatedError("the bearer token is not valid");
+  // In constant time: the candidate's digest against every token's, no early exit, so
+  // the answer's timing says nothing about how much of a token was right (nor its length).
+  const auto digest = Sha256(*token);
+  int matches = 0;
+  for (const auto& d : token_digests_) matches |= CRYPTO_memcmp(d.data(), digest.data(), d.size()) == 0;
+  if (!matches) return absl::UnauthenticatedError("the bearer token is not valid");
   return absl::OkStatus();
 }
 
@@ -56,6 +90,7 @@ std::shared_ptr<Session> SessionManager::Open(Transport transport, std::string p
     authenticated = admission.ok();
   }
   auto session = std::make_shared<Session>(this, transport, id, peer, stream, authenticated);
+  if (authenticated && token && !options_.bearer_tokens.empty()) session->token_ = *token;
   if (admission.ok()) {
     std::lock_guard<std::mutex> lock(mu_);
     if (draining_) {
@@ -63,6 +98,7 @@ std::shared_ptr<Session> SessionManager::Open(Transport transport, std::string p
     } else if (static_cast<int>(sessions_.size() - configured_.size()) >= options_.max_pending_sessions) {
       admission = absl::ResourceExhaustedError(absl::StrCat("the server holds its maximum of ", options_.max_pending_sessions,
                                                             " streams that have not sent their SessionConfig"));
+      metrics_->SessionsRefused("pending")->Add();
     } else {
       sessions_.emplace(session.get(), session);
     }
@@ -108,7 +144,14 @@ v1::ListAssetsResponse SessionManager::Assets() const {
 void SessionManager::Unregister(Session* s) {
   std::lock_guard<std::mutex> lock(mu_);
   sessions_.erase(s);
-  configured_.erase(s);
+  if (configured_.erase(s)) {
+    auto release = [](std::map<std::string, int>& counts, const std::string& key) {
+      auto it = counts.find(key);
+      if (it != counts.end() && --it->second <= 0) counts.erase(it);
+    };
+    release(per_peer_, PeerHost(s->peer_));
+    if (s->token_) release(per_token_, *s->token_);
+  }
   expiring_.erase(s);
   cv_.notify_all();
 }
@@ -121,9 +164,28 @@ absl::Status SessionManager::Configure(Session* s) {
   // stream not in the registry must not take one either: Unregister would never free it.
   if (expiring_.count(s) || !sessions_.count(s)) return ConfigTimeoutError();
   if (static_cast<int>(configured_.size()) >= options_.max_sessions) {
+    metrics_->SessionsRefused("sessions")->Add();
     return absl::ResourceExhaustedError(absl::StrCat("the server holds its maximum of ", options_.max_sessions, " sessions"));
   }
+  const std::string host = PeerHost(s->peer_);
+  auto held = [](const std::map<std::string, int>& counts, const std::string& key) {
+    const auto it = counts.find(key);
+    return it == counts.end() ? 0 : it->second;
+  };
+  if (options_.max_sessions_per_peer > 0 && held(per_peer_, host) >= options_.max_sessions_per_peer) {
+    metrics_->SessionsRefused("per_peer")->Add();
+    return absl::ResourceExhaustedError(absl::StrCat("the peer ", host, " holds its maximum of ",
+                                                     options_.max_sessions_per_peer, " sessions (--max-sessions-per-peer)"));
+  }
+  // The token is never named: logs and statuses do not carry it.
+  if (s->token_ && options_.max_sessions_per_token > 0 && held(per_token_, *s->token_) >= options_.max_sessions_per_token) {
+    metrics_->SessionsRefused("per_token")->Add();
+    return absl::ResourceExhaustedError(absl::StrCat("this bearer token holds its maximum of ",
+                                                     options_.max_sessions_per_token, " sessions (--max-sessions-per-token)"));
+  }
   configured_.insert(s);
+  ++per_peer_[host];
+  if (s->token_) ++per_token_[*s->token_];
   return absl::OkStatus();
 }
 

@@ -4,6 +4,7 @@
 #include <chrono>
 #include <condition_variable>
 #include <functional>
+#include <array>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -11,6 +12,7 @@
 #include <set>
 #include <string>
 #include <thread>
+#include <vector>
 
 #include "absl/status/status.h"
 #include "server/engine.h"
@@ -26,6 +28,12 @@ namespace vton::server {
 // another form is returned whole, so that it fails the token check.
 std::string BearerToken(const std::string& authorization);
 
+// The host part of a transport's peer string, without the port: "ipv4:10.0.0.7:5123" and
+// "10.0.0.7:5123" give "10.0.0.7", "ipv6:[::1]:5123" gives "[::1]". What the per-peer
+// limit counts (behind a load balancer every stream has the balancer's address: its own
+// per-client limit applies there, deploy/README.md).
+std::string PeerHost(const std::string& peer);
+
 struct ServiceOptions {
   std::string server_id = "vton-server";
   int max_sessions = 64;             // configured sessions, over all transports; one more gets RESOURCE_EXHAUSTED
@@ -37,8 +45,15 @@ struct ServiceOptions {
   int max_pending_sessions = 256;
   double config_timeout_s = 5;       // 0 = no deadline (the idle timeout still applies)
   double idle_timeout_s = 30;        // a stream with no message for this long is ended (0 = never)
+  // Fairness between clients: configured sessions per peer address (PeerHost) and per
+  // bearer token (0 = no limit; one more gets RESOURCE_EXHAUSTED naming the limit), and
+  // frames per second per session (FrameFlow's RateLimiter; 0 = no limit). A token's
+  // frame rate is thus at most max_sessions_per_token x max_fps.
+  int max_sessions_per_peer = 0;
+  int max_sessions_per_token = 0;
+  double max_fps = 60;
   FrameLimits limits;
-  std::set<std::string> bearer_tokens;  // empty: no authentication
+  std::set<std::string> bearer_tokens;  // empty: no authentication (compared in constant time)
   core::pipeline::SessionPolicy policy;  // the server's defaults; SessionConfig adjusts them
 };
 
@@ -99,6 +114,8 @@ class SessionManager {
   std::map<Session*, std::weak_ptr<Session>> sessions_;  // every open stream
   std::set<Session*> configured_;                         // those with an accepted config
   std::set<Session*> expiring_;  // ended by the config timeout: a config arriving now is too late
+  std::map<std::string, int> per_peer_, per_token_;  // configured sessions by PeerHost and token
+  std::vector<std::array<unsigned char, 32>> token_digests_;  // SHA-256 of each bearer token
   bool stop_reaper_ = false;
   std::thread reaper_;
 };

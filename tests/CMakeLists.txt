@@ -176,3 +176,11 @@ add_test(NAME client.end_to_end COMMAND /usr/bin/python3 "${PROJECT_SOURCE_DIR}/
   "${CMAKE_CURRENT_BINARY_DIR}/client_e2e")
 set_tests_properties(client.end_to_end PROPERTIES FIXTURES_REQUIRED synth_eval TIMEOUT 300
   PASS_REGULAR_EXPRESSION "client: ok")
+
+# Scale-out: three replicas behind nginx (deploy/nginx, TLS), vton-loadtest through it, one
+# replica killed mid-run; every affected session reconnects, no other is disturbed.
+add_test(NAME deploy.failover COMMAND /usr/bin/python3 "${PROJECT_SOURCE_DIR}/tests/deploy/failover_test.py"
+  $<TARGET_FILE:vton-server> $<TARGET_FILE:vton-loadtest> "${VTON_EVAL_DS}/test/clips/clip_000/images"
+  "${CMAKE_CURRENT_BINARY_DIR}/failover")
+set_tests_properties(deploy.failover PROPERTIES FIXTURES_REQUIRED synth_eval TIMEOUT 240
+  PASS_REGULAR_EXPRESSION "failover: ok")

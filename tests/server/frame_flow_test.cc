@@ -62,8 +62,9 @@ v1::Frame Frame(uint64_t seq) {
 
 // A flow whose results are collected; `accept_writes` false plays a stream that is gone.
 struct Harness {
-  explicit Harness(bool accept_writes = true) : accept(accept_writes) {
-    Metrics::Counter *r = metrics.GetCounter("received", "r"), *d = metrics.GetCounter("dropped", "d");
+  explicit Harness(bool accept_writes = true, double max_fps = 0) : accept(accept_writes) {
+    Metrics::Counter *r = metrics.GetCounter("received", "r"), *d = metrics.GetCounter("dropped", "d"),
+                     *l = metrics.GetCounter("limited", "l");
     flow = std::make_shared<FrameFlow>(
         processor,
         [this](v1::Result res) {
@@ -71,7 +72,7 @@ struct Harness {
           results.push_back(std::move(res));
           return accept;
         },
-        FrameFlow::Counters{{r}, {d}});
+        FrameFlow::Counters{{r}, {d}, {l}}, max_fps);
   }
   std::vector<v1::Result> Results() {
     std::lock_guard<std::mutex> lock(mu);
@@ -195,6 +196,48 @@ TEST(FrameFlow, ConcurrentFramesAndResultsKeepTheirInvariants) {
   for (size_t i = 1; i < results.size(); ++i) EXPECT_GT(results[i].sequence(), results[i - 1].sequence());
   EXPECT_EQ(h.flow->frames_dropped() + results.size(), static_cast<uint64_t>(n));
   EXPECT_EQ(h.processor->max_concurrent(), 1);
+}
+
+TEST(RateLimiter, AllowsItsBurstThenItsRateAndNeverSavesMoreThanTheBurst) {
+  using namespace std::chrono_literals;
+  RateLimiter limit(/*rate=*/10, /*burst=*/10);
+  const auto t0 = RateLimiter::Clock::now();
+  int taken = 0;
+  for (int i = 0; i < 15; ++i) taken += limit.Take(t0);
+  EXPECT_EQ(taken, 10);                // the burst
+  EXPECT_FALSE(limit.Take(t0 + 50ms));  // half a token
+  EXPECT_TRUE(limit.Take(t0 + 100ms));  // one token a tenth of a second
+  EXPECT_FALSE(limit.Take(t0 + 100ms));
+  // Ten seconds idle refill the bucket to its burst, not to a hundred.
+  taken = 0;
+  for (int i = 0; i < 50; ++i) taken += limit.Take(t0 + 10s);
+  EXPECT_EQ(taken, 10);
+  // A steady 30 fps camera under a 60 fps limit loses nothing.
+  RateLimiter camera(60, 60);
+  for (int i = 0; i < 300; ++i) EXPECT_TRUE(camera.Take(t0 + i * 33ms)) << i;
+}
+
+TEST(RateLimiter, NoRateMeansNoLimit) {
+  RateLimiter none(0, 0);
+  const auto t0 = RateLimiter::Clock::now();
+  for (int i = 0; i < 1000; ++i) ASSERT_TRUE(none.Take(t0));
+}
+
+// Frames over the session's rate are dropped on arrival: counted as drops and as
+// rate-limited, never processed, and the session goes on.
+TEST(FrameFlow, FramesOverTheRateAreDroppedOnArrivalAndCounted) {
+  Harness h(/*accept_writes=*/true, /*max_fps=*/1);  // a burst of one frame, one more a second
+  for (int i = 1; i <= 10; ++i) h.flow->OnFrame(Frame(i));
+  EXPECT_EQ(h.flow->frames_received(), 10u);
+  EXPECT_EQ(h.flow->frames_rate_limited(), 9u);
+  EXPECT_EQ(h.flow->frames_dropped(), 9u);
+  EXPECT_EQ(h.metrics.GetCounter("limited", "l")->value(), 9);
+  EXPECT_EQ(h.metrics.GetCounter("dropped", "d")->value(), 9);
+  EXPECT_EQ(h.processor->Finish(), 1u);  // only the first was processed
+  h.flow->OnResultWritten();
+  EXPECT_TRUE(h.flow->Idle());
+  ASSERT_EQ(h.Results().size(), 1u);
+  EXPECT_EQ(h.Results()[0].frames_dropped(), 9u);
 }
 
 }  // namespace

@@ -288,9 +288,10 @@ TEST_F(ServerE2E, EightConcurrentSessionsGetAllTheirResultsInOrder) {
 }
 
 // A client sending far faster than the server serves gets drops, counted in the results,
-// and a bounded server time per frame instead of a growing queue.
+// and a bounded server time per frame instead of a growing queue. (The flow policy alone:
+// no frame rate limit, which FramesOverTheRateLimit... below covers.)
 TEST_F(ServerE2E, AFastSenderSeesDropsNotGrowingLatency) {
-  ServerProcess server({"--workers", "1"});
+  ServerProcess server({"--workers", "1", "--max-fps", "0"});
   ASSERT_TRUE(server.ok()) << server.log();
   client::ClientOptions o;
   o.target = server.target();
@@ -357,6 +358,169 @@ TEST_F(ServerE2E, BearerTokensAreRequiredWhenConfigured) {
   ASSERT_TRUE(got.WaitFor(1));
   stream->CloseSend();
   EXPECT_TRUE(stream->Wait().ok());
+  EXPECT_EQ(server.Stop(), 0);
+}
+
+// The server's metric `name` (a counter or gauge without labels, or with `labels` as
+// written in the exposition, e.g. `{limit="per_token"}`); -1 when absent.
+double MetricValue(const ServerProcess& server, const std::string& name, const std::string& labels = "") {
+  httplib::Client http("127.0.0.1", server.http_port());
+  auto m = http.Get("/metrics");
+  if (!m) return -1;
+  const std::string key = "\n" + name + labels + " ";
+  const size_t at = m->body.find(key);
+  return at == std::string::npos ? -1 : std::stod(m->body.substr(at + key.size()));
+}
+
+// Fairness between clients, with the real server: sessions per bearer token and per peer
+// address are bounded (RESOURCE_EXHAUSTED naming the limit, never the token), frames over
+// a session's rate are dropped on arrival and counted, and no log line carries a token.
+TEST_F(ServerE2E, PerTokenAndPerPeerLimitsAndAFastSenderIsRateLimited) {
+  const std::string tokens = (std::filesystem::temp_directory_path() / "vton_e2e_fair_tokens.txt").string();
+  const std::vector<std::string> token = {"tok-alpha-7f3a9c", "tok-bravo-52e1d0", "tok-charlie-9b44", "tok-delta-0c8e27"};
+  {
+    std::ofstream out(tokens);
+    for (const auto& t : token) out << t << "\n";
+  }
+  ServerProcess server({"--auth-tokens", tokens, "--max-sessions-per-token", "1", "--max-sessions-per-peer", "3",
+                        "--max-fps", "10", "--log-level", "debug"});
+  ASSERT_TRUE(server.ok()) << server.log();
+  const Clip& clip = TestClip();
+  std::vector<std::unique_ptr<client::TryOnClient>> clients;
+  for (const auto& t : token) clients.push_back(Connect(server, t));
+  Collector a, a2, b, c, d;
+  auto sa = clients[0]->Open(ClipConfig(clip), a.Callbacks());
+  ASSERT_TRUE(sa->WaitAccepted(10s));
+  // The token's second session is over --max-sessions-per-token 1.
+  const grpc::Status second = clients[0]->Open(ClipConfig(clip), a2.Callbacks())->Wait();
+  EXPECT_EQ(second.error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED) << second.error_message();
+  EXPECT_NE(second.error_message().find("--max-sessions-per-token"), std::string::npos) << second.error_message();
+  EXPECT_EQ(second.error_message().find(token[0]), std::string::npos) << "the status names the token";
+  // Other tokens are not held back by the first one's limit; the peer (127.0.0.1) may hold three.
+  auto sb = clients[1]->Open(ClipConfig(clip), b.Callbacks());
+  auto sc = clients[2]->Open(ClipConfig(clip), c.Callbacks());
+  ASSERT_TRUE(sb->WaitAccepted(10s) && sc->WaitAccepted(10s));
+  const grpc::Status fourth = clients[3]->Open(ClipConfig(clip), d.Callbacks())->Wait();
+  EXPECT_EQ(fourth.error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED) << fourth.error_message();
+  EXPECT_NE(fourth.error_message().find("the peer 127.0.0.1 holds its maximum of 3"), std::string::npos)
+      << fourth.error_message();
+  EXPECT_EQ(MetricValue(server, "vton_sessions_refused_total", "{limit=\"per_token\"}"), 1);
+  EXPECT_EQ(MetricValue(server, "vton_sessions_refused_total", "{limit=\"per_peer\"}"), 1);
+  // A session's end frees its place: the fourth token gets in once the third leaves.
+  sc->CloseSend();
+  EXPECT_TRUE(sc->Wait().ok());
+  Collector d2;
+  auto sd = clients[3]->Open(ClipConfig(clip), d2.Callbacks());
+  ASSERT_TRUE(sd->WaitAccepted(10s));
+
+  // 100 frames at 250 frames/s against --max-fps 10: a burst of ten frames, then one a
+  // tenth of a second. Whatever the machine's speed, no more frames are processed than
+  // the bucket allowed over the time they took to arrive, and every other frame is counted.
+  const int sent = 100;
+  const auto start = std::chrono::steady_clock::now();
+  for (int i = 0; i < sent; ++i) {
+    ASSERT_TRUE(sa->Send(MakeFrame(i + 1, clip.jpegs[i % clip.jpegs.size()], 250)));
+    std::this_thread::sleep_for(4ms);
+  }
+  sa->CloseSend();
+  ASSERT_TRUE(sa->Wait().ok());
+  const double took_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  const auto results = a.results();
+  ASSERT_FALSE(results.empty());
+  EXPECT_LE(results.size(), 10 + 10 * took_s + 1) << "served " << results.size() << " frames in " << took_s << " s";
+  // Every frame is answered or counted dropped (the last ones may all be over the rate,
+  // after the last result: the server's counters have them). Only this session sent frames.
+  const double dropped = MetricValue(server, "vton_frames_dropped_total");
+  EXPECT_EQ(dropped + results.size(), sent);
+  const double limited = MetricValue(server, "vton_frames_rate_limited_total");
+  EXPECT_GE(limited, sent - (10 + 10 * took_s + 1));
+  EXPECT_LE(limited, dropped);
+  // The other sessions were served as usual.
+  ASSERT_TRUE(sb->Send(MakeFrame(1, clip.jpegs[0])));
+  ASSERT_TRUE(b.WaitFor(1));
+  EXPECT_EQ(b.results()[0].status().code(), v1::FRAME_OK);
+  sb->CloseSend();
+  sd->CloseSend();
+  EXPECT_TRUE(sb->Wait().ok());
+  EXPECT_TRUE(sd->Wait().ok());
+  // A wrong token is refused; neither it nor any accepted one appears in the log (debug level).
+  auto wrong = Connect(server, "tok-wrong-31d7aa");
+  Collector w;
+  EXPECT_EQ(wrong->Open(ClipConfig(clip), w.Callbacks())->Wait().error_code(), grpc::StatusCode::UNAUTHENTICATED);
+  EXPECT_EQ(server.Stop(), 0);
+  ASSERT_NE(server.log().find("session"), std::string::npos) << "the debug log has no session line:\n" << server.log();
+  for (const std::string& t : {token[0], token[1], token[2], token[3], std::string("tok-wrong-31d7aa")}) {
+    EXPECT_EQ(server.log().find(t), std::string::npos) << "the log carries the token " << t;
+  }
+}
+
+// A client that stops reading its results (a frozen app, a hostile peer) holds only its
+// own session: its results wait in the HTTP/2 window and then in the session's single
+// write, its newer frames are dropped and counted, a session beside it is served in
+// lockstep, and when it leaves its slot is free again.
+TEST_F(ServerE2E, AReaderThatStopsReadingHoldsOnlyItsOwnSession) {
+  ServerProcess server({"--max-sessions", "2", "--max-fps", "0"});
+  ASSERT_TRUE(server.ok()) << server.log();
+  const Clip& clip = TestClip();
+  // A small, fixed receive window (no BDP probing), as a phone on a slow link would have.
+  grpc::ChannelArguments args;
+  args.SetInt(GRPC_ARG_HTTP2_BDP_PROBE, 0);
+  args.SetInt(GRPC_ARG_HTTP2_STREAM_LOOKAHEAD_BYTES, 64 * 1024);
+  auto channel = grpc::CreateCustomChannel(server.target(), grpc::InsecureChannelCredentials(), args);
+  auto stub = v1::TryOn::NewStub(channel);
+  grpc::ClientContext context;
+  context.set_deadline(std::chrono::system_clock::now() + 60s);  // a regression fails, not hangs
+  auto stuck = stub->Session(&context);
+  v1::ClientMessage config;
+  *config.mutable_config() = ClipConfig(clip);
+  // Large results (the server renders the frame), so that the stream's window fills soon.
+  config.mutable_config()->mutable_outputs()->set_rendered_frame(true);
+  ASSERT_TRUE(stuck->Write(config));
+  // Send frames and never read: the server's writes to this stream stall.
+  int sent = 0;
+  auto send_frames = [&](int n) {
+    for (int i = 0; i < n; ++i, ++sent) {
+      v1::ClientMessage m;
+      *m.mutable_frame() = MakeFrame(sent + 1, clip.jpegs[sent % clip.jpegs.size()]);
+      ASSERT_TRUE(stuck->Write(m)) << "frame " << sent + 1;
+      std::this_thread::sleep_for(5ms);
+    }
+    for (int i = 0; i < 250 && MetricValue(server, "vton_frames_received_total") < sent; ++i) {
+      std::this_thread::sleep_for(20ms);
+    }
+    ASSERT_EQ(MetricValue(server, "vton_frames_received_total"), sent);
+  };
+  send_frames(300);
+  // The server is stalled on this stream: 100 more frames arrive, and not one result
+  // leaves for them; they are dropped and counted (the flow holds one in flight, one queued).
+  const double written = MetricValue(server, "vton_results_sent_total");
+  const double dropped = MetricValue(server, "vton_frames_dropped_total");
+  send_frames(100);
+  EXPECT_EQ(MetricValue(server, "vton_results_sent_total"), written);
+  EXPECT_GE(MetricValue(server, "vton_frames_dropped_total"), dropped + 99);
+  std::printf("a reader that stopped reading: %.0f results written to it, then none for 100 more frames\n", written);
+  // A session beside it is served frame by frame.
+  auto client = Connect(server);
+  Collector other;
+  auto s = client->Open(ClipConfig(clip), other.Callbacks());
+  ASSERT_TRUE(s->WaitAccepted(10s));
+  for (int i = 0; i < 10; ++i) {
+    ASSERT_TRUE(s->Send(MakeFrame(i + 1, clip.jpegs[i])));
+    ASSERT_TRUE(other.WaitFor(i + 1)) << "frame " << i + 1;
+    EXPECT_EQ(other.results()[i].status().code(), v1::FRAME_OK);
+  }
+  s->CloseSend();
+  EXPECT_TRUE(s->Wait().ok());
+  // The stuck client leaves: its session ends and its slot is free.
+  context.TryCancel();
+  stuck->Finish();
+  for (int i = 0; i < 250 && MetricValue(server, "vton_sessions") > 0; ++i) std::this_thread::sleep_for(20ms);
+  EXPECT_EQ(MetricValue(server, "vton_sessions"), 0);
+  Collector again;
+  auto s2 = client->Open(ClipConfig(clip), again.Callbacks());
+  ASSERT_TRUE(s2->WaitAccepted(10s));
+  s2->CloseSend();
+  EXPECT_TRUE(s2->Wait().ok());
   EXPECT_EQ(server.Stop(), 0);
 }
 

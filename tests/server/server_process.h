@@ -7,6 +7,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <regex>
@@ -18,12 +19,16 @@ namespace vton::testing {
 
 class ServerProcess {
  public:
-  // Extra flags after --listen 127.0.0.1:0 --metrics-listen 127.0.0.1:0 --web-listen 127.0.0.1:0.
+  // Extra flags after --listen 127.0.0.1:0 --metrics-listen 127.0.0.1:0 --web-listen 127.0.0.1:0
+  // (and --log-level warn, unless the flags name a level).
   explicit ServerProcess(std::vector<std::string> flags) {
     int out[2];
     if (pipe(out) != 0) return;
     std::vector<std::string> args = {VTON_SERVER_BINARY, "--listen", "127.0.0.1:0", "--metrics-listen", "127.0.0.1:0",
-                                     "--web-listen", "127.0.0.1:0", "--log-level", "warn"};
+                                     "--web-listen", "127.0.0.1:0"};
+    if (std::find(flags.begin(), flags.end(), "--log-level") == flags.end()) {
+      args.insert(args.end(), {"--log-level", "warn"});
+    }
     args.insert(args.end(), flags.begin(), flags.end());
     pid_ = fork();
     if (pid_ == 0) {

@@ -1,0 +1,194 @@
+#!/usr/bin/env python3
+"""Three vton-server replicas behind nginx (deploy/nginx, TLS), loaded with vton-loadtest
+through the balancer; one replica is killed mid-run.
+
+Checks: the sessions spread over the replicas (each replica's /metrics); every session on
+the killed replica reconnects through the balancer to another one and goes on, losing no
+more frames than were in flight; no session on the other replicas is disturbed; the page
+and /v1/assets are served through the balancer's TLS listener; nginx -t accepts the config.
+
+  failover_test.py VTON_SERVER VTON_LOADTEST CLIP_DIR WORK_DIR [--duration S]
+Prints a summary and "failover: ok".
+"""
+import argparse
+import json
+import os
+import re
+import shutil
+import signal
+import socket
+import ssl
+import statistics
+import subprocess
+import sys
+import time
+import urllib.request
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+RENDER = os.path.join(HERE, "..", "..", "deploy", "nginx", "render-config")
+sys.path.insert(0, os.path.dirname(RENDER))
+
+
+def free_port():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def metric(http, name):
+    text = urllib.request.urlopen(http + "/metrics", timeout=5).read().decode()
+    m = re.search(rf"^{re.escape(name)} ([0-9.e+]+)$", text, re.M)
+    return float(m.group(1)) if m else None
+
+
+class Replica:
+    def __init__(self, server_bin, name, log_dir):
+        self.name = name
+        self.log = open(os.path.join(log_dir, f"{name}.log"), "w")
+        self.proc = subprocess.Popen([server_bin, "--listen", "127.0.0.1:0", "--metrics-listen", "127.0.0.1:0",
+                                      "--web-listen", "127.0.0.1:0", "--server-id", name, "--workers", "1",
+                                      "--log-level", "warn"], stdout=subprocess.PIPE, text=True)
+        self.grpc = self.http = self.web = None
+        for line in self.proc.stdout:
+            self.log.write(line)
+            if m := re.search(r"listening on (127\.0\.0\.1:\d+)", line):
+                self.grpc = m.group(1)
+            if m := re.search(r"metrics on (http://127\.0\.0\.1:\d+)", line):
+                self.http = m.group(1)
+            if m := re.search(r"try-on page on https?://(127\.0\.0\.1:\d+)", line):
+                self.web = m.group(1)
+            if "stop with" in line:
+                break
+        assert self.grpc and self.http and self.web, f"{name} did not start"
+
+    def sessions(self):
+        return int(metric(self.http, "vton_sessions"))
+
+    def stop(self, sig=signal.SIGTERM):
+        if self.proc.poll() is None:
+            self.proc.send_signal(sig)
+            rest, _ = self.proc.communicate(timeout=30)
+            self.log.write(rest or "")
+        self.log.close()
+
+
+def main():
+    p = argparse.ArgumentParser()
+    p.add_argument("server")
+    p.add_argument("loadtest")
+    p.add_argument("clip")
+    p.add_argument("work")
+    p.add_argument("--duration", type=float, default=14)
+    p.add_argument("--sessions", type=int, default=6)
+    p.add_argument("--fps", type=float, default=10)
+    a = p.parse_args()
+    nginx = shutil.which("nginx") or "/usr/sbin/nginx"
+    assert os.path.exists(nginx), "nginx is not installed (deploy/install-deps.sh installs it)"
+    shutil.rmtree(a.work, ignore_errors=True)
+    os.makedirs(a.work)
+
+    # A certificate the test makes: the clients trust it, nginx serves it.
+    cert, key = os.path.join(a.work, "cert.pem"), os.path.join(a.work, "key.pem")
+    subprocess.run(["openssl", "req", "-x509", "-newkey", "rsa:2048", "-nodes", "-days", "1", "-subj", "/CN=localhost",
+                    "-addext", "subjectAltName=DNS:localhost,IP:127.0.0.1", "-keyout", key, "-out", cert],
+                   check=True, capture_output=True)
+
+    replicas = [Replica(a.server, f"replica-{i + 1}", a.work) for i in range(3)]
+    proc = None
+    try:
+        import importlib.machinery
+        render = importlib.machinery.SourceFileLoader("render_config", RENDER).load_module()
+        grpc_port, web_port = free_port(), free_port()
+        prefix = os.path.join(a.work, "nginx")
+        conf = os.path.join(a.work, "nginx.conf")
+        with open(conf, "w") as f:
+            f.write(render.render([r.grpc for r in replicas], [r.web for r in replicas], f"127.0.0.1:{grpc_port}",
+                                  f"127.0.0.1:{web_port}", cert, key, prefix))
+        t = subprocess.run([nginx, "-t", "-c", conf, "-p", prefix], capture_output=True, text=True)
+        assert t.returncode == 0, t.stderr
+        print(f"nginx -t: {t.stderr.strip().splitlines()[-1]}")
+        proc = subprocess.Popen([nginx, "-c", conf, "-p", prefix, "-g", "daemon off;"], stderr=subprocess.PIPE, text=True)
+        for _ in range(100):
+            try:
+                socket.create_connection(("127.0.0.1", grpc_port), timeout=1).close()
+                break
+            except OSError:
+                time.sleep(0.05)
+
+        # The page and the catalog through the balancer's TLS listener.
+        tls = ssl.create_default_context(cafile=cert)
+        page = urllib.request.urlopen(f"https://localhost:{web_port}/", context=tls, timeout=10).read().decode()
+        assert "<html" in page.lower(), page[:200]
+        assets = json.loads(urllib.request.urlopen(f"https://localhost:{web_port}/v1/assets", context=tls,
+                                                   timeout=10).read())
+        print(f"through nginx (TLS): the page ({len(page)} bytes) and /v1/assets ({len(assets['assets'])} shoes)")
+
+        report = os.path.join(a.work, "report.json")
+        start = time.monotonic()
+        load = subprocess.Popen([a.loadtest, "--target", f"127.0.0.1:{grpc_port}", "--tls-ca", cert,
+                                 "--tls-server-name", "localhost", "--clip", a.clip, "-c", str(a.sessions), "-r",
+                                 str(a.fps), "-z", str(a.duration), "--warmup", "0", "--json", report],
+                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        # Every session has started (the constant schedule starts them within a frame period).
+        deadline = start + a.duration / 3
+        while time.monotonic() < deadline and sum(r.sessions() for r in replicas) < a.sessions:
+            time.sleep(0.1)
+        time.sleep(max(0.0, deadline - time.monotonic()))
+        before = {r.name: r.sessions() for r in replicas}
+        print("sessions per replica before the kill:", before)
+        assert sum(before.values()) == a.sessions, before
+        assert sum(1 for v in before.values() if v > 0) >= 2, f"the balancer did not spread the streams: {before}"
+        victim = max(replicas, key=lambda r: before[r.name])
+        victim.proc.send_signal(signal.SIGKILL)
+        victim.proc.wait()
+        killed_at = time.monotonic() - start
+        print(f"killed {victim.name} (SIGKILL) at {killed_at:.1f} s, holding {before[victim.name]} sessions")
+        survivors = [r for r in replicas if r is not victim]
+        time.sleep(a.duration / 3)
+        after = {r.name: r.sessions() for r in survivors}
+        print("sessions per replica after the kill:", after)
+        out, _ = load.communicate(timeout=a.duration + 60)
+        print(out)
+        assert load.returncode == 0, out
+        level = json.load(open(report))["levels"][-1]
+
+        assert sum(after.values()) == a.sessions, f"sessions lost with the replica: {after}"
+        affected = [s for s in level["sessions"] if s["replicas"] and s["replicas"][0] == victim.name]
+        others = [s for s in level["sessions"] if s not in affected]
+        assert len(affected) == before[victim.name], (affected, before)
+        for s in affected:
+            assert s["reconnects"] == 1 and len(s["replicas"]) == 2, s
+            assert s["replicas"][1] != victim.name, s
+        for s in others:
+            assert s["reconnects"] == 0 and len(s["replicas"]) == 1 and not s["break_codes"], \
+                f"a session on another replica was disturbed: {s}"
+        reconnect_ms = [ms for s in affected for ms in s["reconnect_ms"]]
+        lost = [s["frames_lost"] for s in affected]
+        # In flight when the replica died: at most the one being processed and the one
+        # queued on the replica (FrameFlow), and those still on the wire when the break
+        # reached the client (half a second of frames, at most).
+        bound = 2 + int(a.fps * 0.5 + 0.999)
+        assert max(lost) <= bound, f"frames lost {lost} > {bound}"
+        assert level["errors_by_code"] == {}, level["errors_by_code"]
+        # Nothing more was lost: every frame sent was answered, counted dropped or lost on the break.
+        assert level["frames_sent"] == level["results"] + level["frames_dropped"] + level["frames_lost_on_broken_streams"], level
+
+        print("Summary")
+        print(f"  {a.sessions} sessions x {a.fps:g} fps for {a.duration:g} s through nginx (TLS, grpc_pass) to 3 replicas")
+        print(f"  sessions per replica: before the kill {before}, after {after}")
+        print(f"  {len(affected)} sessions on {victim.name} reconnected: median {statistics.median(reconnect_ms):.0f} ms, "
+              f"max {max(reconnect_ms):.0f} ms (stream end to the next SessionAccepted)")
+        print(f"  frames lost per affected session: {lost} (bound {bound}); not sent while reconnecting: "
+              f"{[s['frames_not_sent'] for s in affected]}")
+        print(f"  {len(others)} sessions on the other replicas: no break, no reconnect")
+        print("failover: ok")
+    finally:
+        if proc:
+            proc.terminate()
+            proc.wait(timeout=10)
+        for r in replicas:
+            r.stop()
+
+
+if __name__ == "__main__":
+    main()
