@@ -9,6 +9,8 @@ set -euo pipefail
 
 # Grouped by what needs them; keep this list the single source of truth.
 BUILD=(cmake ninja-build g++ pkg-config git clang-format openssl)
+# The fuzz preset: clang with libFuzzer and the sanitizers' runtimes (tests/fuzz).
+FUZZ=(clang libclang-rt-14-dev)
 LIBS=(libopencv-dev libeigen3-dev libabsl-dev libspdlog-dev libfmt-dev
       libgrpc++-dev libgrpc-dev protobuf-compiler protobuf-compiler-grpc libprotobuf-dev
       libtinygltf-dev nlohmann-json3-dev libgtest-dev libgmock-dev libbenchmark-dev
@@ -16,8 +18,9 @@ LIBS=(libopencv-dev libeigen3-dev libabsl-dev libspdlog-dev libfmt-dev
       libxnnpack-dev libpthreadpool-dev libboost-dev libssl-dev)
 RENDER=(libegl-dev libgles-dev libegl-mesa0 libgl1-mesa-dri libgbm1)
 # The wire-contract test talks to the server from Python (code generated from the proto);
-# the load tester's HTML report is checked in headless Chromium.
-WIRE=(python3-grpcio python3-protobuf chromium)
+# the load tester's HTML report is checked in headless Chromium; the deployment files'
+# test parses YAML.
+WIRE=(python3-grpcio python3-protobuf python3-yaml chromium)
 # The web page (web/) is bundled with Node; its npm packages are pinned by
 # web/package-lock.json and installed below with `npm ci`. Node.js and npm come from
 # Debian when the machine has no node of its own.
@@ -28,7 +31,7 @@ SCALE=(nginx)
 # Background pictures for vton-synth's domain randomization (CC BY-SA 3.0 / GPL-2+,
 # see /usr/share/doc/gnome-backgrounds/copyright).
 DATA=(gnome-backgrounds)
-PACKAGES=("${BUILD[@]}" "${LIBS[@]}" "${RENDER[@]}" "${WIRE[@]}" "${SCALE[@]}" "${TRAIN[@]}" "${DATA[@]}")
+PACKAGES=("${BUILD[@]}" "${FUZZ[@]}" "${LIBS[@]}" "${RENDER[@]}" "${WIRE[@]}" "${SCALE[@]}" "${TRAIN[@]}" "${DATA[@]}")
 
 # The web page's bundler runs on Node.js; a machine without node gets Debian's.
 if ! command -v node >/dev/null 2>&1 || ! command -v npm >/dev/null 2>&1; then

@@ -61,12 +61,22 @@ absl::StatusOr<std::vector<float>> ReadFloats(const tinygltf::Model& m, int inde
                                                    tinygltf::GetNumComponentsInType(a.type),
                                                    " components, expected ", n));
   }
+  // Every index from the file is checked before use (tests/fuzz/catalog_fuzz.cc).
+  if (a.bufferView >= static_cast<int>(m.bufferViews.size()) || m.bufferViews[a.bufferView].buffer < 0 ||
+      m.bufferViews[a.bufferView].buffer >= static_cast<int>(m.buffers.size())) {
+    return absl::InvalidArgumentError(absl::StrCat(what, ": accessor ", index, " has no buffer"));
+  }
   const tinygltf::BufferView& bv = m.bufferViews[a.bufferView];
   const tinygltf::Buffer& buf = m.buffers[bv.buffer];
   const int comp_size = tinygltf::GetComponentSizeInBytes(a.componentType);
+  if (comp_size <= 0) {
+    return absl::InvalidArgumentError(absl::StrCat(what, ": accessor ", index, " has component type ", a.componentType));
+  }
   const size_t stride = bv.byteStride ? bv.byteStride : static_cast<size_t>(comp_size * n);
   const size_t start = bv.byteOffset + a.byteOffset;
-  if (a.count == 0 || start + stride * (a.count - 1) + comp_size * n > buf.data.size()) {
+  // count <= the buffer's bytes first, so that the product below cannot wrap around.
+  if (a.count == 0 || a.count > buf.data.size() || start > buf.data.size() || stride > buf.data.size() ||
+      start + stride * (a.count - 1) + comp_size * n > buf.data.size()) {
     return absl::InvalidArgumentError(absl::StrCat(what, ": accessor ", index, " runs past its buffer"));
   }
   std::vector<float> out(a.count * n);
@@ -99,13 +109,20 @@ absl::StatusOr<std::vector<uint32_t>> ReadIndices(const tinygltf::Model& m, int 
       m.accessors[index].bufferView >= static_cast<int>(m.bufferViews.size())) {
     return absl::InvalidArgumentError(absl::StrCat("indices accessor ", index, " has no buffer view"));
   }
-  const tinygltf::Accessor& a = m.accessors.at(index);
-  const tinygltf::BufferView& bv = m.bufferViews.at(a.bufferView);
-  const tinygltf::Buffer& buf = m.buffers.at(bv.buffer);
+  const tinygltf::Accessor& a = m.accessors[index];
+  const tinygltf::BufferView& bv = m.bufferViews[a.bufferView];
+  if (bv.buffer < 0 || bv.buffer >= static_cast<int>(m.buffers.size())) {
+    return absl::InvalidArgumentError(absl::StrCat("indices accessor ", index, " has no buffer"));
+  }
+  const tinygltf::Buffer& buf = m.buffers[bv.buffer];
   const int size = tinygltf::GetComponentSizeInBytes(a.componentType);
+  if (size != 1 && size != 2 && size != 4) {
+    return absl::InvalidArgumentError(absl::StrCat("indices accessor ", index, " has component type ", a.componentType));
+  }
   const size_t stride = bv.byteStride ? bv.byteStride : size;
   const size_t start = bv.byteOffset + a.byteOffset;
-  if (a.count == 0 || start + stride * (a.count - 1) + size > buf.data.size()) {
+  if (a.count == 0 || a.count > buf.data.size() || start > buf.data.size() || stride > buf.data.size() ||
+      start + stride * (a.count - 1) + size > buf.data.size()) {
     return absl::InvalidArgumentError(absl::StrCat("indices accessor ", index, " runs past its buffer"));
   }
   std::vector<uint32_t> out(a.count);
@@ -174,8 +191,11 @@ absl::StatusOr<ShoeAssetData> LoadGltfShoe(const std::string& path) {
   const int scene =
       model.defaultScene >= 0 && model.defaultScene < static_cast<int>(model.scenes.size()) ? model.defaultScene : 0;
   absl::Status status = absl::OkStatus();
+  // Each node once: a file whose children form a cycle must not recurse forever.
+  std::vector<bool> visited(model.nodes.size(), false);
   std::function<void(int, const Eigen::Matrix4d&)> visit = [&](int node, const Eigen::Matrix4d& parent) {
-    if (!status.ok() || node < 0 || node >= static_cast<int>(model.nodes.size())) return;
+    if (!status.ok() || node < 0 || node >= static_cast<int>(model.nodes.size()) || visited[node]) return;
+    visited[node] = true;
     const tinygltf::Node& n = model.nodes[node];
     const Eigen::Matrix4d world = parent * NodeMatrix(n);
     const Eigen::Matrix3d normal_m = world.topLeftCorner<3, 3>().inverse().transpose();
@@ -195,6 +215,10 @@ absl::StatusOr<ShoeAssetData> LoadGltfShoe(const std::string& path) {
         if (auto it = p.attributes.find("NORMAL"); it != p.attributes.end()) {
           auto nrm = ReadFloats(model, it->second, 3, "NORMAL");
           if (!nrm.ok()) { status = nrm.status(); return; }
+          if (nrm->size() != 3 * nv) {
+            status = absl::InvalidArgumentError(absl::StrCat("NORMAL has ", nrm->size() / 3, " elements, POSITION ", nv));
+            return;
+          }
           for (size_t i = 0; i < nv; ++i) {
             prim.normals.push_back((normal_m * Eigen::Vector3d((*nrm)[3 * i], (*nrm)[3 * i + 1], (*nrm)[3 * i + 2]))
                                        .normalized().cast<float>());
@@ -203,6 +227,10 @@ absl::StatusOr<ShoeAssetData> LoadGltfShoe(const std::string& path) {
         if (auto it = p.attributes.find("TEXCOORD_0"); it != p.attributes.end()) {
           auto uv = ReadFloats(model, it->second, 2, "TEXCOORD_0");
           if (!uv.ok()) { status = uv.status(); return; }
+          if (uv->size() != 2 * nv) {
+            status = absl::InvalidArgumentError(absl::StrCat("TEXCOORD_0 has ", uv->size() / 2, " elements, POSITION ", nv));
+            return;
+          }
           for (size_t i = 0; i < nv; ++i) prim.uvs.emplace_back((*uv)[2 * i], (*uv)[2 * i + 1]);
         } else {
           prim.uvs.assign(nv, Eigen::Vector2f::Zero());

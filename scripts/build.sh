@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Installs what is missing (deploy/install-deps.sh), configures and builds a CMake preset.
-# usage: scripts/build.sh [release|debug|asan]   (default release)
+# usage: scripts/build.sh [release|debug|asan|tsan|fuzz]   (default release)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 preset=${1:-release}

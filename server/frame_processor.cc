@@ -104,22 +104,9 @@ void PipelineProcessor::Decode(std::shared_ptr<Job> job) {
                              *job->previous_sequence));
   }
   const std::string& jpeg = job->frame.jpeg();
-  if (static_cast<int64_t>(jpeg.size()) > limits_.max_frame_bytes) {
-    return Fail(job, v1::FRAME_TOO_LARGE,
-                absl::StrCat("frame.jpeg is ", jpeg.size(), " bytes: over the server's limit of ",
-                             limits_.max_frame_bytes));
-  }
-  auto info = ReadJpegInfo(jpeg);
-  if (!info.ok()) return Fail(job, v1::FRAME_DECODE_ERROR, std::string(info.status().message()));
   const int w = setup_.intrinsics.width, h = setup_.intrinsics.height;
-  if (info->width != w || info->height != h) {
-    return Fail(job, v1::FRAME_SIZE_MISMATCH,
-                absl::StrCat("frame.jpeg is ", info->width, "x", info->height, ": the session's config says ", w, "x",
-                             h, " (config.frame_width x frame_height)"));
-  }
-  if (!info->complete) {
-    return Fail(job, v1::FRAME_DECODE_ERROR,
-                absl::StrCat("frame.jpeg (", jpeg.size(), " bytes) is truncated: no end-of-image marker"));
+  if (FrameCheck check = CheckFrameJpeg(jpeg, w, h, limits_); check.code != v1::FRAME_OK) {
+    return Fail(job, check.code, check.message);
   }
   if (!shoe_.NeedsDetection() && engine_->options().decode_crops_only && !setup_.effective.outputs().rendered_frame()) {
     // Tracking: the crops' places are known before the pixels; PlanAndRun decodes those.

@@ -71,11 +71,14 @@ absl::StatusOr<SessionSetup> ValidateSessionConfig(const v1::SessionConfig& conf
   switch (config.camera_case()) {
     case v1::SessionConfig::kIntrinsics: {
       const auto& k = config.intrinsics();
+      // The low bound is what a 170-degree horizontal FOV (the widest the FOV form takes)
+      // gives on this frame's width, so that both forms accept the same cameras (a
+      // portrait phone frame's focal length is small beside its height).
+      const double lo = 0.04 * w, hi = 50.0 * std::max(w, h);
       for (auto [name, v] : {std::pair{"fx", k.fx()}, {"fy", k.fy()}}) {
-        if (!std::isfinite(v) || v < 0.05 * std::max(w, h) || v > 50.0 * std::max(w, h)) {
+        if (!std::isfinite(v) || v < lo || v > hi) {
           return Bad(absl::StrCat("intrinsics.", name), Num(v),
-                     absl::StrCat("must be a focal length in pixels, ", 0.05 * std::max(w, h), "..",
-                                  50.0 * std::max(w, h), " for a ", w, "x", h, " frame"));
+                     absl::StrCat("must be a focal length in pixels, ", lo, "..", hi, " for a ", w, "x", h, " frame"));
         }
       }
       for (auto [name, v, size] : {std::tuple{"cx", k.cx(), w}, {"cy", k.cy(), h}}) {
@@ -237,6 +240,31 @@ absl::StatusOr<JpegInfo> ReadJpegInfo(const std::string& b) {
   }
   return absl::InvalidArgumentError(
       absl::StrCat("frame.jpeg (", n, " bytes): no frame header (SOF) found; the data is truncated or not a JPEG"));
+}
+
+FrameCheck CheckFrameJpeg(const std::string& jpeg, int w, int h, const FrameLimits& limits) {
+  FrameCheck c;
+  if (static_cast<int64_t>(jpeg.size()) > limits.max_frame_bytes) {
+    c.code = v1::FRAME_TOO_LARGE;
+    c.message = absl::StrCat("frame.jpeg is ", jpeg.size(), " bytes: over the server's limit of ", limits.max_frame_bytes);
+    return c;
+  }
+  auto info = ReadJpegInfo(jpeg);
+  if (!info.ok()) {
+    c.code = v1::FRAME_DECODE_ERROR;
+    c.message = std::string(info.status().message());
+    return c;
+  }
+  c.info = *info;
+  if (info->width != w || info->height != h) {
+    c.code = v1::FRAME_SIZE_MISMATCH;
+    c.message = absl::StrCat("frame.jpeg is ", info->width, "x", info->height, ": the session's config says ", w, "x", h,
+                             " (config.frame_width x frame_height)");
+  } else if (!info->complete) {
+    c.code = v1::FRAME_DECODE_ERROR;
+    c.message = absl::StrCat("frame.jpeg (", jpeg.size(), " bytes) is truncated: no end-of-image marker");
+  }
+  return c;
 }
 
 }  // namespace vton::server

@@ -62,4 +62,15 @@ struct JpegInfo {
 };
 absl::StatusOr<JpegInfo> ReadJpegInfo(const std::string& bytes);
 
+// A frame's JPEG checked before any pixel is decoded, as every transport's frames are:
+// the size limit (FRAME_TOO_LARGE), the header (FRAME_DECODE_ERROR), the session's frame
+// size (FRAME_SIZE_MISMATCH), the end-of-image marker (FRAME_DECODE_ERROR, truncated).
+// FRAME_OK with the header's info, or the code and a message naming frame.jpeg.
+struct FrameCheck {
+  v1::FrameStatusCode code = v1::FRAME_OK;
+  std::string message;
+  JpegInfo info;
+};
+FrameCheck CheckFrameJpeg(const std::string& jpeg, int width, int height, const FrameLimits& limits);
+
 }  // namespace vton::server

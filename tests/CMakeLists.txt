@@ -99,7 +99,14 @@ vton_add_test(core plausibility vton_core_pipeline vton_core_dataset opencv_imgc
 
 # A small fixed evaluation set (640x480, the training assets and floors, one clip): the
 # shipped models' regression guard, vton-eval and vton-infer end to end.
-set(VTON_EVAL_DS "${CMAKE_CURRENT_BINARY_DIR}/synth_eval")
+# VTON_EVAL_DATASET_DIR: test against another build's set instead (the tsan preset uses the
+# release build's, so that it need not build and run vton-synth under ThreadSanitizer).
+set(VTON_EVAL_DATASET_DIR "" CACHE PATH "an existing tools.synth_eval output folder; empty: this build makes its own")
+if(VTON_EVAL_DATASET_DIR)
+  set(VTON_EVAL_DS "${VTON_EVAL_DATASET_DIR}")
+else()
+  set(VTON_EVAL_DS "${CMAKE_CURRENT_BINARY_DIR}/synth_eval")
+endif()
 add_test(NAME tools.synth_eval COMMAND vton-synth --out "${VTON_EVAL_DS}" --split test --count 60
   --clips 1 --clip-frames 30 --seed 21 --assets canonical,court_hightop,loafer,chelsea_boot,pump,materials_variants_shoe
   --floors wood,tile,concrete,photo)
@@ -184,3 +191,13 @@ add_test(NAME deploy.failover COMMAND /usr/bin/python3 "${PROJECT_SOURCE_DIR}/te
   "${CMAKE_CURRENT_BINARY_DIR}/failover")
 set_tests_properties(deploy.failover PROPERTIES FIXTURES_REQUIRED synth_eval TIMEOUT 240
   PASS_REGULAR_EXPRESSION "failover: ok")
+# The deployment files: the container's steps as scripts, manifests and Envoy config parsed.
+add_test(NAME deploy.files COMMAND /usr/bin/python3 "${PROJECT_SOURCE_DIR}/tests/deploy/deploy_files_test.py"
+  "${CMAKE_BINARY_DIR}" "${CMAKE_CURRENT_BINARY_DIR}/deploy_files")
+set_tests_properties(deploy.files PROPERTIES TIMEOUT 120 PASS_REGULAR_EXPRESSION "deploy files: ok")
+# A short soak (three rounds of 8 sessions): memory, threads and descriptors back to rest
+# between rounds, no session left. loadtest/soak.py --minutes N for the long run.
+add_test(NAME loadtest.soak COMMAND /usr/bin/python3 "${PROJECT_SOURCE_DIR}/loadtest/soak.py"
+  --server $<TARGET_FILE:vton-server> --loadtest $<TARGET_FILE:vton-loadtest>
+  --clip "${VTON_EVAL_DS}/test/clips/clip_000/images" --rounds 3 --round-s 4 --sessions 8 --fps 15)
+set_tests_properties(loadtest.soak PROPERTIES FIXTURES_REQUIRED synth_eval TIMEOUT 180 PASS_REGULAR_EXPRESSION "soak: ok")

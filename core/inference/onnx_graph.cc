@@ -30,7 +30,7 @@ bool ReadInt64s(wire::Reader& r, int wire_type, std::vector<int64_t>* out) {
   }
   if (wire_type != 2) return false;
   wire::Reader packed(r.Bytes());
-  while (r.ok() && !packed.done()) out->push_back(static_cast<int64_t>(packed.Varint()));
+  while (packed.ok() && !packed.done()) out->push_back(static_cast<int64_t>(packed.Varint()));
   return r.ok() && packed.ok();
 }
 
@@ -42,7 +42,7 @@ bool ReadFloats(wire::Reader& r, int wire_type, std::vector<float>* out) {
   }
   if (wire_type != 2) return false;
   wire::Reader packed(r.Bytes());
-  while (r.ok() && !packed.done()) out->push_back(packed.Fixed32Float());
+  while (packed.ok() && !packed.done()) out->push_back(packed.Fixed32Float());
   return r.ok() && packed.ok();
 }
 
