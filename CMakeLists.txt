@@ -59,7 +59,9 @@ if(VTON_SANITIZE)
   add_link_options(-fsanitize=address,undefined)
 endif()
 if(VTON_TSAN)
-  add_compile_options(-fsanitize=thread -fno-omit-frame-pointer)
+  # -Wno-tsan: g++ warns that Boost.Asio's std::atomic_thread_fence is invisible to TSan;
+  # Asio's handlers are ordered by its scheduler's mutex, which TSan does see.
+  add_compile_options(-fsanitize=thread -fno-omit-frame-pointer -Wno-tsan)
   add_link_options(-fsanitize=thread)
 endif()
 

@@ -1,5 +1,6 @@
 #include "server/session.h"
 
+#include "absl/strings/escaping.h"
 #include "absl/strings/str_cat.h"
 #include "server/session_manager.h"
 #include "spdlog/spdlog.h"
@@ -74,7 +75,8 @@ bool Session::OnMessage(v1::ClientMessage in) {
     const auto& out = setup->effective.outputs();
     spdlog::info("session {}: {} {} {}x{} from '{}' (outputs: pose {} keypoints {} mask {} rendered {})", id_,
                  TransportName(kind_), peer_, setup->intrinsics.width, setup->intrinsics.height,
-                 in.config().client_name(), out.pose(), out.keypoints(), out.leg_mask(), out.rendered_frame());
+                 absl::CHexEscape(in.config().client_name()), out.pose(), out.keypoints(), out.leg_mask(),
+                 out.rendered_frame());  // escaped: a client cannot forge log lines
     ServerMetrics* m = manager_->metrics();
     FrameFlow::Counters counters{{m->frames_received, m->transport(kind_).frames_received},
                                  {m->frames_dropped, m->transport(kind_).frames_dropped},

@@ -27,6 +27,7 @@ vton_add_test(render synth vton_render vton_core_dataset opencv_imgproc)
 vton_add_test(server batcher vton_server_batcher)
 # The flow policy (one frame in flight, one queued, the newest wins) with a fake processor.
 vton_add_test(server frame_flow vton_server)
+vton_add_test(server session vton_server)
 vton_add_test(server encoding vton_server opencv_imgcodecs opencv_imgproc)
 vton_add_test(server logging vton_server spdlog::spdlog nlohmann_json::nlohmann_json)
 
@@ -99,14 +100,7 @@ vton_add_test(core plausibility vton_core_pipeline vton_core_dataset opencv_imgc
 
 # A small fixed evaluation set (640x480, the training assets and floors, one clip): the
 # shipped models' regression guard, vton-eval and vton-infer end to end.
-# VTON_EVAL_DATASET_DIR: test against another build's set instead (the tsan preset uses the
-# release build's, so that it need not build and run vton-synth under ThreadSanitizer).
-set(VTON_EVAL_DATASET_DIR "" CACHE PATH "an existing tools.synth_eval output folder; empty: this build makes its own")
-if(VTON_EVAL_DATASET_DIR)
-  set(VTON_EVAL_DS "${VTON_EVAL_DATASET_DIR}")
-else()
-  set(VTON_EVAL_DS "${CMAKE_CURRENT_BINARY_DIR}/synth_eval")
-endif()
+set(VTON_EVAL_DS "${CMAKE_CURRENT_BINARY_DIR}/synth_eval")
 add_test(NAME tools.synth_eval COMMAND vton-synth --out "${VTON_EVAL_DS}" --split test --count 60
   --clips 1 --clip-frames 30 --seed 21 --assets canonical,court_hightop,loafer,chelsea_boot,pump,materials_variants_shoe
   --floors wood,tile,concrete,photo)

@@ -1,11 +1,13 @@
 #!/usr/bin/env python3
-"""Three vton-server replicas behind nginx (deploy/nginx, TLS), loaded with vton-loadtest
-through the balancer; one replica is killed mid-run.
+"""Four vton-server replicas behind nginx (deploy/nginx, TLS). First gRPC: vton-loadtest
+through the balancer, one replica killed mid-run. Then the WebSocket transport: sessions
+through the balancer's web listener (tests/deploy/ws_session.py), another replica killed.
 
-Checks: the sessions spread over the replicas (each replica's /metrics); every session on
-the killed replica reconnects through the balancer to another one and goes on, losing no
-more frames than were in flight; no session on the other replicas is disturbed; the page
-and /v1/assets are served through the balancer's TLS listener; nginx -t accepts the config.
+Checks, for each transport: the sessions spread over the replicas (each replica's
+/metrics); every session on the killed replica reconnects through the balancer to another
+one and goes on, losing no more frames than were in flight; no session on the other
+replicas is disturbed. Also: the page and /v1/assets through the balancer's TLS listener,
+and nginx -t on the config.
 
   failover_test.py VTON_SERVER VTON_LOADTEST CLIP_DIR WORK_DIR [--duration S]
 Prints a summary and "failover: ok".
@@ -26,7 +28,7 @@ import urllib.request
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 RENDER = os.path.join(HERE, "..", "..", "deploy", "nginx", "render-config")
-sys.path.insert(0, os.path.dirname(RENDER))
+sys.path.insert(0, HERE)
 
 
 def free_port():
@@ -72,6 +74,112 @@ class Replica:
         self.log.close()
 
 
+def ws_sessions(replica):
+    text = urllib.request.urlopen(replica.http + "/metrics", timeout=5).read().decode()
+    m = re.search(r'^vton_transport_sessions\{transport="websocket"\} ([0-9.e+]+)$', text, re.M)
+    return int(float(m.group(1))) if m else 0
+
+
+def websocket_failover(a, replicas, web_port, tls, sessions=6, seconds=9.0):
+    """The WebSocket transport through nginx: `sessions` lockstep sessions (one frame out,
+    its result back, at a.fps), one replica killed at a third of the run; each affected
+    session reconnects through the balancer (new connection, its config again)."""
+    import threading
+    import cv2
+    from ws_session import Closed, WsSession
+    gen = os.path.join(a.work, "gen")
+    os.makedirs(gen, exist_ok=True)
+    subprocess.run(["protoc", f"-I{os.path.join(HERE, '..', '..', 'proto')}", f"--python_out={gen}", "vton/v1/tryon.proto"],
+                   check=True)
+    sys.path.insert(0, gen)
+    from vton.v1 import tryon_pb2 as pb
+    files = sorted(f for f in os.listdir(a.clip) if f.endswith((".jpg", ".png")))[:10]
+    frames = [cv2.imread(os.path.join(a.clip, f)) for f in files]
+    jpegs = [cv2.imencode(".jpg", f, [cv2.IMWRITE_JPEG_QUALITY, 85])[1].tobytes() for f in frames]
+    h, w = frames[0].shape[:2]
+    config = pb.ClientMessage(config=pb.SessionConfig(frame_width=w, frame_height=h, horizontal_fov_deg=60,
+                                                      outputs=pb.OutputOptions(pose=True, leg_mask=True),
+                                                      client_name="ws-failover")).SerializeToString()
+    start = time.monotonic()
+    end = start + seconds
+    records = [dict(replicas=[], reconnect_ms=[], sent=0, results=0, lost=0, errors=[]) for _ in range(sessions)]
+
+    def run(i):
+        rec, seq, broke = records[i], 0, None
+        while time.monotonic() < end:
+            try:
+                ws = WsSession("127.0.0.1", web_port, tls_context=tls)
+                ws.send(config)
+                m = pb.ServerMessage.FromString(ws.recv())
+                if not m.HasField("accepted"):
+                    raise Closed(f"no SessionAccepted: {m}")
+            except (Closed, OSError) as e:
+                rec["errors"].append(str(e)[:80])
+                time.sleep(0.05)
+                continue
+            rec["replicas"].append(m.accepted.server_id)
+            if broke is not None:
+                rec["reconnect_ms"].append((time.monotonic() - broke) * 1000)
+            in_flight = 0
+            try:
+                while time.monotonic() < end:
+                    time.sleep(max(0.0, start + (seq + 1) / a.fps - time.monotonic()))
+                    seq += 1
+                    frame = pb.ClientMessage(frame=pb.Frame(sequence=seq, capture_time_us=seq * 100000,
+                                                            jpeg=jpegs[seq % len(jpegs)]))
+                    ws.send(frame.SerializeToString())
+                    rec["sent"] += 1
+                    in_flight = 1
+                    while True:
+                        m = pb.ServerMessage.FromString(ws.recv())
+                        if m.HasField("result") and m.result.sequence >= seq:
+                            break
+                    rec["results"] += 1
+                    in_flight = 0
+                ws.close()
+                return
+            except Closed:
+                broke = time.monotonic()
+                rec["lost"] += in_flight
+
+    threads = [threading.Thread(target=run, args=(i,)) for i in range(sessions)]
+    for t in threads:
+        t.start()
+        time.sleep(1 / (a.fps * sessions))
+    time.sleep(max(0.0, start + seconds / 3 - time.monotonic()))
+    before = {r.name: ws_sessions(r) for r in replicas}
+    print("WebSocket sessions per replica before the kill:", before)
+    assert sum(before.values()) == sessions, before
+    assert sum(1 for v in before.values() if v > 0) >= 2, f"the balancer did not spread the sessions: {before}"
+    victim = max(replicas, key=lambda r: before[r.name])
+    victim.proc.send_signal(signal.SIGKILL)
+    victim.proc.wait()
+    print(f"killed {victim.name} (SIGKILL), holding {before[victim.name]} WebSocket sessions")
+    survivors = [r for r in replicas if r is not victim]
+    time.sleep(seconds / 3)
+    after = {r.name: ws_sessions(r) for r in survivors}
+    print("WebSocket sessions per replica after the kill:", after)
+    for t in threads:
+        t.join(timeout=seconds + 30)
+    assert sum(after.values()) == sessions, f"WebSocket sessions lost with the replica: {after}"
+    affected = [r for r in records if r["replicas"] and r["replicas"][0] == victim.name]
+    others = [r for r in records if r not in affected]
+    assert len(affected) == before[victim.name], (records, before)
+    for r in affected:
+        assert len(r["replicas"]) == 2 and r["replicas"][1] != victim.name and len(r["reconnect_ms"]) == 1, r
+        assert r["lost"] <= 1, r  # lockstep: at most the frame in flight
+    for r in others:
+        assert len(r["replicas"]) == 1 and r["lost"] == 0 and not r["errors"], f"a session elsewhere was disturbed: {r}"
+    for r in records:
+        assert r["sent"] == r["results"] + r["lost"], r
+    ms = [x for r in affected for x in r["reconnect_ms"]]
+    print(f"  WebSocket: {sessions} lockstep sessions x {a.fps:g} fps through nginx (TLS, upgrade) to {len(replicas)} "
+          f"replicas; before the kill {before}, after {after}")
+    print(f"  {len(affected)} sessions on {victim.name} reconnected: median {statistics.median(ms):.0f} ms, "
+          f"max {max(ms):.0f} ms (connection closed to the next SessionAccepted); frames lost "
+          f"{[r['lost'] for r in affected]}; {len(others)} sessions elsewhere undisturbed")
+
+
 def main():
     p = argparse.ArgumentParser()
     p.add_argument("server")
@@ -93,7 +201,7 @@ def main():
                     "-addext", "subjectAltName=DNS:localhost,IP:127.0.0.1", "-keyout", key, "-out", cert],
                    check=True, capture_output=True)
 
-    replicas = [Replica(a.server, f"replica-{i + 1}", a.work) for i in range(3)]
+    replicas = [Replica(a.server, f"replica-{i + 1}", a.work) for i in range(4)]
     proc = None
     try:
         import importlib.machinery
@@ -165,22 +273,26 @@ def main():
         reconnect_ms = [ms for s in affected for ms in s["reconnect_ms"]]
         lost = [s["frames_lost"] for s in affected]
         # In flight when the replica died: at most the one being processed and the one
-        # queued on the replica (FrameFlow), and those still on the wire when the break
-        # reached the client (half a second of frames, at most).
-        bound = 2 + int(a.fps * 0.5 + 0.999)
+        # queued on the replica (FrameFlow), and those the client sent before the break
+        # reached it (the loadtest streams without waiting for results). On an idle
+        # machine that is none to two; with both cores busy (a build beside the test) up to
+        # 0.6 s of frames were seen: the bound is one second of frames.
+        bound = 2 + int(a.fps * 1.0 + 0.999)
         assert max(lost) <= bound, f"frames lost {lost} > {bound}"
         assert level["errors_by_code"] == {}, level["errors_by_code"]
         # Nothing more was lost: every frame sent was answered, counted dropped or lost on the break.
         assert level["frames_sent"] == level["results"] + level["frames_dropped"] + level["frames_lost_on_broken_streams"], level
 
         print("Summary")
-        print(f"  {a.sessions} sessions x {a.fps:g} fps for {a.duration:g} s through nginx (TLS, grpc_pass) to 3 replicas")
+        print(f"  gRPC: {a.sessions} sessions x {a.fps:g} fps for {a.duration:g} s through nginx (TLS, grpc_pass) to "
+              f"{len(replicas)} replicas")
         print(f"  sessions per replica: before the kill {before}, after {after}")
         print(f"  {len(affected)} sessions on {victim.name} reconnected: median {statistics.median(reconnect_ms):.0f} ms, "
               f"max {max(reconnect_ms):.0f} ms (stream end to the next SessionAccepted)")
         print(f"  frames lost per affected session: {lost} (bound {bound}); not sent while reconnecting: "
               f"{[s['frames_not_sent'] for s in affected]}")
         print(f"  {len(others)} sessions on the other replicas: no break, no reconnect")
+        websocket_failover(a, survivors, web_port, tls)
         print("failover: ok")
     finally:
         if proc:
