@@ -27,6 +27,19 @@
 #include "spdlog/spdlog.h"
 
 namespace vton::server {
+
+bool DeliverWebSocketMessage(Session& session, bool binary, std::string_view bytes, uint64_t number) {
+  if (!binary) {
+    session.OnBadMessage(absl::StrCat("WebSocket message ", number, " is text; send each ClientMessage as one binary message"));
+    return false;
+  }
+  v1::ClientMessage message;
+  if (bytes.size() > static_cast<size_t>(INT32_MAX) || !message.ParseFromArray(bytes.data(), static_cast<int>(bytes.size()))) {
+    session.OnBadMessage(absl::StrCat("WebSocket message ", number, " (", bytes.size(), " bytes) does not parse"));
+    return false;
+  }
+  return session.OnMessage(std::move(message));
+}
 namespace {
 
 namespace beast = boost::beast;
@@ -243,7 +256,7 @@ class WsConnection final : public WebConnection,
     ws_.async_read(in_, [self = this->shared_from_this()](beast::error_code ec, size_t bytes) { self->OnRead(ec, bytes); });
   }
 
-  void OnRead(beast::error_code ec, size_t bytes) {
+  void OnRead(beast::error_code ec, size_t /*bytes*/) {
     if (ec) {
       if (ec == websocket::error::message_too_big) {
         session_->EndWith(absl::ResourceExhaustedError(absl::StrCat(
@@ -255,19 +268,12 @@ class WsConnection final : public WebConnection,
       return session_->OnReadsDone();  // the client closed, or the connection broke
     }
     if (messages_++ == 0) ws_.read_message_max(static_cast<size_t>(endpoint_->options().max_message_bytes));
-    if (!ws_.got_binary()) {
-      in_.consume(in_.size());
-      return session_->OnBadMessage(absl::StrCat("WebSocket message ", messages_,
-                                                 " is text; send each ClientMessage as one binary message"));
-    }
-    v1::ClientMessage message;
-    const bool parsed = message.ParseFromArray(in_.data().data(), static_cast<int>(in_.size()));
+    const auto data = in_.data();
+    const bool more = DeliverWebSocketMessage(
+        *session_, ws_.got_binary(), std::string_view(static_cast<const char*>(data.data()), data.size()), messages_);
     in_.consume(in_.size());
     if (in_.capacity() > (1 << 20)) in_.shrink_to_fit();  // one large frame does not pin its buffer
-    if (!parsed) {
-      return session_->OnBadMessage(absl::StrCat("WebSocket message ", messages_, " (", bytes, " bytes) does not parse"));
-    }
-    if (session_->OnMessage(std::move(message))) Read();
+    if (more) Read();
   }
 
   void Close(const absl::Status& status) {

@@ -3,6 +3,7 @@
 #include <cstdint>
 #include <memory>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "absl/status/status.h"
@@ -28,6 +29,13 @@ struct WebOptions {
   int64_t max_message_bytes = 32 << 20;  // a larger WebSocket message closes the stream (1009)
   absl::Status Validate() const;
 };
+
+// One WebSocket message of a session, as /v1/session reads it: a binary message is one
+// ClientMessage for the session; a text message, or one that does not parse, ends the
+// session naming message `number` (1-based). Returns whether to read another message.
+// Apart from the endpoint so that tests and the fuzzer (tests/fuzz/websocket_fuzz.cc)
+// feed the same path the sockets do.
+bool DeliverWebSocketMessage(Session& session, bool binary, std::string_view bytes, uint64_t number);
 
 // The server's endpoint for browsers, on Boost.Beast (HTTP/1.1, WebSocket and TLS on
 // one port; server/README.md says why):

@@ -109,7 +109,30 @@ def catalogs():
     write("catalog", "triangle.glb", b"\x02" + glb)
 
 
+def websocket():
+    rng = np.random.default_rng(2)
+    img = cv2.GaussianBlur((rng.random((48, 64, 3)) * 255).astype(np.uint8), (5, 5), 0)
+    jpeg = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, 80])[1].tobytes()
+    octal = "".join("\\%03o" % b for b in jpeg)
+
+    def frame(seq):
+        return encode("ClientMessage", f'frame {{ sequence: {seq} capture_time_us: {seq * 33333} jpeg: "{octal}" }}')
+
+    def string(payload):  # FuzzedDataProvider.ConsumeRandomLengthString's escaping
+        return payload.replace(b"\\", b"\\\\") + b"\\q"
+
+    # The tail is read from the end: the config flag last, then one binary flag per message.
+    write("websocket", "config_then_frame", string(frame(1)) + bytes([1, 1]))
+    write("websocket", "config_then_three_frames",
+          string(frame(1)) + string(frame(2)) + string(frame(3)) + bytes([1, 1, 1, 1]))
+    write("websocket", "frame_without_config", string(frame(1)) + bytes([1, 0]))
+    write("websocket", "config_then_text", string(b"hello") + bytes([0, 1]))
+    write("websocket", "second_config", string(encode("ClientMessage", "config { frame_width: 64 frame_height: 48 "
+                                                                        "horizontal_fov_deg: 60 }")) + bytes([1, 1]))
+
+
 if __name__ == "__main__":
+    websocket()
     jpegs()
     configs()
     leg_masks()
