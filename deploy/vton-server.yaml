@@ -32,6 +32,7 @@ max-sessions: 64                 # sessions with an accepted config; one more ge
 max-pending-sessions: 256        # streams that have not sent their config yet (no session slot); one more: RESOURCE_EXHAUSTED
 max-sessions-per-peer: 0         # sessions one peer address may hold; 0 = no limit (behind a balancer every peer is the balancer: limit per client there)
 max-sessions-per-token: 0        # sessions one bearer token may hold; 0 = no limit
+max-fps-per-token: 0             # frames a second all sessions of one bearer token together; 0 = no limit
 max-fps: 60                      # frames a second per session; faster frames are dropped on arrival (vton_frames_rate_limited_total); 0 = no limit
 config-timeout-s: 5              # a stream without its SessionConfig this long ends with DEADLINE_EXCEEDED; 0 = never
 max-frame-bytes: 2097152         # a larger JPEG gets FRAME_TOO_LARGE (the session goes on)

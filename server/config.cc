@@ -96,6 +96,10 @@ absl::Status ServerConfig::Validate() const {
   if (!(service.max_fps >= 0 && service.max_fps <= 1000)) {
     return absl::InvalidArgumentError(absl::StrCat("--max-fps = ", service.max_fps, ": must be in [0, 1000] (0 = no limit)"));
   }
+  if (!(service.max_fps_per_token >= 0 && service.max_fps_per_token <= 100000)) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("--max-fps-per-token = ", service.max_fps_per_token, ": must be in [0, 100000] (0 = no limit)"));
+  }
   if (!(service.config_timeout_s >= 0)) {
     return absl::InvalidArgumentError(absl::StrCat("--config-timeout-s = ", service.config_timeout_s, ": must be >= 0"));
   }
@@ -176,6 +180,9 @@ absl::StatusOr<ServerConfig> ParseServerConfig(int argc, char** argv, int* exit_
                  "sessions one bearer token may hold (0 = no limit)")->capture_default_str()->group(lim);
   app.add_option("--max-fps", c.service.max_fps,
                  "frames a second one session may send; faster frames are dropped on arrival and counted (0 = no limit)")
+      ->capture_default_str()->group(lim);
+  app.add_option("--max-fps-per-token", c.service.max_fps_per_token,
+                 "frames a second all the sessions of one bearer token may send together; more are dropped (0 = no limit)")
       ->capture_default_str()->group(lim);
   app.add_option("--drain-timeout-s", c.drain_timeout_s, "on SIGTERM, how long open streams may take to end")
       ->capture_default_str()->group(lim);

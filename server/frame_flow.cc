@@ -15,8 +15,13 @@ bool RateLimiter::Take(Clock::time_point now) {
   return true;
 }
 
-FrameFlow::FrameFlow(std::shared_ptr<FrameProcessor> processor, Out out, Counters counters, double max_fps)
-    : processor_(std::move(processor)), out_(std::move(out)), counters_(std::move(counters)), rate_(max_fps, max_fps) {}
+FrameFlow::FrameFlow(std::shared_ptr<FrameProcessor> processor, Out out, Counters counters, double max_fps,
+                     std::shared_ptr<SharedRateLimiter> shared)
+    : processor_(std::move(processor)),
+      out_(std::move(out)),
+      counters_(std::move(counters)),
+      rate_(max_fps, max_fps),
+      shared_rate_(std::move(shared)) {}
 
 void FrameFlow::CountDrop() {
   ++dropped_;
@@ -34,7 +39,9 @@ void FrameFlow::OnFrame(v1::Frame frame) {
       CountDrop();
       return;
     }
-    if (!rate_.Take(input.received)) {  // over the session's rate: never processed
+    // Over the session's rate, or its token's: never processed. (The session's bucket goes
+    // first, so that a session over its own rate takes nothing of its token's.)
+    if (!rate_.Take(input.received) || (shared_rate_ && !shared_rate_->Take(input.received))) {
       CountDrop();
       ++rate_limited_;
       for (auto* c : counters_.rate_limited) c->Add();

@@ -29,6 +29,21 @@ class RateLimiter {
   std::optional<Clock::time_point> last_;
 };
 
+// A RateLimiter several flows share (all the sessions of one bearer token), with its own
+// lock.
+class SharedRateLimiter {
+ public:
+  SharedRateLimiter(double rate, double burst) : limit_(rate, burst) {}
+  bool Take(RateLimiter::Clock::time_point now) {
+    std::lock_guard<std::mutex> lock(mu_);
+    return limit_.Take(now);
+  }
+
+ private:
+  std::mutex mu_;
+  RateLimiter limit_;
+};
+
 // One frame as the flow hands it to a processor.
 struct FrameInput {
   v1::Frame frame;
@@ -68,7 +83,9 @@ class FrameFlow : public std::enable_shared_from_this<FrameFlow> {
     std::vector<Metrics::Counter*> received, dropped, rate_limited;
   };
   // max_fps <= 0: no rate limit; otherwise bursts of up to max_fps frames (one second's).
-  FrameFlow(std::shared_ptr<FrameProcessor> processor, Out out, Counters counters = {}, double max_fps = 0);
+  // `shared`: a further limit this flow shares with others (a token's sessions), or null.
+  FrameFlow(std::shared_ptr<FrameProcessor> processor, Out out, Counters counters = {}, double max_fps = 0,
+            std::shared_ptr<SharedRateLimiter> shared = nullptr);
 
   // A frame from the client: processed now, queued, or replacing the queued one.
   void OnFrame(v1::Frame frame);
@@ -99,6 +116,7 @@ class FrameFlow : public std::enable_shared_from_this<FrameFlow> {
   std::optional<FrameInput> queued_;
   std::optional<uint64_t> last_sequence_;
   RateLimiter rate_;
+  const std::shared_ptr<SharedRateLimiter> shared_rate_;
   uint64_t received_ = 0, dropped_ = 0, rate_limited_ = 0;
   std::vector<std::function<void()>> on_idle_;
 };

@@ -87,7 +87,7 @@ bool Session::OnMessage(v1::ClientMessage in) {
           const auto self = weak.lock();
           return self && self->SendResult(std::move(r));
         },
-        std::move(counters), options.max_fps);
+        std::move(counters), options.max_fps, manager_->TokenRate(this));
     {
       std::lock_guard<std::mutex> lock(mu_);
       flow_ = std::move(flow);

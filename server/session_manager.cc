@@ -189,6 +189,20 @@ absl::Status SessionManager::Configure(Session* s) {
   return absl::OkStatus();
 }
 
+std::shared_ptr<SharedRateLimiter> SessionManager::TokenRate(Session* s) {
+  if (!s->token_ || options_.max_fps_per_token <= 0) return nullptr;
+  std::lock_guard<std::mutex> lock(mu_);
+  auto& weak = token_rates_[*s->token_];
+  auto shared = weak.lock();
+  if (!shared) {
+    shared = std::make_shared<SharedRateLimiter>(options_.max_fps_per_token, options_.max_fps_per_token);
+    weak = shared;
+  }
+  // Drop the entries of tokens with no session left.
+  for (auto it = token_rates_.begin(); it != token_rates_.end();) it = it->second.expired() ? token_rates_.erase(it) : std::next(it);
+  return shared;
+}
+
 int SessionManager::sessions() const {
   std::lock_guard<std::mutex> lock(mu_);
   return static_cast<int>(sessions_.size());

@@ -47,11 +47,12 @@ struct ServiceOptions {
   double idle_timeout_s = 30;        // a stream with no message for this long is ended (0 = never)
   // Fairness between clients: configured sessions per peer address (PeerHost) and per
   // bearer token (0 = no limit; one more gets RESOURCE_EXHAUSTED naming the limit), and
-  // frames per second per session (FrameFlow's RateLimiter; 0 = no limit). A token's
-  // frame rate is thus at most max_sessions_per_token x max_fps.
+  // frames per second per session and per token (FrameFlow's RateLimiter and
+  // SharedRateLimiter; 0 = no limit).
   int max_sessions_per_peer = 0;
   int max_sessions_per_token = 0;
   double max_fps = 60;
+  double max_fps_per_token = 0;  // frames a second all the sessions of one token may send together (0 = no limit)
   FrameLimits limits;
   std::set<std::string> bearer_tokens;  // empty: no authentication (compared in constant time)
   core::pipeline::SessionPolicy policy;  // the server's defaults; SessionConfig adjusts them
@@ -100,6 +101,8 @@ class SessionManager {
   // A session whose config was accepted takes a session slot: OK, or RESOURCE_EXHAUSTED
   // when max_sessions are configured, or UNAVAILABLE while draining (Session::OnMessage).
   absl::Status Configure(Session* s);
+  // The frame rate limit the sessions of `s`'s token share (created with the first), or null.
+  std::shared_ptr<SharedRateLimiter> TokenRate(Session* s);
   absl::Status ConfigTimeoutError() const;
   void ReapIdle();
 
@@ -115,6 +118,7 @@ class SessionManager {
   std::set<Session*> configured_;                         // those with an accepted config
   std::set<Session*> expiring_;  // ended by the config timeout: a config arriving now is too late
   std::map<std::string, int> per_peer_, per_token_;  // configured sessions by PeerHost and token
+  std::map<std::string, std::weak_ptr<SharedRateLimiter>> token_rates_;  // live while a session of the token is
   std::vector<std::array<unsigned char, 32>> token_digests_;  // SHA-256 of each bearer token
   bool stop_reaper_ = false;
   std::thread reaper_;

@@ -62,7 +62,8 @@ v1::Frame Frame(uint64_t seq) {
 
 // A flow whose results are collected; `accept_writes` false plays a stream that is gone.
 struct Harness {
-  explicit Harness(bool accept_writes = true, double max_fps = 0) : accept(accept_writes) {
+  explicit Harness(bool accept_writes = true, double max_fps = 0, std::shared_ptr<SharedRateLimiter> shared = nullptr)
+      : accept(accept_writes) {
     Metrics::Counter *r = metrics.GetCounter("received", "r"), *d = metrics.GetCounter("dropped", "d"),
                      *l = metrics.GetCounter("limited", "l");
     flow = std::make_shared<FrameFlow>(
@@ -72,7 +73,7 @@ struct Harness {
           results.push_back(std::move(res));
           return accept;
         },
-        FrameFlow::Counters{{r}, {d}, {l}}, max_fps);
+        FrameFlow::Counters{{r}, {d}, {l}}, max_fps, std::move(shared));
   }
   std::vector<v1::Result> Results() {
     std::lock_guard<std::mutex> lock(mu);
@@ -238,6 +239,33 @@ TEST(FrameFlow, FramesOverTheRateAreDroppedOnArrivalAndCounted) {
   EXPECT_TRUE(h.flow->Idle());
   ASSERT_EQ(h.Results().size(), 1u);
   EXPECT_EQ(h.Results()[0].frames_dropped(), 9u);
+}
+
+// Sessions of one token share its rate: three flows under a shared limit of 4 frames a
+// second (a burst of 4) get 4 frames processed between them, whichever sends; a session
+// over its own limit takes nothing of the token's.
+TEST(FrameFlow, SessionsOfOneTokenShareItsRate) {
+  auto token = std::make_shared<SharedRateLimiter>(4, 4);
+  Harness a(true, 0, token), b(true, 0, token), c(true, /*max_fps=*/1, token);
+  int processed = 0;
+  for (int i = 1; i <= 3; ++i) {
+    c.flow->OnFrame(Frame(i));  // c: its own burst of one, then over its own rate
+  }
+  EXPECT_EQ(c.flow->frames_rate_limited(), 2u);
+  for (int i = 1; i <= 10; ++i) {
+    a.flow->OnFrame(Frame(i));
+    b.flow->OnFrame(Frame(i));
+  }
+  // c took one token of the four; a and b share the other three.
+  EXPECT_EQ(a.flow->frames_rate_limited() + b.flow->frames_rate_limited(), 20u - 3u);
+  for (Harness* h : {&a, &b, &c}) {
+    while (h->processor->pending() > 0) {
+      h->processor->Finish();
+      h->flow->OnResultWritten();
+      ++processed;
+    }
+  }
+  EXPECT_EQ(processed, 4);
 }
 
 }  // namespace
