@@ -28,6 +28,7 @@ vton_add_test(server batcher vton_server_batcher)
 # The flow policy (one frame in flight, one queued, the newest wins) with a fake processor.
 vton_add_test(server frame_flow vton_server)
 vton_add_test(server session vton_server)
+vton_add_test(server render_thread vton_server)
 vton_add_test(server encoding vton_server opencv_imgcodecs opencv_imgproc)
 vton_add_test(server logging vton_server spdlog::spdlog nlohmann_json::nlohmann_json)
 
