@@ -19,7 +19,8 @@ import statistics
 import subprocess
 import sys
 import time
-import urllib.request
+
+import vton_server  # loadtest/vton_server.py, beside this file
 
 
 def proc_figures(pid):
@@ -28,12 +29,6 @@ def proc_figures(pid):
     rss_kb = int(re.search(r"^VmRSS:\s+(\d+) kB", status, re.M).group(1))
     return {"rss_mb": rss_kb / 1024, "threads": len(os.listdir(f"/proc/{pid}/task")),
             "fds": len(os.listdir(f"/proc/{pid}/fd"))}
-
-
-def metric(http, name):
-    text = urllib.request.urlopen(http + "/metrics", timeout=5).read().decode()
-    m = re.search(rf"^{re.escape(name)} ([0-9.e+]+)$", text, re.M)
-    return float(m.group(1)) if m else None
 
 
 def main():
@@ -52,16 +47,9 @@ def main():
     a = p.parse_args()
     rounds = a.rounds or max(2, int(a.minutes * 60 / (a.round_s + 1)))
 
-    server = subprocess.Popen([a.server, "--listen", "127.0.0.1:0", "--metrics-listen", "127.0.0.1:0", "--web-listen", "",
-                               "--log-level", "warn"], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    target = http = None
-    for line in server.stdout:
-        if m := re.search(r"listening on (127\.0\.0\.1:\d+)", line):
-            target = m.group(1)
-        if m := re.search(r"metrics on (http://127\.0\.0\.1:\d+)", line):
-            http = m.group(1)
-        if "stop with" in line:
-            break
+    server, addresses = vton_server.start(a.server, ["--listen", "127.0.0.1:0", "--metrics-listen", "127.0.0.1:0",
+                                                     "--web-listen", "", "--log-level", "warn"])
+    target, http = addresses.get("grpc"), addresses.get("http")
     if not (target and http):
         sys.exit("soak: vton-server did not start")
     # Keep reading the server's output so that its pipe never fills.
@@ -91,7 +79,7 @@ def main():
             # No client now: every session must be gone, and the figures back to rest.
             left = None
             for _ in range(50):
-                left = metric(http, "vton_sessions")
+                left = vton_server.metric(http, "vton_sessions")
                 if left == 0:
                     break
                 time.sleep(0.1)

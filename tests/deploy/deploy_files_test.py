@@ -15,7 +15,6 @@ Kubernetes, no Envoy here; deploy/README.md lists what stays unchecked):
 """
 import json
 import os
-import re
 import shutil
 import subprocess
 import sys
@@ -25,6 +24,8 @@ import yaml
 
 ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), "..", ".."))
 DEPLOY = os.path.join(ROOT, "deploy")
+sys.path.insert(0, os.path.join(ROOT, "loadtest"))
+import vton_server  # noqa: E402
 
 
 def load_all(path):
@@ -118,19 +119,11 @@ def check_staged(build, work):
         assert any(p.startswith(must) for p in pkgs), (must, pkgs)
     print(f"runtime packages: {len(pkgs)} ({', '.join(pkgs[:6])}, ...), none -dev")
     # The staged server from the staged config (ports overridden: flags win over the file).
-    server = subprocess.Popen([os.path.join(dest, "bin", "vton-server"), "--config",
-                               os.path.join(dest, "etc", "vton-server.yaml"), "--listen", "127.0.0.1:0",
-                               "--metrics-listen", "127.0.0.1:0", "--web-listen", "127.0.0.1:0", "--log-level", "warn"],
-                              stdout=subprocess.PIPE, text=True)
+    server, addresses = vton_server.start(os.path.join(dest, "bin", "vton-server"), [
+        "--config", os.path.join(dest, "etc", "vton-server.yaml"), "--listen", "127.0.0.1:0",
+        "--metrics-listen", "127.0.0.1:0", "--web-listen", "127.0.0.1:0", "--log-level", "warn"])
     try:
-        http = web = None
-        for line in server.stdout:
-            if m := re.search(r"metrics on http://(127\.0\.0\.1:\d+)", line):
-                http = m.group(1)
-            if m := re.search(r"try-on page on https?://(127\.0\.0\.1:\d+)", line):
-                web = m.group(1)
-            if "stop with" in line:
-                break
+        http, web = addresses.get("http", "").removeprefix("http://"), addresses.get("web")
         assert http and web, "the staged server did not start"
         health = os.path.join(dest, "bin", "healthcheck")
         assert subprocess.run([health, http]).returncode == 0, "the health check failed on a ready server"

@@ -15,7 +15,6 @@ Prints a summary and "failover: ok".
 import argparse
 import json
 import os
-import re
 import shutil
 import signal
 import socket
@@ -29,6 +28,8 @@ import urllib.request
 HERE = os.path.dirname(os.path.abspath(__file__))
 RENDER = os.path.join(HERE, "..", "..", "deploy", "nginx", "render-config")
 sys.path.insert(0, HERE)
+sys.path.insert(0, os.path.join(HERE, "..", "..", "loadtest"))
+import vton_server  # noqa: E402  loadtest/vton_server.py
 
 
 def free_port():
@@ -37,34 +38,18 @@ def free_port():
         return s.getsockname()[1]
 
 
-def metric(http, name):
-    text = urllib.request.urlopen(http + "/metrics", timeout=5).read().decode()
-    m = re.search(rf"^{re.escape(name)} ([0-9.e+]+)$", text, re.M)
-    return float(m.group(1)) if m else None
-
-
 class Replica:
     def __init__(self, server_bin, name, log_dir):
         self.name = name
         self.log = open(os.path.join(log_dir, f"{name}.log"), "w")
-        self.proc = subprocess.Popen([server_bin, "--listen", "127.0.0.1:0", "--metrics-listen", "127.0.0.1:0",
-                                      "--web-listen", "127.0.0.1:0", "--server-id", name, "--workers", "1",
-                                      "--log-level", "warn"], stdout=subprocess.PIPE, text=True)
-        self.grpc = self.http = self.web = None
-        for line in self.proc.stdout:
-            self.log.write(line)
-            if m := re.search(r"listening on (127\.0\.0\.1:\d+)", line):
-                self.grpc = m.group(1)
-            if m := re.search(r"metrics on (http://127\.0\.0\.1:\d+)", line):
-                self.http = m.group(1)
-            if m := re.search(r"try-on page on https?://(127\.0\.0\.1:\d+)", line):
-                self.web = m.group(1)
-            if "stop with" in line:
-                break
+        self.proc, addresses = vton_server.start(server_bin, [
+            "--listen", "127.0.0.1:0", "--metrics-listen", "127.0.0.1:0", "--web-listen", "127.0.0.1:0",
+            "--server-id", name, "--workers", "1", "--log-level", "warn"], log=self.log)
+        self.grpc, self.http, self.web = addresses.get("grpc"), addresses.get("http"), addresses.get("web")
         assert self.grpc and self.http and self.web, f"{name} did not start"
 
     def sessions(self):
-        return int(metric(self.http, "vton_sessions"))
+        return int(vton_server.metric(self.http, "vton_sessions"))
 
     def stop(self, sig=signal.SIGTERM):
         if self.proc.poll() is None:
@@ -75,9 +60,7 @@ class Replica:
 
 
 def ws_sessions(replica):
-    text = urllib.request.urlopen(replica.http + "/metrics", timeout=5).read().decode()
-    m = re.search(r'^vton_transport_sessions\{transport="websocket"\} ([0-9.e+]+)$', text, re.M)
-    return int(float(m.group(1))) if m else 0
+    return int(vton_server.metric(replica.http, 'vton_transport_sessions{transport="websocket"}') or 0)
 
 
 def websocket_failover(a, replicas, web_port, tls, sessions=6, seconds=9.0):

@@ -13,6 +13,7 @@
 #include "server/session_manager.h"
 #include "server/web_endpoint.h"
 #include "tests/server/fake_transport.h"
+#include "tests/server/shipped_engine.h"
 
 using namespace vton;
 using namespace vton::server;
@@ -21,15 +22,7 @@ namespace {
 
 struct World {
   World() : metrics(&registry) {
-    EngineOptions o;
-    o.detector_model = VTON_SOURCE_DIR "/assets/models/detector.onnx";
-    o.classifier_model = VTON_SOURCE_DIR "/assets/models/classifier.onnx";
-    o.keypointloc_model = VTON_SOURCE_DIR "/assets/models/keypointloc.onnx";
-    o.keypoints = VTON_SOURCE_DIR "/assets/keypoints/canonical_shoe_40.json";
-    o.catalog = VTON_SOURCE_DIR "/assets/shoes/catalog.json";
-    o.workers = 1;
-    o.keypointloc_instances = o.classifier_instances = o.detector_instances = 1;
-    auto e = Engine::Create(o, &registry);
+    auto e = Engine::Create(testing::ShippedEngineOptions(), &registry);
     if (!e.ok()) std::abort();
     engine = std::move(*e);
     ServiceOptions so;

@@ -14,6 +14,9 @@ import subprocess
 import sys
 import urllib.request
 
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "loadtest"))
+import vton_server  # noqa: E402  loadtest/vton_server.py
+
 
 def metric(text, name):
     m = re.search(rf"^{re.escape(name)} ([0-9.e+]+)$", text, re.M)
@@ -24,16 +27,9 @@ def metric(text, name):
 def main():
     server_bin, loadtest_bin, clip, work = sys.argv[1:5]
     os.makedirs(work, exist_ok=True)
-    server = subprocess.Popen([server_bin, "--listen", "127.0.0.1:0", "--metrics-listen", "127.0.0.1:0", "--web-listen", "",
-                               "--log-level", "warn"], stdout=subprocess.PIPE, text=True)
-    target = http = None
-    for line in server.stdout:
-        if m := re.search(r"listening on (127\.0\.0\.1:\d+)", line):
-            target = m.group(1)
-        if m := re.search(r"metrics on (http://127\.0\.0\.1:\d+)", line):
-            http = m.group(1)
-        if "stop with" in line:
-            break
+    server, addresses = vton_server.start(server_bin, ["--listen", "127.0.0.1:0", "--metrics-listen", "127.0.0.1:0",
+                                                       "--web-listen", "", "--log-level", "warn"])
+    target, http = addresses.get("grpc"), addresses.get("http")
     assert target and http, "vton-server did not start"
     try:
         report_json, html = os.path.join(work, "report.json"), os.path.join(work, "report.html")

@@ -372,6 +372,13 @@ double MetricValue(const ServerProcess& server, const std::string& name, const s
   return at == std::string::npos ? -1 : std::stod(m->body.substr(at + key.size()));
 }
 
+// Sends `jpeg` as frame 1 of a session that has had no frame yet, and expects it served.
+void ExpectServed(client::TryOnStream* stream, Collector* got, const std::string& jpeg) {
+  ASSERT_TRUE(stream->Send(MakeFrame(1, jpeg)));
+  ASSERT_TRUE(got->WaitFor(1));
+  EXPECT_EQ(got->results()[0].status().code(), v1::FRAME_OK);
+}
+
 // Fairness between clients, with the real server: sessions per bearer token and per peer
 // address are bounded (RESOURCE_EXHAUSTED naming the limit, never the token), frames over
 // a session's rate are dropped on arrival and counted, and no log line carries a token.
@@ -436,9 +443,7 @@ TEST_F(ServerE2E, PerTokenAndPerPeerLimitsAndAFastSenderIsRateLimited) {
   EXPECT_GE(limited, sent - (10 + 10 * took_s + 1));
   EXPECT_LE(limited, dropped);
   // The other sessions were served as usual.
-  ASSERT_TRUE(sb->Send(MakeFrame(1, clip.jpegs[0])));
-  ASSERT_TRUE(b.WaitFor(1));
-  EXPECT_EQ(b.results()[0].status().code(), v1::FRAME_OK);
+  ExpectServed(sb.get(), &b, clip.jpegs[0]);
   sb->CloseSend();
   sd->CloseSend();
   EXPECT_TRUE(sb->Wait().ok());
@@ -564,13 +569,8 @@ TEST_F(ServerE2E, SilentStreamsHoldNoSessionSlotAndEndAtTheConfigTimeout) {
     s->stream = stub->Session(&s->context);
     silent.push_back(std::move(s));
   };
-  httplib::Client http("127.0.0.1", server.http_port());
-  auto open_streams = [&] {  // the server's gauge of open streams, configured or not
-    auto m = http.Get("/metrics");
-    std::smatch v;
-    static const std::regex gauge(R"(\nvton_sessions (\d+))");
-    return m && std::regex_search(m->body, v, gauge) ? std::stoi(v[1]) : -1;
-  };
+  // The server's gauge of open streams, configured or not.
+  auto open_streams = [&] { return static_cast<int>(MetricValue(server, "vton_sessions")); };
   // More than max-sessions, and room left in the pool for the two real streams below until
   // their configs arrive.
   for (int i = 0; i < 6; ++i) open_silent();
@@ -623,9 +623,7 @@ TEST_F(ServerE2E, SilentStreamsHoldNoSessionSlotAndEndAtTheConfigTimeout) {
   EXPECT_EQ(refused_now, 1);
   EXPECT_EQ(timed_out, 8);
   // The real sessions were not disturbed.
-  ASSERT_TRUE(s2->Send(MakeFrame(1, clip.jpegs[1])));
-  ASSERT_TRUE(b.WaitFor(1));
-  EXPECT_EQ(b.results()[0].status().code(), v1::FRAME_OK);
+  ExpectServed(s2.get(), &b, clip.jpegs[1]);
   s1->CloseSend();
   s2->CloseSend();
   EXPECT_TRUE(s1->Wait().ok());

@@ -19,6 +19,7 @@
 #include "server/session_manager.h"
 #include "server/worker_pool.h"
 #include "tests/server/fake_transport.h"
+#include "tests/server/shipped_engine.h"
 
 namespace vton::server {
 namespace {
@@ -45,22 +46,14 @@ class PoolProcessor : public FrameProcessor {
   WorkerPool* const pool_;
 };
 
-const Engine& TestEngine() {
+Engine* TestEngine() {
   static std::unique_ptr<Engine> engine = [] {
     static Metrics metrics;
-    EngineOptions o;
-    o.detector_model = VTON_SOURCE_DIR "/assets/models/detector.onnx";
-    o.classifier_model = VTON_SOURCE_DIR "/assets/models/classifier.onnx";
-    o.keypointloc_model = VTON_SOURCE_DIR "/assets/models/keypointloc.onnx";
-    o.keypoints = VTON_SOURCE_DIR "/assets/keypoints/canonical_shoe_40.json";
-    o.catalog = VTON_SOURCE_DIR "/assets/shoes/catalog.json";
-    o.workers = 1;
-    o.keypointloc_instances = o.classifier_instances = o.detector_instances = 1;
-    auto e = Engine::Create(o, &metrics);
+    auto e = Engine::Create(testing::ShippedEngineOptions(), &metrics);
     EXPECT_TRUE(e.ok()) << e.status();
     return e.ok() ? std::move(*e) : nullptr;
   }();
-  return *engine;
+  return engine.get();
 }
 
 v1::ClientMessage Config() {
@@ -82,7 +75,7 @@ struct Harness {
   explicit Harness(ServiceOptions o = {})
       : registry(),
         metrics(&registry),
-        manager(const_cast<Engine*>(&TestEngine()), &metrics, std::move(o),
+        manager(TestEngine(), &metrics, std::move(o),
                 [this](const SessionSetup&) { return std::make_shared<PoolProcessor>(&pool); }) {}
   // Opens a stream on its transport.
   std::shared_ptr<Session> Open(FakeTransport* t) {
@@ -90,10 +83,23 @@ struct Harness {
     t->Attach(s);
     return s;
   }
+  // `n` streams, each on a transport of its own.
+  struct Streams {
+    std::vector<std::unique_ptr<FakeTransport>> transports;
+    std::vector<std::shared_ptr<Session>> open;
+  };
+  Streams& OpenStreams(int n) {
+    for (int i = 0; i < n; ++i) {
+      streams.transports.push_back(std::make_unique<FakeTransport>());
+      streams.open.push_back(Open(streams.transports.back().get()));
+    }
+    return streams;
+  }
   Metrics registry;
   ServerMetrics metrics;
   WorkerPool pool{2};
   SessionManager manager;
+  Streams streams;  // destroyed first: the sessions end before the manager goes
 };
 
 // Eight sessions at once, each fed by its own thread as fast as it can: every frame is
@@ -103,12 +109,7 @@ TEST(Session, ConcurrentSessionsAnswerEveryFrameOrCountItAndEndCleanly) {
   o.max_fps = 0;  // the flow policy alone: no frame is over a rate
   Harness h(o);
   const int sessions = 8, frames = 300;
-  std::vector<std::unique_ptr<FakeTransport>> transports;
-  std::vector<std::shared_ptr<Session>> open;
-  for (int i = 0; i < sessions; ++i) {
-    transports.push_back(std::make_unique<FakeTransport>());
-    open.push_back(h.Open(transports.back().get()));
-  }
+  auto& [transports, open] = h.OpenStreams(sessions);
   std::vector<std::thread> feeders;
   for (int i = 0; i < sessions; ++i) {
     feeders.emplace_back([&, i] {
@@ -137,13 +138,8 @@ TEST(Session, ConcurrentSessionsAnswerEveryFrameOrCountItAndEndCleanly) {
 TEST(Session, DrainWhileFramesAreInFlightEndsEverySession) {
   Harness h;
   const int sessions = 6;
-  std::vector<std::unique_ptr<FakeTransport>> transports;
-  std::vector<std::shared_ptr<Session>> open;
-  for (int i = 0; i < sessions; ++i) {
-    transports.push_back(std::make_unique<FakeTransport>());
-    open.push_back(h.Open(transports.back().get()));
-    ASSERT_TRUE(open.back()->OnMessage(Config()));
-  }
+  auto& [transports, open] = h.OpenStreams(sessions);
+  for (auto& session : open) ASSERT_TRUE(session->OnMessage(Config()));
   std::atomic<bool> stop{false};
   std::vector<std::thread> feeders;
   for (int i = 0; i < sessions; ++i) {
@@ -177,12 +173,7 @@ TEST(Session, ALateConfigRacingTheConfigTimeoutIsEitherAcceptedOrRefused) {
   o.max_sessions = 64;
   Harness h(o);
   const int streams = 24;
-  std::vector<std::unique_ptr<FakeTransport>> transports;
-  std::vector<std::shared_ptr<Session>> open;
-  for (int i = 0; i < streams; ++i) {
-    transports.push_back(std::make_unique<FakeTransport>());
-    open.push_back(h.Open(transports.back().get()));
-  }
+  auto& [transports, open] = h.OpenStreams(streams);
   std::vector<std::thread> late;
   for (int i = 0; i < streams; ++i) {
     late.emplace_back([&, i] {
