@@ -146,8 +146,7 @@ void BM_TrackerTwoShoes(benchmark::State& state) {
   for (int s = 0; s < 2; ++s) {
     obs[s].box_px = {100.0f + 250 * s, 200, 120, 80};
     obs[s].side_raw = s ? shoe::Side::kRight : shoe::Side::kLeft;
-    obs[s].keypoints_px.assign(40, Eigen::Vector2d(150 + 250 * s, 240));
-    obs[s].keypoint_confidences.assign(40, 0.9);
+    obs[s].keypoints.assign(40, geometry::Keypoint2d{Eigen::Vector2d(150 + 250 * s, 240), 0.9});
     obs[s].cam_from_model = geometry::Rigid3d(Eigen::Quaterniond::Identity(), {0.1 * s, 0, 1});
   }
   double t = 0;

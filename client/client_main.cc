@@ -19,6 +19,7 @@
 #include <filesystem>
 #include <map>
 #include <mutex>
+#include <optional>
 #include <opencv2/highgui.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -27,9 +28,11 @@
 #include <thread>
 
 #include "absl/status/status.h"
+#include "absl/strings/str_cat.h"
 
 #include "client/leg_mask.h"
 #include "client/tryon_client.h"
+#include "client/tryon_session.h"
 #include "render/catalog.h"
 #include "render/compositor.h"
 #include "render/egl_context.h"
@@ -120,43 +123,224 @@ vton::core::geometry::Rigid3d PoseAt(const vton::v1::Shoe& s, double dt_s) {
   return pose;
 }
 
-}  // namespace
 
-int main(int argc, char** argv) {
-  Args a;
+// Reads the flags into `a`; returns an exit code when the program should end here
+// (--help: 0, a bad flag: 2).
+std::optional<int> ParseArgs(int argc, char** argv, Args* a) {
   CLI::App app{"vton-client: streams a video, image folder or camera to vton-server and writes try-on videos."};
-  app.add_option("--server", a.server, "vton-server address host:port")->capture_default_str();
-  app.add_option("--token", a.token, "bearer token, when the server asks for one");
-  app.add_flag("--tls", a.tls, "connect with TLS");
-  app.add_option("--tls-root", a.tls_root, "PEM file of trusted roots (default: the system's)")->check(CLI::ExistingFile);
-  app.add_flag("--list-assets", a.list_assets, "print the server's shoe catalog and exit");
-  app.add_option("--input", a.input, "video file, image folder, or camera (/dev/video0 or 0)");
-  app.add_option("--fps", a.fps, "frame rate of an image folder")->capture_default_str()->check(CLI::Range(1.0, 240.0));
-  app.add_option("--hfov", a.hfov, "camera's horizontal field of view, degrees")->capture_default_str()
+  app.add_option("--server", a->server, "vton-server address host:port")->capture_default_str();
+  app.add_option("--token", a->token, "bearer token, when the server asks for one");
+  app.add_flag("--tls", a->tls, "connect with TLS");
+  app.add_option("--tls-root", a->tls_root, "PEM file of trusted roots (default: the system's)")->check(CLI::ExistingFile);
+  app.add_flag("--list-assets", a->list_assets, "print the server's shoe catalog and exit");
+  app.add_option("--input", a->input, "video file, image folder, or camera (/dev/video0 or 0)");
+  app.add_option("--fps", a->fps, "frame rate of an image folder")->capture_default_str()->check(CLI::Range(1.0, 240.0));
+  app.add_option("--hfov", a->hfov, "camera's horizontal field of view, degrees")->capture_default_str()
       ->check(CLI::Range(10.0, 170.0));
-  app.add_option("--resize", a.resize, "send frames resized to WxH (e.g. 640x480)");
-  app.add_option("--jpeg-quality", a.jpeg_quality, "JPEG quality of the frames sent")->capture_default_str()
+  app.add_option("--resize", a->resize, "send frames resized to WxH (e.g. 640x480)");
+  app.add_option("--jpeg-quality", a->jpeg_quality, "JPEG quality of the frames sent")->capture_default_str()
       ->check(CLI::Range(1, 100));
-  app.add_option("--mode", a.mode, "pose: draw here from poses and masks; render: the server draws; both")
+  app.add_option("--mode", a->mode, "pose: draw here from poses and masks; render: the server draws; both")
       ->capture_default_str()->check(CLI::IsMember({"pose", "render", "both"}));
-  app.add_option("--asset", a.asset, "catalog shoe (see --list-assets)")->capture_default_str();
-  app.add_option("--variant", a.variant, "its colour variant (default: the asset's)");
-  app.add_option("--catalog", a.catalog, "local catalog for mode pose")->capture_default_str()->check(CLI::ExistingFile);
-  app.add_option("--out", a.out, "output prefix: PREFIX_client.mp4, PREFIX_server.mp4")->capture_default_str();
-  app.add_option("--display", a.display, "mode pose: draw on the frame a result answers (matched) or on the newest "
+  app.add_option("--asset", a->asset, "catalog shoe (see --list-assets)")->capture_default_str();
+  app.add_option("--variant", a->variant, "its colour variant (default: the asset's)");
+  app.add_option("--catalog", a->catalog, "local catalog for mode pose")->capture_default_str()->check(CLI::ExistingFile);
+  app.add_option("--out", a->out, "output prefix: PREFIX_client.mp4, PREFIX_server.mp4")->capture_default_str();
+  app.add_option("--display", a->display, "mode pose: draw on the frame a result answers (matched) or on the newest "
                  "frame with the pose moved on by its velocity (newest); default: newest for a camera, else matched")
       ->check(CLI::IsMember({"matched", "newest"}));
-  app.add_flag("--window", a.window, "also show the try-on in a window (needs a display)");
-  app.add_option("--reconnect", a.reconnect, "reopen the session when the stream breaks (server restart, failover)")
+  app.add_flag("--window", a->window, "also show the try-on in a window (needs a display)");
+  app.add_option("--reconnect", a->reconnect, "reopen the session when the stream breaks (server restart, failover)")
       ->capture_default_str();
-  app.add_option("--reconnect-attempts", a.reconnect_attempts, "tries before giving up (backoff 0.2 s doubling to 5 s)")
+  app.add_option("--reconnect-attempts", a->reconnect_attempts, "tries before giving up (backoff 0.2 s doubling to 5 s)")
       ->capture_default_str()->check(CLI::Range(1, 1000));
-  app.add_option("--max-frames", a.max_frames, "stop after this many frames (0 = all)")->check(CLI::NonNegativeNumber);
+  app.add_option("--max-frames", a->max_frames, "stop after this many frames (0 = all)")->check(CLI::NonNegativeNumber);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
     return app.exit(e) == 0 ? 0 : 2;
   }
+  return std::nullopt;
+}
+
+int ListAssets(vton::client::TryOnClient* client) {
+  auto assets = client->ListAssets();
+  if (!assets.ok()) {
+    std::fprintf(stderr, "vton-client: ListAssets: %s\n", assets.status().ToString().c_str());
+    return 1;
+  }
+  for (const auto& s : assets->assets()) {
+    std::printf("%-26s %-28s variants:", s.id().c_str(), s.name().c_str());
+    for (const auto& v : s.variants()) std::printf(" %s%s", v.id().c_str(), v.id() == s.default_variant() ? "*" : "");
+    std::printf("\n");
+  }
+  return 0;
+}
+
+// What the session asks the server for.
+vton::v1::SessionConfig MakeConfig(const Args& a, cv::Size size) {
+  vton::v1::SessionConfig config;
+  config.set_frame_width(size.width);
+  config.set_frame_height(size.height);
+  config.set_horizontal_fov_deg(a.hfov);
+  config.mutable_outputs()->set_pose(true);
+  config.mutable_outputs()->set_leg_mask(a.mode != "render");
+  config.mutable_outputs()->set_rendered_frame(a.mode != "pose");
+  config.set_shoe_asset_id(a.asset);
+  config.set_shoe_variant(a.variant);
+  config.set_client_name("vton-client");
+  return config;
+}
+
+// What the results become: the try-on drawn here from poses and leg masks (mode pose, the
+// same compositor as the server's) and the server's rendered frames, each into its mp4
+// (and a window), plus the latency and stage figures of the summary. The frames sent wait
+// here, by sequence, for the result that answers them.
+class TryOnOutput {
+ public:
+  static absl::StatusOr<std::unique_ptr<TryOnOutput>> Create(const Args& a, cv::Size size) {
+    std::unique_ptr<TryOnOutput> o(new TryOnOutput(a, size));
+    if (o->want_pose_) {
+      auto ctx = vton::render::EglContext::Create();
+      auto catalog = ctx.ok() ? vton::render::LoadShoeCatalog(a.catalog) : ctx.status();
+      auto comp = catalog.ok() ? vton::render::TryOnCompositor::Create(*catalog) : catalog.status();
+      if (!comp.ok()) {
+        return absl::Status(comp.status().code(),
+                            absl::StrCat("mode pose needs local rendering: ", comp.status().ToString()));
+      }
+      o->egl_ = std::move(*ctx);
+      o->compositor_ = std::move(*comp);
+    }
+    return o;
+  }
+  // Once the session is accepted: its camera and rendered size, and the mp4 files.
+  absl::Status Start(const vton::v1::SessionAccepted& accepted, double fps) {
+    accepted_ = accepted;
+    const auto& ek = accepted.intrinsics();
+    k_ = {ek.fx(), ek.fy(), ek.cx(), ek.cy(), size_.width, size_.height};
+    if (want_pose_) client_video_.open(client_path(), cv::VideoWriter::fourcc('m', 'p', '4', 'v'), fps, size_);
+    if (want_render_) {
+      const auto& r = accepted.effective_config().render();
+      server_video_.open(server_path(), cv::VideoWriter::fourcc('m', 'p', '4', 'v'), fps, cv::Size(r.width(), r.height()));
+    }
+    if ((want_pose_ && !client_video_.isOpened()) || (want_render_ && !server_video_.isOpened())) {
+      return absl::InvalidArgumentError(absl::StrCat("--out = '", a_.out, "': cannot write the mp4 files"));
+    }
+    return absl::OkStatus();
+  }
+  void Sent(uint64_t sequence, const cv::Mat& frame, Clock::time_point due) { sent_[sequence] = {frame.clone(), due}; }
+  void Handle(const vton::v1::Result& r);
+  void Finish() {
+    client_video_.release();
+    server_video_.release();
+  }
+  void PrintSummary(uint64_t frames_sent, double seconds, const vton::client::TryOnSession& session,
+                    const grpc::Status& final_status) const;
+  uint64_t results() const { return results_; }
+  double median_latency_ms() const { return Percentile(latency_ms_, 50); }
+  std::string client_path() const { return a_.out + "_client.mp4"; }
+  std::string server_path() const { return a_.out + "_server.mp4"; }
+
+ private:
+  TryOnOutput(const Args& a, cv::Size size)
+      : a_(a), size_(size), want_pose_(a.mode != "render"), want_render_(a.mode != "pose") {}
+  // The try-on of one result drawn here: on the frame it answers (--display matched), or
+  // on the newest frame with the pose moved on by its velocity over that frame's age.
+  void Draw(const vton::v1::Result& r, const cv::Mat& answered, double dt_s);
+
+  const Args a_;
+  const cv::Size size_;
+  const bool want_pose_, want_render_;
+  std::unique_ptr<vton::render::EglContext> egl_;
+  std::unique_ptr<vton::render::TryOnCompositor> compositor_;
+  vton::v1::SessionAccepted accepted_;
+  vton::core::geometry::Intrinsics k_;
+  cv::VideoWriter client_video_, server_video_;
+  std::map<uint64_t, std::pair<cv::Mat, Clock::time_point>> sent_;  // by sequence: the frame and when it was due
+  std::vector<double> latency_ms_;
+  std::map<std::string, std::vector<double>> stage_ms_;
+  uint64_t results_ = 0, shown_ = 0, errors_ = 0;
+};
+
+void TryOnOutput::Handle(const vton::v1::Result& r) {
+  const auto now = Clock::now();
+  ++results_;
+  auto it = sent_.find(r.sequence());
+  if (it == sent_.end()) return;
+  latency_ms_.push_back(std::chrono::duration<double, std::milli>(now - it->second.second).count());
+  const auto& t = r.timings();
+  for (auto [name, us] : {std::pair{"decode", t.decode_us()}, {"detect", t.detect_us()}, {"classify", t.classify_us()},
+                          {"keypoints", t.keypoints_us()}, {"pose", t.pose_us()}, {"render", t.render_us()},
+                          {"encode", t.encode_us()}, {"total", t.total_us()}}) {
+    stage_ms_[name].push_back(us / 1000.0);
+  }
+  if (r.status().code() != vton::v1::FRAME_OK) {
+    ++errors_;
+    std::fprintf(stderr, "vton-client: frame %llu: %s\n", static_cast<unsigned long long>(r.sequence()),
+                 r.status().message().c_str());
+  }
+  // The newest frame's age relative to the one this result answers (client clock).
+  const double dt_s = std::chrono::duration<double>(sent_.rbegin()->second.second - it->second.second).count();
+  if (want_pose_) Draw(r, it->second.first, dt_s);
+  if (want_render_ && !r.rendered_jpeg().empty()) {
+    const std::vector<uchar> bytes(r.rendered_jpeg().begin(), r.rendered_jpeg().end());
+    cv::Mat img = cv::imdecode(bytes, cv::IMREAD_COLOR);
+    if (!img.empty()) server_video_.write(img);
+  }
+  sent_.erase(sent_.begin(), std::next(it));  // older frames will get no result (dropped)
+}
+
+void TryOnOutput::Draw(const vton::v1::Result& r, const cv::Mat& answered, double dt_s) {
+  const bool newest = a_.display == "newest";
+  std::vector<vton::render::ShoeToDraw> draw;
+  cv::Mat legs = cv::Mat::zeros(size_, CV_8U);
+  for (const auto& s : r.shoes()) {
+    if (s.has_leg_mask()) {
+      if (auto m = vton::client::DecodeLegMask(s.leg_mask()); m.ok()) legs |= *m;
+    }
+    if (s.display() != vton::v1::POSE_DISPLAY_SHOWN && s.display() != vton::v1::POSE_DISPLAY_HELD) continue;
+    ++shown_;
+    draw.push_back({accepted_.effective_config().shoe_asset_id(), accepted_.effective_config().shoe_variant(),
+                    s.side() == vton::v1::SIDE_RIGHT ? vton::core::shoe::Side::kRight : vton::core::shoe::Side::kLeft,
+                    PoseAt(s, newest ? dt_s : 0.0)});
+  }
+  const cv::Mat& background = newest ? sent_.rbegin()->second.first : answered;
+  auto composed = compositor_->Composite(background, k_, draw, legs);
+  const cv::Mat& shown_frame = composed.ok() ? *composed : background;
+  if (client_video_.isOpened()) client_video_.write(shown_frame);
+  if (a_.window) {
+    cv::imshow("vton-client", shown_frame);
+    cv::waitKey(1);
+  }
+}
+
+void TryOnOutput::PrintSummary(uint64_t frames_sent, double seconds, const vton::client::TryOnSession& session,
+                               const grpc::Status& final_status) const {
+  std::printf("\nvton-client summary (%s)\n", final_status.ok() ? "stream ended OK" : final_status.error_message().c_str());
+  std::printf("  frames sent %llu, results %llu (%.1f frames/s), dropped by the server %llu, skipped by the client %llu, "
+              "errors %llu, reconnects %llu\n",
+              static_cast<unsigned long long>(frames_sent), static_cast<unsigned long long>(results_), results_ / seconds,
+              static_cast<unsigned long long>(session.frames_dropped()),
+              static_cast<unsigned long long>(session.frames_skipped()), static_cast<unsigned long long>(errors_),
+              static_cast<unsigned long long>(session.reconnects()));
+  std::printf("  latency (frame due -> result here): p50 %.1f ms, p90 %.1f ms, p99 %.1f ms, max %.1f ms\n",
+              Percentile(latency_ms_, 50), Percentile(latency_ms_, 90), Percentile(latency_ms_, 99),
+              Percentile(latency_ms_, 100));
+  std::printf("  server time per frame, median ms:");
+  for (const char* s : {"decode", "detect", "classify", "keypoints", "pose", "render", "encode", "total"}) {
+    auto it = stage_ms_.find(s);
+    std::printf(" %s %.2f", s, Percentile(it == stage_ms_.end() ? std::vector<double>{} : it->second, 50));
+  }
+  std::printf("\n  shoes drawn: %llu\n", static_cast<unsigned long long>(shown_));
+  if (want_pose_) std::printf("  wrote %s (drawn here from poses and leg masks)\n", client_path().c_str());
+  if (want_render_) std::printf("  wrote %s (rendered by the server)\n", server_path().c_str());
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  Args a;
+  if (auto code = ParseArgs(argc, argv, &a)) return *code;
 
   vton::client::ClientOptions co;
   co.target = a.server;
@@ -171,19 +355,7 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "vton-client: %s\n", std::string(client.status().message()).c_str());
     return 2;
   }
-  if (a.list_assets) {
-    auto assets = (*client)->ListAssets();
-    if (!assets.ok()) {
-      std::fprintf(stderr, "vton-client: ListAssets: %s\n", assets.status().ToString().c_str());
-      return 1;
-    }
-    for (const auto& s : assets->assets()) {
-      std::printf("%-26s %-28s variants:", s.id().c_str(), s.name().c_str());
-      for (const auto& v : s.variants()) std::printf(" %s%s", v.id().c_str(), v.id() == s.default_variant() ? "*" : "");
-      std::printf("\n");
-    }
-    return 0;
-  }
+  if (a.list_assets) return ListAssets(client->get());
   if (a.input.empty()) {
     std::fprintf(stderr, "vton-client: --input is required (a video, an image folder or a camera)\n");
     return 2;
@@ -199,12 +371,12 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "vton-client: --window: no display here (DISPLAY is not set); write the mp4 instead\n");
     return 2;
   }
-  cv::Mat first;
-  if (!source.Next(&first)) {
+  cv::Mat frame;
+  if (!source.Next(&frame)) {
     std::fprintf(stderr, "vton-client: --input = '%s': no frame in it\n", a.input.c_str());
     return 2;
   }
-  cv::Size size = first.size();
+  cv::Size size = frame.size();
   if (!a.resize.empty()) {
     int w = 0, h = 0;
     if (std::sscanf(a.resize.c_str(), "%dx%d", &w, &h) != 2 || w < 32 || h < 32) {
@@ -213,215 +385,63 @@ int main(int argc, char** argv) {
     }
     size = cv::Size(w, h);
   }
-  const bool want_pose = a.mode != "render", want_render = a.mode != "pose";
-
-  // Client-side rendering (mode pose): the same compositor as the server's, here.
-  std::unique_ptr<vton::render::EglContext> egl;
-  std::unique_ptr<vton::render::TryOnCompositor> compositor;
-  if (want_pose) {
-    auto ctx = vton::render::EglContext::Create();
-    auto catalog = ctx.ok() ? vton::render::LoadShoeCatalog(a.catalog) : ctx.status();
-    auto comp = catalog.ok() ? vton::render::TryOnCompositor::Create(*catalog) : catalog.status();
-    if (!comp.ok()) {
-      std::fprintf(stderr, "vton-client: mode pose needs local rendering: %s\n", comp.status().ToString().c_str());
-      return 1;
-    }
-    egl = std::move(*ctx);
-    compositor = std::move(*comp);
-  }
-
-  vton::v1::SessionConfig config;
-  config.set_frame_width(size.width);
-  config.set_frame_height(size.height);
-  config.set_horizontal_fov_deg(a.hfov);
-  config.mutable_outputs()->set_pose(true);
-  config.mutable_outputs()->set_leg_mask(want_pose);
-  config.mutable_outputs()->set_rendered_frame(want_render);
-  config.set_shoe_asset_id(a.asset);
-  config.set_shoe_variant(a.variant);
-  config.set_client_name("vton-client");
-
-  // Results arrive on a gRPC thread; drawing and writing happen here. One stream at a
-  // time: when it breaks (server restart, failover, network), `open` makes a new one with
-  // the same config.
-  std::mutex mu;
-  std::condition_variable cv;
-  std::deque<vton::v1::Result> inbox;
-  vton::v1::SessionAccepted accepted;
-  bool done = false;
-  grpc::Status final_status;
-  std::unique_ptr<vton::client::TryOnStream> stream;
-  uint64_t skipped_before = 0;  // frames the library skipped on earlier streams
-  auto open = [&]() -> grpc::Status {
-    if (stream) skipped_before += stream->frames_skipped();
-    stream.reset();
-    {
-      std::lock_guard<std::mutex> l(mu);
-      done = false;
-    }
-    stream = (*client)->Open(config, {[&](const vton::v1::SessionAccepted& acc) {
-                                        std::lock_guard<std::mutex> l(mu);
-                                        accepted = acc;
-                                      },
-                                      [&](vton::v1::Result r) {
-                                        std::lock_guard<std::mutex> l(mu);
-                                        inbox.push_back(std::move(r));
-                                        cv.notify_all();
-                                      },
-                                      [&](const grpc::Status& st) {
-                                        std::lock_guard<std::mutex> l(mu);
-                                        done = true;
-                                        final_status = st;
-                                        cv.notify_all();
-                                      }});
-    if (stream->WaitAccepted(std::chrono::seconds(10))) return grpc::Status::OK;
-    const grpc::Status st = stream->Wait();
-    return st.ok() ? grpc::Status(grpc::StatusCode::UNKNOWN, "the stream ended before SessionAccepted") : st;
-  };
-  if (const grpc::Status st = open(); !st.ok()) {
-    std::fprintf(stderr, "vton-client: the server refused the session: %s (%s)\n", st.error_message().c_str(),
-                 absl::StatusCodeToString(static_cast<absl::StatusCode>(st.error_code())).c_str());
+  auto output = TryOnOutput::Create(a, size);
+  if (!output.ok()) {
+    std::fprintf(stderr, "vton-client: %s\n", std::string(output.status().message()).c_str());
     return 1;
   }
-  const auto& ek = accepted.intrinsics();
-  vton::core::geometry::Intrinsics k{ek.fx(), ek.fy(), ek.cx(), ek.cy(), size.width, size.height};
+
+  // One session over as many streams as it takes: when one breaks (server restart,
+  // failover, network), the session reopens it with the same config.
+  vton::client::ReconnectPolicy policy;
+  policy.enabled = a.reconnect;
+  policy.max_attempts = a.reconnect_attempts;
+  vton::client::TryOnSession::Events events;
+  events.reconnecting = [](int attempt, int of, double wait_ms, const grpc::Status& why) {
+    std::printf("vton-client: the stream ended (%s: %s); reconnecting in %.0f ms (attempt %d of %d)\n",
+                absl::StatusCodeToString(static_cast<absl::StatusCode>(why.error_code())).c_str(),
+                why.error_message().c_str(), wait_ms, attempt, of);
+    std::fflush(stdout);
+  };
+  events.reconnected = [](double seconds, const vton::v1::SessionAccepted& accepted) {
+    std::printf("vton-client: reconnected after %.1f s: session %s on %s, same config\n", seconds,
+                accepted.session_id().c_str(), accepted.server_id().c_str());
+    std::fflush(stdout);
+  };
+  auto session = vton::client::TryOnSession::Open(client->get(), MakeConfig(a, size), policy, events);
+  if (!session.ok()) {
+    std::fprintf(stderr, "vton-client: the server refused the session: %s (%s)\n",
+                 std::string(session.status().message()).c_str(), absl::StatusCodeToString(session.status().code()).c_str());
+    return 1;
+  }
+  const vton::v1::SessionAccepted& accepted = (*session)->accepted();
   std::printf("vton-client: session %s on %s, %dx%d at %.1f fps, mode %s, shoe %s/%s\n", accepted.session_id().c_str(),
               accepted.server_id().c_str(), size.width, size.height, source.fps(), a.mode.c_str(),
               accepted.effective_config().shoe_asset_id().c_str(), accepted.effective_config().shoe_variant().c_str());
   std::fflush(stdout);  // a supervisor (or the test) may wait for this line
-
-  cv::VideoWriter client_video, server_video;
-  const std::string client_path = a.out + "_client.mp4", server_path = a.out + "_server.mp4";
-  if (want_pose) client_video.open(client_path, cv::VideoWriter::fourcc('m', 'p', '4', 'v'), source.fps(), size);
-  if (want_render) {
-    const auto& r = accepted.effective_config().render();
-    server_video.open(server_path, cv::VideoWriter::fourcc('m', 'p', '4', 'v'), source.fps(),
-                      cv::Size(r.width(), r.height()));
-  }
-  if ((want_pose && !client_video.isOpened()) || (want_render && !server_video.isOpened())) {
-    std::fprintf(stderr, "vton-client: --out = '%s': cannot write the mp4 files\n", a.out.c_str());
+  if (absl::Status s = (*output)->Start(accepted, source.fps()); !s.ok()) {
+    std::fprintf(stderr, "vton-client: %s\n", std::string(s.message()).c_str());
     return 1;
   }
 
-  std::map<uint64_t, std::pair<cv::Mat, Clock::time_point>> sent;  // by sequence: the frame and when it was due
-  std::vector<double> latency_ms;
-  std::map<std::string, std::vector<double>> stage_ms;
-  uint64_t results = 0, shown = 0, errors = 0, last_dropped = 0;
-  auto handle = [&](const vton::v1::Result& r) {
-    const auto now = Clock::now();
-    ++results;
-    auto it = sent.find(r.sequence());
-    if (it == sent.end()) return;
-    latency_ms.push_back(std::chrono::duration<double, std::milli>(now - it->second.second).count());
-    last_dropped = r.frames_dropped();
-    const auto& t = r.timings();
-    for (auto [name, us] : {std::pair{"decode", t.decode_us()}, {"detect", t.detect_us()}, {"classify", t.classify_us()},
-                            {"keypoints", t.keypoints_us()}, {"pose", t.pose_us()}, {"render", t.render_us()},
-                            {"encode", t.encode_us()}, {"total", t.total_us()}}) {
-      stage_ms[name].push_back(us / 1000.0);
-    }
-    if (r.status().code() != vton::v1::FRAME_OK) {
-      ++errors;
-      std::fprintf(stderr, "vton-client: frame %llu: %s\n", static_cast<unsigned long long>(r.sequence()),
-                   r.status().message().c_str());
-    }
-    const bool newest = a.display == "newest";
-    // The newest frame's age relative to the one this result answers (client clock).
-    const double dt_s = std::chrono::duration<double>(sent.rbegin()->second.second - it->second.second).count();
-    if (want_pose) {
-      std::vector<vton::render::ShoeToDraw> draw;
-      cv::Mat legs = cv::Mat::zeros(size, CV_8U);
-      for (const auto& s : r.shoes()) {
-        if (s.has_leg_mask()) {
-          if (auto m = vton::client::DecodeLegMask(s.leg_mask()); m.ok()) legs |= *m;
-        }
-        if (s.display() != vton::v1::POSE_DISPLAY_SHOWN && s.display() != vton::v1::POSE_DISPLAY_HELD) continue;
-        ++shown;
-        // --display matched: on the frame it answers (dt = 0). newest: on the newest
-        // camera frame, the pose moved on by the velocity over that frame's age.
-        draw.push_back({accepted.effective_config().shoe_asset_id(), accepted.effective_config().shoe_variant(),
-                        s.side() == vton::v1::SIDE_RIGHT ? vton::core::shoe::Side::kRight : vton::core::shoe::Side::kLeft,
-                        PoseAt(s, newest ? dt_s : 0.0)});
-      }
-      const cv::Mat& background = newest ? sent.rbegin()->second.first : it->second.first;
-      auto composed = compositor->Composite(background, k, draw, legs);
-      const cv::Mat& shown_frame = composed.ok() ? *composed : background;
-      if (client_video.isOpened()) client_video.write(shown_frame);
-      if (a.window) {
-        cv::imshow("vton-client", shown_frame);
-        cv::waitKey(1);
-      }
-    }
-    if (want_render && !r.rendered_jpeg().empty()) {
-      const std::vector<uchar> bytes(r.rendered_jpeg().begin(), r.rendered_jpeg().end());
-      cv::Mat img = cv::imdecode(bytes, cv::IMREAD_COLOR);
-      if (!img.empty()) server_video.write(img);
-    }
-    sent.erase(sent.begin(), std::next(it));  // older frames will get no result (dropped)
+  // Frames at their frame rate (a camera's as they come); results handled here as they arrive.
+  auto handle_results = [&](bool until_end) {
+    for (const auto& r : (*session)->TakeResults(until_end)) (*output)->Handle(r);
   };
-  auto drain = [&](bool wait_all) {
-    std::unique_lock<std::mutex> l(mu);
-    for (;;) {
-      while (!inbox.empty()) {
-        vton::v1::Result r = std::move(inbox.front());
-        inbox.pop_front();
-        l.unlock();
-        handle(r);
-        l.lock();
-      }
-      if (!wait_all || done) return;
-      cv.wait(l, [&] { return done || !inbox.empty(); });
-    }
-  };
-
   const auto period = std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(1.0 / source.fps()));
   auto t0 = Clock::now();
   const auto t_start = t0;
-  cv::Mat frame = first;
-  uint64_t seq = 0, reconnects = 0, dropped_before = 0;
+  uint64_t seq = 0;
   auto last_print = t0;
-  // After a break: reopen with backoff (200 ms doubling to 5 s, with jitter) while the
-  // status says the server may come back; false when it gave up.
-  std::mt19937 jitter(12345);
-  auto reconnect = [&](const grpc::Status& why) {
-    const auto t_break = Clock::now();
-    double backoff_ms = 200;
-    grpc::Status last = why;
-    for (int attempt = 1; attempt <= a.reconnect_attempts && vton::client::TryOnClient::ShouldReconnect(last); ++attempt) {
-      const double wait_ms = backoff_ms * std::uniform_real_distribution<double>(0.8, 1.2)(jitter);
-      std::printf("vton-client: the stream ended (%s: %s); reconnecting in %.0f ms (attempt %d of %d)\n",
-                  absl::StatusCodeToString(static_cast<absl::StatusCode>(last.error_code())).c_str(),
-                  last.error_message().c_str(), wait_ms, attempt, a.reconnect_attempts);
-      std::fflush(stdout);
-      std::this_thread::sleep_for(std::chrono::duration<double, std::milli>(wait_ms));
-      backoff_ms = std::min(5000.0, backoff_ms * 2);
-      last = open();
-      if (last.ok()) {
-        std::printf("vton-client: reconnected after %.1f s: session %s on %s, same config\n",
-                    std::chrono::duration<double>(Clock::now() - t_break).count(), accepted.session_id().c_str(),
-                    accepted.server_id().c_str());
-        std::fflush(stdout);
-        ++reconnects;
-        dropped_before += last_dropped;  // the new session counts its own drops from 0
-        last_dropped = 0;
-        t0 = Clock::now() - period * static_cast<int64_t>(seq);  // go on pacing from now
-        return true;
-      }
-    }
-    std::fprintf(stderr, "vton-client: giving up: %s\n", last.error_message().c_str());
-    return false;
-  };
   do {
-    bool ended;
-    grpc::Status why;
-    {
-      std::lock_guard<std::mutex> l(mu);
-      ended = done;
-      why = final_status;
-    }
-    if (ended) {
-      drain(false);
-      if (!a.reconnect || !vton::client::TryOnClient::ShouldReconnect(why) || !reconnect(why)) break;
+    if (const auto ended = (*session)->Ended()) {
+      handle_results(false);
+      if (!a.reconnect || !vton::client::TryOnClient::ShouldReconnect(*ended)) break;
+      if (!(*session)->Reconnect()) {
+        std::fprintf(stderr, "vton-client: giving up: %s\n", (*session)->last_status().error_message().c_str());
+        break;
+      }
+      t0 = Clock::now() - period * static_cast<int64_t>(seq);  // go on pacing from now
     }
     if (frame.size() != size) cv::resize(frame, frame, size, 0, 0, cv::INTER_AREA);
     const auto due = t0 + period * static_cast<int64_t>(seq);
@@ -432,39 +452,22 @@ int main(int argc, char** argv) {
     f.set_sequence(++seq);
     f.set_capture_time_us(std::chrono::duration_cast<std::chrono::microseconds>(due - t0).count() + 1);
     f.set_jpeg(jpeg.data(), jpeg.size());
-    sent[seq] = {frame.clone(), source.live() ? Clock::now() : due};
-    stream->Send(std::move(f));  // false once the stream ended: the check above reconnects
-    drain(false);
+    (*output)->Sent(seq, frame, source.live() ? Clock::now() : due);
+    (*session)->Send(std::move(f));  // false once the stream ended: the check above reconnects
+    handle_results(false);
     if (Clock::now() - last_print > std::chrono::seconds(1)) {
       last_print = Clock::now();
       std::printf("vton-client: %llu frames sent, %llu results, median latency %.1f ms\n",
-                  static_cast<unsigned long long>(seq), static_cast<unsigned long long>(results),
-                  Percentile(latency_ms, 50));
+                  static_cast<unsigned long long>(seq), static_cast<unsigned long long>((*output)->results()),
+                  (*output)->median_latency_ms());
       std::fflush(stdout);
     }
   } while ((a.max_frames == 0 || static_cast<int>(seq) < a.max_frames) && source.Next(&frame));
-  stream->CloseSend();
-  drain(true);
+  (*session)->CloseSend();
+  handle_results(true);
   const double seconds = std::chrono::duration<double>(Clock::now() - t_start).count();
-  client_video.release();
-  server_video.release();
-
-  std::printf("\nvton-client summary (%s)\n", final_status.ok() ? "stream ended OK" : final_status.error_message().c_str());
-  std::printf("  frames sent %llu, results %llu (%.1f frames/s), dropped by the server %llu, skipped by the client %llu, "
-              "errors %llu, reconnects %llu\n",
-              static_cast<unsigned long long>(seq), static_cast<unsigned long long>(results), results / seconds,
-              static_cast<unsigned long long>(dropped_before + last_dropped),
-              static_cast<unsigned long long>(skipped_before + stream->frames_skipped()),
-              static_cast<unsigned long long>(errors), static_cast<unsigned long long>(reconnects));
-  std::printf("  latency (frame due -> result here): p50 %.1f ms, p90 %.1f ms, p99 %.1f ms, max %.1f ms\n",
-              Percentile(latency_ms, 50), Percentile(latency_ms, 90), Percentile(latency_ms, 99),
-              Percentile(latency_ms, 100));
-  std::printf("  server time per frame, median ms:");
-  for (const char* s : {"decode", "detect", "classify", "keypoints", "pose", "render", "encode", "total"}) {
-    std::printf(" %s %.2f", s, Percentile(stage_ms[s], 50));
-  }
-  std::printf("\n  shoes drawn: %llu\n", static_cast<unsigned long long>(shown));
-  if (want_pose) std::printf("  wrote %s (drawn here from poses and leg masks)\n", client_path.c_str());
-  if (want_render) std::printf("  wrote %s (rendered by the server)\n", server_path.c_str());
-  return final_status.ok() && results > 0 ? 0 : 1;
+  (*output)->Finish();
+  const grpc::Status final_status = (*session)->Ended().value_or(grpc::Status::OK);
+  (*output)->PrintSummary(seq, seconds, **session, final_status);
+  return final_status.ok() && (*output)->results() > 0 ? 0 : 1;
 }

@@ -155,6 +155,7 @@ absl::StatusOr<LoadReport> RunLoad(const LoadOptions& o, const Clip& clip) {
       // Each stream's own counts, so that a broken one's unanswered frames can be told apart.
       struct StreamCount {
         uint64_t results = 0, dropped = 0;
+        uint64_t last_answered = 0;  // the highest sequence a result answered
         std::optional<Clock::time_point> ended;
       };
       auto make_callbacks = [run, counted_from, t0](std::shared_ptr<StreamCount> count) {
@@ -168,6 +169,7 @@ absl::StatusOr<LoadReport> RunLoad(const LoadOptions& o, const Clip& clip) {
           std::lock_guard<std::mutex> l(run->mu);
           ++count->results;
           count->dropped = r.frames_dropped();
+          count->last_answered = std::max<uint64_t>(count->last_answered, r.sequence());
           if (r.sequence() < 1 || r.sequence() > run->due.size()) return;
           const auto due = run->due[r.sequence() - 1];
           const double latency = std::chrono::duration<double, std::milli>(now - due).count();
@@ -226,6 +228,10 @@ absl::StatusOr<LoadReport> RunLoad(const LoadOptions& o, const Clip& clip) {
           // Sent on it, neither answered nor counted dropped by the server: lost with it.
           const uint64_t accounted = count->results + count->dropped;
           run->report.frames_lost += stream_sent > accounted ? stream_sent - accounted : 0;
+          // Sequences run on across streams: frame i + 1 was the one refused, i the last sent.
+          const uint64_t first_on_stream = static_cast<uint64_t>(i) + 1 - stream_sent;
+          const uint64_t answered_up_to = std::max(count->last_answered, first_on_stream - 1);
+          run->report.in_flight_at_break.push_back(static_cast<uint64_t>(i) - answered_up_to);
           run->dropped += count->dropped;
         }
         // Reopen (through the balancer: another replica) with a short backoff until a

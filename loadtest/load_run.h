@@ -62,6 +62,9 @@ struct SessionReport {
   int reconnects = 0;
   std::vector<double> reconnect_ms;   // per break: from the stream's end to the next SessionAccepted
   uint64_t frames_lost = 0;           // sent on a stream that broke, neither answered nor counted dropped
+  // Per break: the frames in flight when the stream broke, sent after its last answered
+  // one (the server answers in order, so only these can be lost: frames_lost <= their sum).
+  std::vector<uint64_t> in_flight_at_break;
   uint64_t frames_not_sent = 0;       // due while the session was reconnecting
   std::vector<std::string> break_codes;  // the gRPC code each broken stream ended with
 };

@@ -45,7 +45,8 @@ nlohmann::json ToJson(const LoadReport& r) {
   nlohmann::json sessions = nlohmann::json::array();
   for (const auto& p : r.per_session) {
     sessions.push_back({{"replicas", p.replicas}, {"reconnects", p.reconnects}, {"reconnect_ms", p.reconnect_ms},
-                        {"frames_lost", p.frames_lost}, {"frames_not_sent", p.frames_not_sent},
+                        {"frames_lost", p.frames_lost}, {"in_flight_at_break", p.in_flight_at_break},
+                        {"frames_not_sent", p.frames_not_sent},
                         {"break_codes", p.break_codes}});
   }
   nlohmann::json histogram = nlohmann::json::array();

@@ -1,28 +1,21 @@
 #pragma once
 
-#include <pthread.h>
-#include <sys/resource.h>
-#include <unistd.h>
 #include <time.h>
 
 #include <algorithm>
-#include <cerrno>
 #include <chrono>
-#include <condition_variable>
 #include <cstdint>
-#include <deque>
 #include <exception>
 #include <functional>
 #include <memory>
-#include <mutex>
 #include <string>
-#include <thread>
 #include <utility>
 #include <vector>
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
 #include "absl/strings/str_cat.h"
+#include "server/work_queue.h"
 
 namespace vton::server {
 
@@ -93,79 +86,40 @@ class DynamicBatcher {
   ~DynamicBatcher() { Stop(); }
 
   // Queues one request; `done` is called once with its answer. After Stop(), `done` is
-  // called at once with UNAVAILABLE.
+  // called at once, on the caller's thread, with UNAVAILABLE (WorkQueue's stop).
   void Submit(Request request, Callback done) {
-    {
-      std::lock_guard<std::mutex> lock(mu_);
-      if (!stopping_) {
-        queue_.push_back({std::move(request), std::move(done), Clock::now()});
-        cv_.notify_all();  // every instance re-checks (one may be waiting out a deadline)
-        return;
-      }
-    }
-    done(absl::UnavailableError(absl::StrCat("batcher '", options_.name, "' is stopped")));
-  }
-
-  // Runs every queued request (in batches), then ends the thread. Idempotent.
-  void Stop() {
-    {
-      std::lock_guard<std::mutex> lock(mu_);
-      stopping_ = true;
-      cv_.notify_all();
-    }
-    for (auto& t : threads_) {
-      if (t.joinable()) t.join();
+    if (auto refused = queue_.Push({std::move(request), std::move(done)})) {
+      refused->done(absl::UnavailableError(absl::StrCat("batcher '", options_.name, "' is stopped")));
     }
   }
 
-  size_t queued() const {
-    std::lock_guard<std::mutex> lock(mu_);
-    return queue_.size();
-  }
+  // Runs every queued request (in batches), then ends the threads. Idempotent.
+  void Stop() { queue_.Stop(); }
+
+  size_t queued() const { return queue_.queued(); }
   const BatcherOptions& options() const { return options_; }
 
  private:
   DynamicBatcher(const BatcherOptions& options, std::vector<RunFn> runs, StatsFn on_batch)
-      : options_(options), runs_(std::move(runs)), on_batch_(std::move(on_batch)) {
-    for (size_t i = 0; i < runs_.size(); ++i) threads_.emplace_back([this, i] { Loop(i); });
-  }
+      : options_(options),
+        runs_(std::move(runs)),
+        on_batch_(std::move(on_batch)),
+        queue_({"b-" + options.name, static_cast<int>(runs_.size()), options.nice}, [this](WorkQueue<Pending>& q, int i) { Loop(q, i); }) {}
   using Clock = std::chrono::steady_clock;
   struct Pending {
     Request request;
     Callback done;
-    Clock::time_point queued_at;
   };
+  using Batch = std::vector<typename WorkQueue<Pending>::Queued>;
 
-  void Loop(size_t instance) {
-    pthread_setname_np(pthread_self(), ("b-" + options_.name).substr(0, 15).c_str());  // for top -H
-    // Per thread on Linux (a thread is a task), relative to the process's own nice (a
-    // server started under `nice -n 10` stays below its workers too); raising nice needs
-    // no privilege, so this cannot fail for want of one.
-    if (options_.nice > 0) {
-      const id_t tid = static_cast<id_t>(gettid());
-      errno = 0;
-      const int current = getpriority(PRIO_PROCESS, tid);
-      if (errno == 0) setpriority(PRIO_PROCESS, tid, std::min(19, current + options_.nice));
-    }
+  // Thread `instance`: batches as soon as max_batch_size wait or the oldest has waited
+  // max_queue_delay_us (WorkQueue::Take), until the queue is stopped and drained.
+  void Loop(WorkQueue<Pending>& queue, int instance) {
     for (;;) {
-      std::vector<Pending> batch;
-      {
-        std::unique_lock<std::mutex> lock(mu_);
-        cv_.wait(lock, [&] { return stopping_ || !queue_.empty(); });
-        if (queue_.empty()) return;  // stopping, nothing left
-        // Wait for a full batch until the oldest request's deadline (not when stopping).
-        const auto deadline = queue_.front().queued_at + std::chrono::microseconds(options_.max_queue_delay_us);
-        cv_.wait_until(lock, deadline, [&] {
-          return stopping_ || static_cast<int>(queue_.size()) >= options_.max_batch_size;
-        });
-        if (queue_.empty()) continue;  // another instance took them
-        const size_t n = std::min<size_t>(queue_.size(), static_cast<size_t>(options_.max_batch_size));
-        for (size_t i = 0; i < n; ++i) {
-          batch.push_back(std::move(queue_.front()));
-          queue_.pop_front();
-        }
-      }
-      RunBatch(batch, runs_[instance]);
+      Batch batch = queue.Take(static_cast<size_t>(options_.max_batch_size),
+                               std::chrono::microseconds(options_.max_queue_delay_us));
+      if (batch.empty()) return;
+      RunBatch(batch, runs_[static_cast<size_t>(instance)]);
     }
   }
 
@@ -175,12 +129,12 @@ class DynamicBatcher {
     return static_cast<int64_t>(t.tv_sec) * 1000000 + t.tv_nsec / 1000;
   }
 
-  void RunBatch(std::vector<Pending>& batch, const RunFn& run) {
+  void RunBatch(Batch& batch, const RunFn& run) {
     const auto start = Clock::now();
     const int64_t cpu_start = ThreadCpuUs();
     std::vector<Request> requests;
     requests.reserve(batch.size());
-    for (Pending& p : batch) requests.push_back(std::move(p.request));
+    for (auto& p : batch) requests.push_back(std::move(p.item.request));
     absl::StatusOr<std::vector<Answer>> answers = absl::InternalError("not run");
     try {
       answers = run(requests);
@@ -199,9 +153,9 @@ class DynamicBatcher {
     }
     for (size_t i = 0; i < batch.size(); ++i) {
       if (answers.ok()) {
-        batch[i].done(std::move((*answers)[i]));
+        batch[i].item.done(std::move((*answers)[i]));
       } else {
-        batch[i].done(answers.status());
+        batch[i].item.done(answers.status());
       }
     }
   }
@@ -209,11 +163,7 @@ class DynamicBatcher {
   const BatcherOptions options_;
   const std::vector<RunFn> runs_;
   const StatsFn on_batch_;
-  mutable std::mutex mu_;
-  std::condition_variable cv_;
-  std::deque<Pending> queue_;
-  bool stopping_ = false;
-  std::vector<std::thread> threads_;  // last: they start in the constructor and use the members above
+  WorkQueue<Pending> queue_;  // last: its threads start in the constructor and use the members above
 };
 
 }  // namespace vton::server

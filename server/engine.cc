@@ -36,30 +36,30 @@ std::function<void(const BatchStats&)> BatchMetrics(Metrics* m, const std::strin
 
 using Batcher = DynamicBatcher<cv::Mat, cv::Mat>;  // prepared rows in, raw output rows out
 
-// Loads `n` instances of one network (create() each; `owned` keeps them), runs each once
-// on example(net), a prepared row, at the largest batch and at batch 1, and starts the
-// batcher, whose thread i runs instance i. OpenCV DNN sets a network up on its first
-// forward pass (tens to hundreds of ms), and a first session should not wait for that;
-// a model that cannot run fails here, at start.
-template <typename Net, typename CreateFn, typename ExampleFn>
+// Loads `n` instances of one network with create(), runs each once on a prepared example
+// row (example(codec)) at every batch size it may be given, and starts the batcher, whose
+// thread i owns instance i (its run function holds the only reference). OpenCV DNN sets
+// a network up on its first forward pass (tens to hundreds of ms), and XNNPACK compiles
+// each batch size on its first call (about 2 ms for KeyPointLoc): better here than in a
+// session's frame; a model that cannot run fails here, at start. `codec` gets the first
+// instance's codec.
+template <typename Codec, typename CreateFn, typename ExampleFn>
 absl::StatusOr<std::unique_ptr<Batcher>> StartStage(int n, const BatcherOptions& batch, Metrics* metrics,
-                                                    std::vector<std::unique_ptr<Net>>* owned, CreateFn create,
+                                                    std::optional<const Codec>* codec, CreateFn create,
                                                     ExampleFn example) {
   std::vector<Batcher::RunFn> runs;
   for (int i = 0; i < n; ++i) {
     auto net = create();
     if (!net.ok()) return net.status();
-    Net* instance = net->get();
-    absl::StatusOr<core::inference::PreparedRow> ex = example(*instance);
+    std::shared_ptr<typename decltype(net)::value_type::element_type> instance = std::move(*net);
+    if (i == 0) codec->emplace(instance->codec());
+    absl::StatusOr<core::inference::PreparedRow> ex = example(instance->codec());
     if (!ex.ok()) return ex.status();
-    // Every batch size it may be given: XNNPACK compiles and sets up each on its first call
-    // (about 2 ms for KeyPointLoc), better here than in a session's frame.
     for (int rows = batch.max_batch_size; rows >= 1; --rows) {
       auto warm = instance->Forward(std::vector<cv::Mat>(static_cast<size_t>(rows), ex->input));
       if (!warm.ok()) return absl::Status(warm.status().code(), absl::StrCat(batch.name, " warm-up: ", warm.status().message()));
     }
     runs.push_back([instance](std::vector<cv::Mat>& rows) { return instance->Forward(rows); });
-    owned->push_back(std::move(*net));
   }
   return Batcher::Create(batch, std::move(runs), BatchMetrics(metrics, batch.name));
 }
@@ -98,23 +98,24 @@ absl::StatusOr<std::unique_ptr<Engine>> Engine::Create(const EngineOptions& opti
   auto count = [cores](int n) { return n > 0 ? n : cores; };
   // Example rows for the warm-up: a grey frame, a box in it.
   const cv::Mat grey(480, 640, CV_8UC3, cv::Scalar(114, 114, 114));
-  const core::inference::CropRow row{&grey, {200, 150, 160, 120}, core::shoe::Side::kRight};
+  const core::inference::CropRow row{grey, {200, 150, 160, 120}, core::shoe::Side::kRight};
+  using core::inference::DetectorCodec, core::inference::SideClassifierCodec, core::inference::KeyPointLocCodec;
   auto det = StartStage(
-      count(options.detector_instances), options.detector_batch, metrics, &e->detectors_,
+      count(options.detector_instances), options.detector_batch, metrics, &e->detector_codec_,
       [&] { return core::inference::ShoeDetector::Create({options.detector_model, options.backend}, options.detector); },
-      [&](const core::inference::ShoeDetector& d) { return d.Prepare(grey); });
+      [&](const DetectorCodec& d) { return d.Prepare(grey); });
   if (!det.ok()) return det.status();
   e->detect_batcher_ = std::move(*det);
   auto cls = StartStage(
-      count(options.classifier_instances), options.classifier_batch, metrics, &e->classifiers_,
+      count(options.classifier_instances), options.classifier_batch, metrics, &e->classifier_codec_,
       [&] { return core::inference::SideClassifier::Create({options.classifier_model, options.backend}, options.classifier); },
-      [&](const core::inference::SideClassifier& c) { return c.Prepare(row); });
+      [&](const SideClassifierCodec& c) { return c.Prepare(row); });
   if (!cls.ok()) return cls.status();
   e->classify_batcher_ = std::move(*cls);
   auto kpl = StartStage(
-      count(options.keypointloc_instances), options.keypointloc_batch, metrics, &e->keypointlocs_,
+      count(options.keypointloc_instances), options.keypointloc_batch, metrics, &e->keypointloc_codec_,
       [&] { return core::inference::KeyPointLoc::Create({options.keypointloc_model, options.backend}, options.keypointloc); },
-      [&](const core::inference::KeyPointLoc& k) { return k.Prepare(row); });
+      [&](const KeyPointLocCodec& k) { return k.Prepare(row); });
   if (!kpl.ok()) return kpl.status();
   e->keypoint_batcher_ = std::move(*kpl);
 

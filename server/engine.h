@@ -3,6 +3,7 @@
 #include <functional>
 #include <memory>
 #include <opencv2/core/mat.hpp>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -60,33 +61,55 @@ struct EngineOptions {
   absl::Status Validate() const;
 };
 
-class Engine {
+// What one frame's trip needs of the engine (PipelineProcessor, frame_processor.h): the
+// networks' const codecs (prepare rows, decode answers, on the session's worker), their
+// batched forward passes, the render round and the worker pool. Engine is the real one;
+// tests put a fake in its place (tests/server/frame_processor_test.cc).
+class FrameEngine {
+ public:
+  virtual ~FrameEngine() = default;
+  // CPU work of a session, on the worker pool; false once the engine is stopped (the
+  // task is not run: the caller answers what it was for).
+  [[nodiscard]] virtual bool Post(std::function<void()> task) = 0;
+  // The networks' const halves (DESIGN.md "Serving shape"): immutable, shared by every
+  // worker. Only the batchers' threads hold the networks themselves.
+  virtual const core::inference::DetectorCodec& detector() const = 0;
+  virtual const core::inference::SideClassifierCodec& classifier() const = 0;
+  virtual const core::inference::KeyPointLocCodec& keypointloc() const = 0;
+  // Batched forward passes of prepared rows (PreparedRow::input); the answer is the raw
+  // output row, or the batch's error. The callbacks run on a batcher's thread and should
+  // only Post() the continuation.
+  using ForwardDone = std::function<void(absl::StatusOr<cv::Mat>)>;
+  virtual void Detect(cv::Mat input, ForwardDone done) = 0;
+  virtual void Classify(cv::Mat input, ForwardDone done) = 0;
+  virtual void Keypoints(cv::Mat input, ForwardDone done) = 0;
+  // Server-side rendering (kiosks); UNAVAILABLE when the server has no renderer. The
+  // callback runs on the render thread.
+  virtual void Render(RenderJob job, RenderThread::Callback done) = 0;
+  virtual std::shared_ptr<const core::pipeline::ShoeModelPoints> model_points() const = 0;
+  // EngineOptions::decode_crops_only.
+  virtual bool decode_crops_only() const = 0;
+};
+
+class Engine final : public FrameEngine {
  public:
   static absl::StatusOr<std::unique_ptr<Engine>> Create(const EngineOptions& options, Metrics* metrics);
-  ~Engine();
+  ~Engine() override;
 
-  // CPU work of a session, on the worker pool.
-  void Post(std::function<void()> task) { workers_->Post(std::move(task)); }
-  // The networks' const halves, for the sessions' workers (DESIGN.md "Serving shape"):
-  // a worker prepares its rows (crops, letterbox) and decodes the answers; only the
-  // forward passes run on the batchers' threads.
-  const core::inference::ShoeDetector& detector() const { return *detectors_.front(); }
-  const core::inference::SideClassifier& classifier() const { return *classifiers_.front(); }
-  const core::inference::KeyPointLoc& keypointloc() const { return *keypointlocs_.front(); }
-  // Batched forward passes of prepared rows (PreparedRow::input); the answer is the raw
-  // output row. The callbacks run on the batcher's thread and should only Post() the
-  // continuation.
-  using ForwardDone = std::function<void(absl::StatusOr<cv::Mat>)>;
-  void Detect(cv::Mat input, ForwardDone done);
-  void Classify(cv::Mat input, ForwardDone done);
-  void Keypoints(cv::Mat input, ForwardDone done);
-  // Server-side rendering (kiosks); UNAVAILABLE when the server has no renderer.
-  void Render(RenderJob job, RenderThread::Callback done);
+  bool Post(std::function<void()> task) override { return workers_->Post(std::move(task)); }
+  const core::inference::DetectorCodec& detector() const override { return *detector_codec_; }
+  const core::inference::SideClassifierCodec& classifier() const override { return *classifier_codec_; }
+  const core::inference::KeyPointLocCodec& keypointloc() const override { return *keypointloc_codec_; }
+  void Detect(cv::Mat input, ForwardDone done) override;
+  void Classify(cv::Mat input, ForwardDone done) override;
+  void Keypoints(cv::Mat input, ForwardDone done) override;
+  void Render(RenderJob job, RenderThread::Callback done) override;
+  std::shared_ptr<const core::pipeline::ShoeModelPoints> model_points() const override { return model_points_; }
+  bool decode_crops_only() const override { return options_.decode_crops_only; }
+
   bool render_available() const { return render_ != nullptr; }
   const std::string& render_error() const { return render_error_; }
-
   const std::vector<render::CatalogEntry>& catalog() const { return catalog_; }
-  std::shared_ptr<const core::pipeline::ShoeModelPoints> model_points() const { return model_points_; }
   const EngineOptions& options() const { return options_; }
   int workers() const { return workers_->size(); }
 
@@ -98,9 +121,12 @@ class Engine {
   EngineOptions options_;
   std::vector<render::CatalogEntry> catalog_;
   std::shared_ptr<const core::pipeline::ShoeModelPoints> model_points_;
-  std::vector<std::unique_ptr<core::inference::ShoeDetector>> detectors_;
-  std::vector<std::unique_ptr<core::inference::SideClassifier>> classifiers_;
-  std::vector<std::unique_ptr<core::inference::KeyPointLoc>> keypointlocs_;
+  // The codecs of the networks (copies of the first instance's; every instance has the
+  // same). The networks themselves are owned by their batchers' run functions, so that
+  // nothing but a batcher thread can reach a non-const Forward.
+  std::optional<const core::inference::DetectorCodec> detector_codec_;
+  std::optional<const core::inference::SideClassifierCodec> classifier_codec_;
+  std::optional<const core::inference::KeyPointLocCodec> keypointloc_codec_;
   std::unique_ptr<DynamicBatcher<cv::Mat, cv::Mat>> detect_batcher_, classify_batcher_, keypoint_batcher_;
   std::unique_ptr<RenderThread> render_;
   std::string render_error_;

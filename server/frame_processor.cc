@@ -44,7 +44,7 @@ struct PipelineProcessor::Job {
   FrameProcessor::Done done;
 };
 
-PipelineProcessor::PipelineProcessor(Engine* engine, ServerMetrics* metrics, SessionSetup setup, FrameLimits limits)
+PipelineProcessor::PipelineProcessor(FrameEngine* engine, ServerMetrics* metrics, SessionSetup setup, FrameLimits limits)
     : engine_(engine),
       metrics_(metrics),
       setup_(std::move(setup)),
@@ -64,14 +64,17 @@ void PipelineProcessor::Process(FrameInput input, Done done) {
 
 // Every step of a frame runs on a worker through here: an exception (OpenCV's, say)
 // becomes that frame's FRAME_INTERNAL_ERROR, so the session goes on.
+// A step posted after the engine stopped is not run: the frame is answered here, on the
+// caller's thread.
 void PipelineProcessor::Step(std::shared_ptr<Job> job, std::function<void()> step) {
-  engine_->Post([self = shared_from_this(), job, step = std::move(step)] {
+  const bool posted = engine_->Post([self = shared_from_this(), job, step = std::move(step)] {
     try {
       step();
     } catch (const std::exception& e) {
       self->Fail(job, v1::FRAME_INTERNAL_ERROR, absl::StrCat("server error: ", e.what()));
     }
   });
+  if (!posted) Fail(std::move(job), v1::FRAME_INTERNAL_ERROR, "the server is stopping");
 }
 
 void PipelineProcessor::Fail(std::shared_ptr<Job> job, v1::FrameStatusCode code, const std::string& message) {
@@ -108,7 +111,7 @@ void PipelineProcessor::Decode(std::shared_ptr<Job> job) {
   if (FrameCheck check = CheckFrameJpeg(jpeg, w, h, limits_); check.code != v1::FRAME_OK) {
     return Fail(job, check.code, check.message);
   }
-  if (!shoe_.NeedsDetection() && engine_->options().decode_crops_only && !setup_.effective.outputs().rendered_frame()) {
+  if (!shoe_.NeedsDetection() && engine_->decode_crops_only() && !setup_.effective.outputs().rendered_frame()) {
     // Tracking: the crops' places are known before the pixels; PlanAndRun decodes those.
     job->image.create(h, w, CV_8UC3);
     job->decode_pending = true;
@@ -209,7 +212,7 @@ void PipelineProcessor::FinishFrame(std::shared_ptr<Job> job) {
   // The round's answers decoded (const), here on the worker.
   const auto t_decode = Clock::now();
   std::vector<core::inference::SidePrediction> sides;
-  for (const cv::Mat& o : job->classifier_out) sides.push_back(core::inference::SideClassifier::Decode(o));
+  for (const cv::Mat& o : job->classifier_out) sides.push_back(core::inference::SideClassifierCodec::Decode(o));
   const int64_t classify_decode_us = Us(t_decode, Clock::now());
   std::vector<core::inference::ShoeKeypoints> keypoints;
   for (size_t i = 0; i < job->keypoint_out.size(); ++i) {

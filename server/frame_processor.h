@@ -27,7 +27,7 @@ namespace vton::server {
 // hands it one frame at a time, so shoe_ needs no lock.
 class PipelineProcessor final : public FrameProcessor, public std::enable_shared_from_this<PipelineProcessor> {
  public:
-  PipelineProcessor(Engine* engine, ServerMetrics* metrics, SessionSetup setup, FrameLimits limits);
+  PipelineProcessor(FrameEngine* engine, ServerMetrics* metrics, SessionSetup setup, FrameLimits limits);
   void Process(FrameInput input, Done done) override;
 
  private:
@@ -44,7 +44,7 @@ class PipelineProcessor final : public FrameProcessor, public std::enable_shared
   // The frame's decode time into its Result.timings and the decode histogram.
   void RecordDecode(Job* job, int64_t us);
 
-  Engine* const engine_;
+  FrameEngine* const engine_;
   ServerMetrics* const metrics_;
   const SessionSetup setup_;
   const FrameLimits limits_;

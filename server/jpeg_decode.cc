@@ -3,6 +3,7 @@
 #include <jpeglib.h>
 
 #include <csetjmp>
+#include <cstdint>
 #include <cstdio>
 
 #include "absl/strings/str_cat.h"
@@ -43,6 +44,19 @@ struct Decoder {
     if (created) jpeg_destroy_decompress(&cinfo);
   }
 };
+
+// The markers up to the first scan (jpeg_read_header), no pixel.
+bool ReadHeader(const std::string& bytes, Decoder* d) {
+  d->cinfo.err = jpeg_std_error(&d->err.mgr);
+  d->err.mgr.error_exit = OnError;
+  d->err.mgr.emit_message = OnMessage;
+  if (setjmp(d->err.jump)) return false;
+  jpeg_create_decompress(&d->cinfo);
+  d->created = true;
+  jpeg_mem_src(&d->cinfo, reinterpret_cast<const unsigned char*>(bytes.data()), static_cast<unsigned long>(bytes.size()));
+  jpeg_read_header(&d->cinfo, TRUE);
+  return true;
+}
 
 // The whole image (region null: *image is made at the JPEG's size), or the rows and
 // columns of *region (plus kRegionMargin, clipped) into *image, which the caller made at the
@@ -99,6 +113,21 @@ void Finish(Decoder* d) {
 }
 
 }  // namespace
+
+absl::StatusOr<JpegInfo> ReadJpegHeader(const std::string& bytes) {
+  const size_t n = bytes.size();
+  if (n == 0) return absl::InvalidArgumentError("frame.jpeg is empty");
+  Decoder decoder;  // in this frame, not ReadHeader's (the one that calls setjmp)
+  if (!ReadHeader(bytes, &decoder)) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("frame.jpeg (", n, " bytes) is not a JPEG that can be read: ", decoder.err.message));
+  }
+  JpegInfo info;
+  info.width = static_cast<int>(decoder.cinfo.image_width);
+  info.height = static_cast<int>(decoder.cinfo.image_height);
+  info.complete = n >= 2 && static_cast<uint8_t>(bytes[n - 2]) == 0xFF && static_cast<uint8_t>(bytes[n - 1]) == 0xD9;
+  return info;
+}
 
 absl::StatusOr<cv::Mat> DecodeJpegBgr(const std::string& bytes) {
   if (bytes.empty()) return absl::InvalidArgumentError("frame.jpeg is empty");

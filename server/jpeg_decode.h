@@ -7,6 +7,15 @@
 
 namespace vton::server {
 
+// A JPEG's size from its headers (libjpeg's jpeg_read_header: the markers up to the first
+// scan, no pixel decoded), and whether it ends with the end-of-image marker. Errors name
+// `frame.jpeg` and give libjpeg's reason (empty, not a JPEG, no frame header).
+struct JpegInfo {
+  int width = 0, height = 0;
+  bool complete = false;  // ends with FF D9 (a truncated upload does not)
+};
+absl::StatusOr<JpegInfo> ReadJpegHeader(const std::string& bytes);
+
 // A JPEG frame to 8-bit BGR with libjpeg-turbo, which writes BGR rows itself
 // (JCS_EXT_BGR): the same pixels as cv::imdecode(IMREAD_COLOR), in less than half its time
 // here (0.62 against 1.42 ms for a 640x480 frame; OpenCV 4.6 decodes to RGB and swaps).

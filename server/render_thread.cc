@@ -1,7 +1,5 @@
 #include "server/render_thread.h"
 
-#include <pthread.h>
-
 #include "absl/strings/str_cat.h"
 #include "render/egl_context.h"
 
@@ -9,13 +7,14 @@ namespace vton::server {
 
 absl::StatusOr<std::unique_ptr<RenderThread>> RenderThread::Create(std::vector<render::CatalogEntry> catalog) {
   std::unique_ptr<RenderThread> r(new RenderThread());
-  r->thread_ = std::thread([t = r.get(), c = std::move(catalog)]() mutable { t->Loop(std::move(c)); });
+  r->jobs_.emplace(WorkQueueOptions{"vton-render", 1, 0},
+                   [t = r.get(), c = std::move(catalog)](Queue& q, int) { t->Loop(q, c); });
   std::unique_lock<std::mutex> lock(r->mu_);
-  r->cv_.wait(lock, [&] { return r->started_; });
+  r->started_cv_.wait(lock, [&] { return r->started_; });
   if (!r->start_status_.ok()) {
     const absl::Status s = r->start_status_;
     lock.unlock();
-    r->thread_.join();
+    r->jobs_->Stop();
     return s;
   }
   return r;
@@ -24,28 +23,14 @@ absl::StatusOr<std::unique_ptr<RenderThread>> RenderThread::Create(std::vector<r
 RenderThread::~RenderThread() { Stop(); }
 
 void RenderThread::Submit(RenderJob job, Callback done) {
-  {
-    std::lock_guard<std::mutex> lock(mu_);
-    if (!stopping_) {
-      jobs_.emplace_back(std::move(job), std::move(done));
-      cv_.notify_all();
-      return;
-    }
+  if (auto refused = jobs_->Push({std::move(job), std::move(done)})) {
+    refused->second(absl::UnavailableError("the render thread is stopped"));
   }
-  done(absl::UnavailableError("the render thread is stopped"));
 }
 
-void RenderThread::Stop() {
-  {
-    std::lock_guard<std::mutex> lock(mu_);
-    stopping_ = true;
-    cv_.notify_all();
-  }
-  if (thread_.joinable()) thread_.join();
-}
+void RenderThread::Stop() { jobs_->Stop(); }
 
-void RenderThread::Loop(std::vector<render::CatalogEntry> catalog) {
-  pthread_setname_np(pthread_self(), "vton-render");  // for top -H
+void RenderThread::Loop(Queue& queue, std::vector<render::CatalogEntry> catalog) {
   auto ctx = render::EglContext::Create();
   absl::StatusOr<std::unique_ptr<render::TryOnCompositor>> compositor =
       ctx.ok() ? render::TryOnCompositor::Create(std::move(catalog)) : ctx.status();
@@ -58,20 +43,14 @@ void RenderThread::Loop(std::vector<render::CatalogEntry> catalog) {
     } else {
       gl_renderer_ = (*ctx)->renderer();
     }
-    cv_.notify_all();
+    started_cv_.notify_all();
     if (!compositor.ok()) return;
   }
   for (;;) {
-    std::pair<RenderJob, Callback> job;
-    {
-      std::unique_lock<std::mutex> lock(mu_);
-      cv_.wait(lock, [&] { return stopping_ || !jobs_.empty(); });
-      if (jobs_.empty()) break;
-      job = std::move(jobs_.front());
-      jobs_.pop_front();
-    }
-    const RenderJob& j = job.first;
-    job.second((*compositor)->Composite(j.frame_bgr, j.intrinsics, j.shoes, j.leg_mask));
+    auto jobs = queue.Take();
+    if (jobs.empty()) break;
+    auto& [j, done] = jobs.front().item;
+    done((*compositor)->Composite(j.frame_bgr, j.intrinsics, j.shoes, j.leg_mask));
   }
   compositor->reset();  // GL objects go before the context
 }

@@ -1,18 +1,20 @@
 #pragma once
 
 #include <condition_variable>
-#include <deque>
 #include <functional>
 #include <memory>
 #include <mutex>
 #include <opencv2/core/mat.hpp>
-#include <thread>
+#include <optional>
+#include <string>
+#include <utility>
 #include <vector>
 
 #include "absl/status/statusor.h"
 #include "core/geometry/camera.h"
 #include "render/catalog.h"
 #include "render/compositor.h"
+#include "server/work_queue.h"
 
 namespace vton::server {
 
@@ -36,21 +38,21 @@ class RenderThread {
   static absl::StatusOr<std::unique_ptr<RenderThread>> Create(std::vector<render::CatalogEntry> catalog);
   ~RenderThread();
   void Submit(RenderJob job, Callback done);
-  // Renders what is queued, then ends the thread. Later jobs get UNAVAILABLE.
+  // Renders what is queued, then ends the thread. Later jobs get UNAVAILABLE, on the
+  // caller's thread (WorkQueue's stop).
   void Stop();
   const std::string& gl_renderer() const { return gl_renderer_; }
 
  private:
   RenderThread() = default;
-  void Loop(std::vector<render::CatalogEntry> catalog);
-  std::mutex mu_;
-  std::condition_variable cv_;
-  std::deque<std::pair<RenderJob, Callback>> jobs_;
-  bool stopping_ = false;
+  using Queue = WorkQueue<std::pair<RenderJob, Callback>>;
+  void Loop(Queue& jobs, std::vector<render::CatalogEntry> catalog);
+  std::mutex mu_;  // the start's outcome
+  std::condition_variable started_cv_;
   bool started_ = false;
   absl::Status start_status_;
   std::string gl_renderer_;
-  std::thread thread_;
+  std::optional<Queue> jobs_;  // its one thread owns the context
 };
 
 }  // namespace vton::server

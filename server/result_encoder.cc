@@ -57,11 +57,11 @@ void EncodeShoe(const core::pipeline::PipelineShoe& s, const core::geometry::Int
   out->set_rejection(ToProto(s.rejection));
   out->set_rejection_detail(s.rejection_detail);
   if (outputs.keypoints()) {
-    for (size_t i = 0; i < s.keypoints_px.size(); ++i) {
+    for (const core::geometry::Keypoint2d& k : s.keypoints) {
       auto* kp = out->add_keypoints();
-      kp->set_u(static_cast<float>(s.keypoints_px[i].x()));
-      kp->set_v(static_cast<float>(s.keypoints_px[i].y()));
-      kp->set_confidence(static_cast<float>(s.keypoint_confidences[i]));
+      kp->set_u(static_cast<float>(k.px.x()));
+      kp->set_v(static_cast<float>(k.px.y()));
+      kp->set_confidence(static_cast<float>(k.confidence));
     }
   }
   if (outputs.pose() && s.cam_from_model) {

@@ -40,23 +40,26 @@ void FillOneEuro(const core::temporal::OneEuroOptions& o, v1::OneEuroOptions* ou
 
 }  // namespace
 
-absl::StatusOr<SessionSetup> ValidateSessionConfig(const v1::SessionConfig& config, const FrameLimits& limits,
-                                                   const std::vector<render::CatalogEntry>& catalog,
-                                                   bool render_available,
-                                                   const core::pipeline::SessionPolicy& base) {
-  SessionSetup s;
-  // Strings are bounded: they are logged and echoed back (client_name), or compared.
+namespace {
+
+// The sections of ValidateSessionConfig, in the order it checks them. Each names the
+// field and the value it refuses, and fills its part of the setup.
+
+// Strings are bounded: they are logged and echoed back (client_name), or compared.
+absl::Status CheckStrings(const v1::SessionConfig& config) {
   for (auto [name, value, most] : {std::tuple{"client_name", &config.client_name(), kMaxClientNameBytes},
                                    {"auth_token", &config.auth_token(), kMaxTokenBytes},
                                    {"shoe_asset_id", &config.shoe_asset_id(), kMaxNameBytes},
                                    {"shoe_variant", &config.shoe_variant(), kMaxNameBytes}}) {
     if (value->size() > most) {
-      return absl::InvalidArgumentError(
-          absl::StrCat("config.", name, " is ", value->size(), " bytes: at most ", most));
+      return absl::InvalidArgumentError(absl::StrCat("config.", name, " is ", value->size(), " bytes: at most ", most));
     }
   }
-  s.effective = config;
-  s.effective.clear_auth_token();  // never echoed back (SessionAccepted)
+  return absl::OkStatus();
+}
+
+// The frame's size, within the server's limits.
+absl::Status CheckFrameSize(const v1::SessionConfig& config, const FrameLimits& limits) {
   const int64_t w = config.frame_width(), h = config.frame_height();
   for (auto [name, v] : {std::pair{"frame_width", w}, {"frame_height", h}}) {
     if (v < limits.min_frame_side || v > limits.max_frame_side) {
@@ -67,7 +70,13 @@ absl::StatusOr<SessionSetup> ValidateSessionConfig(const v1::SessionConfig& conf
     return absl::InvalidArgumentError(absl::StrCat("config.frame_width x frame_height = ", w, " x ", h, " = ", w * h,
                                                    " pixels: over the server's limit of ", limits.max_frame_pixels));
   }
-  // Camera.
+  return absl::OkStatus();
+}
+
+// The camera, from its intrinsics or a horizontal field of view; the effective config
+// always carries intrinsics.
+absl::Status SetCamera(const v1::SessionConfig& config, SessionSetup* s) {
+  const int64_t w = config.frame_width(), h = config.frame_height();
   switch (config.camera_case()) {
     case v1::SessionConfig::kIntrinsics: {
       const auto& k = config.intrinsics();
@@ -87,7 +96,7 @@ absl::StatusOr<SessionSetup> ValidateSessionConfig(const v1::SessionConfig& conf
                      absl::StrCat("must be a principal point near the frame (", -0.5 * size, "..", 1.5 * size, ")"));
         }
       }
-      s.intrinsics = {k.fx(), k.fy(), k.cx(), k.cy(), static_cast<int>(w), static_cast<int>(h)};
+      s->intrinsics = {k.fx(), k.fy(), k.cx(), k.cy(), static_cast<int>(w), static_cast<int>(h)};
       break;
     }
     case v1::SessionConfig::kHorizontalFovDeg: {
@@ -97,88 +106,101 @@ absl::StatusOr<SessionSetup> ValidateSessionConfig(const v1::SessionConfig& conf
       }
       auto k = core::geometry::Intrinsics::FromHorizontalFov(fov, w, h);
       if (!k.ok()) return Bad("horizontal_fov_deg", Num(fov), std::string(k.status().message()));
-      s.intrinsics = *k;
+      s->intrinsics = *k;
       break;
     }
     default:
       return absl::InvalidArgumentError("config.camera: neither intrinsics nor horizontal_fov_deg is set");
   }
-  if (absl::Status st = s.intrinsics.Validate(); !st.ok()) return Bad("intrinsics", "", std::string(st.message()));
-  auto* ek = s.effective.mutable_intrinsics();  // the effective config always carries intrinsics
-  ek->set_fx(s.intrinsics.fx);
-  ek->set_fy(s.intrinsics.fy);
-  ek->set_cx(s.intrinsics.cx);
-  ek->set_cy(s.intrinsics.cy);
+  if (absl::Status st = s->intrinsics.Validate(); !st.ok()) return Bad("intrinsics", "", std::string(st.message()));
+  auto* ek = s->effective.mutable_intrinsics();
+  ek->set_fx(s->intrinsics.fx);
+  ek->set_fy(s->intrinsics.fy);
+  ek->set_cx(s->intrinsics.cx);
+  ek->set_cy(s->intrinsics.cy);
+  return absl::OkStatus();
+}
 
-  // Outputs: nothing asked for means poses (a session that asks for nothing gets nothing).
-  v1::OutputOptions* out = s.effective.mutable_outputs();
+// Outputs: nothing asked for means poses (a session that asks for nothing gets nothing).
+absl::Status SetOutputs(SessionSetup* s) {
+  v1::OutputOptions* out = s->effective.mutable_outputs();
   if (!out->pose() && !out->keypoints() && !out->leg_mask() && !out->rendered_frame()) out->set_pose(true);
   if (!v1::MaskEncoding_IsValid(out->mask_encoding())) {
     return Bad("outputs.mask_encoding", absl::StrCat(out->mask_encoding()), "unknown encoding (RLE = 1, PNG = 2)");
   }
   if (out->mask_encoding() == v1::MASK_ENCODING_UNSPECIFIED) out->set_mask_encoding(v1::MASK_ENCODING_RLE);
+  return absl::OkStatus();
+}
 
-  // The catalog shoe: needed to render; otherwise checked if named.
-  if (out->rendered_frame() || !config.shoe_asset_id().empty()) {
-    if (out->rendered_frame() && !render_available) {
-      return absl::FailedPreconditionError(
-          "config.outputs.rendered_frame = true: this server has no renderer (started with --render=false or EGL failed)");
-    }
-    std::string id = config.shoe_asset_id();
-    if (id.empty()) {
-      if (catalog.empty()) return absl::FailedPreconditionError("config.shoe_asset_id is empty and the catalog is empty");
-      id = catalog.front().id;
-    }
-    const render::CatalogEntry* entry = nullptr;
-    std::vector<std::string> ids;
-    for (const auto& e : catalog) {
-      ids.push_back(e.id);
-      if (e.id == id) entry = &e;
-    }
-    if (!entry) {
-      return absl::NotFoundError(absl::StrCat("config.shoe_asset_id = '", id, "': not in the catalog (",
-                                              absl::StrJoin(ids, ", "), "; see ListAssets)"));
-    }
-    std::string variant = config.shoe_variant().empty() ? entry->default_variant : config.shoe_variant();
-    if (!variant.empty() && entry->VariantIndex(variant) < 0) {
-      std::vector<std::string> vs;
-      for (const auto& v : entry->variants) vs.push_back(v.id);
-      return absl::NotFoundError(absl::StrCat("config.shoe_variant = '", variant, "': asset '", id, "' has ",
-                                              vs.empty() ? "no variants" : absl::StrJoin(vs, ", ")));
-    }
-    s.asset_id = id;
-    s.variant = variant;
-    s.effective.set_shoe_asset_id(id);
-    s.effective.set_shoe_variant(variant);
+// The catalog shoe: needed to render; otherwise checked if named.
+absl::Status SetCatalogShoe(const v1::SessionConfig& config, const std::vector<render::CatalogEntry>& catalog,
+                            bool render_available, SessionSetup* s) {
+  const bool rendered = s->effective.outputs().rendered_frame();
+  if (!rendered && config.shoe_asset_id().empty()) return absl::OkStatus();
+  if (rendered && !render_available) {
+    return absl::FailedPreconditionError(
+        "config.outputs.rendered_frame = true: this server has no renderer (started with --render=false or EGL failed)");
   }
+  std::string id = config.shoe_asset_id();
+  if (id.empty()) {
+    if (catalog.empty()) return absl::FailedPreconditionError("config.shoe_asset_id is empty and the catalog is empty");
+    id = catalog.front().id;
+  }
+  const render::CatalogEntry* entry = nullptr;
+  std::vector<std::string> ids;
+  for (const auto& e : catalog) {
+    ids.push_back(e.id);
+    if (e.id == id) entry = &e;
+  }
+  if (!entry) {
+    return absl::NotFoundError(absl::StrCat("config.shoe_asset_id = '", id, "': not in the catalog (",
+                                            absl::StrJoin(ids, ", "), "; see ListAssets)"));
+  }
+  std::string variant = config.shoe_variant().empty() ? entry->default_variant : config.shoe_variant();
+  if (!variant.empty() && entry->VariantIndex(variant) < 0) {
+    std::vector<std::string> vs;
+    for (const auto& v : entry->variants) vs.push_back(v.id);
+    return absl::NotFoundError(absl::StrCat("config.shoe_variant = '", variant, "': asset '", id, "' has ",
+                                            vs.empty() ? "no variants" : absl::StrJoin(vs, ", ")));
+  }
+  s->asset_id = id;
+  s->variant = variant;
+  s->effective.set_shoe_asset_id(id);
+  s->effective.set_shoe_variant(variant);
+  return absl::OkStatus();
+}
 
-  // Rendering.
+// The server-rendered frame's size and JPEG quality (the frame's size by default).
+absl::Status SetRender(const v1::SessionConfig& config, const FrameLimits& limits, SessionSetup* s) {
   const auto& r = config.render();
   if (r.jpeg_quality() > 100) return Bad("render.jpeg_quality", absl::StrCat(r.jpeg_quality()), "must be 1..100 (0 = 85)");
-  s.jpeg_quality = r.jpeg_quality() ? static_cast<int>(r.jpeg_quality()) : 85;
+  s->jpeg_quality = r.jpeg_quality() ? static_cast<int>(r.jpeg_quality()) : 85;
   if ((r.width() == 0) != (r.height() == 0)) {
     return Bad("render.width x height", absl::StrCat(r.width(), " x ", r.height()), "set both or neither");
   }
-  s.render_width = r.width() ? static_cast<int>(r.width()) : static_cast<int>(w);
-  s.render_height = r.height() ? static_cast<int>(r.height()) : static_cast<int>(h);
-  if (static_cast<int64_t>(s.render_width) * s.render_height > limits.max_frame_pixels ||
-      s.render_width < limits.min_frame_side || s.render_height < limits.min_frame_side) {
-    return Bad("render.width x height", absl::StrCat(s.render_width, " x ", s.render_height),
+  s->render_width = r.width() ? static_cast<int>(r.width()) : static_cast<int>(config.frame_width());
+  s->render_height = r.height() ? static_cast<int>(r.height()) : static_cast<int>(config.frame_height());
+  if (static_cast<int64_t>(s->render_width) * s->render_height > limits.max_frame_pixels ||
+      s->render_width < limits.min_frame_side || s->render_height < limits.min_frame_side) {
+    return Bad("render.width x height", absl::StrCat(s->render_width, " x ", s->render_height),
                absl::StrCat("each side at least ", limits.min_frame_side, ", at most ", limits.max_frame_pixels,
                             " pixels"));
   }
-  auto* er = s.effective.mutable_render();
-  er->set_width(s.render_width);
-  er->set_height(s.render_height);
-  er->set_jpeg_quality(s.jpeg_quality);
+  auto* er = s->effective.mutable_render();
+  er->set_width(s->render_width);
+  er->set_height(s->render_height);
+  er->set_jpeg_quality(s->jpeg_quality);
+  return absl::OkStatus();
+}
 
-  // Policy: the server's, with the session's shoes and smoothing.
-  s.policy = base;
+// The policy: the server's, with the session's shoes and smoothing.
+absl::Status SetPolicy(const v1::SessionConfig& config, const core::pipeline::SessionPolicy& base, SessionSetup* s) {
+  s->policy = base;
   if (config.max_shoes() > 4) return Bad("max_shoes", absl::StrCat(config.max_shoes()), "must be 1..4 (0 = 2)");
-  s.policy.max_shoes = config.max_shoes() ? static_cast<int>(config.max_shoes()) : 2;
-  s.effective.set_max_shoes(s.policy.max_shoes);
+  s->policy.max_shoes = config.max_shoes() ? static_cast<int>(config.max_shoes()) : 2;
+  s->effective.set_max_shoes(s->policy.max_shoes);
   const auto& sm = config.smoothing();
-  auto& tr = s.policy.tracker;
+  auto& tr = s->policy.tracker;
   if (sm.box_window() > 64) return Bad("smoothing.box_window", absl::StrCat(sm.box_window()), "must be 1..64 (0 = 8)");
   if (sm.side_window() > 256) return Bad("smoothing.side_window", absl::StrCat(sm.side_window()), "must be 1..256");
   if (sm.side_threshold() > 256) return Bad("smoothing.side_threshold", absl::StrCat(sm.side_threshold()), "must be 1..256");
@@ -191,55 +213,35 @@ absl::StatusOr<SessionSetup> ValidateSessionConfig(const v1::SessionConfig& conf
   ApplyOneEuro(sm.keypoints(), &tr.keypoints);
   ApplyOneEuro(sm.pose(), &tr.pose.translation);
   ApplyOneEuro(sm.pose(), &tr.pose.rotation);
-  if (absl::Status st = s.policy.Validate(); !st.ok()) {
+  if (absl::Status st = s->policy.Validate(); !st.ok()) {
     return absl::InvalidArgumentError(absl::StrCat("config.smoothing: ", st.message()));
   }
-  auto* es = s.effective.mutable_smoothing();
+  auto* es = s->effective.mutable_smoothing();
   es->set_box_window(tr.box.window);
   es->set_side_window(tr.side.window);
   es->set_side_threshold(tr.side.threshold);
   FillOneEuro(tr.keypoints, es->mutable_keypoints());
   FillOneEuro(tr.pose.translation, es->mutable_pose());
-  return s;
+  return absl::OkStatus();
 }
 
-absl::StatusOr<JpegInfo> ReadJpegInfo(const std::string& b) {
-  const size_t n = b.size();
-  if (n == 0) return absl::InvalidArgumentError("frame.jpeg is empty");
-  auto byte = [&](size_t i) { return static_cast<uint8_t>(b[i]); };
-  if (n < 4 || byte(0) != 0xFF || byte(1) != 0xD8) {
-    return absl::InvalidArgumentError(absl::StrCat("frame.jpeg (", n, " bytes) is not a JPEG: no start-of-image marker"));
-  }
-  JpegInfo info;
-  info.complete = byte(n - 2) == 0xFF && byte(n - 1) == 0xD9;
-  size_t i = 2;
-  while (i + 4 <= n) {
-    if (byte(i) != 0xFF) {
-      return absl::InvalidArgumentError(absl::StrCat("frame.jpeg: no marker at byte ", i, " (a corrupt header)"));
-    }
-    const uint8_t m = byte(i + 1);
-    if (m == 0xFF) {  // fill byte
-      ++i;
-      continue;
-    }
-    if (m == 0xD8 || m == 0x01 || (m >= 0xD0 && m <= 0xD7)) {  // markers without a length
-      i += 2;
-      continue;
-    }
-    const size_t len = (static_cast<size_t>(byte(i + 2)) << 8) | byte(i + 3);
-    if (len < 2) return absl::InvalidArgumentError(absl::StrCat("frame.jpeg: segment length ", len, " at byte ", i));
-    const bool sof = m >= 0xC0 && m <= 0xCF && m != 0xC4 && m != 0xC8 && m != 0xCC;
-    if (sof) {
-      if (i + 9 > n) break;
-      info.height = (byte(i + 5) << 8) | byte(i + 6);
-      info.width = (byte(i + 7) << 8) | byte(i + 8);
-      return info;
-    }
-    if (m == 0xDA || m == 0xD9) break;  // scan data before a frame header: not a valid JPEG
-    i += 2 + len;
-  }
-  return absl::InvalidArgumentError(
-      absl::StrCat("frame.jpeg (", n, " bytes): no frame header (SOF) found; the data is truncated or not a JPEG"));
+}  // namespace
+
+absl::StatusOr<SessionSetup> ValidateSessionConfig(const v1::SessionConfig& config, const FrameLimits& limits,
+                                                   const std::vector<render::CatalogEntry>& catalog,
+                                                   bool render_available,
+                                                   const core::pipeline::SessionPolicy& base) {
+  SessionSetup s;
+  s.effective = config;
+  s.effective.clear_auth_token();  // never echoed back (SessionAccepted)
+  if (absl::Status st = CheckStrings(config); !st.ok()) return st;
+  if (absl::Status st = CheckFrameSize(config, limits); !st.ok()) return st;
+  if (absl::Status st = SetCamera(config, &s); !st.ok()) return st;
+  if (absl::Status st = SetOutputs(&s); !st.ok()) return st;
+  if (absl::Status st = SetCatalogShoe(config, catalog, render_available, &s); !st.ok()) return st;
+  if (absl::Status st = SetRender(config, limits, &s); !st.ok()) return st;
+  if (absl::Status st = SetPolicy(config, base, &s); !st.ok()) return st;
+  return s;
 }
 
 FrameCheck CheckFrameJpeg(const std::string& jpeg, int w, int h, const FrameLimits& limits) {
@@ -249,7 +251,7 @@ FrameCheck CheckFrameJpeg(const std::string& jpeg, int w, int h, const FrameLimi
     c.message = absl::StrCat("frame.jpeg is ", jpeg.size(), " bytes: over the server's limit of ", limits.max_frame_bytes);
     return c;
   }
-  auto info = ReadJpegInfo(jpeg);
+  auto info = ReadJpegHeader(jpeg);
   if (!info.ok()) {
     c.code = v1::FRAME_DECODE_ERROR;
     c.message = std::string(info.status().message());

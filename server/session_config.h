@@ -9,6 +9,7 @@
 #include "core/geometry/camera.h"
 #include "core/pipeline/shoe_session.h"
 #include "render/catalog.h"
+#include "server/jpeg_decode.h"
 #include "vton/v1/tryon.pb.h"
 
 namespace vton::server {
@@ -53,17 +54,8 @@ absl::StatusOr<SessionSetup> ValidateSessionConfig(const v1::SessionConfig& conf
                                                    bool render_available,
                                                    const core::pipeline::SessionPolicy& base);
 
-// The size of a JPEG from its frame header (SOFn), without decoding it, and whether it
-// ends with the end-of-image marker. Errors name `frame.jpeg` and say what is wrong
-// (empty, not a JPEG, no frame header).
-struct JpegInfo {
-  int width = 0, height = 0;
-  bool complete = false;  // ends with FF D9 (a truncated upload does not)
-};
-absl::StatusOr<JpegInfo> ReadJpegInfo(const std::string& bytes);
-
 // A frame's JPEG checked before any pixel is decoded, as every transport's frames are:
-// the size limit (FRAME_TOO_LARGE), the header (FRAME_DECODE_ERROR), the session's frame
+// the size limit (FRAME_TOO_LARGE), the header (ReadJpegHeader; FRAME_DECODE_ERROR), the session's frame
 // size (FRAME_SIZE_MISMATCH), the end-of-image marker (FRAME_DECODE_ERROR, truncated).
 // FRAME_OK with the header's info, or the code and a message naming frame.jpeg.
 struct FrameCheck {

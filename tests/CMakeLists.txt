@@ -24,9 +24,13 @@ vton_add_test(render offscreen vton_render ${VTON_GLESV2})
 vton_add_test(render compositor vton_render ${VTON_GLESV2} opencv_imgcodecs opencv_imgproc)
 vton_add_test(render shoe_asset vton_render)
 vton_add_test(render synth vton_render vton_core_dataset opencv_imgproc)
+# The one thread-and-queue primitive under the worker pool, the batchers and the render thread.
+vton_add_test(server work_queue vton_server_batcher)
 vton_add_test(server batcher vton_server_batcher)
 # The flow policy (one frame in flight, one queued, the newest wins) with a fake processor.
 vton_add_test(server frame_flow vton_server)
+# A session's frames through the real flow and processor, a fake engine in the networks' place.
+vton_add_test(server frame_processor vton_server opencv_imgcodecs opencv_imgproc)
 vton_add_test(server session vton_server)
 vton_add_test(server render_thread vton_server)
 vton_add_test(server encoding vton_server opencv_imgcodecs opencv_imgproc)
@@ -192,7 +196,15 @@ add_test(NAME deploy.files COMMAND /usr/bin/python3 "${PROJECT_SOURCE_DIR}/tests
 set_tests_properties(deploy.files PROPERTIES TIMEOUT 120 PASS_REGULAR_EXPRESSION "deploy files: ok")
 # A short soak (three rounds of 8 sessions): memory, threads and descriptors back to rest
 # between rounds, no session left. loadtest/soak.py --minutes N for the long run.
+# Under ASan the process's RSS also holds ASan's quarantine (freed blocks kept back, up to
+# 256 MB by default, to catch use after free), which fills over the first rounds: there
+# the RSS allowance is the quarantine's size, and LeakSanitizer at exit judges leaks.
+set(VTON_SOAK_RSS_ALLOWANCE 24)
+if(VTON_SANITIZE)
+  set(VTON_SOAK_RSS_ALLOWANCE 320)
+endif()
 add_test(NAME loadtest.soak COMMAND /usr/bin/python3 "${PROJECT_SOURCE_DIR}/loadtest/soak.py"
   --server $<TARGET_FILE:vton-server> --loadtest $<TARGET_FILE:vton-loadtest>
-  --clip "${VTON_EVAL_DS}/test/clips/clip_000/images" --rounds 3 --round-s 4 --sessions 8 --fps 15)
+  --clip "${VTON_EVAL_DS}/test/clips/clip_000/images" --rounds 3 --round-s 4 --sessions 8 --fps 15
+  --rss-allowance-mb ${VTON_SOAK_RSS_ALLOWANCE})
 set_tests_properties(loadtest.soak PROPERTIES FIXTURES_REQUIRED synth_eval TIMEOUT 180 PASS_REGULAR_EXPRESSION "soak: ok")

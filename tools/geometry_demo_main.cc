@@ -173,8 +173,8 @@ int main(int argc, char** argv) {
       const bool flip = uni(rng) < 0.10;
       o.side_raw =
           flip ? (side == shoe::Side::kLeft ? shoe::Side::kRight : shoe::Side::kLeft) : side;
-      o.keypoints_px = px;
-      o.keypoint_confidences = conf;
+      o.keypoints.clear();
+      for (size_t j = 0; j < px.size(); ++j) o.keypoints.push_back({px[j], conf[j]});
       // The server solves PnP with the side the classifier gave; the demo uses the true
       // side's model here so that pose errors measure PnP, not classification.
       const auto start = std::chrono::steady_clock::now();

@@ -119,9 +119,9 @@ void DrawAnnotations(cv::Mat* img, const core::pipeline::FrameResult& r) {
     const cv::Scalar colour = left ? cv::Scalar(80, 220, 80) : cv::Scalar(0, 160, 255);
     const cv::Rect2f box(s.box_px.x, s.box_px.y, s.box_px.width, s.box_px.height);
     cv::rectangle(*img, box, colour, 2, cv::LINE_AA);
-    for (size_t k = 0; k < s.keypoints_px.size(); ++k) {
-      const double c = s.keypoint_confidences[k];
-      const cv::Point2f p(float(s.keypoints_px[k].x()), float(s.keypoints_px[k].y()));
+    for (const core::geometry::Keypoint2d& k : s.keypoints) {
+      const double c = k.confidence;
+      const cv::Point2f p(float(k.px.x()), float(k.px.y()));
       if (c >= 0.3) cv::circle(*img, p, 3, colour, -1, cv::LINE_AA);
       else cv::circle(*img, p, 3, colour * 0.5, 1, cv::LINE_AA);
     }
@@ -175,9 +175,8 @@ nlohmann::json ShoeJson(const core::pipeline::PipelineShoe& s) {
       {"rejection_detail", s.rejection_detail},
   };
   nlohmann::json kps = nlohmann::json::array();
-  for (size_t k = 0; k < s.keypoints_px.size(); ++k) {
-    kps.push_back({Rounded(s.keypoints_px[k].x(), 2), Rounded(s.keypoints_px[k].y(), 2),
-                   Rounded(s.keypoint_confidences[k], 3)});
+  for (const core::geometry::Keypoint2d& k : s.keypoints) {
+    kps.push_back({Rounded(k.px.x(), 2), Rounded(k.px.y(), 2), Rounded(k.confidence, 3)});
   }
   j["keypoints"] = std::move(kps);
   j["cam_from_model"] = nullptr;

@@ -263,9 +263,9 @@ absl::StatusOr<ImageMetrics> EvaluateImages(const dataset::Dataset& split, const
       if (s.has_keypoints) ++m.keypoint_shoes;
       // MPJPE in px of a 160-px crop whatever the model's crop size (the cards' unit).
       const double to_crop = 160.0 / (kpl_options.crop_scale * std::max<double>({s.box_px.width, s.box_px.height, 1.0}));
-      for (size_t k = 0; k < s.keypoints_px.size() && k < kp.keypoints_px.size(); ++k) {
+      for (size_t k = 0; k < s.keypoints_px.size() && k < kp.keypoints.size(); ++k) {
         if (!s.visible[k]) continue;
-        px_err += (kp.keypoints_px[k] - s.keypoints_px[k]).norm() * to_crop;
+        px_err += (kp.keypoints[k].px - s.keypoints_px[k]).norm() * to_crop;
         ++px_n;
       }
       if (!truth_mask.empty()) {
@@ -299,9 +299,9 @@ absl::StatusOr<ImageMetrics> EvaluateImages(const dataset::Dataset& split, const
       for (size_t a = 0; a < options.ablation_keypoints.size(); ++a) {
         const int jn = options.ablation_keypoints[a];
         const std::vector<Eigen::Vector3d> sub_model(model_true.begin(), model_true.begin() + jn);
-        const std::vector<Eigen::Vector2d> sub_pts(kp.keypoints_px.begin(), kp.keypoints_px.begin() + jn);
-        const std::vector<double> sub_conf(kp.confidences.begin(), kp.confidences.begin() + jn);
-        ablation[a].push_back(PoseOpa(sub_model, sub_pts, sub_conf, im.intrinsics, po.session.pnp, truth));
+        const std::vector<geometry::Keypoint2d> sub(kp.keypoints.begin(), kp.keypoints.begin() + jn);
+        ablation[a].push_back(PoseOpa(sub_model, geometry::Positions(sub), geometry::Confidences(sub), im.intrinsics,
+                                      po.session.pnp, truth));
       }
     }
     // The pipeline's side: the frame's decision (pair prior), and its pose.
@@ -439,7 +439,7 @@ absl::StatusOr<ClipMetrics> EvaluateClips(const std::vector<dataset::Dataset>& c
           side_truth.push_back(im.shoes[j].side == shoe::Side::kRight);
           opa.push_back(pred.cam_from_model ? metrics::OpaDeg(*pred.cam_from_model, im.shoes[j].CamFromModel())
                                             : kFailedOpaDeg);
-          tracks[im.shoes[j].track].push_back({int(f), pred.keypoints_px, im.shoes[j].keypoints_px});
+          tracks[im.shoes[j].track].push_back({int(f), geometry::Positions(pred.keypoints), im.shoes[j].keypoints_px});
         }
       }
       // Accel over each run of consecutive matched frames (3 or more).

@@ -168,7 +168,7 @@ absl::StatusOr<PseudoLabelReport> PseudoLabel(const shoe::CanonicalKeypoints& ke
         const double to_crop =
             160.0 / (kpl_options.crop_scale * std::max<double>({shoe.box_px.width, shoe.box_px.height, 1.0}));
         const auto& network = side == shoe::Side::kLeft ? kps->as_left[j] : kps->as_right[j];
-        AddError(network.keypoints_px, shoe, to_crop, &network_sum, &network_n);
+        AddError(geometry::Positions(network.keypoints), shoe, to_crop, &network_sum, &network_n);
         AddError(start_points, shoe, to_crop, &start_sum, &start_n);
         AddError(points, shoe, to_crop, &label_sum, &label_n);
       }

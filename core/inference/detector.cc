@@ -65,26 +65,35 @@ std::vector<Detection> DecodeDetections(const cv::Mat& maps, const DetectorOptio
   return out;
 }
 
+absl::StatusOr<DetectorCodec> DetectorCodec::Create(const DetectorOptions& options) {
+  if (absl::Status s = options.Validate(); !s.ok()) return s;
+  if (options.input_size <= 0) {
+    return absl::InvalidArgumentError(absl::StrCat("detector: input_size = ", options.input_size,
+                                                   ": the codec needs the model's resolved size"));
+  }
+  return DetectorCodec(options);
+}
+
 absl::StatusOr<std::unique_ptr<ShoeDetector>> ShoeDetector::Create(const OnnxModelOptions& model,
                                                                    const DetectorOptions& options) {
   if (absl::Status s = options.Validate(); !s.ok()) return s;
   auto m = OnnxModel::Create(model);
   if (!m.ok()) return m.status();
-  std::unique_ptr<ShoeDetector> d(new ShoeDetector());
-  d->options_ = options;
   // 0: the model's declared size; 128, the size of the first models, where it declares none.
   auto size = ResolveSquareInputSize(**m, "detector", options.input_size, 128);
   if (!size.ok()) return size.status();
-  d->options_.input_size = *size;
-  d->model_ = std::move(*m);
-  return d;
+  DetectorOptions resolved = options;
+  resolved.input_size = *size;
+  auto codec = DetectorCodec::Create(resolved);
+  if (!codec.ok()) return codec.status();
+  return std::unique_ptr<ShoeDetector>(new ShoeDetector(std::move(*codec), std::move(*m)));
 }
 
 absl::StatusOr<std::vector<std::vector<Detection>>> ShoeDetector::Run(const std::vector<cv::Mat>& frames) {
   std::vector<PreparedRow> prepared;
   std::vector<cv::Mat> inputs;
   for (size_t i = 0; i < frames.size(); ++i) {
-    auto p = Prepare(frames[i]);
+    auto p = codec_.Prepare(frames[i]);
     if (!p.ok()) return absl::InvalidArgumentError(absl::StrCat("detector: frames[", i, "]: ", p.status().message()));
     inputs.push_back(p->input);
     prepared.push_back(std::move(*p));
@@ -92,11 +101,11 @@ absl::StatusOr<std::vector<std::vector<Detection>>> ShoeDetector::Run(const std:
   auto out = Forward(inputs);
   if (!out.ok()) return out.status();
   std::vector<std::vector<Detection>> result;
-  for (size_t i = 0; i < frames.size(); ++i) result.push_back(Decode((*out)[i], prepared[i]));
+  for (size_t i = 0; i < frames.size(); ++i) result.push_back(codec_.Decode((*out)[i], prepared[i]));
   return result;
 }
 
-absl::StatusOr<PreparedRow> ShoeDetector::Prepare(const cv::Mat& f) const {
+absl::StatusOr<PreparedRow> DetectorCodec::Prepare(const cv::Mat& f) const {
   if (f.empty() || f.type() != CV_8UC3) {
     return absl::InvalidArgumentError(absl::StrCat("the frame must be 8-bit BGR, got type ", f.type()));
   }
@@ -125,7 +134,7 @@ absl::StatusOr<PreparedRow> ShoeDetector::Prepare(const cv::Mat& f) const {
 absl::StatusOr<std::vector<cv::Mat>> ShoeDetector::Forward(const std::vector<cv::Mat>& inputs) {
   auto out = model_->RunRows(inputs);
   if (!out.ok()) return out.status();
-  const int size = options_.input_size;
+  const int size = options().input_size;
   for (const cv::Mat& o : *out) {
     const int g = o.dims == 4 ? o.size[2] : 0;
     if (o.dims != 4 || o.size[1] != 5 || g < 1 || o.size[3] != g || size % g != 0) {
@@ -138,7 +147,7 @@ absl::StatusOr<std::vector<cv::Mat>> ShoeDetector::Forward(const std::vector<cv:
   return out;
 }
 
-std::vector<Detection> ShoeDetector::Decode(const cv::Mat& output_row, const PreparedRow& prepared) const {
+std::vector<Detection> DetectorCodec::Decode(const cv::Mat& output_row, const PreparedRow& prepared) const {
   const int g = output_row.size[2];
   const int s3[] = {5, g, g};
   const cv::Mat maps(3, s3, CV_32F, const_cast<float*>(output_row.ptr<float>()));

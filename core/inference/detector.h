@@ -2,6 +2,7 @@
 
 #include <memory>
 #include <opencv2/core/mat.hpp>
+#include <utility>
 #include <vector>
 
 #include "absl/status/statusor.h"
@@ -45,25 +46,41 @@ struct Detection {
 // returns no detections.
 std::vector<Detection> DecodeDetections(const cv::Mat& maps, const DetectorOptions& options);
 
+// The detector's `const` halves, shared freely (a server's workers run them for every
+// session; DESIGN.md "Serving shape"): the preparation of one frame (area-averaged down,
+// letterboxed top-left into input_size, normalized) and the decoding of one output row
+// (5 x G x G) into frame pixels. Immutable: options only.
+class DetectorCodec {
+ public:
+  // options.input_size must be resolved (> 0); ShoeDetector::Create resolves it from the model.
+  static absl::StatusOr<DetectorCodec> Create(const DetectorOptions& options);
+  absl::StatusOr<PreparedRow> Prepare(const cv::Mat& frame_bgr) const;
+  std::vector<Detection> Decode(const cv::Mat& output_row, const PreparedRow& prepared) const;
+  const DetectorOptions& options() const { return options_; }
+
+ private:
+  explicit DetectorCodec(const DetectorOptions& options) : options_(options) {}
+  DetectorOptions options_;
+};
+
+// The detector network: its codec and the forward pass, which only the network's owner
+// runs (a server's batcher thread; FramePipeline's caller).
 class ShoeDetector {
  public:
   static absl::StatusOr<std::unique_ptr<ShoeDetector>> Create(const OnnxModelOptions& model,
                                                               const DetectorOptions& options = {});
   // frames: CV_8UC3 BGR, any sizes. Returns detections per frame, in frame pixels.
   absl::StatusOr<std::vector<std::vector<Detection>>> Run(const std::vector<cv::Mat>& frames_bgr);
-  // Run's steps for a server's batcher (see KeyPointLoc): the const preparation of one
-  // frame (area-averaged down, letterboxed top-left into input_size, normalized), the
-  // forward pass over prepared frames, the const decoding of one output row (5 x G x G)
-  // into frame pixels.
-  absl::StatusOr<PreparedRow> Prepare(const cv::Mat& frame_bgr) const;
+  // The forward pass over prepared frames (codec().Prepare), one raw output row each.
   absl::StatusOr<std::vector<cv::Mat>> Forward(const std::vector<cv::Mat>& inputs);
-  std::vector<Detection> Decode(const cv::Mat& output_row, const PreparedRow& prepared) const;
+  const DetectorCodec& codec() const { return codec_; }
   // The options in use, input_size resolved.
-  const DetectorOptions& options() const { return options_; }
+  const DetectorOptions& options() const { return codec_.options(); }
 
  private:
-  ShoeDetector() = default;
-  DetectorOptions options_;
+  ShoeDetector(DetectorCodec codec, std::unique_ptr<OnnxModel> model)
+      : codec_(std::move(codec)), model_(std::move(model)) {}
+  const DetectorCodec codec_;
   std::unique_ptr<OnnxModel> model_;
 };
 

@@ -25,10 +25,9 @@ cv::Matx23d CropFromFrame(const geometry::Box2f& b, int size, double scale, bool
   return cv::Matx23d(-m(0, 0), -m(0, 1), size - 1 - m(0, 2), m(1, 0), m(1, 1), m(1, 2));  // x -> size - 1 - x
 }
 
-void DecodeHeatmaps(const cv::Mat& hm, std::vector<Eigen::Vector2d>* points, std::vector<double>* conf) {
+std::vector<geometry::Keypoint2d> DecodeHeatmaps(const cv::Mat& hm) {
   const int k = hm.size[0], h = hm.size[1], w = hm.size[2];
-  points->resize(k);
-  conf->resize(k);
+  std::vector<geometry::Keypoint2d> points(k);
   for (int i = 0; i < k; ++i) {
     const cv::Mat m(h, w, CV_32F, const_cast<float*>(hm.ptr<float>(i)));
     double peak;
@@ -41,9 +40,18 @@ void DecodeHeatmaps(const cv::Mat& hm, std::vector<Eigen::Vector2d>* points, std
     const double c = m.at<float>(at);
     const double dx = refine(c, m.at<float>(at.y, std::max(at.x - 1, 0)), m.at<float>(at.y, std::min(at.x + 1, w - 1)));
     const double dy = refine(c, m.at<float>(std::max(at.y - 1, 0), at.x), m.at<float>(std::min(at.y + 1, h - 1), at.x));
-    (*points)[i] = {at.x + dx, at.y + dy};
-    (*conf)[i] = std::clamp(peak, 0.0, 1.0);
+    points[i] = {{at.x + dx, at.y + dy}, std::clamp(peak, 0.0, 1.0)};
   }
+  return points;
+}
+
+absl::StatusOr<KeyPointLocCodec> KeyPointLocCodec::Create(const KeyPointLocOptions& options) {
+  if (absl::Status s = options.Validate(); !s.ok()) return s;
+  if (options.input_size <= 0) {
+    return absl::InvalidArgumentError(absl::StrCat("keypointloc: input_size = ", options.input_size,
+                                                   ": the codec needs the model's resolved size"));
+  }
+  return KeyPointLocCodec(options);
 }
 
 absl::StatusOr<std::unique_ptr<KeyPointLoc>> KeyPointLoc::Create(const OnnxModelOptions& model,
@@ -51,17 +59,17 @@ absl::StatusOr<std::unique_ptr<KeyPointLoc>> KeyPointLoc::Create(const OnnxModel
   if (absl::Status s = options.Validate(); !s.ok()) return s;
   auto m = OnnxModel::Create(model);
   if (!m.ok()) return m.status();
-  std::unique_ptr<KeyPointLoc> k(new KeyPointLoc());
-  k->options_ = options;
   auto size = ResolveSquareInputSize(**m, "keypointloc", options.input_size, 160);
   if (!size.ok()) return size.status();
   if (*size % options.stride != 0) {
     return absl::InvalidArgumentError(absl::StrCat("keypointloc: model '", model.path, "' takes a ", *size,
                                                    "-px crop, not a multiple of the heatmap stride ", options.stride));
   }
-  k->options_.input_size = *size;
-  k->model_ = std::move(*m);
-  return k;
+  KeyPointLocOptions resolved = options;
+  resolved.input_size = *size;
+  auto codec = KeyPointLocCodec::Create(resolved);
+  if (!codec.ok()) return codec.status();
+  return std::unique_ptr<KeyPointLoc>(new KeyPointLoc(std::move(*codec), std::move(*m)));
 }
 
 cv::Mat LegMaskCrop::InFootprint() const {
@@ -123,7 +131,7 @@ cv::Mat LegMaskCrop::InFrame(cv::Size frame_size) const {
   return m;
 }
 
-cv::Matx23d KeyPointLoc::CropTransform(const CropRow& row) const {
+cv::Matx23d KeyPointLocCodec::CropTransform(const CropRow& row) const {
   return CropFromFrame(row.box_px, options_.input_size, options_.crop_scale, row.side == shoe::Side::kLeft);
 }
 
@@ -135,7 +143,7 @@ absl::StatusOr<std::vector<ShoeKeypoints>> KeyPointLoc::Run(const cv::Mat& frame
         absl::StrCat("keypointloc: ", sides.size(), " sides for ", boxes.size(), " boxes (one each)"));
   }
   std::vector<CropRow> rows;
-  for (size_t i = 0; i < boxes.size(); ++i) rows.push_back({&frame, boxes[i], sides[i]});
+  for (size_t i = 0; i < boxes.size(); ++i) rows.push_back({frame, boxes[i], sides[i]});
   return Run(rows);
 }
 
@@ -144,7 +152,7 @@ absl::StatusOr<std::vector<ShoeKeypoints>> KeyPointLoc::Run(const std::vector<Cr
   std::vector<PreparedRow> prepared;
   std::vector<cv::Mat> inputs;
   for (const CropRow& r : rows) {
-    auto p = Prepare(r);
+    auto p = codec_.Prepare(r);
     if (!p.ok()) return p.status();
     inputs.push_back(p->input);
     prepared.push_back(std::move(*p));
@@ -152,22 +160,22 @@ absl::StatusOr<std::vector<ShoeKeypoints>> KeyPointLoc::Run(const std::vector<Cr
   auto out = Forward(inputs);
   if (!out.ok()) return out.status();
   std::vector<ShoeKeypoints> results;
-  for (size_t i = 0; i < rows.size(); ++i) results.push_back(Decode((*out)[i], prepared[i]));
+  for (size_t i = 0; i < rows.size(); ++i) results.push_back(codec_.Decode((*out)[i], prepared[i]));
   return results;
 }
 
-cv::Rect KeyPointLoc::SourceRect(const CropRow& row, cv::Size frame_size) const {
+cv::Rect KeyPointLocCodec::SourceRect(const CropRow& row, cv::Size frame_size) const {
   return CropSourceRect(CropTransform(row), options_.input_size, frame_size);
 }
 
-absl::StatusOr<PreparedRow> KeyPointLoc::Prepare(const CropRow& row) const {
+absl::StatusOr<PreparedRow> KeyPointLocCodec::Prepare(const CropRow& row) const {
   return PrepareCrop(row, CropTransform(row), options_.input_size, "keypointloc");
 }
 
 absl::StatusOr<std::vector<cv::Mat>> KeyPointLoc::Forward(const std::vector<cv::Mat>& inputs) {
   auto out = model_->RunRows(inputs);
   if (!out.ok()) return out.status();
-  const int k = options_.num_keypoints, hm = options_.input_size / options_.stride;
+  const int k = options().num_keypoints, hm = options().input_size / options().stride;
   for (const cv::Mat& o : *out) {
     if (o.dims != 4 || o.size[1] != k + 1 || o.size[2] != hm || o.size[3] != hm) {
       return absl::InternalError(absl::StrCat("keypointloc: model output has an unexpected shape (expected Nx", k + 1,
@@ -177,7 +185,7 @@ absl::StatusOr<std::vector<cv::Mat>> KeyPointLoc::Forward(const std::vector<cv::
   return out;
 }
 
-ShoeKeypoints KeyPointLoc::Decode(const cv::Mat& row, const PreparedRow& prepared) const {
+ShoeKeypoints KeyPointLocCodec::Decode(const cv::Mat& row, const PreparedRow& prepared) const {
   const cv::Matx23d& crop_from_frame = prepared.input_from_frame;
   const cv::Size frame_size = prepared.frame_size;
   const int k = options_.num_keypoints, hm = options_.input_size / options_.stride, size = options_.input_size;
@@ -186,15 +194,13 @@ ShoeKeypoints KeyPointLoc::Decode(const cv::Mat& row, const PreparedRow& prepare
   // The row's (k + 1) x hm x hm floats, whatever its leading dimensions (a batch's row).
   const float* data = row.ptr<float>();
   const cv::Mat heat(3, shape, CV_32F, const_cast<float*>(data));
-  std::vector<Eigen::Vector2d> pts;
-  DecodeHeatmaps(heat, &pts, &result.confidences);
+  result.keypoints = DecodeHeatmaps(heat);
   cv::Matx23d inv;
   cv::invertAffineTransform(crop_from_frame, inv);
-  for (const auto& p : pts) {
+  for (geometry::Keypoint2d& p : result.keypoints) {
     // Heatmap pixel h -> crop pixel (h + 0.5) * stride - 0.5 -> frame pixel.
-    const double cx = (p.x() + 0.5) * options_.stride - 0.5, cy = (p.y() + 0.5) * options_.stride - 0.5;
-    result.keypoints_px.emplace_back(inv(0, 0) * cx + inv(0, 1) * cy + inv(0, 2),
-                                     inv(1, 0) * cx + inv(1, 1) * cy + inv(1, 2));
+    const double cx = (p.px.x() + 0.5) * options_.stride - 0.5, cy = (p.px.y() + 0.5) * options_.stride - 0.5;
+    p.px = {inv(0, 0) * cx + inv(0, 1) * cy + inv(0, 2), inv(1, 0) * cx + inv(1, 1) * cy + inv(1, 2)};
   }
   // The leg logits stay in the crop (copied out of the batch's output), with the
   // heatmap_from_frame transform and the crop's footprint in the frame.

@@ -3,10 +3,12 @@
 #include <Eigen/Core>
 #include <memory>
 #include <opencv2/core/mat.hpp>
+#include <utility>
 #include <vector>
 
 #include "absl/status/statusor.h"
 #include "core/geometry/box.h"
+#include "core/geometry/keypoint.h"
 #include "core/inference/onnx_model.h"
 #include "core/inference/preprocess.h"
 #include "core/shoe/shoe_model.h"
@@ -43,9 +45,10 @@ struct LegMaskCrop {
   cv::Mat InFrame(cv::Size frame_size) const;
 };
 
+// What KeyPointLoc finds in one crop: the 40 keypoints in frame pixels, each with its
+// heatmap peak in [0, 1] as its confidence, and the leg silhouette.
 struct ShoeKeypoints {
-  std::vector<Eigen::Vector2d> keypoints_px;  // frame pixels
-  std::vector<double> confidences;            // heatmap peaks in [0, 1]
+  std::vector<geometry::Keypoint2d> keypoints;  // frame pixels
   LegMaskCrop leg_mask;
 };
 
@@ -53,11 +56,31 @@ struct ShoeKeypoints {
 // mirrored left-right in the crop when `mirror`.
 cv::Matx23d CropFromFrame(const geometry::Box2f& box_px, int size, double scale, bool mirror = false);
 
-// Argmax + quadratic sub-pixel refinement of each heatmap (K x H x W CV_32F), in
-// heatmap pixels; confidences are the peaks clipped to [0, 1].
-void DecodeHeatmaps(const cv::Mat& heatmaps, std::vector<Eigen::Vector2d>* points,
-                    std::vector<double>* confidences);
+// Argmax + quadratic sub-pixel refinement of each heatmap (K x H x W CV_32F): K keypoints
+// in heatmap pixels, each with its peak clipped to [0, 1] as its confidence.
+std::vector<geometry::Keypoint2d> DecodeHeatmaps(const cv::Mat& heatmaps);
 
+// KeyPointLoc's `const` halves, shared freely (see DetectorCodec): the preparation of
+// one row (its crop, mirrored for a left shoe, normalized) and the decoding of one output
+// row (heatmaps to frame pixels, the leg logits kept in the crop). Immutable: options only.
+class KeyPointLocCodec {
+ public:
+  // options.input_size must be resolved (> 0); KeyPointLoc::Create resolves it from the model.
+  static absl::StatusOr<KeyPointLocCodec> Create(const KeyPointLocOptions& options);
+  absl::StatusOr<PreparedRow> Prepare(const CropRow& row) const;
+  ShoeKeypoints Decode(const cv::Mat& output_row, const PreparedRow& prepared) const;
+  cv::Matx23d CropTransform(const CropRow& row) const;
+  // The frame pixels Prepare(row) reads (CropSourceRect).
+  cv::Rect SourceRect(const CropRow& row, cv::Size frame_size) const;
+  const KeyPointLocOptions& options() const { return options_; }
+
+ private:
+  explicit KeyPointLocCodec(const KeyPointLocOptions& options) : options_(options) {}
+  KeyPointLocOptions options_;
+};
+
+// The KeyPointLoc network: its codec and the forward pass, which only the network's
+// owner runs.
 class KeyPointLoc {
  public:
   static absl::StatusOr<std::unique_ptr<KeyPointLoc>> Create(const OnnxModelOptions& model,
@@ -68,22 +91,16 @@ class KeyPointLoc {
   // All boxes of one frame (CV_8UC3 BGR), box i taken for sides[i].
   absl::StatusOr<std::vector<ShoeKeypoints>> Run(const cv::Mat& frame_bgr, const std::vector<geometry::Box2f>& boxes_px,
                                                  const std::vector<shoe::Side>& sides);
-  // Run's three steps, for a server that batches rows of many sessions (DESIGN.md
-  // "Serving shape"): the const preparation of one row (its crop, mirrored for a left
-  // shoe, normalized), the forward pass over prepared rows (one output row each), and
-  // the const decoding of one output row.
-  absl::StatusOr<PreparedRow> Prepare(const CropRow& row) const;
+  // The forward pass over prepared rows (codec().Prepare), one raw output row each.
   absl::StatusOr<std::vector<cv::Mat>> Forward(const std::vector<cv::Mat>& inputs);
-  ShoeKeypoints Decode(const cv::Mat& output_row, const PreparedRow& prepared) const;
-  cv::Matx23d CropTransform(const CropRow& row) const;
-  // The frame pixels Prepare(row) reads (CropSourceRect).
-  cv::Rect SourceRect(const CropRow& row, cv::Size frame_size) const;
+  const KeyPointLocCodec& codec() const { return codec_; }
   // The options in use, input_size resolved.
-  const KeyPointLocOptions& options() const { return options_; }
+  const KeyPointLocOptions& options() const { return codec_.options(); }
 
  private:
-  KeyPointLoc() = default;
-  KeyPointLocOptions options_;
+  KeyPointLoc(KeyPointLocCodec codec, std::unique_ptr<OnnxModel> model)
+      : codec_(std::move(codec)), model_(std::move(model)) {}
+  const KeyPointLocCodec codec_;
   std::unique_ptr<OnnxModel> model_;
 };
 

@@ -1,6 +1,7 @@
 #include "core/inference/onnx_graph.h"
 
 #include <cstring>
+#include <optional>
 
 #include "absl/strings/str_cat.h"
 #include "core/inference/protobuf_wire.h"
@@ -18,7 +19,11 @@ namespace tensor_proto {
 constexpr int kDims = 1, kDataType = 2, kFloatData = 4, kInt64Data = 7, kName = 8, kRawData = 9;
 constexpr int kFloat = 1, kInt64 = 7;
 }  // namespace tensor_proto
-namespace value_info_proto { constexpr int kName = 1; }
+namespace value_info_proto { constexpr int kName = 1, kType = 2; }
+namespace type_proto { constexpr int kTensorType = 1; }
+namespace type_proto_tensor { constexpr int kShape = 2; }
+namespace tensor_shape_proto { constexpr int kDim = 1; }
+namespace dimension_proto { constexpr int kDimValue = 1; }
 
 absl::Status Malformed(const std::string& what) { return absl::InvalidArgumentError(absl::StrCat("ONNX model: malformed ", what)); }
 
@@ -223,6 +228,42 @@ absl::StatusOr<OnnxGraph> ParseOnnxGraph(std::string_view model_bytes) {
     if (!g.initializers.count(name)) g.inputs.push_back(std::move(name));
   }
   return g;
+}
+
+absl::StatusOr<std::vector<int64_t>> ParseOnnxInputShape(std::string_view model_bytes) {
+  auto graph = wire::FirstMessage(model_bytes, model_proto::kGraph);
+  if (!graph.ok() || !*graph) return absl::InvalidArgumentError("not an ONNX model (no graph)");
+  const absl::Status bad = Malformed("input shape");
+  std::vector<int64_t> shape;
+  std::optional<std::string_view> dims = **graph;
+  for (int field : {graph_proto::kInput, value_info_proto::kType, type_proto::kTensorType, type_proto_tensor::kShape}) {
+    auto next = wire::FirstMessage(*dims, field);
+    if (!next.ok()) return bad;
+    dims = *next;
+    if (!dims) return shape;  // declared without a shape
+  }
+  wire::Reader r(*dims);
+  int f, w;
+  while (r.Next(&f, &w)) {
+    if (f != tensor_shape_proto::kDim || w != 2) {
+      r.Skip(w);
+      continue;
+    }
+    wire::Reader d(r.Bytes());
+    int64_t value = -1;  // dim_param (a name) or nothing: dynamic
+    int g, gw;
+    while (d.Next(&g, &gw)) {
+      if (g == dimension_proto::kDimValue && gw == 0) {
+        value = static_cast<int64_t>(d.Varint());
+      } else {
+        d.Skip(gw);
+      }
+    }
+    if (!d.ok() || !r.ok()) return bad;
+    shape.push_back(value);
+  }
+  if (!r.ok()) return bad;
+  return shape;
 }
 
 }  // namespace vton::core::inference

@@ -53,4 +53,9 @@ struct OnnxGraph {
 // names what is malformed, or a tensor type other than float and int64.
 absl::StatusOr<OnnxGraph> ParseOnnxGraph(std::string_view model_bytes);
 
+// The declared shape of a serialized ModelProto's first graph input
+// (graph.input[0].type.tensor_type.shape): -1 for a dynamic dimension, empty when no shape
+// is declared. An error says the bytes are no ONNX model or the shape is malformed.
+absl::StatusOr<std::vector<int64_t>> ParseOnnxInputShape(std::string_view model_bytes);
+
 }  // namespace vton::core::inference

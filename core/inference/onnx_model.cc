@@ -13,49 +13,15 @@
 #include "absl/strings/str_cat.h"
 #include "core/inference/onnx_graph.h"
 #include "core/inference/xnnpack_net.h"
-#include "core/inference/protobuf_wire.h"
 
 namespace vton::core::inference {
-
-using wire::FirstMessage;
 
 absl::StatusOr<std::vector<int64_t>> ReadOnnxInputShape(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   if (!in) return absl::NotFoundError(absl::StrCat("model '", path, "' cannot be read"));
   const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  // ModelProto.graph (7) -> GraphProto.input (11) -> ValueInfoProto.type (2) ->
-  // TypeProto.tensor_type (1) -> TypeProto.Tensor.shape (2) -> TensorShapeProto.dim (1)*.
-  auto bad = [&] { return absl::InvalidArgumentError(absl::StrCat("model '", path, "': its input shape is malformed")); };
-  auto graph = FirstMessage(bytes, 7);
-  if (!graph.ok() || !*graph) {
-    return absl::InvalidArgumentError(absl::StrCat("model '", path, "' is not an ONNX model (no graph)"));
-  }
-  std::vector<int64_t> shape;
-  std::optional<std::string_view> dims = **graph;
-  for (int field : {11, 2, 1, 2}) {  // graph.input[0] -> type -> tensor_type -> shape
-    auto next = FirstMessage(*dims, field);
-    if (!next.ok()) return bad();
-    dims = *next;
-    if (!dims) return shape;  // declared without a shape
-  }
-  wire::Reader r(*dims);
-  int f, wire;
-  while (r.Next(&f, &wire)) {
-    if (f != 1 || wire != 2) {
-      r.Skip(wire);
-      continue;
-    }
-    wire::Reader d(r.Bytes());
-    int64_t value = -1;  // dim_param (a name) or nothing: dynamic
-    int g, w;
-    while (d.Next(&g, &w)) {
-      if (g == 1 && w == 0) value = static_cast<int64_t>(d.Varint());
-      else d.Skip(w);
-    }
-    if (!d.ok() || !r.ok()) return bad();
-    shape.push_back(value);
-  }
-  if (!r.ok()) return bad();
+  auto shape = ParseOnnxInputShape(bytes);
+  if (!shape.ok()) return absl::InvalidArgumentError(absl::StrCat("model '", path, "': ", shape.status().message()));
   return shape;
 }
 

@@ -12,9 +12,9 @@ namespace vton::core::inference {
 absl::Status ValidateRows(const std::vector<CropRow>& rows, const char* who) {
   for (size_t i = 0; i < rows.size(); ++i) {
     const CropRow& r = rows[i];
-    if (r.frame == nullptr || r.frame->empty() || r.frame->type() != CV_8UC3) {
+    if (r.frame.empty() || r.frame.type() != CV_8UC3) {
       return absl::InvalidArgumentError(absl::StrCat(who, ": rows[", i, "].frame must be 8-bit BGR, got ",
-                                                     r.frame == nullptr ? "none" : absl::StrCat("type ", r.frame->type())));
+                                                     r.frame.empty() ? "none" : absl::StrCat("type ", r.frame.type())));
     }
     const geometry::Box2f& b = r.box_px;
     if (!std::isfinite(b.x) || !std::isfinite(b.y) || !std::isfinite(b.width) || !std::isfinite(b.height) ||
@@ -95,8 +95,8 @@ absl::StatusOr<PreparedRow> PrepareCrop(const CropRow& row, const cv::Matx23d& i
   if (absl::Status s = ValidateRows({row}, who); !s.ok()) return s;
   PreparedRow p;
   p.input_from_frame = input_from_frame;
-  p.frame_size = row.frame->size();
-  p.input = WarpToBlob(*row.frame, {input_from_frame}, size, cv::INTER_LINEAR);
+  p.frame_size = row.frame.size();
+  p.input = WarpToBlob(row.frame, {input_from_frame}, size, cv::INTER_LINEAR);
   return p;
 }
 

@@ -10,11 +10,12 @@
 
 namespace vton::core::inference {
 
-// One row of a crop network's batch: a box of a frame (CV_8UC3 BGR, kept alive by the
-// caller until the batch has run) and, for KeyPointLoc, the side the box is taken for.
-// Rows of one batch may come from any number of frames and sessions.
+// One row of a crop network's batch: a box of a frame (CV_8UC3 BGR; the row shares the
+// frame's pixels, as cv::Mat headers do, so it stays valid however long the row lives) and,
+// for KeyPointLoc, the side the box is taken for. Rows of one batch may come from any
+// number of frames and sessions.
 struct CropRow {
-  const cv::Mat* frame = nullptr;
+  cv::Mat frame;
   geometry::Box2f box_px;
   shoe::Side side = shoe::Side::kRight;
 };

@@ -2,6 +2,7 @@
 
 #include <memory>
 #include <opencv2/core/mat.hpp>
+#include <utility>
 #include <vector>
 
 #include "absl/status/statusor.h"
@@ -24,6 +25,26 @@ struct SidePrediction {
   float confidence = 0;  // softmax probability of `side`
 };
 
+// The classifier's `const` halves, shared freely (see DetectorCodec): the preparation
+// of one row (its 96 x 96 crop) and the decoding of one output row (2 logits: softmax
+// over left, right). Immutable: options only.
+class SideClassifierCodec {
+ public:
+  static absl::StatusOr<SideClassifierCodec> Create(const SideClassifierOptions& options);
+  absl::StatusOr<PreparedRow> Prepare(const CropRow& row) const;
+  static SidePrediction Decode(const cv::Mat& output_row);
+  cv::Matx23d CropTransform(const CropRow& row) const;
+  // The frame pixels Prepare(row) reads (CropSourceRect).
+  cv::Rect SourceRect(const CropRow& row, cv::Size frame_size) const;
+  const SideClassifierOptions& options() const { return options_; }
+
+ private:
+  explicit SideClassifierCodec(const SideClassifierOptions& options) : options_(options) {}
+  SideClassifierOptions options_;
+};
+
+// The classifier network: its codec and the forward pass, which only the network's
+// owner runs.
 class SideClassifier {
  public:
   static absl::StatusOr<std::unique_ptr<SideClassifier>> Create(const OnnxModelOptions& model,
@@ -32,19 +53,14 @@ class SideClassifier {
   absl::StatusOr<std::vector<SidePrediction>> Run(const std::vector<CropRow>& rows);
   // All boxes of one frame.
   absl::StatusOr<std::vector<SidePrediction>> Run(const cv::Mat& frame_bgr, const std::vector<geometry::Box2f>& boxes_px);
-  // Run's steps for a server's batcher (see KeyPointLoc): the const preparation of one
-  // row (its 96 x 96 crop), the forward pass over prepared rows, the decoding of one
-  // output row (2 logits: softmax over left, right).
-  absl::StatusOr<PreparedRow> Prepare(const CropRow& row) const;
+  // The forward pass over prepared rows (codec().Prepare), one raw output row each.
   absl::StatusOr<std::vector<cv::Mat>> Forward(const std::vector<cv::Mat>& inputs);
-  static SidePrediction Decode(const cv::Mat& output_row);
-  cv::Matx23d CropTransform(const CropRow& row) const;
-  // The frame pixels Prepare(row) reads (CropSourceRect).
-  cv::Rect SourceRect(const CropRow& row, cv::Size frame_size) const;
+  const SideClassifierCodec& codec() const { return codec_; }
 
  private:
-  SideClassifier() = default;
-  SideClassifierOptions options_;
+  SideClassifier(SideClassifierCodec codec, std::unique_ptr<OnnxModel> model)
+      : codec_(std::move(codec)), model_(std::move(model)) {}
+  const SideClassifierCodec codec_;
   std::unique_ptr<OnnxModel> model_;
 };
 

@@ -3,7 +3,6 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
-#include <numeric>
 
 #include "absl/strings/str_cat.h"
 
@@ -16,10 +15,10 @@ double KeypointsOnLegShare(const inference::ShoeKeypoints& kp, double min_confid
   const inference::LegMaskCrop& m = kp.leg_mask;
   if (m.empty()) return 0;
   int confident = 0, on_leg = 0;
-  for (size_t j = 0; j < kp.keypoints_px.size() && j < kp.confidences.size(); ++j) {
-    if (kp.confidences[j] < min_confidence) continue;
+  for (const geometry::Keypoint2d& k : kp.keypoints) {
+    if (k.confidence < min_confidence) continue;
     ++confident;
-    const cv::Vec3d p(kp.keypoints_px[j].x(), kp.keypoints_px[j].y(), 1.0);
+    const cv::Vec3d p(k.px.x(), k.px.y(), 1.0);
     // heatmap_from_frame puts cell centres on whole numbers (keypointloc.cc).
     const int x = static_cast<int>(std::lround(m.heatmap_from_frame.row(0).dot(p.t())));
     const int y = static_cast<int>(std::lround(m.heatmap_from_frame.row(1).dot(p.t())));
@@ -33,14 +32,14 @@ int64_t MicrosSince(std::chrono::steady_clock::time_point t0) {
 }
 
 // The box of the confident keypoints (the next frame's ROI), or nothing.
-std::optional<geometry::Box2f> KeypointBox(const std::vector<Eigen::Vector2d>& pts, const std::vector<double>& conf,
-                                           double min_conf, int width, int height) {
+std::optional<geometry::Box2f> KeypointBox(const std::vector<geometry::Keypoint2d>& keypoints, double min_conf,
+                                           int width, int height) {
   double x0 = 1e18, y0 = 1e18, x1 = -1e18, y1 = -1e18;
   int n = 0;
-  for (size_t i = 0; i < pts.size(); ++i) {
-    if (conf[i] < min_conf) continue;
-    x0 = std::min(x0, pts[i].x()), y0 = std::min(y0, pts[i].y());
-    x1 = std::max(x1, pts[i].x()), y1 = std::max(y1, pts[i].y());
+  for (const geometry::Keypoint2d& k : keypoints) {
+    if (k.confidence < min_conf) continue;
+    x0 = std::min(x0, k.px.x()), y0 = std::min(y0, k.px.y());
+    x1 = std::max(x1, k.px.x()), y1 = std::max(y1, k.px.y());
     ++n;
   }
   if (n < 6 || x1 - x0 < 4 || y1 - y0 < 4) return std::nullopt;
@@ -85,8 +84,8 @@ SideFits FitBothSides(const std::vector<Eigen::Vector3d>& model_left, const std:
                       const inference::ShoeKeypoints& as_left, const inference::ShoeKeypoints& as_right,
                       const inference::SidePrediction& classifier, const geometry::Intrinsics& k,
                       const pose::PnpOptions& pnp, double sigma_px) {
-  SideFits f{pose::SolvePnp(model_left, as_left.keypoints_px, as_left.confidences, k, pnp),
-             pose::SolvePnp(model_right, as_right.keypoints_px, as_right.confidences, k, pnp), classifier};
+  SideFits f{pose::SolvePnp(model_left, as_left.keypoints, k, pnp), pose::SolvePnp(model_right, as_right.keypoints, k, pnp),
+             classifier};
   auto rms = [](const absl::StatusOr<pose::PnpResult>& r) {
     return r.ok() ? std::optional<double>(r->rms_reprojection_px) : std::nullopt;
   };
@@ -259,11 +258,11 @@ absl::StatusOr<FramePlan> ShoeSession::Plan(const cv::Mat& frame, const std::vec
   for (const Roi& r : plan.rois) {
     const bool vote = !r.side_settled || r.frames_unclassified + 1 >= policy_.classify_settled_every;
     plan.classifier_row.push_back(vote ? static_cast<int>(plan.classifier_rows.size()) : -1);
-    if (vote) plan.classifier_rows.push_back({&frame, r.box_px});
+    if (vote) plan.classifier_rows.push_back({frame, r.box_px});
     std::array<int, 2> rows{-1, -1};
     auto add = [&](shoe::Side s) {
       rows[s == shoe::Side::kLeft ? 0 : 1] = static_cast<int>(plan.keypoint_rows.size());
-      plan.keypoint_rows.push_back({&frame, r.box_px, s});
+      plan.keypoint_rows.push_back({frame, r.box_px, s});
     };
     if (r.side && (r.side_settled || !policy_.unsettled_two_crops) && !policy_.side_from_pose) {
       add(*r.side);
@@ -276,11 +275,25 @@ absl::StatusOr<FramePlan> ShoeSession::Plan(const cv::Mat& frame, const std::vec
   return plan;
 }
 
+// One ROI's way through Finish: its crops' rows, the side evidence, the labelling its
+// keypoints are taken with and the pose of it, and the plausibility verdict.
+struct ShoeSession::RoiFit {
+  const Roi* roi = nullptr;
+  int classifier_row = -1;              // FramePlan::classifier_row
+  std::array<int, 2> keypoint_row{};    // FramePlan::keypoint_row: as left, as right
+  inference::SidePrediction side;       // own evidence, then the frame's decision (DecideSides)
+  shoe::Side labelled = shoe::Side::kLeft;  // the side its keypoints (and pose) are taken as
+  int keypoints = -1;                   // the keypoint set of that labelling
+  absl::StatusOr<pose::PnpResult> pose = absl::UnknownError("no pose");
+  std::optional<absl::StatusOr<pose::PnpResult>> other;  // side_from_pose: the other side's fit
+  double rms_px = 0;
+  PlausibilityVerdict verdict{PoseRejection::kNoPose, "PnP found no pose"};
+  int RowOf(shoe::Side s) const { return keypoint_row[s == shoe::Side::kLeft ? 0 : 1]; }
+};
+
 absl::StatusOr<FrameResult> ShoeSession::Finish(const FramePlan& plan,
                                                 const std::vector<inference::SidePrediction>& classified,
                                                 std::vector<inference::ShoeKeypoints> keypoints, double time_s) {
-  const geometry::Intrinsics& k = intrinsics_;
-  const size_t n = plan.rois.size();
   if (classified.size() != plan.classifier_rows.size() || keypoints.size() != plan.keypoint_rows.size()) {
     return absl::InvalidArgumentError(absl::StrCat("session: ", classified.size(), " side predictions and ",
                                                    keypoints.size(), " keypoint sets for a plan of ",
@@ -290,179 +303,211 @@ absl::StatusOr<FrameResult> ShoeSession::Finish(const FramePlan& plan,
   const auto t_pose = std::chrono::steady_clock::now();
   FrameResult result;
   result.detector_ran = plan.detector_ran;
-  // A ROI the classifier skipped has no evidence of its own (p = 0.5 is log-odds 0);
-  // the pair prior may still speak.
-  std::vector<inference::SidePrediction> sides(n);
-  for (size_t i = 0; i < n; ++i) {
-    const int c = plan.classifier_row[i];
-    sides[i] = c >= 0 ? classified[c] : inference::SidePrediction{plan.rois[i].side.value_or(shoe::Side::kLeft), 0.5f};
-  }
-  auto fit = [&](size_t i, shoe::Side s, const inference::ShoeKeypoints& kp) {
-    const Roi& roi = plan.rois[i];
-    const geometry::Rigid3d* prior = roi.prior_cam_from_model ? &*roi.prior_cam_from_model : nullptr;
-    // pnp_threshold_box_fraction: the search's pixel bounds grow with a large box.
-    const double scale = std::max(1.0, policy_.pnp_threshold_box_fraction *
-                                           std::max(roi.box_px.width, roi.box_px.height) /
-                                           policy_.pnp.ransac_threshold_px);
-    pose::PnpOptions pnp = policy_.pnp;
-    pnp.ransac_threshold_px *= scale;
-    pnp.huber_px *= scale;
-    auto r = pose::SolvePnp(models_->For(s), kp.keypoints_px, kp.confidences, k, pnp, prior);
-    // The rules judge the pose by the fixed threshold's measure, whatever the search used.
-    if (r.ok() && scale > 1) {
-      r->rms_reprojection_px =
-          pose::ConsensusRms(models_->For(s), kp.keypoints_px, kp.confidences, k, r->cam_from_model, policy_.pnp);
-    }
-    ++result.pnp.solves;
-    if (r.ok()) result.pnp.from_prior += r->from_prior, result.pnp.ransac_iterations += r->ransac_iterations;
-    return r;
-  };
-  auto row_of = [&](size_t i, shoe::Side s) { return plan.keypoint_row[i][s == shoe::Side::kLeft ? 0 : 1]; };
-  // The side each ROI's keypoints are labelled as (its only crop's, or the classifier's
-  // when it has both), and the pose of that labelling.
-  std::vector<shoe::Side> labelled(n);
-  std::vector<absl::StatusOr<pose::PnpResult>> poses(n, absl::UnknownError("no pose"));
-  // side_from_pose: the other side's fit, already made.
-  std::vector<std::optional<absl::StatusOr<pose::PnpResult>>> other(n);
-  for (size_t i = 0; i < n; ++i) {
-    const int l = row_of(i, shoe::Side::kLeft), r = row_of(i, shoe::Side::kRight);
-    if (policy_.side_from_pose) {
-      SideFits fits = FitBothSides(models_->left, models_->right, keypoints[l], keypoints[r], sides[i], k, policy_.pnp,
-                                   policy_.side_pose_sigma_px);
-      sides[i] = fits.side;
-      labelled[i] = fits.side.side;
-      const bool right = labelled[i] == shoe::Side::kRight;
-      poses[i] = std::move(right ? fits.right : fits.left);
-      other[i] = std::move(right ? fits.left : fits.right);
-    } else {
-      labelled[i] = l >= 0 && r >= 0 ? sides[i].side : (l >= 0 ? shoe::Side::kLeft : shoe::Side::kRight);
-      poses[i] = fit(i, labelled[i], keypoints[row_of(i, labelled[i])]);
-    }
-  }
-  std::vector<std::optional<geometry::Rigid3d>> cams(n);
-  for (size_t i = 0; i < n; ++i) {
-    if (poses[i].ok()) cams[i] = poses[i]->cam_from_model;
-  }
-  const auto decided = DecideSides(sides, cams, k, policy_.pair_log_odds, policy_.pair_max_distance_m);
-  // A shoe the pair turned over takes its crop labelled as the decided side, when it has
-  // one (an untracked ROI has both); a tracked ROI keeps its track's labelling this
-  // frame, and the decision goes to the side filter as evidence.
-  std::vector<size_t> kp_index(n);
-  for (size_t i = 0; i < n; ++i) {
-    kp_index[i] = static_cast<size_t>(row_of(i, labelled[i]));
-    if (decided[i].side == labelled[i] || row_of(i, decided[i].side) < 0) continue;
-    labelled[i] = decided[i].side;
-    kp_index[i] = static_cast<size_t>(row_of(i, labelled[i]));
-    poses[i] = other[i] ? std::move(*other[i]) : fit(i, labelled[i], keypoints[kp_index[i]]);
-  }
-  std::vector<temporal::ShoeObservation> obs;
-  std::vector<double> rms(n, 0);
-  std::vector<PlausibilityVerdict> verdicts(n, {PoseRejection::kNoPose, "PnP found no pose"});
-  for (size_t i = 0; i < n; ++i) {
-    sides[i] = decided[i];
-    const inference::ShoeKeypoints& kp = keypoints[kp_index[i]];
-    temporal::ShoeObservation o;
-    o.box_px = plan.rois[i].box_px;
-    o.score = plan.rois[i].score;
-    o.keypoints_px = kp.keypoints_px;
-    o.keypoint_confidences = kp.confidences;
-    o.side_raw = sides[i].side;
-    o.side_confidence = sides[i].confidence;
-    if (poses[i].ok()) {
-      rms[i] = poses[i]->rms_reprojection_px;
-      verdicts[i] = policy_.plausibility.enabled
-                        ? CheckPose(poses[i]->cam_from_model, {plan.rois[i].box_px, kp.confidences, rms[i]},
-                                    models_->For(labelled[i]), k, policy_.plausibility)
-                        : PlausibilityVerdict{};
-      // An implausible pose does not reach the pose filter (it would drag it away).
-      if (verdicts[i].ok()) o.cam_from_model = poses[i]->cam_from_model;
-    } else {
-      verdicts[i].detail = std::string(poses[i].status().message());
-    }
-    obs.push_back(std::move(o));
-  }
-  const auto tracks = tracker_.Update(obs, time_s);
+  std::vector<RoiFit> fits = FitPoses(plan, classified, keypoints, &result.pnp);
+  DecidePair(keypoints, &fits, &result.pnp);
+  const std::vector<temporal::ShoeObservation> observations = Observe(keypoints, &fits);
+  const auto tracks = tracker_.Update(observations, time_s);
   result.times.pose_us = MicrosSince(t_pose);
-  // Results, and the ROIs of the next frame from confident keypoints.
   tracked_.clear();
   stale_.clear();
   for (const auto& t : tracks) {
     if (!t.observed) continue;
-    PipelineShoe s;
-    s.track_id = t.track_id;
-    s.score = t.score;
-    s.side = t.side;
-    s.box_px = t.box_px;
-    s.keypoints_px = t.keypoints_px;
-    s.keypoint_confidences = t.keypoint_confidences;
-    const size_t i = static_cast<size_t>(t.observation);  // the observation this track took
-    ShowPlausiblePose(t, verdicts[i], labelled[i], &s);
-    const double leg_share = policy_.track_max_leg_share < 1
-                                 ? KeypointsOnLegShare(keypoints[kp_index[i]], policy_.plausibility.keypoint_confidence)
-                                 : 0.0;
-    s.leg_mask = std::move(keypoints[kp_index[i]].leg_mask);
-    s.reprojection_error_px = rms[i];
-    s.side_confidence_raw = sides[i].confidence;
-    const double mean_conf = t.keypoint_confidences.empty()
-                                 ? 0.0
-                                 : std::accumulate(t.keypoint_confidences.begin(), t.keypoint_confidences.end(), 0.0) /
-                                       t.keypoint_confidences.size();
-    if (mean_conf >= policy_.track_min_confidence) {
-      // A track goes on where enough keypoints are confident; a shown one's ROI is its model.
-      std::optional<geometry::Box2f> roi =
-          KeypointBox(t.keypoints_px, t.keypoint_confidences, 0.5 * policy_.track_min_confidence, k.width, k.height);
-      if (roi && policy_.roi_from_pose && s.display == PoseDisplay::kShown && s.cam_from_model) {
-        if (auto drawn = ProjectedBox(*s.cam_from_model, models_->For(labelled[i]), k)) roi = drawn;
-      }
-      if (roi) {
-        Roi next;
-        // The size reference: this ROI box (keypoints' or model's) on the frame the track
-        // was detected on (like with like: both are tighter than the detector's box).
-        const float side = std::sqrt(roi->width * roi->height);
-        next.reference_side_px = plan.detector_ran ? side : plan.rois[i].reference_side_px;
-        const double max_change = policy_.track_max_size_change;
-        const bool tracked_frame = !plan.detector_ran && policy_.track_skips_detection;
-        const bool resized = tracked_frame && max_change > 0 && next.reference_side_px > 0 &&
-                             (side > max_change * next.reference_side_px || max_change * side < next.reference_side_px);
-        // Drifted off its shoe (SessionPolicy::redetect_on_rejection, track_max_leg_share).
-        const bool drifted =
-            tracked_frame &&
-            ((policy_.redetect_on_rejection && !verdicts[i].ok()) ||
-             (policy_.track_max_leg_share < 1 && leg_share >= policy_.track_max_leg_share));
-        next.box_px = *roi;
-        next.score = static_cast<float>(mean_conf);
-        next.side = t.side.side;
-        next.side_settled = t.side.settled;
-        next.frames_unclassified = plan.classifier_row[i] >= 0 ? 0 : plan.rois[i].frames_unclassified + 1;
-        // A drifted track's pose is not a prior for the detection that replaces it.
-        if (poses[i].ok() && verdicts[i].ok() && !drifted) next.prior_cam_from_model = poses[i]->cam_from_model;
-        if (resized || drifted) {  // grown or shrunk too much, or off its shoe: the detector decides
-          next.box_px = plan.rois[i].box_px;  // this frame's box, before the change, for matching
-          stale_.push_back(std::move(next));  // the detection on it keeps its side and prior
-        } else {
-          tracked_.push_back(std::move(next));
-        }
-      }
-    }
-    result.shoes.push_back(std::move(s));
+    const RoiFit& fit = fits[static_cast<size_t>(t.observation)];  // the observation this track took
+    PipelineShoe& shoe = result.shoes.emplace_back(Report(t, fit));
+    PlanNextRoi(plan, t, fit, keypoints[fit.keypoints], shoe);
+    shoe.leg_mask = std::move(keypoints[fit.keypoints].leg_mask);  // after PlanNextRoi has read it
   }
-  // Two tracks on one shoe: the detector's NMS over the next frame's ROIs, in their order.
-  if (policy_.track_duplicate_iou < 1 && tracked_.size() > 1) {
-    std::vector<geometry::Box2f> boxes;
-    std::vector<float> scores;
-    for (const Roi& r : tracked_) boxes.push_back(r.box_px), scores.push_back(r.score);
-    std::vector<size_t> kept = geometry::GreedyNms(boxes, scores, policy_.track_duplicate_iou);
-    std::sort(kept.begin(), kept.end());
-    std::vector<Roi> rois;
-    for (size_t i : kept) rois.push_back(std::move(tracked_[i]));
-    tracked_ = std::move(rois);
-  }
+  DropDuplicateTracks();
   // Held poses of tracks that ended go with them.
   for (auto it = last_good_.begin(); it != last_good_.end();) {
     const bool alive = std::any_of(tracks.begin(), tracks.end(), [&](const auto& t) { return t.track_id == it->first; });
     it = alive ? std::next(it) : last_good_.erase(it);
   }
   return result;
+}
+
+absl::StatusOr<pose::PnpResult> ShoeSession::Fit(const Roi& roi, shoe::Side side, const inference::ShoeKeypoints& kp,
+                                                 PnpStats* stats) const {
+  const geometry::Intrinsics& k = intrinsics_;
+  const geometry::Rigid3d* prior = roi.prior_cam_from_model ? &*roi.prior_cam_from_model : nullptr;
+  // pnp_threshold_box_fraction: the search's pixel bounds grow with a large box.
+  const double scale = std::max(1.0, policy_.pnp_threshold_box_fraction *
+                                         std::max(roi.box_px.width, roi.box_px.height) / policy_.pnp.ransac_threshold_px);
+  pose::PnpOptions pnp = policy_.pnp;
+  pnp.ransac_threshold_px *= scale;
+  pnp.huber_px *= scale;
+  auto r = pose::SolvePnp(models_->For(side), kp.keypoints, k, pnp, prior);
+  // The rules judge the pose by the fixed threshold's measure, whatever the search used.
+  if (r.ok() && scale > 1) {
+    r->rms_reprojection_px =
+        pose::ConsensusRms(models_->For(side), kp.keypoints, k, r->cam_from_model, policy_.pnp);
+  }
+  ++stats->solves;
+  if (r.ok()) stats->from_prior += r->from_prior, stats->ransac_iterations += r->ransac_iterations;
+  return r;
+}
+
+// Each ROI's own side evidence (a ROI the classifier skipped has none: p = 0.5 is
+// log-odds 0, and the pair prior may still speak), the side its keypoints are labelled
+// as (its only crop's, or the classifier's when it has both; side_from_pose: the better
+// fit of the two), and the pose of that labelling.
+std::vector<ShoeSession::RoiFit> ShoeSession::FitPoses(const FramePlan& plan,
+                                                       const std::vector<inference::SidePrediction>& classified,
+                                                       const std::vector<inference::ShoeKeypoints>& keypoints,
+                                                       PnpStats* stats) const {
+  std::vector<RoiFit> fits(plan.rois.size());
+  for (size_t i = 0; i < fits.size(); ++i) {
+    RoiFit& f = fits[i];
+    f.roi = &plan.rois[i];
+    f.classifier_row = plan.classifier_row[i];
+    f.keypoint_row = plan.keypoint_row[i];
+    f.side = f.classifier_row >= 0 ? classified[f.classifier_row]
+                                   : inference::SidePrediction{f.roi->side.value_or(shoe::Side::kLeft), 0.5f};
+  }
+  for (RoiFit& f : fits) {
+    const int l = f.RowOf(shoe::Side::kLeft), r = f.RowOf(shoe::Side::kRight);
+    if (policy_.side_from_pose) {
+      SideFits both = FitBothSides(models_->left, models_->right, keypoints[l], keypoints[r], f.side, intrinsics_,
+                                   policy_.pnp, policy_.side_pose_sigma_px);
+      f.side = both.side;
+      f.labelled = both.side.side;
+      const bool right = f.labelled == shoe::Side::kRight;
+      f.pose = std::move(right ? both.right : both.left);
+      f.other = std::move(right ? both.left : both.right);
+    } else {
+      f.labelled = l >= 0 && r >= 0 ? f.side.side : (l >= 0 ? shoe::Side::kLeft : shoe::Side::kRight);
+      f.pose = Fit(*f.roi, f.labelled, keypoints[f.RowOf(f.labelled)], stats);
+    }
+  }
+  return fits;
+}
+
+// The pair of feet (DecideSides) over the frame's poses. A shoe the pair turned over takes
+// its crop labelled as the decided side, when it has one (an untracked ROI has both); a
+// tracked ROI keeps its track's labelling this frame, and the decision goes to the side
+// filter as evidence.
+void ShoeSession::DecidePair(const std::vector<inference::ShoeKeypoints>& keypoints, std::vector<RoiFit>* fits,
+                             PnpStats* stats) const {
+  std::vector<inference::SidePrediction> own;
+  std::vector<std::optional<geometry::Rigid3d>> cams;
+  for (const RoiFit& f : *fits) {
+    own.push_back(f.side);
+    cams.push_back(f.pose.ok() ? std::optional<geometry::Rigid3d>(f.pose->cam_from_model) : std::nullopt);
+  }
+  const auto decided = DecideSides(own, cams, intrinsics_, policy_.pair_log_odds, policy_.pair_max_distance_m);
+  for (size_t i = 0; i < fits->size(); ++i) {
+    RoiFit& f = (*fits)[i];
+    f.keypoints = f.RowOf(f.labelled);
+    if (decided[i].side != f.labelled && f.RowOf(decided[i].side) >= 0) {
+      f.labelled = decided[i].side;
+      f.keypoints = f.RowOf(f.labelled);
+      f.pose = f.other ? std::move(*f.other) : Fit(*f.roi, f.labelled, keypoints[f.keypoints], stats);
+    }
+    f.side = decided[i];
+  }
+}
+
+// What the tracker is told of each ROI, and the plausibility verdict on its pose: an
+// implausible pose does not reach the pose filter (it would drag it away).
+std::vector<temporal::ShoeObservation> ShoeSession::Observe(const std::vector<inference::ShoeKeypoints>& keypoints,
+                                                            std::vector<RoiFit>* fits) const {
+  std::vector<temporal::ShoeObservation> observations;
+  for (RoiFit& f : *fits) {
+    const inference::ShoeKeypoints& kp = keypoints[f.keypoints];
+    temporal::ShoeObservation o;
+    o.box_px = f.roi->box_px;
+    o.score = f.roi->score;
+    o.keypoints = kp.keypoints;
+    o.side_raw = f.side.side;
+    o.side_confidence = f.side.confidence;
+    if (f.pose.ok()) {
+      f.rms_px = f.pose->rms_reprojection_px;
+      f.verdict = policy_.plausibility.enabled
+                      ? CheckPose(f.pose->cam_from_model, {f.roi->box_px, geometry::Confidences(kp.keypoints), f.rms_px},
+                                  models_->For(f.labelled), intrinsics_, policy_.plausibility)
+                      : PlausibilityVerdict{};
+      if (f.verdict.ok()) o.cam_from_model = f.pose->cam_from_model;
+    } else {
+      f.verdict.detail = std::string(f.pose.status().message());
+    }
+    observations.push_back(std::move(o));
+  }
+  return observations;
+}
+
+// The result of one observed track (but its leg mask): the tracker's smoothed state and
+// the pose to draw (ShowPlausiblePose).
+PipelineShoe ShoeSession::Report(const temporal::TrackedShoe& t, const RoiFit& fit) {
+  PipelineShoe s;
+  s.track_id = t.track_id;
+  s.score = t.score;
+  s.side = t.side;
+  s.box_px = t.box_px;
+  s.keypoints = t.keypoints;
+  ShowPlausiblePose(t, fit.verdict, fit.labelled, &s);
+  s.reprojection_error_px = fit.rms_px;
+  s.side_confidence_raw = fit.side.confidence;
+  return s;
+}
+
+// The next frame's ROI of a track, from its confident keypoints (a shown one's: its
+// model at the drawn pose), into tracked_; or into stale_ when it has grown or shrunk too
+// much or drifted off its shoe (the detector decides there).
+void ShoeSession::PlanNextRoi(const FramePlan& plan, const temporal::TrackedShoe& t, const RoiFit& fit,
+                              const inference::ShoeKeypoints& keypoints, const PipelineShoe& shown) {
+  const geometry::Intrinsics& k = intrinsics_;
+  const double leg_share = policy_.track_max_leg_share < 1
+                               ? KeypointsOnLegShare(keypoints, policy_.plausibility.keypoint_confidence)
+                               : 0.0;
+  double conf_sum = 0;
+  for (const geometry::Keypoint2d& kp : t.keypoints) conf_sum += kp.confidence;
+  const double mean_conf = t.keypoints.empty() ? 0.0 : conf_sum / t.keypoints.size();
+  if (mean_conf < policy_.track_min_confidence) return;
+  // A track goes on where enough keypoints are confident; a shown one's ROI is its model.
+  std::optional<geometry::Box2f> roi =
+      KeypointBox(t.keypoints, 0.5 * policy_.track_min_confidence, k.width, k.height);
+  if (roi && policy_.roi_from_pose && shown.display == PoseDisplay::kShown && shown.cam_from_model) {
+    if (auto drawn = ProjectedBox(*shown.cam_from_model, models_->For(fit.labelled), k)) roi = drawn;
+  }
+  if (!roi) return;
+  Roi next;
+  // The size reference: this ROI box (keypoints' or model's) on the frame the track was
+  // detected on (like with like: both are tighter than the detector's box).
+  const float side = std::sqrt(roi->width * roi->height);
+  next.reference_side_px = plan.detector_ran ? side : fit.roi->reference_side_px;
+  const double max_change = policy_.track_max_size_change;
+  const bool tracked_frame = !plan.detector_ran && policy_.track_skips_detection;
+  const bool resized = tracked_frame && max_change > 0 && next.reference_side_px > 0 &&
+                       (side > max_change * next.reference_side_px || max_change * side < next.reference_side_px);
+  // Drifted off its shoe (SessionPolicy::redetect_on_rejection, track_max_leg_share).
+  const bool drifted = tracked_frame && ((policy_.redetect_on_rejection && !fit.verdict.ok()) ||
+                                         (policy_.track_max_leg_share < 1 && leg_share >= policy_.track_max_leg_share));
+  next.box_px = *roi;
+  next.score = static_cast<float>(mean_conf);
+  next.side = t.side.side;
+  next.side_settled = t.side.settled;
+  next.frames_unclassified = fit.classifier_row >= 0 ? 0 : fit.roi->frames_unclassified + 1;
+  // A drifted track's pose is not a prior for the detection that replaces it.
+  if (fit.pose.ok() && fit.verdict.ok() && !drifted) next.prior_cam_from_model = fit.pose->cam_from_model;
+  if (resized || drifted) {         // grown or shrunk too much, or off its shoe: the detector decides
+    next.box_px = fit.roi->box_px;  // this frame's box, before the change, for matching
+    stale_.push_back(std::move(next));  // the detection on it keeps its side and prior
+  } else {
+    tracked_.push_back(std::move(next));
+  }
+}
+
+// Two tracks on one shoe: the detector's NMS over the next frame's ROIs, in their order.
+void ShoeSession::DropDuplicateTracks() {
+  if (policy_.track_duplicate_iou >= 1 || tracked_.size() < 2) return;
+  std::vector<geometry::Box2f> boxes;
+  std::vector<float> scores;
+  for (const Roi& r : tracked_) boxes.push_back(r.box_px), scores.push_back(r.score);
+  std::vector<size_t> kept = geometry::GreedyNms(boxes, scores, policy_.track_duplicate_iou);
+  std::sort(kept.begin(), kept.end());
+  std::vector<Roi> rois;
+  for (size_t i : kept) rois.push_back(std::move(tracked_[i]));
+  tracked_ = std::move(rois);
 }
 
 void ShoeSession::ShowPlausiblePose(const temporal::TrackedShoe& t, const PlausibilityVerdict& raw, shoe::Side fitted,

@@ -227,8 +227,7 @@ struct PipelineShoe {
   // classifier (+ pose when on), then the pair-of-feet prior (DecideSides).
   float side_confidence_raw = 0;
   geometry::Box2f box_px;
-  std::vector<Eigen::Vector2d> keypoints_px;
-  std::vector<double> keypoint_confidences;
+  std::vector<geometry::Keypoint2d> keypoints;  // frame pixels, 1€-filtered; confidences this frame's
   // The pose to draw the shoe with: this frame's (filtered) pose when it passed the
   // plausibility rules (display kShown), the track's last good one (kHeld), or none
   // (kHidden: do not draw this shoe). `rejection` says why a pose was not shown.
@@ -261,7 +260,7 @@ struct FrameResult {
   PnpStats pnp;
 };
 
-// What round 2 of one frame needs, from Plan(); the frame must outlive it.
+// What round 2 of one frame needs, from Plan(); its crop rows share the frame's pixels.
 struct FramePlan {
   bool detector_ran = false;
   std::vector<Roi> rois;
@@ -291,11 +290,30 @@ class ShoeSession {
   // size (checked).
   absl::StatusOr<FramePlan> Plan(const cv::Mat& frame_bgr, const std::vector<inference::Detection>* detections);
   // After round 2: sides[i] for plan.classifier_rows[i], keypoints[j] for
-  // plan.keypoint_rows[j]; time in seconds (for the filters). Fills times.pose_us.
+  // plan.keypoint_rows[j]; time in seconds (for the filters). Fills times.pose_us. Its
+  // steps, in order: FitPoses (each ROI's side evidence, labelling and PnP), DecidePair
+  // (the pair of feet), Observe (the plausibility rules), the tracker, then per observed
+  // track Report (the result) and PlanNextRoi (the next frame's ROI), DropDuplicateTracks,
+  // and the held poses of ended tracks forgotten.
   absl::StatusOr<FrameResult> Finish(const FramePlan& plan, const std::vector<inference::SidePrediction>& sides,
                                      std::vector<inference::ShoeKeypoints> keypoints, double time_s);
 
  private:
+  struct RoiFit;  // one ROI's way through Finish (shoe_session.cc)
+  // PnP of a ROI's keypoints taken as `side`, its search bounds grown with the box
+  // (pnp_threshold_box_fraction); counted in stats.
+  absl::StatusOr<pose::PnpResult> Fit(const Roi& roi, shoe::Side side, const inference::ShoeKeypoints& kp,
+                                      PnpStats* stats) const;
+  std::vector<RoiFit> FitPoses(const FramePlan& plan, const std::vector<inference::SidePrediction>& classified,
+                               const std::vector<inference::ShoeKeypoints>& keypoints, PnpStats* stats) const;
+  void DecidePair(const std::vector<inference::ShoeKeypoints>& keypoints, std::vector<RoiFit>* fits,
+                  PnpStats* stats) const;
+  std::vector<temporal::ShoeObservation> Observe(const std::vector<inference::ShoeKeypoints>& keypoints,
+                                                 std::vector<RoiFit>* fits) const;
+  PipelineShoe Report(const temporal::TrackedShoe& t, const RoiFit& fit);
+  void PlanNextRoi(const FramePlan& plan, const temporal::TrackedShoe& t, const RoiFit& fit,
+                   const inference::ShoeKeypoints& keypoints, const PipelineShoe& shown);
+  void DropDuplicateTracks();
   // Sets s's pose and display from this frame's verdict on the track's observation:
   // shown, held (the last good pose), or hidden.
   // fitted: the side whose model the pose was fitted with (its crop's); the shoe is

@@ -7,6 +7,7 @@
 
 #include "absl/status/statusor.h"
 #include "core/geometry/camera.h"
+#include "core/geometry/keypoint.h"
 #include "core/geometry/rigid3.h"
 
 namespace vton::core::pose {
@@ -77,6 +78,15 @@ absl::StatusOr<PnpResult> SolvePnp(const std::vector<Eigen::Vector3d>& points_mo
                                    const PnpOptions& options = {},
                                    const geometry::Rigid3d* prior = nullptr);
 
+// The same for keypoints that carry their confidences (KeyPointLoc's, the tracker's).
+inline absl::StatusOr<PnpResult> SolvePnp(const std::vector<Eigen::Vector3d>& points_model,
+                                          const std::vector<geometry::Keypoint2d>& keypoints,
+                                          const geometry::Intrinsics& intrinsics, const PnpOptions& options = {},
+                                          const geometry::Rigid3d* prior = nullptr) {
+  return SolvePnp(points_model, geometry::Positions(keypoints), geometry::Confidences(keypoints), intrinsics,
+                  options, prior);
+}
+
 // The reprojection RMS (px) a pose leaves on the keypoints it explains, as SolvePnp
 // reports it with these options: the confidence-weighted RMS of the usable keypoints
 // (confidence >= options.min_confidence) within options.ransac_threshold_px of their
@@ -85,6 +95,12 @@ absl::StatusOr<PnpResult> SolvePnp(const std::vector<Eigen::Vector3d>& points_mo
 double ConsensusRms(const std::vector<Eigen::Vector3d>& points_model, const std::vector<Eigen::Vector2d>& keypoints_px,
                     const std::vector<double>& confidences, const geometry::Intrinsics& intrinsics,
                     const geometry::Rigid3d& cam_from_model, const PnpOptions& options = {});
+inline double ConsensusRms(const std::vector<Eigen::Vector3d>& points_model,
+                           const std::vector<geometry::Keypoint2d>& keypoints, const geometry::Intrinsics& intrinsics,
+                           const geometry::Rigid3d& cam_from_model, const PnpOptions& options = {}) {
+  return ConsensusRms(points_model, geometry::Positions(keypoints), geometry::Confidences(keypoints), intrinsics,
+                      cam_from_model, options);
+}
 
 // The calibrated DLT alone (paper §3.5): linear solve of [R | t] from >= 6 weighted
 // correspondences (weights in [0, 1], empty = all 1), then the closest rotation.

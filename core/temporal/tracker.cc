@@ -98,15 +98,14 @@ std::vector<TrackedShoe> ShoeTracker::Update(const std::vector<ShoeObservation>&
       // carry over.
       if (s.side.side != before) tr.pose_filter.Reset();
     }
-    if (!ob.keypoints_px.empty()) {
-      const int n = static_cast<int>(ob.keypoints_px.size());
+    if (!ob.keypoints.empty()) {
+      const int n = static_cast<int>(ob.keypoints.size());
       if (tr.keypoint_filter.size() != 2 * n) tr.keypoint_filter = OneEuroVectorFilter(2 * n, options_.keypoints);
       Eigen::VectorXd flat(2 * n);
-      for (int i = 0; i < n; ++i) flat.segment<2>(2 * i) = ob.keypoints_px[i];
+      for (int i = 0; i < n; ++i) flat.segment<2>(2 * i) = ob.keypoints[i].px;
       const Eigen::VectorXd out = options_.smoothing ? tr.keypoint_filter.Filter(flat, time_s) : flat;
-      s.keypoints_px.resize(n);
-      for (int i = 0; i < n; ++i) s.keypoints_px[i] = out.segment<2>(2 * i);
-      s.keypoint_confidences = ob.keypoint_confidences;
+      s.keypoints = ob.keypoints;
+      for (int i = 0; i < n; ++i) s.keypoints[i].px = out.segment<2>(2 * i);
     }
     if (ob.cam_from_model) {
       s.cam_from_model =

@@ -8,6 +8,7 @@
 
 #include "absl/status/status.h"
 #include "core/geometry/box.h"
+#include "core/geometry/keypoint.h"
 #include "core/geometry/rigid3.h"
 #include "core/shoe/shoe_model.h"
 #include "core/temporal/box_smoother.h"
@@ -22,8 +23,7 @@ struct ShoeObservation {
   float score = 1;
   std::optional<shoe::Side> side_raw;                   // this frame's side decision
   float side_confidence = 1;                            // its probability
-  std::vector<Eigen::Vector2d> keypoints_px;            // empty or 40
-  std::vector<double> keypoint_confidences;             // same size as keypoints_px
+  std::vector<geometry::Keypoint2d> keypoints;          // empty or 40, frame pixels
   std::optional<geometry::Rigid3d> cam_from_model;      // PnP output
 };
 
@@ -37,8 +37,7 @@ struct TrackedShoe {
   float score = 0;
   geometry::Box2f box_px;                       // paper eq. 1
   SideEstimate side;                            // invariant-subarray filter
-  std::vector<Eigen::Vector2d> keypoints_px;    // 1€-filtered
-  std::vector<double> keypoint_confidences;
+  std::vector<geometry::Keypoint2d> keypoints;  // positions 1€-filtered, confidences this frame's
   std::optional<geometry::Rigid3d> cam_from_model;  // 1€-filtered on SE(3)
   PoseVelocity pose_velocity;                       // of the filtered pose (PoseFilter)
 };

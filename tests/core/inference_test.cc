@@ -38,13 +38,12 @@ TEST(DecodeHeatmaps, RecoversSubPixelPeaks) {
       }
     }
   }
-  std::vector<Eigen::Vector2d> pts;
-  std::vector<double> conf;
-  DecodeHeatmaps(hm, &pts, &conf);
+  const std::vector<geometry::Keypoint2d> found = DecodeHeatmaps(hm);
+  ASSERT_EQ(found.size(), 2u);
   for (int k = 0; k < 2; ++k) {
-    EXPECT_LT((pts[k] - truth[k]).norm(), 0.15) << k;  // quadratic refinement of a Gaussian
-    EXPECT_GT(conf[k], 0.8);
-    EXPECT_LE(conf[k], 1.0);
+    EXPECT_LT((found[k].px - truth[k]).norm(), 0.15) << k;  // quadratic refinement of a Gaussian
+    EXPECT_GT(found[k].confidence, 0.8);
+    EXPECT_LE(found[k].confidence, 1.0);
   }
 }
 
@@ -205,20 +204,21 @@ TEST_F(TrainedKeyPointLoc, RunsBatched) {
     ASSERT_EQ(batched->size(), boxes.size());
     for (size_t b = 0; b < boxes.size(); ++b) {
       const ShoeKeypoints& r = (*batched)[b];
-      ASSERT_EQ(r.keypoints_px.size(), 40u);
-      ASSERT_EQ(r.confidences.size(), 40u);
+      ASSERT_EQ(r.keypoints.size(), 40u);
       EXPECT_FALSE(r.leg_mask.empty());
       EXPECT_EQ(r.leg_mask.InFrame(frame.size()).size(), frame.size());
       // Every keypoint lies inside its crop (the crop is 1.35 x the box).
       const double side = 1.35 * std::max(boxes[b].width, boxes[b].height);
-      for (const auto& p : r.keypoints_px) {
-        EXPECT_LE(std::abs(p.x() - boxes[b].CenterX()), 0.5 * side + 1);
-        EXPECT_LE(std::abs(p.y() - boxes[b].CenterY()), 0.5 * side + 1);
+      for (const auto& k : r.keypoints) {
+        EXPECT_LE(std::abs(k.px.x() - boxes[b].CenterX()), 0.5 * side + 1);
+        EXPECT_LE(std::abs(k.px.y() - boxes[b].CenterY()), 0.5 * side + 1);
+        EXPECT_GE(k.confidence, 0.0);
+        EXPECT_LE(k.confidence, 1.0);
       }
       // A batch gives what one-by-one calls give.
       auto single = kpl->Run(frame, {boxes[b]}, {sides[b]});
       ASSERT_TRUE(single.ok());
-      for (int k = 0; k < 40; ++k) EXPECT_LT(((*single)[0].keypoints_px[k] - r.keypoints_px[k]).norm(), 1e-3);
+      for (int k = 0; k < 40; ++k) EXPECT_LT(((*single)[0].keypoints[k].px - r.keypoints[k].px).norm(), 1e-3);
     }
     if (++checked == 4) break;
   }
@@ -242,7 +242,7 @@ TEST_F(TrainedKeyPointLoc, PreparedRowsOfTwoFramesForwardAsOneBatch) {
   for (const auto& im : ds.images) {
     if (im.shoes.empty()) continue;
     std::vector<CropRow> mine;
-    for (const auto& s : im.shoes) mine.push_back({&frames[f], s.box_px, s.side});
+    for (const auto& s : im.shoes) mine.push_back({frames[f], s.box_px, s.side});
     auto r = kpl->Run(mine);
     ASSERT_TRUE(r.ok()) << r.status();
     expected.push_back(*r);
@@ -252,7 +252,7 @@ TEST_F(TrainedKeyPointLoc, PreparedRowsOfTwoFramesForwardAsOneBatch) {
   std::vector<PreparedRow> prepared;
   std::vector<cv::Mat> inputs;
   for (const CropRow& r : rows) {
-    auto p = kpl->Prepare(r);
+    auto p = kpl->codec().Prepare(r);
     ASSERT_TRUE(p.ok()) << p.status();
     inputs.push_back(p->input);
     prepared.push_back(*p);
@@ -263,11 +263,11 @@ TEST_F(TrainedKeyPointLoc, PreparedRowsOfTwoFramesForwardAsOneBatch) {
   size_t j = 0;
   for (const auto& frame_expected : expected) {
     for (const ShoeKeypoints& e : frame_expected) {
-      const ShoeKeypoints got = kpl->Decode((*out)[j], prepared[j]);
+      const ShoeKeypoints got = kpl->codec().Decode((*out)[j], prepared[j]);
       ++j;
       for (int k = 0; k < 40; ++k) {
-        EXPECT_LT((got.keypoints_px[k] - e.keypoints_px[k]).norm(), 1e-3);
-        EXPECT_NEAR(got.confidences[k], e.confidences[k], 1e-5);
+        EXPECT_LT((got.keypoints[k].px - e.keypoints[k].px).norm(), 1e-3);
+        EXPECT_NEAR(got.keypoints[k].confidence, e.keypoints[k].confidence, 1e-5);
       }
       EXPECT_LT(cv::norm(got.leg_mask.logits, e.leg_mask.logits, cv::NORM_INF), 1e-4);
       EXPECT_EQ(got.leg_mask.footprint_px, e.leg_mask.footprint_px);
@@ -300,9 +300,9 @@ TEST_F(TrainedKeyPointLoc, ALeftShoeIsTheMirroredFrameSeenAsARightOne) {
     // equal neighbour: most peaks, not all, must land on the same place.
     int same_place = 0;
     for (int k = 0; k < 40; ++k) {
-      const Eigen::Vector2d p = (*as_left)[0].keypoints_px[k], q = (*as_right)[0].keypoints_px[k];
+      const Eigen::Vector2d p = (*as_left)[0].keypoints[k].px, q = (*as_right)[0].keypoints[k].px;
       same_place += std::abs(p.x() - (frame.cols - 1 - q.x())) < 0.1 && std::abs(p.y() - q.y()) < 0.1;
-      EXPECT_NEAR((*as_left)[0].confidences[k], (*as_right)[0].confidences[k], 1e-3) << k;
+      EXPECT_NEAR((*as_left)[0].keypoints[k].confidence, (*as_right)[0].keypoints[k].confidence, 1e-3) << k;
     }
     EXPECT_GE(same_place, 34) << "of 40 keypoints where the mirrored frame's are";
     cv::Mat mask_back;
@@ -331,9 +331,9 @@ TEST_F(TrainedKeyPointLoc, TakesItsCropSizeFromTheModelUnlessTold) {
     ASSERT_TRUE(r.ok()) << r.status();
     EXPECT_EQ((*r)[0].leg_mask.logits.rows, 32);  // 128 / stride 4
     const double side = 1.35 * std::max(b.width, b.height);
-    for (const auto& p : (*r)[0].keypoints_px) {  // keypoints in frame pixels, inside the crop
-      EXPECT_LE(std::abs(p.x() - b.CenterX()), 0.5 * side + 1);
-      EXPECT_LE(std::abs(p.y() - b.CenterY()), 0.5 * side + 1);
+    for (const auto& k : (*r)[0].keypoints) {  // keypoints in frame pixels, inside the crop
+      EXPECT_LE(std::abs(k.px.x() - b.CenterX()), 0.5 * side + 1);
+      EXPECT_LE(std::abs(k.px.y() - b.CenterY()), 0.5 * side + 1);
     }
     return;
   }
@@ -457,12 +457,12 @@ TEST(ShoeDetector, RunsTheTrainedModelOnFramesOfAnySize) {
   auto out = (*det)->Run({frame, big});
   ASSERT_TRUE(out.ok()) << out.status();
   // The server's path (prepare, forward the batch, decode each) gives the same boxes.
-  auto p0 = (*det)->Prepare(frame), p1 = (*det)->Prepare(big);
+  auto p0 = (*det)->codec().Prepare(frame), p1 = (*det)->codec().Prepare(big);
   ASSERT_TRUE(p0.ok() && p1.ok());
   auto raw = (*det)->Forward({p0->input, p1->input});
   ASSERT_TRUE(raw.ok()) << raw.status();
   for (int i = 0; i < 2; ++i) {
-    const auto d = (*det)->Decode((*raw)[i], i == 0 ? *p0 : *p1);
+    const auto d = (*det)->codec().Decode((*raw)[i], i == 0 ? *p0 : *p1);
     ASSERT_EQ(d.size(), (*out)[i].size());
     for (size_t b = 0; b < d.size(); ++b) {
       EXPECT_NEAR(d[b].box_px.x, (*out)[i][b].box_px.x, 1e-3);
@@ -495,11 +495,11 @@ TEST(SideClassifier, RunsTheTrainedModel) {
     ASSERT_TRUE(out.ok()) << out.status();
     ASSERT_EQ(out->size(), boxes.size());
     // The server's path: one row prepared and decoded on its own.
-    auto p = (*cls)->Prepare({&frame, boxes[0]});
+    auto p = (*cls)->codec().Prepare({frame, boxes[0]});
     ASSERT_TRUE(p.ok()) << p.status();
     auto raw = (*cls)->Forward({p->input});
     ASSERT_TRUE(raw.ok()) << raw.status();
-    const SidePrediction one = SideClassifier::Decode((*raw)[0]);
+    const SidePrediction one = SideClassifierCodec::Decode((*raw)[0]);
     EXPECT_EQ(one.side, (*out)[0].side);
     EXPECT_NEAR(one.confidence, (*out)[0].confidence, 1e-5);
     for (const auto& p : *out) {

@@ -56,7 +56,7 @@ TEST_F(PipelineTest, DetectsThenTracksFromKeypoints) {
     ran.push_back(r->detector_ran);
     ASSERT_LE(r->shoes.size(), 2u);
     for (const auto& s : r->shoes) {
-      EXPECT_EQ(s.keypoints_px.size(), 40u);
+      EXPECT_EQ(s.keypoints.size(), 40u);
       EXPECT_EQ(s.leg_mask.InFrame(frame.size()).size(), frame.size());
     }
     if (r->detector_ran) {
@@ -182,9 +182,10 @@ TEST_F(PipelineTest, SessionsBatchedTogetherGetTheDriversResults) {
         EXPECT_EQ(a.track_id, b.track_id);
         EXPECT_EQ(a.side.side, b.side.side);
         EXPECT_EQ(a.display, b.display);
-        ASSERT_EQ(a.keypoints_px.size(), b.keypoints_px.size());
-        for (size_t j = 0; j < a.keypoints_px.size(); ++j) {
-          EXPECT_NEAR((a.keypoints_px[j] - b.keypoints_px[j]).norm(), 0.0, 1e-3) << "keypoint " << j;
+        ASSERT_EQ(a.keypoints.size(), b.keypoints.size());
+        for (size_t j = 0; j < a.keypoints.size(); ++j) {
+          EXPECT_NEAR((a.keypoints[j].px - b.keypoints[j].px).norm(), 0.0, 1e-3) << "keypoint " << j;
+          EXPECT_NEAR(a.keypoints[j].confidence, b.keypoints[j].confidence, 1e-6) << "keypoint " << j;
         }
         ASSERT_EQ(a.cam_from_model.has_value(), b.cam_from_model.has_value());
         if (a.cam_from_model) {

@@ -46,8 +46,7 @@ class PlausibilityTest : public ::testing::Test {
   // each with confidence 0.9.
   inference::ShoeKeypoints KeypointsAt(const geometry::Rigid3d& cam_from_model) const {
     inference::ShoeKeypoints kp;
-    for (const auto& p : models_->right) kp.keypoints_px.push_back(geometry::Project(k_, cam_from_model * p));
-    kp.confidences.assign(kp.keypoints_px.size(), 0.9);
+    for (const auto& p : models_->right) kp.keypoints.push_back({geometry::Project(k_, cam_from_model * p), 0.9});
     return kp;
   }
   // Round 2 of a planned frame: the classifier says "right, 0.9" on every row and
@@ -122,7 +121,7 @@ TEST_F(PlausibilityTest, AShownTracksNextRoiIsItsModelNotItsStrayKeypoints) {
   const geometry::Box2f box = BoxOf(pose);
   const cv::Mat frame(k_.height, k_.width, CV_8UC3, cv::Scalar::all(90));
   inference::ShoeKeypoints stray = KeypointsAt(pose);
-  for (int j : {3, 17, 29}) stray.keypoints_px[j].y() -= 2.5 * box.height;
+  for (int j : {3, 17, 29}) stray.keypoints[j].px.y() -= 2.5 * box.height;
   for (bool from_pose : {true, false}) {
     SCOPED_TRACE(testing::Message() << "roi_from_pose " << from_pose);
     SessionPolicy policy;
@@ -160,8 +159,8 @@ TEST_F(PlausibilityTest, ACloseShoesTrackedPriorIsTakenWhenPnpsThresholdScalesWi
   ASSERT_GT(std::max(box.width, box.height), 250.f);
   const cv::Mat frame(k_.height, k_.width, CV_8UC3, cv::Scalar::all(90));
   inference::ShoeKeypoints noisy = KeypointsAt(pose);
-  for (size_t j = 0; j < noisy.keypoints_px.size(); ++j) {
-    noisy.keypoints_px[j] += Eigen::Vector2d(j % 2 ? 8 : -8, (j / 2) % 2 ? 8 : -8);
+  for (size_t j = 0; j < noisy.keypoints.size(); ++j) {
+    noisy.keypoints[j].px += Eigen::Vector2d(j % 2 ? 8 : -8, (j / 2) % 2 ? 8 : -8);
   }
   std::map<double, PoseDisplay> shown;
   for (double fraction : {0.0, 0.06}) {
@@ -197,8 +196,8 @@ TEST_F(PlausibilityTest, ATrackResizedFarFromItsDetectionIsRedetected) {
   const cv::Mat frame(k_.height, k_.width, CV_8UC3, cv::Scalar::all(90));
   auto shoe_at = [&](double dx, double scale) {  // the shoe's keypoints moved dx px, scaled about keypoint 0
     inference::ShoeKeypoints kp = KeypointsAt(pose);
-    const Eigen::Vector2d anchor = kp.keypoints_px[0];
-    for (auto& p : kp.keypoints_px) p = anchor + (p - anchor) * scale + Eigen::Vector2d(dx, 0);
+    const Eigen::Vector2d anchor = kp.keypoints[0].px;
+    for (auto& k : kp.keypoints) k.px = anchor + (k.px - anchor) * scale + Eigen::Vector2d(dx, 0);
     return kp;
   };
   const float gap = 1.3f * box.width;  // the second shoe, to the right of the first
@@ -260,7 +259,7 @@ TEST_F(PlausibilityTest, ATrackWhosePoseFailsTheRulesIsRedetected) {
   const cv::Mat frame(k_.height, k_.width, CV_8UC3, cv::Scalar::all(90));
   auto keypoints = [&](bool scrambled) {  // the shoe's keypoints, or the same points shuffled
     inference::ShoeKeypoints kp = KeypointsAt(pose);
-    if (scrambled) std::reverse(kp.keypoints_px.begin(), kp.keypoints_px.end());
+    if (scrambled) std::reverse(kp.keypoints.begin(), kp.keypoints.end());
     return kp;
   };
   for (bool rule : {true, false}) {
@@ -391,7 +390,7 @@ class RealFramesTest : public PlausibilityTest {
         if (!s.cam_from_model) continue;
         const auto& model = (*p)->ModelPoints(s.side.side);
         const bool ok = s.display == PoseDisplay::kShown
-                            ? CheckPose(*s.cam_from_model, {s.box_px, s.keypoint_confidences, s.reprojection_error_px},
+                            ? CheckPose(*s.cam_from_model, {s.box_px, geometry::Confidences(s.keypoints), s.reprojection_error_px},
                                         model, im.intrinsics, rules_on)
                                   .ok()
                             : CheckPoseGeometry(*s.cam_from_model, s.box_px, model, im.intrinsics, rules_on).ok();

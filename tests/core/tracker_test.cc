@@ -11,8 +11,7 @@ ShoeObservation Obs(float x, float y, shoe::Side side) {
   ShoeObservation o;
   o.box_px = {x, y, 100, 60};
   o.side_raw = side;
-  o.keypoints_px = {{x + 10, y + 10}, {x + 50, y + 30}};
-  o.keypoint_confidences = {1.0, 0.9};
+  o.keypoints = {{{x + 10, y + 10}, 1.0}, {{x + 50, y + 30}, 0.9}};
   o.cam_from_model = geometry::Rigid3d(Eigen::Quaterniond::Identity(), {x / 1000.0, 0, 1});
   return o;
 }
@@ -35,7 +34,8 @@ TEST(Tracker, KeepsIdsAcrossFramesForTwoShoes) {
   EXPECT_EQ(out[1].side.side, shoe::Side::kRight);
   EXPECT_TRUE(out[0].observed && out[1].observed);
   EXPECT_EQ(out[0].age, 20);
-  EXPECT_EQ(out[0].keypoints_px.size(), 2u);
+  ASSERT_EQ(out[0].keypoints.size(), 2u);
+  EXPECT_EQ(out[0].keypoints[1].confidence, 0.9);  // the confidences ride along with their points
   ASSERT_TRUE(out[0].cam_from_model.has_value());
 }
 

@@ -255,13 +255,15 @@ def main():
                 f"a session on another replica was disturbed: {s}"
         reconnect_ms = [ms for s in affected for ms in s["reconnect_ms"]]
         lost = [s["frames_lost"] for s in affected]
-        # In flight when the replica died: at most the one being processed and the one
-        # queued on the replica (FrameFlow), and those the client sent before the break
-        # reached it (the loadtest streams without waiting for results). On an idle
-        # machine that is none to two; with both cores busy (a build beside the test) up to
-        # 0.6 s of frames were seen: the bound is one second of frames.
-        bound = 2 + int(a.fps * 1.0 + 0.999)
-        assert max(lost) <= bound, f"frames lost {lost} > {bound}"
+        # Lost with the replica: only frames in flight when it died, those sent after the last
+        # one it answered (it answers in order; older ones were answered or counted dropped),
+        # however many a loaded machine had in flight; and frames the client library skipped
+        # while the link was busy (none unless the level reports some).
+        in_flight = [sum(s["in_flight_at_break"]) for s in affected]
+        skipped = level["dropped_by_reason"]["client_link_busy"]
+        for n_lost, n_in_flight in zip(lost, in_flight):
+            assert n_lost <= n_in_flight + skipped, f"frames lost {lost} > in flight at the break {in_flight} (+ {skipped} skipped)"
+        bound = in_flight
         assert level["errors_by_code"] == {}, level["errors_by_code"]
         # Nothing more was lost: every frame sent was answered, counted dropped or lost on the break.
         assert level["frames_sent"] == level["results"] + level["frames_dropped"] + level["frames_lost_on_broken_streams"], level
@@ -272,7 +274,7 @@ def main():
         print(f"  sessions per replica: before the kill {before}, after {after}")
         print(f"  {len(affected)} sessions on {victim.name} reconnected: median {statistics.median(reconnect_ms):.0f} ms, "
               f"max {max(reconnect_ms):.0f} ms (stream end to the next SessionAccepted)")
-        print(f"  frames lost per affected session: {lost} (bound {bound}); not sent while reconnecting: "
+        print(f"  frames lost per affected session: {lost} (in flight at the break: {bound}); not sent while reconnecting: "
               f"{[s['frames_not_sent'] for s in affected]}")
         print(f"  {len(others)} sessions on the other replicas: no break, no reconnect")
         websocket_failover(a, survivors, web_port, tls)

@@ -1,6 +1,6 @@
 // The frame path's JPEG handling on untrusted bytes, as every frame of every session
-// meets it before the networks: CheckFrameJpeg (size limit, the marker reader
-// ReadJpegInfo, the session's size, the end marker), then libjpeg-turbo's full decode or
+// meets it before the networks: CheckFrameJpeg (size limit, libjpeg's header reader
+// ReadJpegHeader, the session's size, the end marker), then libjpeg-turbo's full decode or
 // its region decode (server/jpeg_decode.h), which the tracker uses.
 #include <fuzzer/FuzzedDataProvider.h>
 
@@ -21,7 +21,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   FrameLimits limits;
   // The session's size is what the header says when it is within the server's limits (so
   // that the decoders run), else a usual one (so that the mismatch path runs).
-  const auto info = ReadJpegInfo(jpeg);
+  const auto info = ReadJpegHeader(jpeg);
   int w = 640, h = 480;
   if (info.ok() && info->width >= limits.min_frame_side && info->height >= limits.min_frame_side &&
       info->width <= limits.max_frame_side && info->height <= limits.max_frame_side &&

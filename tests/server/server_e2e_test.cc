@@ -7,11 +7,15 @@
 #include <filesystem>
 #include <fstream>
 #include <gtest/gtest.h>
+#include <memory>
 #include <mutex>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#include <optional>
 #include <regex>
+#include <string>
 #include <thread>
+#include <vector>
 
 #include "client/leg_mask.h"
 #include "client/tryon_client.h"
@@ -31,12 +35,30 @@ namespace {
 using namespace std::chrono_literals;
 using testing::ServerProcess;
 
+// Each test starts its own vton-server (its flags are what the test is about) and, most,
+// connects the client library to it.
 class ServerE2E : public ::testing::Test {
  protected:
   void SetUp() override {
     if (Env("VTON_EVAL_DATASET").empty()) GTEST_SKIP() << "run through ctest (needs tools.synth_eval)";
     ASSERT_FALSE(TestClip().jpegs.empty()) << "no clip in " << Env("VTON_EVAL_DATASET");
   }
+  // Starts vton-server with `flags`; one that does not come up fails the test with its log.
+  void StartServer(std::vector<std::string> flags = {}) {
+    server_.emplace(std::move(flags));
+    ASSERT_TRUE(server_->ok()) << server_->log();
+  }
+  // StartServer, then the client library connected to it (no token).
+  void Start(std::vector<std::string> flags = {}) {
+    ASSERT_NO_FATAL_FAILURE(StartServer(std::move(flags)));
+    client_ = Connect(*server_);
+  }
+  ServerProcess& server() { return *server_; }
+  client::TryOnClient& client() { return *client_; }
+
+ private:
+  std::optional<ServerProcess> server_;
+  std::unique_ptr<client::TryOnClient> client_;
 };
 
 // Lockstep (each frame sent after the previous result), so no frame is dropped: the
@@ -44,12 +66,10 @@ class ServerE2E : public ::testing::Test {
 // (same models, same policy; batching must not change a result) and agree with the
 // clip's ground truth within the shipped models' accuracy.
 TEST_F(ServerE2E, ClipPosesMatchTheDriverAndTheGroundTruth) {
-  ServerProcess server({});
-  ASSERT_TRUE(server.ok()) << server.log();
-  auto client = Connect(server);
+  ASSERT_NO_FATAL_FAILURE(Start());
   const Clip& clip = TestClip();
   Collector got;
-  auto stream = client->Open(ClipConfig(clip), got.Callbacks());
+  auto stream = client().Open(ClipConfig(clip), got.Callbacks());
   ASSERT_TRUE(stream->WaitAccepted(10s));
   EXPECT_EQ(got.accepted().effective_config().max_shoes(), 2u);
   for (size_t i = 0; i < clip.jpegs.size(); ++i) {
@@ -123,17 +143,15 @@ TEST_F(ServerE2E, ClipPosesMatchTheDriverAndTheGroundTruth) {
   std::sort(opa.begin(), opa.end());
   // The shipped KeyPointLoc's OPA on the test split: mean 11.5 deg (eval_test.md).
   EXPECT_LT(opa[opa.size() / 2], 15.0) << "median OPA over " << opa.size() << " shown shoes";
-  EXPECT_EQ(server.Stop(), 0) << server.log();
+  EXPECT_EQ(server().Stop(), 0) << server().log();
 }
 
 // Each bad frame gets its FrameStatus naming the field, and the next good frame is fine.
 TEST_F(ServerE2E, BadFramesGetAStatusAndTheSessionGoesOn) {
-  ServerProcess server({"--max-frame-bytes", "400000"});
-  ASSERT_TRUE(server.ok()) << server.log();
-  auto client = Connect(server);
+  ASSERT_NO_FATAL_FAILURE(Start({"--max-frame-bytes", "400000"}));
   const Clip& clip = TestClip();
   Collector got;
-  auto stream = client->Open(ClipConfig(clip), got.Callbacks());
+  auto stream = client().Open(ClipConfig(clip), got.Callbacks());
   ASSERT_TRUE(stream->WaitAccepted(10s));
   const std::string good = clip.jpegs[0];
   std::string corrupt = good;
@@ -183,18 +201,16 @@ TEST_F(ServerE2E, BadFramesGetAStatusAndTheSessionGoesOn) {
   }
   stream->CloseSend();
   EXPECT_TRUE(stream->Wait().ok());
-  EXPECT_EQ(server.Stop(), 0);
+  EXPECT_EQ(server().Stop(), 0);
 }
 
 // A bad SessionConfig (or a frame before it) ends that stream with a status naming the
 // field and value; other sessions are untouched.
 TEST_F(ServerE2E, BadConfigsAreRefusedWithTheFieldAndValue) {
-  ServerProcess server({"--max-frame-pixels", "1000000"});
-  ASSERT_TRUE(server.ok()) << server.log();
-  auto client = Connect(server);
+  ASSERT_NO_FATAL_FAILURE(Start({"--max-frame-pixels", "1000000"}));
   const Clip& clip = TestClip();
   Collector healthy;
-  auto good_stream = client->Open(ClipConfig(clip), healthy.Callbacks());
+  auto good_stream = client().Open(ClipConfig(clip), healthy.Callbacks());
   ASSERT_TRUE(good_stream->WaitAccepted(10s));
   struct Case {
     std::string name;
@@ -224,7 +240,7 @@ TEST_F(ServerE2E, BadConfigsAreRefusedWithTheFieldAndValue) {
     v1::SessionConfig config = ClipConfig(clip);
     c.change(&config);
     Collector got;
-    auto stream = client->Open(config, got.Callbacks());
+    auto stream = client().Open(config, got.Callbacks());
     const grpc::Status s = stream->Wait();
     EXPECT_EQ(s.error_code(), c.code) << c.name << ": " << s.error_message();
     EXPECT_NE(s.error_message().find(c.says), std::string::npos) << c.name << ": " << s.error_message();
@@ -236,15 +252,13 @@ TEST_F(ServerE2E, BadConfigsAreRefusedWithTheFieldAndValue) {
   EXPECT_EQ(healthy.results()[0].status().code(), v1::FRAME_OK);
   good_stream->CloseSend();
   EXPECT_TRUE(good_stream->Wait().ok());
-  EXPECT_EQ(server.Stop(), 0);
+  EXPECT_EQ(server().Stop(), 0);
 }
 
 // 8 sessions at once, each streaming the clip in lockstep: all results, in order, and
 // the batchers saw batches of more than one row.
 TEST_F(ServerE2E, EightConcurrentSessionsGetAllTheirResultsInOrder) {
-  ServerProcess server({});
-  ASSERT_TRUE(server.ok()) << server.log();
-  auto client = Connect(server);
+  ASSERT_NO_FATAL_FAILURE(Start());
   const Clip& clip = TestClip();
   constexpr int kSessions = 8;
   const size_t frames = 15;
@@ -253,7 +267,7 @@ TEST_F(ServerE2E, EightConcurrentSessionsGetAllTheirResultsInOrder) {
   for (int s = 0; s < kSessions; ++s) {
     threads.emplace_back([&, s] {
       Collector c;
-      auto stream = client->Open(ClipConfig(clip), c.Callbacks());
+      auto stream = client().Open(ClipConfig(clip), c.Callbacks());
       if (!stream->WaitAccepted(20s)) return;
       for (size_t i = 0; i < frames; ++i) {
         stream->Send(MakeFrame(i + 1, clip.jpegs[(i + s) % clip.jpegs.size()]));
@@ -273,7 +287,7 @@ TEST_F(ServerE2E, EightConcurrentSessionsGetAllTheirResultsInOrder) {
       EXPECT_EQ(got[s][i].frames_dropped(), 0u);
     }
   }
-  httplib::Client http("127.0.0.1", server.http_port());
+  httplib::Client http("127.0.0.1", server().http_port());
   auto m = http.Get("/metrics");
   ASSERT_TRUE(m && m->status == 200);
   EXPECT_NE(m->body.find("vton_frames_received_total 120"), std::string::npos) << m->body.substr(0, 2000);
@@ -284,17 +298,16 @@ TEST_F(ServerE2E, EightConcurrentSessionsGetAllTheirResultsInOrder) {
   std::smatch a, b;
   ASSERT_TRUE(std::regex_search(m->body, a, le1) && std::regex_search(m->body, b, count));
   EXPECT_LT(std::stoi(a[1]), std::stoi(b[1]));
-  EXPECT_EQ(server.Stop(), 0);
+  EXPECT_EQ(server().Stop(), 0);
 }
 
 // A client sending far faster than the server serves gets drops, counted in the results,
 // and a bounded server time per frame instead of a growing queue. (The flow policy alone:
 // no frame rate limit, which FramesOverTheRateLimit... below covers.)
 TEST_F(ServerE2E, AFastSenderSeesDropsNotGrowingLatency) {
-  ServerProcess server({"--workers", "1", "--max-fps", "0"});
-  ASSERT_TRUE(server.ok()) << server.log();
+  ASSERT_NO_FATAL_FAILURE(StartServer({"--workers", "1", "--max-fps", "0"}));
   client::ClientOptions o;
-  o.target = server.target();
+  o.target = server().target();
   o.max_queued_frames = 1000;  // let every frame reach the server
   auto client = client::TryOnClient::Connect(o);
   ASSERT_TRUE(client.ok());
@@ -330,16 +343,15 @@ TEST_F(ServerE2E, AFastSenderSeesDropsNotGrowingLatency) {
   }
   EXPECT_EQ(results.back().frames_received(), static_cast<uint64_t>(sent));
   EXPECT_EQ(results.back().frames_dropped() + results.size(), static_cast<uint64_t>(sent));
-  EXPECT_EQ(server.Stop(), 0);
+  EXPECT_EQ(server().Stop(), 0);
 }
 
 TEST_F(ServerE2E, BearerTokensAreRequiredWhenConfigured) {
   const std::string tokens = (std::filesystem::temp_directory_path() / "vton_e2e_tokens.txt").string();
   std::ofstream(tokens) << "# test tokens\ns3cret-kiosk\n";
-  ServerProcess server({"--auth-tokens", tokens});
-  ASSERT_TRUE(server.ok()) << server.log();
+  ASSERT_NO_FATAL_FAILURE(StartServer({"--auth-tokens", tokens}));
   for (const std::string token : {"", "wrong"}) {
-    auto client = Connect(server, token);
+    auto client = Connect(server(), token);
     auto assets = client->ListAssets();
     EXPECT_EQ(assets.status().code(), absl::StatusCode::kUnauthenticated) << "token '" << token << "'";
     Collector got;
@@ -347,7 +359,7 @@ TEST_F(ServerE2E, BearerTokensAreRequiredWhenConfigured) {
     EXPECT_EQ(stream->Wait().error_code(), grpc::StatusCode::UNAUTHENTICATED) << "token '" << token << "'";
     EXPECT_TRUE(got.results().empty());
   }
-  auto client = Connect(server, "s3cret-kiosk");
+  auto client = Connect(server(), "s3cret-kiosk");
   auto assets = client->ListAssets();
   ASSERT_TRUE(assets.ok()) << assets.status();
   EXPECT_GT(assets->assets_size(), 0);
@@ -358,7 +370,7 @@ TEST_F(ServerE2E, BearerTokensAreRequiredWhenConfigured) {
   ASSERT_TRUE(got.WaitFor(1));
   stream->CloseSend();
   EXPECT_TRUE(stream->Wait().ok());
-  EXPECT_EQ(server.Stop(), 0);
+  EXPECT_EQ(server().Stop(), 0);
 }
 
 // The server's metric `name` (a counter or gauge without labels, or with `labels` as
@@ -389,12 +401,11 @@ TEST_F(ServerE2E, PerTokenAndPerPeerLimitsAndAFastSenderIsRateLimited) {
     std::ofstream out(tokens);
     for (const auto& t : token) out << t << "\n";
   }
-  ServerProcess server({"--auth-tokens", tokens, "--max-sessions-per-token", "1", "--max-sessions-per-peer", "3",
-                        "--max-fps", "10", "--log-level", "debug"});
-  ASSERT_TRUE(server.ok()) << server.log();
+  ASSERT_NO_FATAL_FAILURE(StartServer({"--auth-tokens", tokens, "--max-sessions-per-token", "1",
+                                       "--max-sessions-per-peer", "3", "--max-fps", "10", "--log-level", "debug"}));
   const Clip& clip = TestClip();
   std::vector<std::unique_ptr<client::TryOnClient>> clients;
-  for (const auto& t : token) clients.push_back(Connect(server, t));
+  for (const auto& t : token) clients.push_back(Connect(server(), t));
   Collector a, a2, b, c, d;
   auto sa = clients[0]->Open(ClipConfig(clip), a.Callbacks());
   ASSERT_TRUE(sa->WaitAccepted(10s));
@@ -411,8 +422,8 @@ TEST_F(ServerE2E, PerTokenAndPerPeerLimitsAndAFastSenderIsRateLimited) {
   EXPECT_EQ(fourth.error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED) << fourth.error_message();
   EXPECT_NE(fourth.error_message().find("the peer 127.0.0.1 holds its maximum of 3"), std::string::npos)
       << fourth.error_message();
-  EXPECT_EQ(MetricValue(server, "vton_sessions_refused_total", "{limit=\"per_token\"}"), 1);
-  EXPECT_EQ(MetricValue(server, "vton_sessions_refused_total", "{limit=\"per_peer\"}"), 1);
+  EXPECT_EQ(MetricValue(server(), "vton_sessions_refused_total", "{limit=\"per_token\"}"), 1);
+  EXPECT_EQ(MetricValue(server(), "vton_sessions_refused_total", "{limit=\"per_peer\"}"), 1);
   // A session's end frees its place: the fourth token gets in once the third leaves.
   sc->CloseSend();
   EXPECT_TRUE(sc->Wait().ok());
@@ -437,9 +448,9 @@ TEST_F(ServerE2E, PerTokenAndPerPeerLimitsAndAFastSenderIsRateLimited) {
   EXPECT_LE(results.size(), 10 + 10 * took_s + 1) << "served " << results.size() << " frames in " << took_s << " s";
   // Every frame is answered or counted dropped (the last ones may all be over the rate,
   // after the last result: the server's counters have them). Only this session sent frames.
-  const double dropped = MetricValue(server, "vton_frames_dropped_total");
+  const double dropped = MetricValue(server(), "vton_frames_dropped_total");
   EXPECT_EQ(dropped + results.size(), sent);
-  const double limited = MetricValue(server, "vton_frames_rate_limited_total");
+  const double limited = MetricValue(server(), "vton_frames_rate_limited_total");
   EXPECT_GE(limited, sent - (10 + 10 * took_s + 1));
   EXPECT_LE(limited, dropped);
   // The other sessions were served as usual.
@@ -449,13 +460,13 @@ TEST_F(ServerE2E, PerTokenAndPerPeerLimitsAndAFastSenderIsRateLimited) {
   EXPECT_TRUE(sb->Wait().ok());
   EXPECT_TRUE(sd->Wait().ok());
   // A wrong token is refused; neither it nor any accepted one appears in the log (debug level).
-  auto wrong = Connect(server, "tok-wrong-31d7aa");
+  auto wrong = Connect(server(), "tok-wrong-31d7aa");
   Collector w;
   EXPECT_EQ(wrong->Open(ClipConfig(clip), w.Callbacks())->Wait().error_code(), grpc::StatusCode::UNAUTHENTICATED);
-  EXPECT_EQ(server.Stop(), 0);
-  ASSERT_NE(server.log().find("session"), std::string::npos) << "the debug log has no session line:\n" << server.log();
+  EXPECT_EQ(server().Stop(), 0);
+  ASSERT_NE(server().log().find("session"), std::string::npos) << "the debug log has no session line:\n" << server().log();
   for (const std::string& t : {token[0], token[1], token[2], token[3], std::string("tok-wrong-31d7aa")}) {
-    EXPECT_EQ(server.log().find(t), std::string::npos) << "the log carries the token " << t;
+    EXPECT_EQ(server().log().find(t), std::string::npos) << "the log carries the token " << t;
   }
 }
 
@@ -464,14 +475,13 @@ TEST_F(ServerE2E, PerTokenAndPerPeerLimitsAndAFastSenderIsRateLimited) {
 // write, its newer frames are dropped and counted, a session beside it is served in
 // lockstep, and when it leaves its slot is free again.
 TEST_F(ServerE2E, AReaderThatStopsReadingHoldsOnlyItsOwnSession) {
-  ServerProcess server({"--max-sessions", "2", "--max-fps", "0"});
-  ASSERT_TRUE(server.ok()) << server.log();
+  ASSERT_NO_FATAL_FAILURE(StartServer({"--max-sessions", "2", "--max-fps", "0"}));
   const Clip& clip = TestClip();
   // A small, fixed receive window (no BDP probing), as a phone on a slow link would have.
   grpc::ChannelArguments args;
   args.SetInt(GRPC_ARG_HTTP2_BDP_PROBE, 0);
   args.SetInt(GRPC_ARG_HTTP2_STREAM_LOOKAHEAD_BYTES, 64 * 1024);
-  auto channel = grpc::CreateCustomChannel(server.target(), grpc::InsecureChannelCredentials(), args);
+  auto channel = grpc::CreateCustomChannel(server().target(), grpc::InsecureChannelCredentials(), args);
   auto stub = v1::TryOn::NewStub(channel);
   grpc::ClientContext context;
   context.set_deadline(std::chrono::system_clock::now() + 60s);  // a regression fails, not hangs
@@ -490,22 +500,22 @@ TEST_F(ServerE2E, AReaderThatStopsReadingHoldsOnlyItsOwnSession) {
       ASSERT_TRUE(stuck->Write(m)) << "frame " << sent + 1;
       std::this_thread::sleep_for(5ms);
     }
-    for (int i = 0; i < 250 && MetricValue(server, "vton_frames_received_total") < sent; ++i) {
+    for (int i = 0; i < 250 && MetricValue(server(), "vton_frames_received_total") < sent; ++i) {
       std::this_thread::sleep_for(20ms);
     }
-    ASSERT_EQ(MetricValue(server, "vton_frames_received_total"), sent);
+    ASSERT_EQ(MetricValue(server(), "vton_frames_received_total"), sent);
   };
   send_frames(300);
   // The server is stalled on this stream: 100 more frames arrive, and not one result
   // leaves for them; they are dropped and counted (the flow holds one in flight, one queued).
-  const double written = MetricValue(server, "vton_results_sent_total");
-  const double dropped = MetricValue(server, "vton_frames_dropped_total");
+  const double written = MetricValue(server(), "vton_results_sent_total");
+  const double dropped = MetricValue(server(), "vton_frames_dropped_total");
   send_frames(100);
-  EXPECT_EQ(MetricValue(server, "vton_results_sent_total"), written);
-  EXPECT_GE(MetricValue(server, "vton_frames_dropped_total"), dropped + 99);
+  EXPECT_EQ(MetricValue(server(), "vton_results_sent_total"), written);
+  EXPECT_GE(MetricValue(server(), "vton_frames_dropped_total"), dropped + 99);
   std::printf("a reader that stopped reading: %.0f results written to it, then none for 100 more frames\n", written);
   // A session beside it is served frame by frame.
-  auto client = Connect(server);
+  auto client = Connect(server());
   Collector other;
   auto s = client->Open(ClipConfig(clip), other.Callbacks());
   ASSERT_TRUE(s->WaitAccepted(10s));
@@ -519,25 +529,23 @@ TEST_F(ServerE2E, AReaderThatStopsReadingHoldsOnlyItsOwnSession) {
   // The stuck client leaves: its session ends and its slot is free.
   context.TryCancel();
   stuck->Finish();
-  for (int i = 0; i < 250 && MetricValue(server, "vton_sessions") > 0; ++i) std::this_thread::sleep_for(20ms);
-  EXPECT_EQ(MetricValue(server, "vton_sessions"), 0);
+  for (int i = 0; i < 250 && MetricValue(server(), "vton_sessions") > 0; ++i) std::this_thread::sleep_for(20ms);
+  EXPECT_EQ(MetricValue(server(), "vton_sessions"), 0);
   Collector again;
   auto s2 = client->Open(ClipConfig(clip), again.Callbacks());
   ASSERT_TRUE(s2->WaitAccepted(10s));
   s2->CloseSend();
   EXPECT_TRUE(s2->Wait().ok());
-  EXPECT_EQ(server.Stop(), 0);
+  EXPECT_EQ(server().Stop(), 0);
 }
 
 TEST_F(ServerE2E, LimitsOnSessionsAndIdleStreams) {
-  ServerProcess server({"--max-sessions", "2", "--idle-timeout-s", "1"});
-  ASSERT_TRUE(server.ok()) << server.log();
-  auto client = Connect(server);
+  ASSERT_NO_FATAL_FAILURE(Start({"--max-sessions", "2", "--idle-timeout-s", "1"}));
   Collector a, b, c;
-  auto s1 = client->Open(ClipConfig(TestClip()), a.Callbacks());
-  auto s2 = client->Open(ClipConfig(TestClip()), b.Callbacks());
+  auto s1 = client().Open(ClipConfig(TestClip()), a.Callbacks());
+  auto s2 = client().Open(ClipConfig(TestClip()), b.Callbacks());
   ASSERT_TRUE(s1->WaitAccepted(10s) && s2->WaitAccepted(10s));
-  auto s3 = client->Open(ClipConfig(TestClip()), c.Callbacks());
+  auto s3 = client().Open(ClipConfig(TestClip()), c.Callbacks());
   const grpc::Status refused = s3->Wait();
   EXPECT_EQ(refused.error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED) << refused.error_message();
   // Neither of the two sends anything: the idle timeout ends them.
@@ -545,7 +553,7 @@ TEST_F(ServerE2E, LimitsOnSessionsAndIdleStreams) {
   EXPECT_EQ(idle.error_code(), grpc::StatusCode::DEADLINE_EXCEEDED) << idle.error_message();
   EXPECT_NE(idle.error_message().find("idle timeout"), std::string::npos);
   s2->Wait();
-  EXPECT_EQ(server.Stop(), 0);
+  EXPECT_EQ(server().Stop(), 0);
 }
 
 // Streams that open and send nothing (a client's bug, or a denial of service) hold no
@@ -553,9 +561,9 @@ TEST_F(ServerE2E, LimitsOnSessionsAndIdleStreams) {
 // beside them are admitted and served; when the pool of streams waiting for their
 // config is full, one more is refused at once.
 TEST_F(ServerE2E, SilentStreamsHoldNoSessionSlotAndEndAtTheConfigTimeout) {
-  ServerProcess server({"--max-sessions", "2", "--max-pending-sessions", "8", "--config-timeout-s", "1.5"});
-  ASSERT_TRUE(server.ok()) << server.log();
-  auto channel = grpc::CreateChannel(server.target(), grpc::InsecureChannelCredentials());
+  ASSERT_NO_FATAL_FAILURE(
+      StartServer({"--max-sessions", "2", "--max-pending-sessions", "8", "--config-timeout-s", "1.5"}));
+  auto channel = grpc::CreateChannel(server().target(), grpc::InsecureChannelCredentials());
   auto stub = v1::TryOn::NewStub(channel);
   struct Silent {
     grpc::ClientContext context;
@@ -570,7 +578,7 @@ TEST_F(ServerE2E, SilentStreamsHoldNoSessionSlotAndEndAtTheConfigTimeout) {
     silent.push_back(std::move(s));
   };
   // The server's gauge of open streams, configured or not.
-  auto open_streams = [&] { return static_cast<int>(MetricValue(server, "vton_sessions")); };
+  auto open_streams = [&] { return static_cast<int>(MetricValue(server(), "vton_sessions")); };
   // More than max-sessions, and room left in the pool for the two real streams below until
   // their configs arrive.
   for (int i = 0; i < 6; ++i) open_silent();
@@ -578,7 +586,7 @@ TEST_F(ServerE2E, SilentStreamsHoldNoSessionSlotAndEndAtTheConfigTimeout) {
   for (int i = 0; i < 250 && open_streams() < 6; ++i) std::this_thread::sleep_for(20ms);
   ASSERT_EQ(open_streams(), 6);
   // Two real sessions are still admitted and served beside the six.
-  auto client = Connect(server);
+  auto client = Connect(server());
   const Clip& clip = TestClip();
   Collector a, b;
   auto s1 = client->Open(ClipConfig(clip), a.Callbacks());
@@ -628,15 +636,13 @@ TEST_F(ServerE2E, SilentStreamsHoldNoSessionSlotAndEndAtTheConfigTimeout) {
   s2->CloseSend();
   EXPECT_TRUE(s1->Wait().ok());
   EXPECT_TRUE(s2->Wait().ok());
-  EXPECT_EQ(server.Stop(), 0);
+  EXPECT_EQ(server().Stop(), 0);
 }
 
 // Both output modes: masks in frame pixels (RLE and PNG), and the frame rendered on the
 // server (a JPEG of the asked size that differs from the input where the shoes are).
 TEST_F(ServerE2E, MasksAndServerRenderedFrames) {
-  ServerProcess server({});
-  ASSERT_TRUE(server.ok()) << server.log();
-  auto client = Connect(server);
+  ASSERT_NO_FATAL_FAILURE(Start());
   const Clip& clip = TestClip();
   for (auto encoding : {v1::MASK_ENCODING_RLE, v1::MASK_ENCODING_PNG}) {
     v1::SessionConfig config = ClipConfig(clip);
@@ -647,7 +653,7 @@ TEST_F(ServerE2E, MasksAndServerRenderedFrames) {
     config.mutable_render()->set_width(320);
     config.mutable_render()->set_height(240);
     Collector got;
-    auto stream = client->Open(config, got.Callbacks());
+    auto stream = client().Open(config, got.Callbacks());
     ASSERT_TRUE(stream->WaitAccepted(10s));
     for (int i = 0; i < 3; ++i) {
       stream->Send(MakeFrame(i + 1, clip.jpegs[i]));
@@ -679,7 +685,7 @@ TEST_F(ServerE2E, MasksAndServerRenderedFrames) {
     cv::cvtColor(diff, diff, cv::COLOR_BGR2GRAY);
     EXPECT_GT(cv::countNonZero(diff > 40), 200) << "the rendered frame shows no shoe";
   }
-  EXPECT_EQ(server.Stop(), 0);
+  EXPECT_EQ(server().Stop(), 0);
 }
 
 // TLS: a self-signed certificate (made here with openssl) for "localhost"; a client that
@@ -732,14 +738,13 @@ TEST(ServerConfigFile, TheDocumentedFileWorksAndBadKeysAreRefused) {
 // SIGTERM: /readyz turns 503, open streams end with UNAVAILABLE after their frame in
 // flight (the client library's cue to reconnect), and the process exits 0.
 TEST_F(ServerE2E, SigtermDrainsCleanly) {
-  ServerProcess server({});
-  ASSERT_TRUE(server.ok()) << server.log();
-  httplib::Client http("127.0.0.1", server.http_port());
+  ASSERT_NO_FATAL_FAILURE(StartServer());
+  httplib::Client http("127.0.0.1", server().http_port());
   auto ready = http.Get("/readyz");
   ASSERT_TRUE(ready);
   EXPECT_EQ(ready->status, 200);
   EXPECT_EQ(http.Get("/healthz")->status, 200);
-  auto client = Connect(server);
+  auto client = Connect(server());
   Collector got;
   auto stream = client->Open(ClipConfig(TestClip()), got.Callbacks());
   ASSERT_TRUE(stream->WaitAccepted(10s));
@@ -750,15 +755,15 @@ TEST_F(ServerE2E, SigtermDrainsCleanly) {
     for (uint64_t i = 2; sending && stream->Send(MakeFrame(i, TestClip().jpegs[i % 30])); ++i) std::this_thread::sleep_for(30ms);
   });
   std::this_thread::sleep_for(200ms);
-  kill(server.pid(), SIGTERM);
+  kill(server().pid(), SIGTERM);
   const grpc::Status end = stream->Wait();
   sending = false;
   sender.join();
   EXPECT_EQ(end.error_code(), grpc::StatusCode::UNAVAILABLE) << end.error_message();
   EXPECT_TRUE(client::TryOnClient::ShouldReconnect(end));
   for (const auto& r : got.results()) EXPECT_EQ(r.status().code(), v1::FRAME_OK);
-  EXPECT_EQ(server.Stop(SIGTERM), 0) << server.log();
-  EXPECT_NE(server.log().find("every stream ended cleanly"), std::string::npos) << server.log();
+  EXPECT_EQ(server().Stop(SIGTERM), 0) << server().log();
+  EXPECT_NE(server().log().find("every stream ended cleanly"), std::string::npos) << server().log();
 }
 
 }  // namespace

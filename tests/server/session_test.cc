@@ -33,13 +33,14 @@ class PoolProcessor : public FrameProcessor {
  public:
   explicit PoolProcessor(WorkerPool* pool) : pool_(pool) {}
   void Process(FrameInput input, Done done) override {
-    pool_->Post([input = std::move(input), done = std::move(done)] {
+    const bool posted = pool_->Post([input = std::move(input), done = std::move(done)] {
       std::this_thread::sleep_for(200us);
       v1::Result r;
       r.set_sequence(input.frame.sequence());
       r.mutable_status()->set_code(input.previous_sequence ? v1::FRAME_OUT_OF_ORDER : v1::FRAME_OK);
       done(std::move(r));
     });
+    EXPECT_TRUE(posted) << "the pool stopped while a session still sent frames";
   }
 
  private:
