@@ -42,7 +42,7 @@ target_link_libraries(vton_core INTERFACE vton_core_dataset)
 
 add_library(vton_core_inference STATIC
   inference/onnx_model.cc inference/onnx_graph.cc inference/xnnpack_net.cc inference/preprocess.cc
-  inference/keypointloc.cc inference/detector.cc inference/side_classifier.cc)
+  inference/keypointloc.cc inference/detector.cc inference/side_classifier.cc inference/networks.cc)
 target_link_libraries(vton_core_inference
   PUBLIC vton_core_geometry vton_core_shoe opencv_core absl::status absl::statusor
   PRIVATE opencv_dnn opencv_imgproc absl::strings XNNPACK::XNNPACK vton_warnings)

@@ -209,6 +209,7 @@ void Session::TryFinish() {
     status = ending_ ? final_status_ : absl::OkStatus();
     final_status_ = status;  // what the stream ended with, for OnTransportDone
   }
+  manager_->ReleaseSlots(this);  // before the client can see the end (SessionManager::ReleaseSlots)
   transport_->EndStream(status);
 }
 

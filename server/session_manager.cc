@@ -141,17 +141,25 @@ v1::ListAssetsResponse SessionManager::Assets() const {
   return response;
 }
 
+void SessionManager::ReleaseSlotsLocked(Session* s) {
+  if (!configured_.erase(s)) return;
+  auto release = [](std::map<std::string, int>& counts, const std::string& key) {
+    auto it = counts.find(key);
+    if (it != counts.end() && --it->second <= 0) counts.erase(it);
+  };
+  release(per_peer_, PeerHost(s->peer_));
+  if (s->token_) release(per_token_, *s->token_);
+}
+
+void SessionManager::ReleaseSlots(Session* s) {
+  std::lock_guard<std::mutex> lock(mu_);
+  ReleaseSlotsLocked(s);
+}
+
 void SessionManager::Unregister(Session* s) {
   std::lock_guard<std::mutex> lock(mu_);
   sessions_.erase(s);
-  if (configured_.erase(s)) {
-    auto release = [](std::map<std::string, int>& counts, const std::string& key) {
-      auto it = counts.find(key);
-      if (it != counts.end() && --it->second <= 0) counts.erase(it);
-    };
-    release(per_peer_, PeerHost(s->peer_));
-    if (s->token_) release(per_token_, *s->token_);
-  }
+  ReleaseSlotsLocked(s);
   expiring_.erase(s);
   cv_.notify_all();
 }

@@ -98,6 +98,12 @@ class SessionManager {
   friend class Session;
   std::shared_ptr<FrameProcessor> MakeProcessor(const SessionSetup& setup) const;
   void Unregister(Session* s);
+  // Frees a configured session's places under the limits (sessions, per peer, per token).
+  // A session calls it as it ends, before its end status leaves, so that a client that
+  // opens its next session as soon as it sees the end finds the place free; Unregister
+  // does it too (idempotent).
+  void ReleaseSlots(Session* s);
+  void ReleaseSlotsLocked(Session* s);  // under mu_
   // A session whose config was accepted takes a session slot: OK, or RESOURCE_EXHAUSTED
   // when max_sessions are configured, or UNAVAILABLE while draining (Session::OnMessage).
   absl::Status Configure(Session* s);

@@ -17,11 +17,13 @@
 #include <cmath>
 #include <cstdio>
 #include <fstream>
+#include <optional>
 #include <nlohmann/json.hpp>
 #include <opencv2/core/utility.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <string>
 
+#include "absl/status/status.h"
 #include "absl/strings/str_format.h"
 #include "core/evaluation/evaluation.h"
 #include "render/catalog.h"
@@ -62,10 +64,10 @@ double Seconds(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
 
-}  // namespace
-
-int main(int argc, char** argv) {
-  Args args;
+// Reads the flags into `args`; returns an exit code when the program should end here
+// (--help: 0, a bad flag: 2).
+std::optional<int> ParseArgs(int argc, char** argv, Args* args_out) {
+  Args& args = *args_out;
   CLI::App app{
       "vton-eval: the paper's accuracy tables on a held-out split (DESIGN.md dataset format) with the\n"
       "shipped ONNX models (or others): detection AP50, side Acc, KeyPointLoc MPJPE and leg mIoU, OPA\n"
@@ -159,16 +161,11 @@ int main(int argc, char** argv) {
   if (args.detector.empty()) args.detector = args.models + "/detector.onnx";
   if (args.classifier.empty()) args.classifier = args.models + "/classifier.onnx";
   if (args.keypointloc.empty()) args.keypointloc = args.models + "/keypointloc.onnx";
-  auto split = dataset::LoadDataset(args.data);
-  if (!split.ok()) {
-    absl::FPrintF(stderr, "vton-eval: %s\n", split.status().ToString());
-    return 1;
-  }
-  auto keypoints = shoe::LoadCanonicalKeypoints(args.keypoints);
-  if (!keypoints.ok()) {
-    absl::FPrintF(stderr, "vton-eval: %s\n", keypoints.status().ToString());
-    return 1;
-  }
+  return std::nullopt;
+}
+
+// The evaluation's options from the flags: the models, the backend, the session policy.
+evaluation::EvalOptions MakeEvalOptions(const Args& args) {
   evaluation::EvalOptions o;
   o.max_images = args.max_images;
   o.pipeline.detector_model.path = args.detector;
@@ -192,82 +189,78 @@ int main(int argc, char** argv) {
   o.pipeline.session.plausibility.enabled = args.plausibility;
   o.pipeline.session.plausibility.max_reprojection_fraction = args.max_reprojection_fraction;
   o.pipeline.session.plausibility.min_render_box_iou = args.min_render_box_iou;
-  if (absl::Status s = o.pipeline.Validate(); !s.ok()) {
-    absl::FPrintF(stderr, "vton-eval: %s\n", s.ToString());
-    return 2;
-  }
-  if (args.cover) {
-    auto catalog = vton::render::LoadShoeCatalog(args.catalog);
-    if (!catalog.ok()) {
-      absl::FPrintF(stderr, "vton-eval: %s\n", catalog.status().ToString());
-      return 1;
-    }
-    const vton::render::CatalogEntry* entry = nullptr;
-    for (const auto& e : *catalog) {
-      if (e.id == args.asset) entry = &e;
-    }
-    if (!entry) {
-      absl::FPrintF(stderr, "vton-eval: --asset '%s' is not in %s\n", args.asset, args.catalog);
-      return 2;
-    }
-    auto fine = vton::render::LoadDrawnSilhouette(*entry, args.cover_scale, 0.002);
-    auto coarse = fine.ok() ? vton::render::LoadDrawnSilhouette(*entry, args.cover_scale, 0.006) : fine.status();
-    if (!coarse.ok()) {
-      absl::FPrintF(stderr, "vton-eval: %s\n", coarse.status().ToString());
-      return 1;
-    }
-    o.drawn_shoe = {args.asset, std::make_shared<const shoe::ShoeSilhouette>(std::move(*fine)),
-                    std::make_shared<const shoe::ShoeSilhouette>(std::move(*coarse))};
-    o.cover_ceiling = args.ceiling;
-    absl::FPrintF(stderr, "vton-eval: cover IoU with '%s' at scale %.2f (%zu triangles; %zu for the ceiling search)\n",
-                  args.asset, args.cover_scale, o.drawn_shoe.silhouette->triangle_count(),
-                  o.drawn_shoe.coarse->triangle_count());
-  }
-  absl::FPrintF(stderr, "vton-eval: split '%s' (%zu images), inference on %s, with\n  %s\n  %s\n  %s\n", split->split,
-                split->images.size(), args.backend, args.detector, args.classifier, args.keypointloc);
+  return o;
+}
 
-  auto t0 = std::chrono::steady_clock::now();
-  absl::FPrintF(stderr, "images: detector on frames, classifier + KeyPointLoc + PnP on true boxes ...\n");
-  auto im = evaluation::EvaluateImages(*split, *keypoints, o);
-  if (!im.ok()) {
-    absl::FPrintF(stderr, "vton-eval: %s\n", im.status().ToString());
-    return 1;
+// Cover IoU's drawn shoe: the catalog shoe's silhouette, fine and coarse (the ceiling search).
+absl::Status LoadDrawnShoe(const Args& args, evaluation::EvalOptions* o_out) {
+  evaluation::EvalOptions& o = *o_out;
+  auto catalog = vton::render::LoadShoeCatalog(args.catalog);
+  if (!catalog.ok()) return catalog.status();
+  const vton::render::CatalogEntry* entry = nullptr;
+  for (const auto& e : *catalog) {
+    if (e.id == args.asset) entry = &e;
   }
-  absl::FPrintF(stderr, "images: %d images, %d shoes in %.1f s\n", im->images, im->shoes, Seconds(t0));
+  if (!entry) return absl::InvalidArgumentError(absl::StrFormat("--asset '%s' is not in %s", args.asset, args.catalog));
+  auto fine = vton::render::LoadDrawnSilhouette(*entry, args.cover_scale, 0.002);
+  auto coarse = fine.ok() ? vton::render::LoadDrawnSilhouette(*entry, args.cover_scale, 0.006) : fine.status();
+  if (!coarse.ok()) return coarse.status();
+  o.drawn_shoe = {args.asset, std::make_shared<const shoe::ShoeSilhouette>(std::move(*fine)),
+                  std::make_shared<const shoe::ShoeSilhouette>(std::move(*coarse))};
+  o.cover_ceiling = args.ceiling;
+  absl::FPrintF(stderr, "vton-eval: cover IoU with '%s' at scale %.2f (%zu triangles; %zu for the ceiling search)\n",
+                args.asset, args.cover_scale, o.drawn_shoe.silhouette->triangle_count(),
+                o.drawn_shoe.coarse->triangle_count());
+  return absl::OkStatus();
+}
 
+// What the evaluation measured.
+struct Figures {
+  evaluation::ImageMetrics im;
   evaluation::ClipMetrics clips;
   evaluation::StageTiming stages;
+  std::vector<evaluation::NetworkTiming> timing;
+};
+
+// The images, then the clips (Table 4), then the networks' times, each with its progress on stderr.
+absl::StatusOr<Figures> Measure(const Args& args, const dataset::Dataset& split, const shoe::CanonicalKeypoints& keypoints,
+                                const evaluation::EvalOptions& o) {
+  Figures f;
+  auto t0 = std::chrono::steady_clock::now();
+  absl::FPrintF(stderr, "images: detector on frames, classifier + KeyPointLoc + PnP on true boxes ...\n");
+  auto im = evaluation::EvaluateImages(split, keypoints, o);
+  if (!im.ok()) return im.status();
+  f.im = std::move(*im);
+  absl::FPrintF(stderr, "images: %d images, %d shoes in %.1f s\n", f.im.images, f.im.shoes, Seconds(t0));
   if (args.clips) {
     auto loaded = evaluation::LoadClips(args.data);
-    if (!loaded.ok()) {
-      absl::FPrintF(stderr, "vton-eval: %s\n", loaded.status().ToString());
-      return 1;
-    }
+    if (!loaded.ok()) return loaded.status();
     if (!loaded->empty()) {
       t0 = std::chrono::steady_clock::now();
       absl::FPrintF(stderr, "clips: %zu clips, the full pipeline in 3 configurations ...\n", loaded->size());
-      auto c = evaluation::EvaluateClips(*loaded, *keypoints, o, &stages);
-      if (!c.ok()) {
-        absl::FPrintF(stderr, "vton-eval: %s\n", c.status().ToString());
-        return 1;
-      }
-      clips = *c;
+      auto c = evaluation::EvaluateClips(*loaded, keypoints, o, &f.stages);
+      if (!c.ok()) return c.status();
+      f.clips = std::move(*c);
       absl::FPrintF(stderr, "clips: done in %.1f s\n", Seconds(t0));
     }
   }
-  std::vector<evaluation::NetworkTiming> timing;
   if (args.timing) {
     absl::FPrintF(stderr, "timing: each network, one thread, batches 1, 2, 8 ...\n");
     cv::setNumThreads(1);  // "one thread" (OpenCV's default is one per core)
-    auto t = evaluation::TimeNetworks(*split, o);
-    if (!t.ok()) {
-      absl::FPrintF(stderr, "vton-eval: %s\n", t.status().ToString());
-      return 1;
-    }
-    timing = *t;
+    auto t = evaluation::TimeNetworks(split, o);
+    if (!t.ok()) return t.status();
+    f.timing = std::move(*t);
   }
+  return f;
+}
 
-  // The report.
+// The Markdown tables on stdout.
+void PrintReport(const Args& args, const dataset::Dataset& split_ref, const evaluation::EvalOptions& o, const Figures& f) {
+  const dataset::Dataset* split = &split_ref;
+  const evaluation::ImageMetrics* im = &f.im;
+  const evaluation::ClipMetrics& clips = f.clips;
+  const evaluation::StageTiming& stages = f.stages;
+  const std::vector<evaluation::NetworkTiming>& timing = f.timing;
   absl::PrintF("\nvton-eval on '%s': %d images, %d shoes\n\n", split->split, im->images, im->shoes);
   absl::PrintF("| metric (Tables 5/8) | value | target |\n|---|---|---|\n");
   // A metric whose label the split lacks (real data: no side, keypoints or pose) says so.
@@ -354,72 +347,113 @@ int main(int argc, char** argv) {
       absl::PrintF("| %s | %d | %.3f | %.3f | %s |\n", t.network, t.batch, t.ms_per_call, t.ms_per_image, target);
     }
   }
+}
+
+// The same figures as JSON (--json): a metric a split cannot measure (NaN) is null.
+absl::Status WriteJson(const std::string& path, const dataset::Dataset& split_ref, const evaluation::EvalOptions& o,
+                       const Figures& f) {
+  const dataset::Dataset* split = &split_ref;
+  const evaluation::ImageMetrics* im = &f.im;
+  const evaluation::ClipMetrics& clips = f.clips;
+  const std::vector<evaluation::NetworkTiming>& timing = f.timing;
+  // Built with nlohmann/json: a metric a split cannot measure (NaN) is null, and the
+  // split's name is escaped.
+  auto num = [](double v) { return std::isfinite(v) ? nlohmann::ordered_json(v) : nlohmann::ordered_json(nullptr); };
+  nlohmann::ordered_json j = {
+      {"split", split->split}, {"images", im->images}, {"shoes", im->shoes}, {"ap50", num(im->ap50)},
+      {"side_acc", num(im->side_acc)}, {"side_acc_with_pose", num(im->side_acc_with_pose)},
+      {"side_acc_pipeline", num(im->side_acc_pipeline)}, {"mpjpe_px_160", num(im->mpjpe_px_160)},
+      {"mpjpe_mm", num(im->mpjpe_mm)}, {"leg_miou", num(im->leg_miou)}, {"opa_mean_deg", num(im->opa_mean_deg)},
+      {"opa_median_deg", num(im->opa_median_deg)}, {"opa_true_side_mean_deg", num(im->opa_true_side_mean_deg)},
+      {"pnp_failures", im->pnp_failures}, {"recall", num(im->recall)},
+      {"false_positives_per_image", num(im->false_positives_per_image)}, {"negative_images", im->negative_images},
+      {"false_positives_per_negative", num(im->false_positives_per_negative)}, {"side_shoes", im->side_shoes},
+      {"keypoint_shoes", im->keypoint_shoes}, {"pose_shoes", im->pose_shoes}, {"mask_shoes", im->mask_shoes},
+      {"pipeline_shoes", im->pipeline_shoes}, {"pipeline_shown", im->pipeline_shown},
+      {"pipeline_hidden", im->pipeline_hidden}};
+  j["ablation"] = nlohmann::ordered_json::array();
+  for (const auto& a : im->ablation) {
+    j["ablation"].push_back(
+        {{"keypoints", a.keypoints}, {"opa_mean_deg", num(a.opa_mean_deg)}, {"opa_median_deg", num(a.opa_median_deg)}});
+  }
+  j["clips"] = nlohmann::ordered_json::array();
+  for (const auto& r : clips.rows) {
+    j["clips"].push_back({{"name", r.name}, {"smoothing", r.smoothing}, {"track_skips_detection", r.track_skips_detection},
+                          {"frames", r.frames}, {"recall", num(r.recall)}, {"side_acc", num(r.side_acc)},
+                          {"accel_px_s2", num(r.accel_px_s2)}, {"accel_truth_px_s2", num(r.accel_truth_px_s2)},
+                          {"opa_mean_deg", num(r.opa_mean_deg)}, {"opa_median_deg", num(r.opa_median_deg)},
+                          {"detector_fraction", num(r.detector_fraction)}, {"ms_per_frame", num(r.ms_per_frame)}});
+  }
+  auto cover_json = [&](const evaluation::CoverStats& c) {
+    return nlohmann::ordered_json{
+        {"truth_shoes", c.truth_shoes}, {"drawn_shoes", c.drawn_shoes}, {"drawn_on_shoe", c.drawn_on_shoe},
+        {"drawn_on_shoe_rate", num(c.drawn_on_shoe_rate())}, {"drawn_on_nothing", c.drawn_on_nothing},
+        {"cover_iou_median", num(c.median_cover())}, {"cover_iou_mean", num(c.mean_cover())},
+        {"cover_iou_median_drawn", num(c.median_cover_drawn())},
+        {"ceiling_median", c.ceiling.empty() ? nlohmann::ordered_json(nullptr) : num(c.median_ceiling())},
+        {"ceiling_mean", c.ceiling.empty() ? nlohmann::ordered_json(nullptr) : num(c.mean_ceiling())},
+        {"ceiling_over_half", c.ceiling.empty() ? nlohmann::ordered_json(nullptr) : num(c.ceiling_over_half())}};
+  };
+  j["cover_asset"] = o.drawn_shoe.asset_id;
+  j["cover"] = cover_json(im->cover);
+  for (size_t i = 0; i < clips.rows.size(); ++i) j["clips"][i]["cover"] = cover_json(clips.rows[i].cover);
+  j["timing"] = nlohmann::ordered_json::array();
+  for (const auto& t : timing) {
+    j["timing"].push_back({{"network", t.network}, {"batch", t.batch}, {"ms_per_call", num(t.ms_per_call)},
+                           {"ms_per_image", num(t.ms_per_image)}});
+  }
+  std::ofstream out(path);
+  out << j.dump(2) << "\n";
+  if (!out) return absl::InternalError(absl::StrFormat("cannot write '%s'", path));
+  absl::FPrintF(stderr, "vton-eval: wrote %s\n", path);
+  return absl::OkStatus();
+}
+
+// The worst-covered frames as contact strips (--worst PREFIX).
+absl::Status WriteWorst(const std::string& prefix, const Figures& f) {
+  const evaluation::ImageMetrics* im = &f.im;
+  const evaluation::ClipMetrics& clips = f.clips;
+  for (const auto& [suffix, frames] : {std::pair{"_frames.jpg", &im->worst}, std::pair{"_clips.jpg", &clips.worst}}) {
+    const cv::Mat m = evaluation::Strip(*frames);
+    if (m.empty()) continue;
+    const std::string path = prefix + suffix;
+    if (!cv::imwrite(path, m, {cv::IMWRITE_JPEG_QUALITY, 85})) {
+      return absl::InternalError(absl::StrFormat("cannot write '%s'", path));
+    }
+    absl::FPrintF(stderr, "vton-eval: wrote %s (%zu worst-covered frames)\n", path, frames->size());
+  }
+  return absl::OkStatus();
+}
+
+int Fail(const absl::Status& s, int code = 1) {
+  absl::FPrintF(stderr, "vton-eval: %s\n", s.ToString());
+  return code;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  Args args;
+  if (auto code = ParseArgs(argc, argv, &args)) return *code;
+  auto split = dataset::LoadDataset(args.data);
+  if (!split.ok()) return Fail(split.status());
+  auto keypoints = shoe::LoadCanonicalKeypoints(args.keypoints);
+  if (!keypoints.ok()) return Fail(keypoints.status());
+  evaluation::EvalOptions o = MakeEvalOptions(args);
+  if (absl::Status s = o.pipeline.Validate(); !s.ok()) return Fail(s, 2);
+  if (args.cover) {
+    if (absl::Status s = LoadDrawnShoe(args, &o); !s.ok()) return Fail(s, s.code() == absl::StatusCode::kInvalidArgument ? 2 : 1);
+  }
+  absl::FPrintF(stderr, "vton-eval: split '%s' (%zu images), inference on %s, with\n  %s\n  %s\n  %s\n", split->split,
+                split->images.size(), args.backend, args.detector, args.classifier, args.keypointloc);
+  auto figures = Measure(args, *split, *keypoints, o);
+  if (!figures.ok()) return Fail(figures.status());
+  PrintReport(args, *split, o, *figures);
   if (!args.json.empty()) {
-    // Built with nlohmann/json: a metric a split cannot measure (NaN) is null, and the
-    // split's name is escaped.
-    auto num = [](double v) { return std::isfinite(v) ? nlohmann::ordered_json(v) : nlohmann::ordered_json(nullptr); };
-    nlohmann::ordered_json j = {
-        {"split", split->split}, {"images", im->images}, {"shoes", im->shoes}, {"ap50", num(im->ap50)},
-        {"side_acc", num(im->side_acc)}, {"side_acc_with_pose", num(im->side_acc_with_pose)},
-        {"side_acc_pipeline", num(im->side_acc_pipeline)}, {"mpjpe_px_160", num(im->mpjpe_px_160)},
-        {"mpjpe_mm", num(im->mpjpe_mm)}, {"leg_miou", num(im->leg_miou)}, {"opa_mean_deg", num(im->opa_mean_deg)},
-        {"opa_median_deg", num(im->opa_median_deg)}, {"opa_true_side_mean_deg", num(im->opa_true_side_mean_deg)},
-        {"pnp_failures", im->pnp_failures}, {"recall", num(im->recall)},
-        {"false_positives_per_image", num(im->false_positives_per_image)}, {"negative_images", im->negative_images},
-        {"false_positives_per_negative", num(im->false_positives_per_negative)}, {"side_shoes", im->side_shoes},
-        {"keypoint_shoes", im->keypoint_shoes}, {"pose_shoes", im->pose_shoes}, {"mask_shoes", im->mask_shoes},
-        {"pipeline_shoes", im->pipeline_shoes}, {"pipeline_shown", im->pipeline_shown},
-        {"pipeline_hidden", im->pipeline_hidden}};
-    j["ablation"] = nlohmann::ordered_json::array();
-    for (const auto& a : im->ablation) {
-      j["ablation"].push_back(
-          {{"keypoints", a.keypoints}, {"opa_mean_deg", num(a.opa_mean_deg)}, {"opa_median_deg", num(a.opa_median_deg)}});
-    }
-    j["clips"] = nlohmann::ordered_json::array();
-    for (const auto& r : clips.rows) {
-      j["clips"].push_back({{"name", r.name}, {"smoothing", r.smoothing}, {"track_skips_detection", r.track_skips_detection},
-                            {"frames", r.frames}, {"recall", num(r.recall)}, {"side_acc", num(r.side_acc)},
-                            {"accel_px_s2", num(r.accel_px_s2)}, {"accel_truth_px_s2", num(r.accel_truth_px_s2)},
-                            {"opa_mean_deg", num(r.opa_mean_deg)}, {"opa_median_deg", num(r.opa_median_deg)},
-                            {"detector_fraction", num(r.detector_fraction)}, {"ms_per_frame", num(r.ms_per_frame)}});
-    }
-    auto cover_json = [&](const evaluation::CoverStats& c) {
-      return nlohmann::ordered_json{
-          {"truth_shoes", c.truth_shoes}, {"drawn_shoes", c.drawn_shoes}, {"drawn_on_shoe", c.drawn_on_shoe},
-          {"drawn_on_shoe_rate", num(c.drawn_on_shoe_rate())}, {"drawn_on_nothing", c.drawn_on_nothing},
-          {"cover_iou_median", num(c.median_cover())}, {"cover_iou_mean", num(c.mean_cover())},
-          {"cover_iou_median_drawn", num(c.median_cover_drawn())},
-          {"ceiling_median", c.ceiling.empty() ? nlohmann::ordered_json(nullptr) : num(c.median_ceiling())},
-          {"ceiling_mean", c.ceiling.empty() ? nlohmann::ordered_json(nullptr) : num(c.mean_ceiling())},
-          {"ceiling_over_half", c.ceiling.empty() ? nlohmann::ordered_json(nullptr) : num(c.ceiling_over_half())}};
-    };
-    j["cover_asset"] = o.drawn_shoe.asset_id;
-    j["cover"] = cover_json(im->cover);
-    for (size_t i = 0; i < clips.rows.size(); ++i) j["clips"][i]["cover"] = cover_json(clips.rows[i].cover);
-    j["timing"] = nlohmann::ordered_json::array();
-    for (const auto& t : timing) {
-      j["timing"].push_back({{"network", t.network}, {"batch", t.batch}, {"ms_per_call", num(t.ms_per_call)},
-                             {"ms_per_image", num(t.ms_per_image)}});
-    }
-    std::ofstream f(args.json);
-    f << j.dump(2) << "\n";
-    if (!f) {
-      absl::FPrintF(stderr, "vton-eval: cannot write '%s'\n", args.json);
-      return 1;
-    }
-    absl::FPrintF(stderr, "vton-eval: wrote %s\n", args.json);
+    if (absl::Status s = WriteJson(args.json, *split, o, *figures); !s.ok()) return Fail(s);
   }
   if (!args.worst.empty()) {
-    for (const auto& [suffix, frames] : {std::pair{"_frames.jpg", &im->worst}, std::pair{"_clips.jpg", &clips.worst}}) {
-      const cv::Mat m = evaluation::Strip(*frames);
-      if (m.empty()) continue;
-      const std::string path = args.worst + suffix;
-      if (!cv::imwrite(path, m, {cv::IMWRITE_JPEG_QUALITY, 85})) {
-        absl::FPrintF(stderr, "vton-eval: cannot write '%s'\n", path);
-        return 1;
-      }
-      absl::FPrintF(stderr, "vton-eval: wrote %s (%zu worst-covered frames)\n", path, frames->size());
-    }
+    if (absl::Status s = WriteWorst(args.worst, *figures); !s.ok()) return Fail(s);
   }
   return 0;
 }

@@ -24,13 +24,17 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <memory>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <opencv2/videoio.hpp>
+#include <optional>
 #include <string>
 #include <vector>
 
+#include "absl/status/statusor.h"
+#include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_join.h"
 #include "core/dataset/dataset.h"
@@ -195,10 +199,10 @@ nlohmann::json ShoeJson(const core::pipeline::PipelineShoe& s) {
   return j;
 }
 
-}  // namespace
-
-int main(int argc, char** argv) {
-  Args args;
+// Reads the flags into `args`; returns an exit code when the program should end here
+// (--help: 0, a bad flag: 2).
+std::optional<int> ParseArgs(int argc, char** argv, Args* args_out) {
+  Args& args = *args_out;
   CLI::App app{
       "vton-infer: runs the frame pipeline (detector, side classifier, KeyPointLoc, PnP, temporal filters)\n"
       "on a folder of photos or a video and writes one JSON file; with --overlays, one PNG per frame\n"
@@ -246,16 +250,10 @@ int main(int argc, char** argv) {
                   absl::StrJoin(args.intrinsics, ","));
     return 2;
   }
-  auto source = FrameSource::Open(args);
-  if (!source.ok()) {
-    absl::FPrintF(stderr, "vton-infer: %s\n", source.status().message());
-    return 1;
-  }
-  auto keypoints = core::shoe::LoadCanonicalKeypoints(args.keypoints);
-  if (!keypoints.ok()) {
-    absl::FPrintF(stderr, "vton-infer: %s\n", keypoints.status().ToString());
-    return 1;
-  }
+  return std::nullopt;
+}
+
+core::pipeline::FramePipelineOptions MakePipelineOptions(const Args& args) {
   core::pipeline::FramePipelineOptions po;
   po.detector_model.path = args.models + "/detector.onnx";
   po.classifier_model.path = args.models + "/classifier.onnx";
@@ -265,37 +263,110 @@ int main(int argc, char** argv) {
   po.session.track_skips_detection = args.track;
   if (args.threshold >= 0) po.detector.score_threshold = static_cast<float>(args.threshold);
   po.session.plausibility.enabled = args.plausibility;
-  auto pipeline = core::pipeline::FramePipeline::Create(po, *keypoints);
-  if (!pipeline.ok()) {
-    absl::FPrintF(stderr, "vton-infer: %s\n", pipeline.status().ToString());
-    return 1;
-  }
-  std::unique_ptr<render::EglContext> egl;
-  std::unique_ptr<render::TryOnCompositor> compositor;
-  if (!args.overlays.empty() || !args.sheet.empty()) {
+  return po;
+}
+
+// --overlays and --sheet: each frame's try-on (the catalog shoe at every pose, behind the
+// leg mask) with the annotations, one PNG per frame and/or a contact sheet of
+// sheet_count frames spread over the input.
+class Overlays {
+ public:
+  static absl::StatusOr<std::unique_ptr<Overlays>> Create(const Args& args, int total_frames) {
+    std::unique_ptr<Overlays> o(new Overlays(args, total_frames));
+    if (args.overlays.empty() && args.sheet.empty()) return o;
     if (!args.overlays.empty()) fs::create_directories(args.overlays);
     auto ctx = render::EglContext::Create();
     auto catalog = ctx.ok() ? render::LoadShoeCatalog(args.catalog) : ctx.status();
-    if (!catalog.ok()) {
-      absl::FPrintF(stderr, "vton-infer: --overlays: %s\n", catalog.status().ToString());
-      return 1;
-    }
+    if (!catalog.ok()) return absl::Status(catalog.status().code(), absl::StrCat("--overlays: ", catalog.status().ToString()));
     auto comp = render::TryOnCompositor::Create(*catalog);
-    if (!comp.ok()) {
-      absl::FPrintF(stderr, "vton-infer: --overlays: %s\n", comp.status().ToString());
-      return 1;
-    }
-    egl = std::move(*ctx);
-    compositor = std::move(*comp);
+    if (!comp.ok()) return absl::Status(comp.status().code(), absl::StrCat("--overlays: ", comp.status().ToString()));
+    o->egl_ = std::move(*ctx);
+    o->compositor_ = std::move(*comp);
+    return o;
   }
+  bool on() const { return compositor_ != nullptr; }
+  absl::Status Add(int index, const std::string& name, const cv::Mat& frame, const Intrinsics& k,
+                   const core::pipeline::FrameResult& r) {
+    const bool sheet_frame = OnSheet(index);
+    if (!compositor_ || (args_.overlays.empty() && !sheet_frame)) return absl::OkStatus();
+    std::vector<render::ShoeToDraw> draw;
+    cv::Mat legs = cv::Mat::zeros(frame.size(), CV_8U);
+    for (const auto& s : r.shoes) {
+      if (s.cam_from_model) draw.push_back({args_.asset, args_.variant, s.side.side, *s.cam_from_model});
+      s.leg_mask.PasteInto(&legs);
+    }
+    auto composed = compositor_->Composite(frame, k, draw, legs);
+    if (!composed.ok()) return absl::Status(composed.status().code(), absl::StrCat("--overlays: ", composed.status().ToString()));
+    cv::Mat img = *composed;
+    DrawAnnotations(&img, r);
+    if (sheet_frame) sheet_tiles_.push_back(img.clone());
+    const std::string path =
+        args_.overlays.empty() ? "" : (fs::path(args_.overlays) / (fs::path(name).stem().string() + ".png")).string();
+    if (!path.empty() && !cv::imwrite(path, img)) return absl::InternalError(absl::StrFormat("cannot write '%s'", path));
+    return absl::OkStatus();
+  }
+  absl::Status WriteSheet() const {
+    if (args_.sheet.empty() || sheet_tiles_.empty()) return absl::OkStatus();
+    if (!cv::imwrite(args_.sheet, ContactSheet(sheet_tiles_), {cv::IMWRITE_JPEG_QUALITY, 85})) {
+      return absl::InternalError(absl::StrFormat("--sheet = '%s': cannot write it", args_.sheet));
+    }
+    absl::FPrintF(stderr, "vton-infer: contact sheet of %zu frames: %s\n", sheet_tiles_.size(), args_.sheet);
+    return absl::OkStatus();
+  }
+
+ private:
+  Overlays(const Args& args, int total) : args_(args), total_(total) {}
+  // The frames the sheet takes: sheet_count of them spread evenly (all of a short input).
+  bool OnSheet(int index) const {
+    if (args_.sheet.empty()) return false;
+    if (total_ <= 0 || total_ <= args_.sheet_count) return static_cast<int>(sheet_tiles_.size()) < args_.sheet_count;
+    return index * args_.sheet_count / total_ != (index + 1) * args_.sheet_count / total_;
+  }
+  const Args& args_;
+  const int total_;
+  std::unique_ptr<render::EglContext> egl_;
+  std::unique_ptr<render::TryOnCompositor> compositor_;
+  std::vector<cv::Mat> sheet_tiles_;
+};
+
+// The counts of the summary.
+struct Tally {
+  int frames = 0, shoes = 0, posed = 0, failed = 0;
+  std::map<std::string, int> displays, rejections;
+  void Add(const core::pipeline::FrameResult& r) {
+    ++frames;
+    shoes += r.shoes.size();
+    for (const auto& s : r.shoes) {
+      posed += s.cam_from_model.has_value();
+      ++displays[core::pipeline::PoseDisplayName(s.display)];
+      if (s.display != core::pipeline::PoseDisplay::kShown) ++rejections[core::pipeline::PoseRejectionName(s.rejection)];
+    }
+  }
+};
+
+int Fail(const std::string& message, int code = 1) {
+  absl::FPrintF(stderr, "vton-infer: %s\n", message);
+  return code;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  Args args;
+  if (auto code = ParseArgs(argc, argv, &args)) return *code;
+  auto source = FrameSource::Open(args);
+  if (!source.ok()) return Fail(std::string(source.status().message()));
+  auto keypoints = core::shoe::LoadCanonicalKeypoints(args.keypoints);
+  if (!keypoints.ok()) return Fail(keypoints.status().ToString());
+  auto pipeline = core::pipeline::FramePipeline::Create(MakePipelineOptions(args), *keypoints);
+  if (!pipeline.ok()) return Fail(pipeline.status().ToString());
+  auto overlays = Overlays::Create(args, source->total());
+  if (!overlays.ok()) return Fail(std::string(overlays.status().message()));
 
   const bool one_session = source->is_video() || args.sequence;
   core::pipeline::ShoeSession session = (*pipeline)->NewSession();
   std::ofstream out(args.out);
-  if (!out) {
-    absl::FPrintF(stderr, "vton-infer: --out = '%s': cannot write it\n", args.out);
-    return 1;
-  }
+  if (!out) return Fail(absl::StrFormat("--out = '%s': cannot write it", args.out));
   // Written as it goes (a frame per line), each piece built by nlohmann/json, so names and
   // error texts with quotes or backslashes still give valid JSON.
   out << "{\"format\": \"vton-infer/1\", \"source\": "
@@ -303,16 +374,7 @@ int main(int argc, char** argv) {
       << ", \"fps\": " << (one_session ? Rounded(source->fps(), 6) : nlohmann::json(nullptr)).dump() << ", \"frames\": [";
   const auto t_start = std::chrono::steady_clock::now();
   auto last_print = t_start;
-  int frames = 0, shoes = 0, posed = 0, failed = 0;
-  std::map<std::string, int> displays, rejections;  // the summary's counts
-  std::vector<cv::Mat> sheet_tiles;
-  const int total = source->total();
-  // The frames the sheet takes: sheet_count of them spread evenly (all of a short input).
-  auto on_sheet = [&](int index) {
-    if (args.sheet.empty()) return false;
-    if (total <= 0 || total <= args.sheet_count) return static_cast<int>(sheet_tiles.size()) < args.sheet_count;
-    return index * args.sheet_count / total != (index + 1) * args.sheet_count / total;
-  };
+  Tally tally;
   cv::Mat frame;
   std::string name, error;
   for (int index = 0; source->Next(&frame, &name, &error); ++index) {
@@ -322,7 +384,7 @@ int main(int argc, char** argv) {
       absl::FPrintF(stderr, "vton-infer: %s (skipped)\n", error);
       frame_json["error"] = error;
       out << separator << frame_json.dump();
-      ++failed;
+      ++tally.failed;
       continue;
     }
     Intrinsics k;
@@ -330,10 +392,7 @@ int main(int argc, char** argv) {
       k = {args.intrinsics[0], args.intrinsics[1], args.intrinsics[2], args.intrinsics[3], frame.cols, frame.rows};
     } else {
       auto fk = Intrinsics::FromHorizontalFov(args.hfov, frame.cols, frame.rows);
-      if (!fk.ok()) {
-        absl::FPrintF(stderr, "vton-infer: --hfov: %s\n", fk.status().message());
-        return 2;
-      }
+      if (!fk.ok()) return Fail(absl::StrCat("--hfov: ", fk.status().message()), 2);
       k = *fk;
     }
     if (!one_session) session = (*pipeline)->NewSession();
@@ -342,10 +401,9 @@ int main(int argc, char** argv) {
       absl::FPrintF(stderr, "vton-infer: %s: %s (skipped)\n", name, r.status().message());
       frame_json["error"] = std::string(r.status().message());
       out << separator << frame_json.dump();
-      ++failed;
+      ++tally.failed;
       continue;
     }
-    ++frames;
     frame_json["width"] = frame.cols;
     frame_json["height"] = frame.rows;
     frame_json["intrinsics"] = {Rounded(k.fx, 4), Rounded(k.fy, 4), Rounded(k.cx, 4), Rounded(k.cy, 4)};
@@ -353,66 +411,31 @@ int main(int argc, char** argv) {
     frame_json["shoes"] = nlohmann::json::array();
     for (const auto& shoe : r->shoes) frame_json["shoes"].push_back(ShoeJson(shoe));
     out << separator << frame_json.dump();
-    shoes += r->shoes.size();
-    for (const auto& s : r->shoes) {
-      posed += s.cam_from_model.has_value();
-      ++displays[core::pipeline::PoseDisplayName(s.display)];
-      if (s.display != core::pipeline::PoseDisplay::kShown) ++rejections[core::pipeline::PoseRejectionName(s.rejection)];
-    }
-    const bool sheet_frame = on_sheet(index);
-    if (compositor && (!args.overlays.empty() || sheet_frame)) {
-      std::vector<render::ShoeToDraw> draw;
-      cv::Mat legs = cv::Mat::zeros(frame.size(), CV_8U);
-      for (const auto& s : r->shoes) {
-        if (s.cam_from_model) draw.push_back({args.asset, args.variant, s.side.side, *s.cam_from_model});
-        s.leg_mask.PasteInto(&legs);
-      }
-      auto composed = compositor->Composite(frame, k, draw, legs);
-      if (!composed.ok()) {
-        absl::FPrintF(stderr, "vton-infer: --overlays: %s\n", composed.status().ToString());
-        return 1;
-      }
-      cv::Mat img = *composed;
-      DrawAnnotations(&img, *r);
-      if (sheet_frame) sheet_tiles.push_back(img.clone());
-      const std::string path =
-          args.overlays.empty() ? "" : (fs::path(args.overlays) / (fs::path(name).stem().string() + ".png")).string();
-      if (!path.empty() && !cv::imwrite(path, img)) {
-        absl::FPrintF(stderr, "vton-infer: cannot write '%s'\n", path);
-        return 1;
-      }
-    }
+    tally.Add(*r);
+    if (absl::Status s = (*overlays)->Add(index, name, frame, k, *r); !s.ok()) return Fail(std::string(s.message()));
     const auto now = std::chrono::steady_clock::now();
     if (std::chrono::duration<double>(now - last_print).count() >= 1.0) {
       last_print = now;
       absl::FPrintF(stderr, "vton-infer: %d/%s frames, %d shoes, %.1f frames/s\n", index + 1,
-                    source->total() > 0 ? std::to_string(source->total()) : "?", shoes,
-                    frames / std::chrono::duration<double>(now - t_start).count());
+                    source->total() > 0 ? std::to_string(source->total()) : "?", tally.shoes,
+                    tally.frames / std::chrono::duration<double>(now - t_start).count());
     }
   }
   out << "\n]}\n";
   out.close();
-  if (!out) {
-    absl::FPrintF(stderr, "vton-infer: --out = '%s': write failed\n", args.out);
-    return 1;
-  }
-  if (!args.sheet.empty() && !sheet_tiles.empty()) {
-    if (!cv::imwrite(args.sheet, ContactSheet(sheet_tiles), {cv::IMWRITE_JPEG_QUALITY, 85})) {
-      absl::FPrintF(stderr, "vton-infer: --sheet = '%s': cannot write it\n", args.sheet);
-      return 1;
-    }
-    absl::FPrintF(stderr, "vton-infer: contact sheet of %zu frames: %s\n", sheet_tiles.size(), args.sheet);
-  }
+  if (!out) return Fail(absl::StrFormat("--out = '%s': write failed", args.out));
+  if (absl::Status s = (*overlays)->WriteSheet(); !s.ok()) return Fail(std::string(s.message()));
   const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
   absl::FPrintF(stderr,
                 "vton-infer: %d frames (%d unreadable) in %.1f s (%.1f frames/s%s); %d shoes found, %d with a pose\n"
                 "            results: %s%s%s\n",
-                frames, failed, secs, frames / std::max(secs, 1e-9), compositor ? ", overlays included" : "", shoes,
-                posed, args.out, args.overlays.empty() ? "" : "; overlays: ", args.overlays);
+                tally.frames, tally.failed, secs, tally.frames / std::max(secs, 1e-9),
+                (*overlays)->on() ? ", overlays included" : "", tally.shoes, tally.posed, args.out,
+                args.overlays.empty() ? "" : "; overlays: ", args.overlays);
   std::string why;
-  for (const auto& [reason, n] : rejections) why += absl::StrFormat("%s%s %d", why.empty() ? "" : ", ", reason, n);
-  absl::FPrintF(stderr, "            poses drawn: %d shown, %d held, %d hidden%s%s%s\n", displays["shown"],
-                displays["held"], displays["hidden"], why.empty() ? "" : " (not shown because: ", why,
+  for (const auto& [reason, n] : tally.rejections) why += absl::StrFormat("%s%s %d", why.empty() ? "" : ", ", reason, n);
+  absl::FPrintF(stderr, "            poses drawn: %d shown, %d held, %d hidden%s%s%s\n", tally.displays["shown"],
+                tally.displays["held"], tally.displays["hidden"], why.empty() ? "" : " (not shown because: ", why,
                 why.empty() ? "" : ")");
-  return frames > 0 ? 0 : 1;
+  return tally.frames > 0 ? 0 : 1;
 }

@@ -145,15 +145,15 @@ absl::StatusOr<KeypointsBothSides> RunBothSides(inference::KeyPointLoc& kpl, con
 absl::StatusOr<ImageMetrics> EvaluateImages(const dataset::Dataset& split, const shoe::CanonicalKeypoints& keypoints,
                                             const EvalOptions& options) {
   const auto& po = options.pipeline;
-  inference::DetectorOptions det_options = po.detector;
-  det_options.score_threshold = std::min(det_options.score_threshold, options.ap_score_threshold);
-  auto det = inference::ShoeDetector::Create(po.detector_model, det_options);
-  if (!det.ok()) return det.status();
-  auto cls = inference::SideClassifier::Create(po.classifier_model, po.classifier);
-  if (!cls.ok()) return cls.status();
-  auto kpl = inference::KeyPointLoc::Create(po.keypointloc_model, po.keypointloc);
-  if (!kpl.ok()) return kpl.status();
-  const inference::KeyPointLocOptions& kpl_options = (*kpl)->options();  // input_size resolved
+  // AP is measured over the whole score range: the detector keeps boxes down to the AP threshold.
+  inference::NetworksOptions networks_options = po;
+  networks_options.detector.score_threshold = std::min(po.detector.score_threshold, options.ap_score_threshold);
+  auto networks = inference::LoadNetworks(networks_options);
+  if (!networks.ok()) return networks.status();
+  auto& det = networks->detector;
+  auto& cls = networks->classifier;
+  auto& kpl = networks->keypointloc;
+  const inference::KeyPointLocOptions& kpl_options = kpl->options();  // input_size resolved
   const auto model_left = keypoints.PositionsFor(shoe::Side::kLeft);
   const auto model_right = keypoints.PositionsFor(shoe::Side::kRight);
   for (int j : options.ablation_keypoints) {
@@ -217,7 +217,7 @@ absl::StatusOr<ImageMetrics> EvaluateImages(const dataset::Dataset& split, const
         ++m.pipeline_rejections[pipeline::PoseRejectionName(s.rejection)];
       }
     }
-    auto d = (*det)->Run({*frame});
+    auto d = det->Run({*frame});
     if (!d.ok()) return d.status();
     std::vector<geometry::Box2f> boxes, operating;
     for (const auto& x : (*d)[0]) {
@@ -237,12 +237,12 @@ absl::StatusOr<ImageMetrics> EvaluateImages(const dataset::Dataset& split, const
       negative_false_positives += static_cast<int>(operating.size());
       continue;
     }
-    auto sides = (*cls)->Run(*frame, boxes);
+    auto sides = cls->Run(*frame, boxes);
     if (!sides.ok()) return sides.status();
     // The true side's labelling measures the network on its own, the pipeline's side's
     // labelling gives the pipeline's pose.
     const size_t n = boxes.size();
-    auto kps = RunBothSides(**kpl, *frame, boxes);
+    auto kps = RunBothSides(*kpl, *frame, boxes);
     if (!kps.ok()) return kps.status();
     std::vector<inference::SidePrediction> own;  // each shoe's own side (classifier, + PnP when on)
     std::vector<std::optional<geometry::Rigid3d>> own_pose;
@@ -491,12 +491,11 @@ absl::StatusOr<std::vector<NetworkTiming>> TimeNetworks(const dataset::Dataset& 
   if (!im) return absl::InvalidArgumentError(absl::StrCat("split '", split.split, "' has no annotated shoes"));
   auto frame = ReadImage(split, im->file, cv::IMREAD_COLOR);
   if (!frame.ok()) return frame.status();
-  auto det = inference::ShoeDetector::Create(po.detector_model, po.detector);
-  if (!det.ok()) return det.status();
-  auto cls = inference::SideClassifier::Create(po.classifier_model, po.classifier);
-  if (!cls.ok()) return cls.status();
-  auto kpl = inference::KeyPointLoc::Create(po.keypointloc_model, po.keypointloc);
-  if (!kpl.ok()) return kpl.status();
+  auto networks = inference::LoadNetworks(po);
+  if (!networks.ok()) return networks.status();
+  auto& det = networks->detector;
+  auto& cls = networks->classifier;
+  auto& kpl = networks->keypointloc;
   const int repeats = std::max(3, options.timing_repeats);
   std::vector<NetworkTiming> out;
   auto time_it = [&](const std::string& name, int batch, const std::function<absl::Status()>& run) -> absl::Status {
@@ -519,9 +518,9 @@ absl::StatusOr<std::vector<NetworkTiming>> TimeNetworks(const dataset::Dataset& 
       boxes.push_back(im->shoes[i % im->shoes.size()].box_px);
       sides.push_back(im->shoes[i % im->shoes.size()].side);
     }
-    absl::Status s = time_it("detector", b, [&] { return (*det)->Run(frames).status(); });
-    if (s.ok()) s = time_it("classifier", b, [&] { return (*cls)->Run(*frame, boxes).status(); });
-    if (s.ok()) s = time_it("keypointloc", b, [&] { return (*kpl)->Run(*frame, boxes, sides).status(); });
+    absl::Status s = time_it("detector", b, [&] { return det->Run(frames).status(); });
+    if (s.ok()) s = time_it("classifier", b, [&] { return cls->Run(*frame, boxes).status(); });
+    if (s.ok()) s = time_it("keypointloc", b, [&] { return kpl->Run(*frame, boxes, sides).status(); });
     if (!s.ok()) return s;
   }
   std::stable_sort(out.begin(), out.end(), [](const NetworkTiming& a, const NetworkTiming& b) {

@@ -77,16 +77,14 @@ absl::StatusOr<DetectorCodec> DetectorCodec::Create(const DetectorOptions& optio
 absl::StatusOr<std::unique_ptr<ShoeDetector>> ShoeDetector::Create(const OnnxModelOptions& model,
                                                                    const DetectorOptions& options) {
   if (absl::Status s = options.Validate(); !s.ok()) return s;
-  auto m = OnnxModel::Create(model);
-  if (!m.ok()) return m.status();
   // 0: the model's declared size; 128, the size of the first models, where it declares none.
-  auto size = ResolveSquareInputSize(**m, "detector", options.input_size, 128);
-  if (!size.ok()) return size.status();
+  auto m = LoadSquareInputModel(model, "detector", options.input_size, 128);
+  if (!m.ok()) return m.status();
   DetectorOptions resolved = options;
-  resolved.input_size = *size;
+  resolved.input_size = m->input_size;
   auto codec = DetectorCodec::Create(resolved);
   if (!codec.ok()) return codec.status();
-  return std::unique_ptr<ShoeDetector>(new ShoeDetector(std::move(*codec), std::move(*m)));
+  return std::unique_ptr<ShoeDetector>(new ShoeDetector(std::move(*codec), std::move(m->model)));
 }
 
 absl::StatusOr<std::vector<std::vector<Detection>>> ShoeDetector::Run(const std::vector<cv::Mat>& frames) {

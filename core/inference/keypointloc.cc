@@ -57,19 +57,17 @@ absl::StatusOr<KeyPointLocCodec> KeyPointLocCodec::Create(const KeyPointLocOptio
 absl::StatusOr<std::unique_ptr<KeyPointLoc>> KeyPointLoc::Create(const OnnxModelOptions& model,
                                                                  const KeyPointLocOptions& options) {
   if (absl::Status s = options.Validate(); !s.ok()) return s;
-  auto m = OnnxModel::Create(model);
+  auto m = LoadSquareInputModel(model, "keypointloc", options.input_size, 160);
   if (!m.ok()) return m.status();
-  auto size = ResolveSquareInputSize(**m, "keypointloc", options.input_size, 160);
-  if (!size.ok()) return size.status();
-  if (*size % options.stride != 0) {
-    return absl::InvalidArgumentError(absl::StrCat("keypointloc: model '", model.path, "' takes a ", *size,
+  if (m->input_size % options.stride != 0) {
+    return absl::InvalidArgumentError(absl::StrCat("keypointloc: model '", model.path, "' takes a ", m->input_size,
                                                    "-px crop, not a multiple of the heatmap stride ", options.stride));
   }
   KeyPointLocOptions resolved = options;
-  resolved.input_size = *size;
+  resolved.input_size = m->input_size;
   auto codec = KeyPointLocCodec::Create(resolved);
   if (!codec.ok()) return codec.status();
-  return std::unique_ptr<KeyPointLoc>(new KeyPointLoc(std::move(*codec), std::move(*m)));
+  return std::unique_ptr<KeyPointLoc>(new KeyPointLoc(std::move(*codec), std::move(m->model)));
 }
 
 cv::Mat LegMaskCrop::InFootprint() const {

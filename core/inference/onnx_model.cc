@@ -175,4 +175,13 @@ absl::StatusOr<int> ResolveSquareInputSize(const OnnxModel& model, const char* n
   return static_cast<int>(shape[2]);
 }
 
+absl::StatusOr<SquareInputModel> LoadSquareInputModel(const OnnxModelOptions& options, const char* network,
+                                                      int requested, int fallback) {
+  auto model = OnnxModel::Create(options);
+  if (!model.ok()) return model.status();
+  auto size = ResolveSquareInputSize(**model, network, requested, fallback);
+  if (!size.ok()) return size.status();
+  return SquareInputModel{std::move(*model), *size};
+}
+
 }  // namespace vton::core::inference

@@ -71,4 +71,13 @@ absl::StatusOr<std::vector<int64_t>> ReadOnnxInputShape(const std::string& path)
 // square or not 16 to 4096 px.
 absl::StatusOr<int> ResolveSquareInputSize(const OnnxModel& model, const char* network, int requested, int fallback);
 
+// What a network's Create starts with: its model file loaded and the side of its square
+// input resolved (ResolveSquareInputSize).
+struct SquareInputModel {
+  std::unique_ptr<OnnxModel> model;
+  int input_size = 0;
+};
+absl::StatusOr<SquareInputModel> LoadSquareInputModel(const OnnxModelOptions& options, const char* network,
+                                                      int requested, int fallback);
+
 }  // namespace vton::core::inference

@@ -14,8 +14,7 @@ int64_t MicrosSince(std::chrono::steady_clock::time_point t0) {
 }  // namespace
 
 absl::Status FramePipelineOptions::Validate() const {
-  if (absl::Status s = detector.Validate(); !s.ok()) return s;
-  if (absl::Status s = keypointloc.Validate(); !s.ok()) return s;
+  if (absl::Status s = NetworksOptions::Validate(); !s.ok()) return s;
   return session.Validate();
 }
 
@@ -29,15 +28,9 @@ absl::StatusOr<std::unique_ptr<FramePipeline>> FramePipeline::Create(const Frame
   std::unique_ptr<FramePipeline> p(new FramePipeline());
   p->options_ = options;
   p->models_ = std::make_shared<const ShoeModelPoints>(keypoints);
-  auto det = inference::ShoeDetector::Create(options.detector_model, options.detector);
-  if (!det.ok()) return det.status();
-  auto cls = inference::SideClassifier::Create(options.classifier_model, options.classifier);
-  if (!cls.ok()) return cls.status();
-  auto kpl = inference::KeyPointLoc::Create(options.keypointloc_model, options.keypointloc);
-  if (!kpl.ok()) return kpl.status();
-  p->detector_ = std::move(*det);
-  p->classifier_ = std::move(*cls);
-  p->keypointloc_ = std::move(*kpl);
+  auto networks = inference::LoadNetworks(options);
+  if (!networks.ok()) return networks.status();
+  p->networks_ = std::move(*networks);
   return p;
 }
 
@@ -51,7 +44,7 @@ absl::StatusOr<FrameResult> FramePipeline::Process(const cv::Mat& frame, const g
   const bool detect = session->NeedsDetection();
   if (detect) {
     const auto t0 = std::chrono::steady_clock::now();
-    auto dets = detector_->Run({frame});
+    auto dets = networks_.detector->Run({frame});
     if (!dets.ok()) return dets.status();
     detect_us = MicrosSince(t0);
     detections = std::move((*dets)[0]);
@@ -60,11 +53,11 @@ absl::StatusOr<FrameResult> FramePipeline::Process(const cv::Mat& frame, const g
   if (!plan.ok()) return plan.status();
   // Round 2: the classifier and KeyPointLoc (neither needs the other's output).
   auto t0 = std::chrono::steady_clock::now();
-  auto sides = classifier_->Run(plan->classifier_rows);
+  auto sides = networks_.classifier->Run(plan->classifier_rows);
   if (!sides.ok()) return sides.status();
   const int64_t classify_us = MicrosSince(t0);
   t0 = std::chrono::steady_clock::now();
-  auto kps = keypointloc_->Run(plan->keypoint_rows);
+  auto kps = networks_.keypointloc->Run(plan->keypoint_rows);
   if (!kps.ok()) return kps.status();
   const int64_t keypoints_us = MicrosSince(t0);
   auto result = session->Finish(*plan, *sides, std::move(*kps), time_s);

@@ -7,6 +7,7 @@
 #include "core/geometry/camera.h"
 #include "core/inference/detector.h"
 #include "core/inference/keypointloc.h"
+#include "core/inference/networks.h"
 #include "core/inference/side_classifier.h"
 #include "core/pipeline/shoe_session.h"
 #include "core/shoe/canonical_keypoints.h"
@@ -18,11 +19,8 @@ namespace vton::core::pipeline {
 // through ShoeSession's two rounds (shoe_session.h). A server batches the same rounds
 // across sessions instead. The networks are not thread-safe: one FramePipeline per
 // thread.
-struct FramePipelineOptions {
-  inference::OnnxModelOptions detector_model, classifier_model, keypointloc_model;
-  inference::DetectorOptions detector;
-  inference::SideClassifierOptions classifier;
-  inference::KeyPointLocOptions keypointloc;
+// The networks (inference::NetworksOptions: files, backend, options) and the sessions' policy.
+struct FramePipelineOptions : inference::NetworksOptions {
   SessionPolicy session;  // what each NewSession() gets
   absl::Status Validate() const;
 };
@@ -43,9 +41,7 @@ class FramePipeline {
   FramePipeline() = default;
   FramePipelineOptions options_;
   std::shared_ptr<const ShoeModelPoints> models_;
-  std::unique_ptr<inference::ShoeDetector> detector_;
-  std::unique_ptr<inference::SideClassifier> classifier_;
-  std::unique_ptr<inference::KeyPointLoc> keypointloc_;
+  inference::Networks networks_;
 };
 
 }  // namespace vton::core::pipeline
