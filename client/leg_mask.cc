@@ -8,6 +8,11 @@
 namespace vton::client {
 
 absl::StatusOr<cv::Mat> DecodeRle(const std::vector<uint32_t>& rle, int width, int height) {
+  // A mask is of the frame's size; a few runs must not make the client allocate gigabytes.
+  if (width > 0 && height > 0 && static_cast<uint64_t>(width) * height > kMaxLegMaskPixels) {
+    return absl::InvalidArgumentError(absl::StrCat("leg_mask is ", width, " x ", height, ": over ", kMaxLegMaskPixels,
+                                                   " pixels, larger than any frame"));
+  }
   uint64_t total = 0;
   for (uint32_t r : rle) total += r;
   if (width <= 0 || height <= 0 || total != static_cast<uint64_t>(width) * height) {

@@ -35,6 +35,7 @@ vton_add_test(server session vton_server)
 vton_add_test(server render_thread vton_server)
 vton_add_test(server encoding vton_server opencv_imgcodecs opencv_imgproc)
 vton_add_test(server logging vton_server spdlog::spdlog nlohmann_json::nlohmann_json)
+vton_add_test(client leg_mask vton_client)
 
 # The module rule of DESIGN.md on #include lines, when the shared checker is present.
 set(VTON_LAYERING_TOOL "${PROJECT_SOURCE_DIR}/../shared/tools/check-layering")

@@ -18,7 +18,8 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     v1::LegMask mask;
     const std::string bytes = in.ConsumeRemainingBytesAsString();
     if (!mask.ParseFromString(bytes)) return 0;
-    if (int64_t{mask.width()} * mask.height() > (1 << 22)) return 0;  // the client's frame sizes
+    // The client's frame sizes (the product in 64 bits unsigned: two uint32 sides overflow int64).
+    if (uint64_t{mask.width()} * mask.height() > (1u << 22)) return 0;
     auto decoded = client::DecodeLegMask(mask);
     if (decoded.ok() && (decoded->cols != static_cast<int>(mask.width()) || decoded->rows != static_cast<int>(mask.height()))) {
       std::abort();
