@@ -230,13 +230,19 @@ def main():
         assert sum(before.values()) == a.sessions, before
         assert sum(1 for v in before.values() if v > 0) >= 2, f"the balancer did not spread the streams: {before}"
         victim = max(replicas, key=lambda r: before[r.name])
+        killed_at = time.monotonic() - start
         victim.proc.send_signal(signal.SIGKILL)
         victim.proc.wait()
-        killed_at = time.monotonic() - start
         print(f"killed {victim.name} (SIGKILL) at {killed_at:.1f} s, holding {before[victim.name]} sessions")
         survivors = [r for r in replicas if r is not victim]
-        time.sleep(a.duration / 3)
-        after = {r.name: r.sessions() for r in survivors}
+        # The sessions on the survivors once every affected one is back (polled, not after a
+        # fixed wait: on a slow machine, an ASan build say, the run may end first).
+        after = {}
+        while load.poll() is None:
+            after = {r.name: r.sessions() for r in survivors}
+            if sum(after.values()) == a.sessions:
+                break
+            time.sleep(0.1)
         print("sessions per replica after the kill:", after)
         out, _ = load.communicate(timeout=a.duration + 60)
         print(out)
