@@ -31,6 +31,7 @@ class FakeTransport : public SessionTransport {
   void Attach(std::shared_ptr<Session> s) {
     std::lock_guard<std::mutex> l(mu_);
     session_ = std::move(s);
+    cv_.notify_all();
   }
   void WriteMessage(const v1::ServerMessage* m) override {
     std::lock_guard<std::mutex> l(mu_);
@@ -67,6 +68,10 @@ class FakeTransport : public SessionTransport {
     for (;;) {
       cv_.wait(l, [&] { return stop_ || !pending_.empty(); });
       if (stop_ && pending_.empty()) return;
+      // A refused session ends its stream inside SessionManager::Open, before the test has
+      // attached it: answer once it is attached, as a real transport holds its session first.
+      cv_.wait(l, [&] { return session_ != nullptr || stop_; });
+      if (!session_) return;
       const Event e = pending_.front();
       pending_.pop_front();
       auto s = session_;
