@@ -51,7 +51,7 @@ absl::StatusOr<std::unique_ptr<Batcher>> StartStage(int n, const BatcherOptions&
   for (int i = 0; i < n; ++i) {
     auto net = create();
     if (!net.ok()) return net.status();
-    std::shared_ptr<typename decltype(net)::value_type::element_type> instance = std::move(*net);
+    std::shared_ptr instance(std::move(*net));  // the run function below holds the only reference
     if (i == 0) codec->emplace(instance->codec());
     absl::StatusOr<core::inference::PreparedRow> ex = example(instance->codec());
     if (!ex.ok()) return ex.status();

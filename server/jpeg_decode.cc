@@ -63,14 +63,8 @@ bool ReadHeader(const std::string& bytes, Decoder* d) {
 // JPEG's size; *region becomes what was decoded (libjpeg-turbo widens the columns to
 // whole iMCUs).
 bool Decode(const std::string& bytes, Decoder* d, cv::Mat* image, cv::Rect* region) {
-  d->cinfo.err = jpeg_std_error(&d->err.mgr);
-  d->err.mgr.error_exit = OnError;
-  d->err.mgr.emit_message = OnMessage;
-  if (setjmp(d->err.jump)) return false;
-  jpeg_create_decompress(&d->cinfo);
-  d->created = true;
-  jpeg_mem_src(&d->cinfo, reinterpret_cast<const unsigned char*>(bytes.data()), static_cast<unsigned long>(bytes.size()));
-  jpeg_read_header(&d->cinfo, TRUE);
+  if (!ReadHeader(bytes, d)) return false;
+  if (setjmp(d->err.jump)) return false;  // ReadHeader's jump point is gone with its frame
   d->cinfo.out_color_space = JCS_EXT_BGR;  // grey sources too (a CMYK one is refused)
   jpeg_start_decompress(&d->cinfo);
   const int width = static_cast<int>(d->cinfo.output_width), height = static_cast<int>(d->cinfo.output_height);
