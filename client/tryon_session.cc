@@ -51,14 +51,21 @@ grpc::Status TryOnSession::OpenStream() {
     accepted_in_ = a;
   };
   callbacks.on_result = [this](v1::Result r) {
-    std::lock_guard<std::mutex> lock(mu_);
-    dropped_ = r.frames_dropped();
-    inbox_.push_back(std::move(r));
-    cv_.notify_all();
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      dropped_ = r.frames_dropped();
+      if (!events_.result) {
+        inbox_.push_back(std::move(r));
+        cv_.notify_all();
+        return;
+      }
+    }
+    events_.result(std::move(r));
   };
   callbacks.on_done = [this](const grpc::Status& st) {
     std::lock_guard<std::mutex> lock(mu_);
     ended_ = st;
+    ended_at_ = std::chrono::steady_clock::now();
     cv_.notify_all();
   };
   stream_ = client_->Open(config_, std::move(callbacks));
@@ -87,17 +94,32 @@ std::optional<grpc::Status> TryOnSession::Ended() const {
   return ended_;
 }
 
-bool TryOnSession::Reconnect() {
-  const auto broke = std::chrono::steady_clock::now();
+bool TryOnSession::WaitEnded(std::chrono::milliseconds timeout) {
+  std::unique_lock<std::mutex> lock(mu_);
+  return cv_.wait_for(lock, timeout, [&] { return ended_.has_value(); });
+}
+
+std::optional<std::chrono::steady_clock::time_point> TryOnSession::ended_at() const {
+  std::lock_guard<std::mutex> lock(mu_);
+  if (!ended_) return std::nullopt;
+  return ended_at_;
+}
+
+bool TryOnSession::Reconnect(std::chrono::steady_clock::time_point give_up_at) {
+  const auto broke = ended_at().value_or(std::chrono::steady_clock::now());
   grpc::Status why = Ended().value_or(grpc::Status(grpc::StatusCode::UNKNOWN, "the stream has not ended"));
   last_status_ = why;
   double backoff_ms = policy_.initial_backoff_ms;
-  for (int attempt = 1; policy_.enabled && attempt <= policy_.max_attempts && TryOnClient::ShouldReconnect(why);
+  for (int attempt = 1; policy_.enabled && attempt <= policy_.max_attempts && TryOnClient::ShouldReconnect(why) &&
+                        std::chrono::steady_clock::now() < give_up_at;
        ++attempt) {
-    const double wait_ms = backoff_ms * std::uniform_real_distribution<double>(0.8, 1.2)(jitter_);
+    double wait_ms = 0;
+    if (attempt > 1 || !policy_.first_at_once) {
+      wait_ms = backoff_ms * std::uniform_real_distribution<double>(0.8, 1.2)(jitter_);
+      backoff_ms = std::min(policy_.max_backoff_ms, backoff_ms * 2);
+    }
     if (events_.reconnecting) events_.reconnecting(attempt, policy_.max_attempts, wait_ms, why);
     std::this_thread::sleep_for(std::chrono::duration<double, std::milli>(wait_ms));
-    backoff_ms = std::min(policy_.max_backoff_ms, backoff_ms * 2);
     why = OpenStream();
     if (why.ok()) {
       ++reconnects_;
@@ -112,6 +134,8 @@ bool TryOnSession::Reconnect() {
 }
 
 void TryOnSession::CloseSend() { stream_->CloseSend(); }
+
+void TryOnSession::Cancel() { stream_->Cancel(); }
 
 uint64_t TryOnSession::frames_dropped() const {
   std::lock_guard<std::mutex> lock(mu_);

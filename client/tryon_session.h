@@ -19,28 +19,34 @@ namespace vton::client {
 // How a session gets a stream back when its stream breaks (a server restart, a failover
 // behind a balancer): waits of initial_backoff_ms doubling to max_backoff_ms, each
 // jittered by +-20 %, while the status says the server may come back
-// (TryOnClient::ShouldReconnect), for at most max_attempts tries.
+// (TryOnClient::ShouldReconnect), for at most max_attempts tries. first_at_once: the
+// first try goes without a wait (behind a balancer another replica is there at once).
 struct ReconnectPolicy {
   bool enabled = true;
   int max_attempts = 10;
   double initial_backoff_ms = 200, max_backoff_ms = 5000;
+  bool first_at_once = false;
   std::chrono::milliseconds accept_timeout{10000};  // for each stream's SessionAccepted
   absl::Status Validate() const;
 };
 
 // One try-on session over as many streams as it takes, for a program that sends frames
-// at its own pace and handles results on its own thread (vton-client): Open() opens the
-// first stream and waits for its SessionAccepted; Send() hands frames to the stream;
-// results queue here until TakeResults(); when the stream ends under the session,
-// Reconnect() reopens it with the same config. It counts across streams what a summary
-// needs: reconnects, frames the server dropped, frames the library skipped. Not
-// thread-safe apart from the results queue: one thread drives it.
+// at its own pace (vton-client, vton-loadtest): Open() opens the first stream and waits
+// for its SessionAccepted; Send() hands frames to the stream; results queue here until
+// TakeResults() (or go to Events::result as they arrive); when the stream ends under the
+// session, Reconnect() reopens it with the same config. It counts across streams what a
+// summary needs: reconnects, frames the server dropped, frames the library skipped. Not
+// thread-safe apart from the results: one thread drives it.
 class TryOnSession {
  public:
   // Progress of a reconnection, for a person watching (each on the driving thread).
   struct Events {
     std::function<void(int attempt, int max_attempts, double wait_ms, const grpc::Status& why)> reconnecting;
+    // seconds: from the broken stream's end to the new stream's SessionAccepted.
     std::function<void(double seconds, const v1::SessionAccepted& accepted)> reconnected;
+    // When set, each result goes here as it arrives, on a gRPC thread (keep it short),
+    // instead of the queue that TakeResults() reads.
+    std::function<void(v1::Result)> result;
   };
   // Opens the first stream; the error is the server's refusal (its code and message).
   static absl::StatusOr<std::unique_ptr<TryOnSession>> Open(TryOnClient* client, v1::SessionConfig config,
@@ -56,11 +62,18 @@ class TryOnSession {
   std::vector<v1::Result> TakeResults(bool until_end = false);
   // The current stream's end status, once it has ended.
   std::optional<grpc::Status> Ended() const;
-  // After Ended(): reopens with backoff as the policy says; false when it gave up (or the
-  // status says not to retry), and last_status() says why.
-  bool Reconnect();
+  // Waits up to `timeout` for the current stream to end; false if it is still open.
+  bool WaitEnded(std::chrono::milliseconds timeout);
+  // When the current stream ended (its last callback), once it has.
+  std::optional<std::chrono::steady_clock::time_point> ended_at() const;
+  // After Ended(): reopens with backoff as the policy says, trying no more once
+  // `give_up_at` has passed; false when it gave up (or the status says not to retry),
+  // and last_status() says why.
+  bool Reconnect(std::chrono::steady_clock::time_point give_up_at = std::chrono::steady_clock::time_point::max());
   // No more frames: the stream ends once the server has answered what it has.
   void CloseSend();
+  // Ends the current stream now (CANCELLED), unanswered frames and all.
+  void Cancel();
 
   int reconnects() const { return reconnects_; }
   // Frames the server dropped (a newer frame replaced them in its queue), over all streams.
@@ -90,6 +103,7 @@ class TryOnSession {
   std::condition_variable cv_;
   std::deque<v1::Result> inbox_;
   std::optional<grpc::Status> ended_;
+  std::chrono::steady_clock::time_point ended_at_;
   std::optional<v1::SessionAccepted> accepted_in_;
   uint64_t dropped_ = 0;  // the current stream's, from its latest result
 };

@@ -5,12 +5,14 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <mutex>
 #include <optional>
 #include <opencv2/imgcodecs.hpp>
 #include <thread>
 
 #include "absl/strings/str_cat.h"
+#include "client/tryon_session.h"
 
 namespace vton::loadtest {
 namespace {
@@ -34,6 +36,11 @@ struct SessionRun {
   std::vector<std::pair<double, double>> arrivals;  // (seconds since the run's start, latency ms), all results
   std::map<std::string, std::vector<double>> stages_ms;
   uint64_t results = 0, errors = 0, dropped = 0, skipped = 0;
+  // The current stream's counts, so that a broken one's unanswered frames can be told apart.
+  struct StreamCount {
+    uint64_t results = 0, dropped = 0;
+    uint64_t last_answered = 0;  // the highest sequence a result answered
+  } stream;
   bool cancelled = false;
   grpc::Status status;
   SessionReport report;
@@ -148,49 +155,40 @@ absl::StatusOr<LoadReport> RunLoad(const LoadOptions& o, const Clip& clip) {
   const auto counted_from = t0 + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(o.warmup_s));
   std::vector<std::thread> threads;
   std::vector<uint64_t> sent(o.sessions, 0);
+  // Each session reopens its stream when it breaks (through a balancer: on another
+  // replica): the first try at once, then waits of 50 ms doubling to 1 s, until the run's
+  // time is up.
+  client::ReconnectPolicy policy;
+  policy.enabled = o.reconnect;
+  policy.max_attempts = std::numeric_limits<int>::max();
+  policy.initial_backoff_ms = 50;
+  policy.max_backoff_ms = 1000;
+  policy.first_at_once = true;
+  policy.accept_timeout = std::chrono::seconds(5);
   for (int s = 0; s < o.sessions; ++s) {
     threads.emplace_back([&, s] {
       SessionRun* run = runs[s].get();
-      auto& client = clients[o.shared_channel ? 0 : s];
-      // Each stream's own counts, so that a broken one's unanswered frames can be told apart.
-      struct StreamCount {
-        uint64_t results = 0, dropped = 0;
-        uint64_t last_answered = 0;  // the highest sequence a result answered
-        std::optional<Clock::time_point> ended;
-      };
-      auto make_callbacks = [run, counted_from, t0](std::shared_ptr<StreamCount> count) {
-        client::StreamCallbacks cb;
-        cb.on_accepted = [run](const v1::SessionAccepted& a) {
-          std::lock_guard<std::mutex> l(run->mu);
-          run->report.replicas.push_back(a.server_id());
-        };
-        cb.on_result = [run, counted_from, t0, count](v1::Result r) {
-          const auto now = Clock::now();
-          std::lock_guard<std::mutex> l(run->mu);
-          ++count->results;
-          count->dropped = r.frames_dropped();
-          count->last_answered = std::max<uint64_t>(count->last_answered, r.sequence());
-          if (r.sequence() < 1 || r.sequence() > run->due.size()) return;
-          const auto due = run->due[r.sequence() - 1];
-          const double latency = std::chrono::duration<double, std::milli>(now - due).count();
-          run->arrivals.emplace_back(std::chrono::duration<double>(now - t0).count(), latency);
-          if (due < counted_from) return;
-          ++run->results;
-          if (r.status().code() != v1::FRAME_OK) ++run->errors;
-          run->latency_ms.push_back(latency);
-          const auto& t = r.timings();
-          for (auto [name, us] : {std::pair{"queue", t.queue_us()}, {"decode", t.decode_us()}, {"detect", t.detect_us()},
-                                  {"classify", t.classify_us()}, {"keypoints", t.keypoints_us()}, {"pose", t.pose_us()},
-                                  {"render", t.render_us()}, {"encode", t.encode_us()}, {"total", t.total_us()}}) {
-            run->stages_ms[name].push_back(us / 1000.0);
-          }
-        };
-        cb.on_done = [run, count](const grpc::Status& st) {
-          std::lock_guard<std::mutex> l(run->mu);
-          run->status = st;
-          count->ended = Clock::now();
-        };
-        return cb;
+      client::TryOnSession::Events events;
+      events.result = [run, counted_from, t0](v1::Result r) {
+        const auto now = Clock::now();
+        std::lock_guard<std::mutex> l(run->mu);
+        ++run->stream.results;
+        run->stream.dropped = r.frames_dropped();
+        run->stream.last_answered = std::max<uint64_t>(run->stream.last_answered, r.sequence());
+        if (r.sequence() < 1 || r.sequence() > run->due.size()) return;
+        const auto due = run->due[r.sequence() - 1];
+        const double latency = std::chrono::duration<double, std::milli>(now - due).count();
+        run->arrivals.emplace_back(std::chrono::duration<double>(now - t0).count(), latency);
+        if (due < counted_from) return;
+        ++run->results;
+        if (r.status().code() != v1::FRAME_OK) ++run->errors;
+        run->latency_ms.push_back(latency);
+        const auto& t = r.timings();
+        for (auto [name, us] : {std::pair{"queue", t.queue_us()}, {"decode", t.decode_us()}, {"detect", t.detect_us()},
+                                {"classify", t.classify_us()}, {"keypoints", t.keypoints_us()}, {"pose", t.pose_us()},
+                                {"render", t.render_us()}, {"encode", t.encode_us()}, {"total", t.total_us()}}) {
+          run->stages_ms[name].push_back(us / 1000.0);
+        }
       };
       // Sessions start as the schedule says (constant: spread over one frame period, as
       // independent cameras would) and all stop at the end of the duration.
@@ -198,8 +196,18 @@ absl::StatusOr<LoadReport> RunLoad(const LoadOptions& o, const Clip& clip) {
       const auto end = t0 + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(o.duration_s));
       const int64_t frames = static_cast<int64_t>(std::floor((o.duration_s - o.StartOf(s)) * o.fps));
       std::this_thread::sleep_until(start);
-      auto count = std::make_shared<StreamCount>();
-      auto stream = client->Open(config, make_callbacks(count));
+      auto opened = client::TryOnSession::Open(clients[o.shared_channel ? 0 : s].get(), config, policy, events);
+      if (!opened.ok()) {  // refused (a limit, a bad token): counted by its code
+        std::lock_guard<std::mutex> l(run->mu);
+        run->status = grpc::Status(static_cast<grpc::StatusCode>(opened.status().code()),
+                                   std::string(opened.status().message()));
+        return;
+      }
+      client::TryOnSession& session = **opened;
+      {
+        std::lock_guard<std::mutex> l(run->mu);
+        run->report.replicas.push_back(session.accepted().server_id());
+      }
       uint64_t stream_sent = 0;
       for (int64_t i = 0; i < frames; ++i) {
         const auto due = start + period * i;
@@ -212,66 +220,54 @@ absl::StatusOr<LoadReport> RunLoad(const LoadOptions& o, const Clip& clip) {
         f.set_sequence(i + 1);
         f.set_capture_time_us(std::chrono::duration_cast<std::chrono::microseconds>(due - t0).count() + 1);
         f.set_jpeg(clip.jpegs[(i + s * 7) % clip.jpegs.size()]);
-        if (stream->Send(std::move(f))) {
+        if (session.Send(std::move(f))) {
           ++sent[s];
           ++stream_sent;
           continue;
         }
-        // The stream ended under the session.
-        const grpc::Status why = stream->Wait();
+        // The stream ended under the session (its last result is in once it has ended).
+        session.WaitEnded(std::chrono::hours(1));
+        const grpc::Status why = *session.Ended();
         if (!o.reconnect || !client::TryOnClient::ShouldReconnect(why)) break;
-        Clock::time_point broke;
         {
           std::lock_guard<std::mutex> l(run->mu);
-          broke = count->ended.value_or(Clock::now());
           run->report.break_codes.push_back(CodeName(why.error_code()));
           // Sent on it, neither answered nor counted dropped by the server: lost with it.
-          const uint64_t accounted = count->results + count->dropped;
+          const uint64_t accounted = run->stream.results + run->stream.dropped;
           run->report.frames_lost += stream_sent > accounted ? stream_sent - accounted : 0;
           // Sequences run on across streams: frame i + 1 was the one refused, i the last sent.
           const uint64_t first_on_stream = static_cast<uint64_t>(i) + 1 - stream_sent;
-          const uint64_t answered_up_to = std::max(count->last_answered, first_on_stream - 1);
+          const uint64_t answered_up_to = std::max(run->stream.last_answered, first_on_stream - 1);
           run->report.in_flight_at_break.push_back(static_cast<uint64_t>(i) - answered_up_to);
-          run->dropped += count->dropped;
+          run->stream = {};  // the next stream counts its own
         }
-        // Reopen (through the balancer: another replica) with a short backoff until a
-        // SessionAccepted comes or the run's time is up.
-        bool accepted = false;
-        auto backoff = std::chrono::milliseconds(50);
-        while (!accepted && Clock::now() < end) {
-          count = std::make_shared<StreamCount>();
-          stream = client->Open(config, make_callbacks(count));
-          accepted = stream->WaitAccepted(std::chrono::seconds(5));
-          if (!accepted) {
-            if (!client::TryOnClient::ShouldReconnect(stream->Wait())) break;
-            std::this_thread::sleep_for(backoff);
-            backoff = std::min(backoff * 2, std::chrono::milliseconds(1000));
-          }
-        }
-        if (!accepted) break;
+        const Clock::time_point broke = session.ended_at().value_or(Clock::now());
+        if (!session.Reconnect(end)) break;
         stream_sent = 0;
         const auto back = Clock::now();
         // The frames due while reconnecting are not sent; the session goes on from the next.
         const int64_t next = static_cast<int64_t>(std::ceil((back - start) / period));
         {
           std::lock_guard<std::mutex> l(run->mu);
+          run->report.replicas.push_back(session.accepted().server_id());
           ++run->report.reconnects;
           run->report.reconnect_ms.push_back(std::chrono::duration<double, std::milli>(back - broke).count());
           run->report.frames_not_sent += std::max<int64_t>(0, std::min(next, frames) - i - 1);
         }
         i = std::max(i, next - 1);  // the loop's ++i makes it `next`
       }
-      stream->CloseSend();
+      session.CloseSend();
       // A stalled server cannot hold the run past its bound: cancel after the grace time.
-      if (!stream->WaitFor(std::chrono::milliseconds(static_cast<int64_t>(o.grace_s * 1000)))) {
-        stream->Cancel();
+      if (!session.WaitEnded(std::chrono::milliseconds(static_cast<int64_t>(o.grace_s * 1000)))) {
+        session.Cancel();
         std::lock_guard<std::mutex> l(run->mu);
         run->cancelled = true;
       }
-      stream->Wait();
+      session.WaitEnded(std::chrono::hours(1));
       std::lock_guard<std::mutex> l(run->mu);
-      run->dropped += count->dropped;
-      run->skipped = stream->frames_skipped();
+      run->status = *session.Ended();
+      run->dropped = session.frames_dropped();
+      run->skipped = session.frames_skipped();
     });
   }
   for (auto& t : threads) t.join();

@@ -63,10 +63,13 @@ def ws_sessions(replica):
     return int(vton_server.metric(replica.http, 'vton_transport_sessions{transport="websocket"}') or 0)
 
 
-def websocket_failover(a, replicas, web_port, tls, sessions=6, seconds=9.0):
+def websocket_failover(a, replicas, web_port, tls, sessions=6, seconds=3.0):
     """The WebSocket transport through nginx: `sessions` lockstep sessions (one frame out,
-    its result back, at a.fps), one replica killed at a third of the run; each affected
-    session reconnects through the balancer (new connection, its config again)."""
+    its result back, at a.fps); after `seconds` one replica is killed; each affected
+    session reconnects through the balancer (new connection, its config again). The
+    sessions run until every one is counted on a survivor and `seconds` more have passed,
+    so a slow machine (an ASan build) stretches the run instead of ending it before the
+    sample."""
     import threading
     import cv2
     from ws_session import Closed, WsSession
@@ -84,12 +87,12 @@ def websocket_failover(a, replicas, web_port, tls, sessions=6, seconds=9.0):
                                                       outputs=pb.OutputOptions(pose=True, leg_mask=True),
                                                       client_name="ws-failover")).SerializeToString()
     start = time.monotonic()
-    end = start + seconds
+    stop = threading.Event()
     records = [dict(replicas=[], reconnect_ms=[], sent=0, results=0, lost=0, errors=[]) for _ in range(sessions)]
 
     def run(i):
         rec, seq, broke = records[i], 0, None
-        while time.monotonic() < end:
+        while not stop.is_set():
             try:
                 ws = WsSession("127.0.0.1", web_port, tls_context=tls)
                 ws.send(config)
@@ -105,7 +108,7 @@ def websocket_failover(a, replicas, web_port, tls, sessions=6, seconds=9.0):
                 rec["reconnect_ms"].append((time.monotonic() - broke) * 1000)
             in_flight = 0
             try:
-                while time.monotonic() < end:
+                while not stop.is_set():
                     time.sleep(max(0.0, start + (seq + 1) / a.fps - time.monotonic()))
                     seq += 1
                     frame = pb.ClientMessage(frame=pb.Frame(sequence=seq, capture_time_us=seq * 100000,
@@ -129,21 +132,29 @@ def websocket_failover(a, replicas, web_port, tls, sessions=6, seconds=9.0):
     for t in threads:
         t.start()
         time.sleep(1 / (a.fps * sessions))
-    time.sleep(max(0.0, start + seconds / 3 - time.monotonic()))
+    time.sleep(max(0.0, start + seconds - time.monotonic()))
     before = {r.name: ws_sessions(r) for r in replicas}
     print("WebSocket sessions per replica before the kill:", before)
     assert sum(before.values()) == sessions, before
     assert sum(1 for v in before.values() if v > 0) >= 2, f"the balancer did not spread the sessions: {before}"
     victim = max(replicas, key=lambda r: before[r.name])
+    killed_at = time.monotonic() - start
     victim.proc.send_signal(signal.SIGKILL)
     victim.proc.wait()
-    print(f"killed {victim.name} (SIGKILL), holding {before[victim.name]} WebSocket sessions")
+    print(f"killed {victim.name} (SIGKILL) at {killed_at:.1f} s, holding {before[victim.name]} WebSocket sessions")
     survivors = [r for r in replicas if r is not victim]
-    time.sleep(seconds / 3)
-    after = {r.name: ws_sessions(r) for r in survivors}
+    # The survivors' sessions once every affected one is back (polled; 60 s at most).
+    give_up = time.monotonic() + 60
+    while True:
+        after = {r.name: ws_sessions(r) for r in survivors}
+        if sum(after.values()) == sessions or time.monotonic() > give_up:
+            break
+        time.sleep(0.05)
     print("WebSocket sessions per replica after the kill:", after)
+    time.sleep(seconds)  # the sessions go on on the survivors
+    stop.set()
     for t in threads:
-        t.join(timeout=seconds + 30)
+        t.join(timeout=30)
     assert sum(after.values()) == sessions, f"WebSocket sessions lost with the replica: {after}"
     affected = [r for r in records if r["replicas"] and r["replicas"][0] == victim.name]
     others = [r for r in records if r not in affected]
