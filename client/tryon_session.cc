@@ -74,6 +74,7 @@ grpc::Status TryOnSession::OpenStream() {
     accepted_ = *accepted_in_;
     return grpc::Status::OK;
   }
+  stream_->Cancel();  // a server that never answers does not hold the session (no-op once ended)
   const grpc::Status st = stream_->Wait();
   last_status_ = st.ok() ? grpc::Status(grpc::StatusCode::UNKNOWN, "the stream ended before SessionAccepted") : st;
   return last_status_;
@@ -118,8 +119,11 @@ bool TryOnSession::Reconnect(std::chrono::steady_clock::time_point give_up_at) {
       wait_ms = backoff_ms * std::uniform_real_distribution<double>(0.8, 1.2)(jitter_);
       backoff_ms = std::min(policy_.max_backoff_ms, backoff_ms * 2);
     }
+    const auto wake = std::chrono::steady_clock::now() + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                                                            std::chrono::duration<double, std::milli>(wait_ms));
+    if (wake >= give_up_at) break;  // no try after the give-up time
     if (events_.reconnecting) events_.reconnecting(attempt, policy_.max_attempts, wait_ms, why);
-    std::this_thread::sleep_for(std::chrono::duration<double, std::milli>(wait_ms));
+    std::this_thread::sleep_until(wake);
     why = OpenStream();
     if (why.ok()) {
       ++reconnects_;

@@ -92,7 +92,7 @@ class TryOnSession {
   const v1::SessionConfig config_;
   const ReconnectPolicy policy_;
   const Events events_;
-  std::mt19937 jitter_{12345};
+  std::mt19937 jitter_{std::random_device{}()};  // sessions broken together retry apart
   v1::SessionAccepted accepted_;
   std::unique_ptr<TryOnStream> stream_;
   int reconnects_ = 0;

@@ -28,6 +28,10 @@ double Percentile(std::vector<double>& sorted, double p) {
 
 std::string CodeName(grpc::StatusCode c) { return absl::StatusCodeToString(static_cast<absl::StatusCode>(c)); }
 
+grpc::Status GrpcStatus(const absl::Status& s) {
+  return grpc::Status(static_cast<grpc::StatusCode>(s.code()), std::string(s.message()));
+}
+
 // One session's stream and what it measured.
 struct SessionRun {
   std::mutex mu;
@@ -197,10 +201,21 @@ absl::StatusOr<LoadReport> RunLoad(const LoadOptions& o, const Clip& clip) {
       const int64_t frames = static_cast<int64_t>(std::floor((o.duration_s - o.StartOf(s)) * o.fps));
       std::this_thread::sleep_until(start);
       auto opened = client::TryOnSession::Open(clients[o.shared_channel ? 0 : s].get(), config, policy, events);
-      if (!opened.ok()) {  // refused (a limit, a bad token): counted by its code
+      // A first stream that breaks before its SessionAccepted (a replica draining or
+      // killed) is retried like a broken one; a refusal (a limit, a bad token) is not.
+      for (auto backoff = std::chrono::milliseconds(50); !opened.ok() && o.reconnect && Clock::now() < end &&
+                                                         client::TryOnClient::ShouldReconnect(GrpcStatus(opened.status()));
+           backoff = std::min(backoff * 2, std::chrono::milliseconds(1000))) {
+        {
+          std::lock_guard<std::mutex> l(run->mu);
+          run->report.break_codes.push_back(absl::StatusCodeToString(opened.status().code()));
+        }
+        std::this_thread::sleep_for(backoff);
+        opened = client::TryOnSession::Open(clients[o.shared_channel ? 0 : s].get(), config, policy, events);
+      }
+      if (!opened.ok()) {  // counted by its code
         std::lock_guard<std::mutex> l(run->mu);
-        run->status = grpc::Status(static_cast<grpc::StatusCode>(opened.status().code()),
-                                   std::string(opened.status().message()));
+        run->status = GrpcStatus(opened.status());
         return;
       }
       client::TryOnSession& session = **opened;
@@ -226,7 +241,8 @@ absl::StatusOr<LoadReport> RunLoad(const LoadOptions& o, const Clip& clip) {
           continue;
         }
         // The stream ended under the session (its last result is in once it has ended).
-        session.WaitEnded(std::chrono::hours(1));
+        while (!session.WaitEnded(std::chrono::seconds(10))) {
+        }
         const grpc::Status why = *session.Ended();
         if (!o.reconnect || !client::TryOnClient::ShouldReconnect(why)) break;
         {
@@ -263,7 +279,8 @@ absl::StatusOr<LoadReport> RunLoad(const LoadOptions& o, const Clip& clip) {
         std::lock_guard<std::mutex> l(run->mu);
         run->cancelled = true;
       }
-      session.WaitEnded(std::chrono::hours(1));
+      while (!session.WaitEnded(std::chrono::seconds(10))) {
+      }
       std::lock_guard<std::mutex> l(run->mu);
       run->status = *session.Ended();
       run->dropped = session.frames_dropped();

@@ -24,6 +24,9 @@ uint32_t Clamp32(int64_t us) { return static_cast<uint32_t>(std::clamp<int64_t>(
 
 }  // namespace
 
+// One frame's state on its way through the stages. The stages run one after another (a
+// Post orders each hand-over), so each field has one writer at a time: the stage named
+// beside it, or a batcher's answer filling only its own slot before it resumes the job.
 struct PipelineProcessor::Job {
   v1::Frame frame;
   Clock::time_point received;
@@ -39,7 +42,7 @@ struct PipelineProcessor::Job {
   core::inference::PreparedRow detector_in;
   absl::StatusOr<cv::Mat> detector_out = cv::Mat();
   std::optional<std::vector<core::inference::Detection>> detections;
-  core::pipeline::FramePlan plan;
+  core::pipeline::FramePlan plan;  // kPlan
   // The network round's rows as prepared on a worker, and the networks' raw answers
   // (decoded on a worker in kFit).
   std::vector<core::inference::PreparedRow> classifier_in, keypoint_in;
@@ -49,10 +52,10 @@ struct PipelineProcessor::Job {
   absl::Status error;
   Clock::time_point round_start;
   int64_t classify_us = 0, keypoints_us = 0;
-  std::vector<core::pipeline::PipelineShoe> shoes;
-  int64_t encode_us = 0;
-  absl::StatusOr<cv::Mat> rendered = cv::Mat();
-  v1::Result out;
+  std::vector<core::pipeline::PipelineShoe> shoes;  // kFit, for kRender
+  int64_t encode_us = 0;                             // kFit's encoding, for kEncodeRendered
+  absl::StatusOr<cv::Mat> rendered = cv::Mat();      // the render thread's answer
+  v1::Result out;                                    // every stage; kEmit sends it
   FrameProcessor::Done done;
 };
 
@@ -186,6 +189,8 @@ PipelineProcessor::Stage PipelineProcessor::Detections(Job& job) {
     return Fail(job, v1::FRAME_INTERNAL_ERROR, absl::StrCat("detector: ", job.detector_out.status().message()));
   }
   job.detections = engine_->detector().Decode(*job.detector_out, job.detector_in);
+  job.detector_in = {};
+  job.detector_out = cv::Mat();
   const int64_t us = Us(job.checked, Clock::now());  // preparation, queue, forward pass and decoding
   job.out.mutable_timings()->set_detect_us(Clamp32(us));
   metrics_->detect->Observe(us * 1e-6);

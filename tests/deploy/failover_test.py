@@ -128,7 +128,7 @@ def websocket_failover(a, replicas, web_port, tls, sessions=6, seconds=3.0):
                 broke = time.monotonic()
                 rec["lost"] += in_flight
 
-    threads = [threading.Thread(target=run, args=(i,)) for i in range(sessions)]
+    threads = [threading.Thread(target=run, args=(i,), daemon=True) for i in range(sessions)]
     for t in threads:
         t.start()
         time.sleep(1 / (a.fps * sessions))
@@ -155,6 +155,7 @@ def websocket_failover(a, replicas, web_port, tls, sessions=6, seconds=3.0):
     stop.set()
     for t in threads:
         t.join(timeout=30)
+    assert not any(t.is_alive() for t in threads), "a WebSocket session did not stop within 30 s"
     assert sum(after.values()) == sessions, f"WebSocket sessions lost with the replica: {after}"
     affected = [r for r in records if r["replicas"] and r["replicas"][0] == victim.name]
     others = [r for r in records if r not in affected]
