@@ -23,15 +23,23 @@ TryOnSession::TryOnSession(TryOnClient* client, v1::SessionConfig config, Reconn
 
 TryOnSession::~TryOnSession() { stream_.reset(); }  // cancels an open stream and waits for its end
 
+absl::StatusOr<std::unique_ptr<TryOnSession>> TryOnSession::Create(TryOnClient* client, v1::SessionConfig config,
+                                                                   ReconnectPolicy policy, Events events) {
+  if (absl::Status s = policy.Validate(); !s.ok()) return s;
+  return std::unique_ptr<TryOnSession>(new TryOnSession(client, std::move(config), policy, std::move(events)));
+}
+
 absl::StatusOr<std::unique_ptr<TryOnSession>> TryOnSession::Open(TryOnClient* client, v1::SessionConfig config,
                                                                  ReconnectPolicy policy, Events events) {
-  if (absl::Status s = policy.Validate(); !s.ok()) return s;
-  std::unique_ptr<TryOnSession> session(new TryOnSession(client, std::move(config), policy, std::move(events)));
-  if (const grpc::Status st = session->OpenStream(); !st.ok()) {
+  auto session = Create(client, std::move(config), policy, std::move(events));
+  if (!session.ok()) return session.status();
+  if (const grpc::Status st = (*session)->Start(); !st.ok()) {
     return absl::Status(static_cast<absl::StatusCode>(st.error_code()), st.error_message());
   }
   return session;
 }
+
+grpc::Status TryOnSession::Start() { return OpenStream(); }
 
 grpc::Status TryOnSession::OpenStream() {
   if (stream_) {

@@ -31,8 +31,8 @@ struct ReconnectPolicy {
 };
 
 // One try-on session over as many streams as it takes, for a program that sends frames
-// at its own pace (vton-client, vton-loadtest): Open() opens the first stream and waits
-// for its SessionAccepted; Send() hands frames to the stream; results queue here until
+// at its own pace (vton-client, vton-loadtest): Open() (or Create() and Start()) opens the
+// first stream and waits for its SessionAccepted; Send() hands frames to the stream; results queue here until
 // TakeResults() (or go to Events::result as they arrive); when the stream ends under the
 // session, Reconnect() reopens it with the same config. It counts across streams what a
 // summary needs: reconnects, frames the server dropped, frames the library skipped. Not
@@ -48,9 +48,15 @@ class TryOnSession {
     // instead of the queue that TakeResults() reads.
     std::function<void(v1::Result)> result;
   };
-  // Opens the first stream; the error is the server's refusal (its code and message).
+  // Create() then Start(): the error is the server's refusal (its code and message).
   static absl::StatusOr<std::unique_ptr<TryOnSession>> Open(TryOnClient* client, v1::SessionConfig config,
                                                             ReconnectPolicy policy = {}, Events events = {});
+  // A session with no stream yet (the error: a bad policy).
+  static absl::StatusOr<std::unique_ptr<TryOnSession>> Create(TryOnClient* client, v1::SessionConfig config,
+                                                              ReconnectPolicy policy = {}, Events events = {});
+  // Opens the first stream and waits for its SessionAccepted. On an error the stream has
+  // ended (Ended() says how, Send() refuses), and Reconnect() may retry it like a broken one.
+  grpc::Status Start();
   ~TryOnSession();
 
   // The current stream's SessionAccepted.

@@ -28,9 +28,6 @@ double Percentile(std::vector<double>& sorted, double p) {
 
 std::string CodeName(grpc::StatusCode c) { return absl::StatusCodeToString(static_cast<absl::StatusCode>(c)); }
 
-grpc::Status GrpcStatus(const absl::Status& s) {
-  return grpc::Status(static_cast<grpc::StatusCode>(s.code()), std::string(s.message()));
-}
 
 // One session's stream and what it measured.
 struct SessionRun {
@@ -200,26 +197,16 @@ absl::StatusOr<LoadReport> RunLoad(const LoadOptions& o, const Clip& clip) {
       const auto end = t0 + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(o.duration_s));
       const int64_t frames = static_cast<int64_t>(std::floor((o.duration_s - o.StartOf(s)) * o.fps));
       std::this_thread::sleep_until(start);
-      auto opened = client::TryOnSession::Open(clients[o.shared_channel ? 0 : s].get(), config, policy, events);
-      // A first stream that breaks before its SessionAccepted (a replica draining or
-      // killed) is retried like a broken one; a refusal (a limit, a bad token) is not.
-      for (auto backoff = std::chrono::milliseconds(50); !opened.ok() && o.reconnect && Clock::now() < end &&
-                                                         client::TryOnClient::ShouldReconnect(GrpcStatus(opened.status()));
-           backoff = std::min(backoff * 2, std::chrono::milliseconds(1000))) {
-        {
-          std::lock_guard<std::mutex> l(run->mu);
-          run->report.break_codes.push_back(absl::StatusCodeToString(opened.status().code()));
-        }
-        std::this_thread::sleep_for(backoff);
-        opened = client::TryOnSession::Open(clients[o.shared_channel ? 0 : s].get(), config, policy, events);
-      }
-      if (!opened.ok()) {  // counted by its code
+      auto created = client::TryOnSession::Create(clients[o.shared_channel ? 0 : s].get(), config, policy, events);
+      if (!created.ok()) {  // the policy above is valid
         std::lock_guard<std::mutex> l(run->mu);
-        run->status = GrpcStatus(opened.status());
+        run->status = grpc::Status(grpc::StatusCode::INTERNAL, std::string(created.status().message()));
         return;
       }
-      client::TryOnSession& session = **opened;
-      {
+      client::TryOnSession& session = **created;
+      // A first stream that fails has ended: the first Send below refuses its frame, and it
+      // is handled as any broken stream (retried, or its refusal kept as the status).
+      if (session.Start().ok()) {
         std::lock_guard<std::mutex> l(run->mu);
         run->report.replicas.push_back(session.accepted().server_id());
       }

@@ -31,7 +31,8 @@ struct PipelineProcessor::Job {
   v1::Frame frame;
   Clock::time_point received;
   std::optional<uint64_t> previous_sequence;  // set when this frame's sequence went backwards
-  Clock::time_point checked;  // the stage clock: the checks' start, then the decode's end
+  Clock::time_point started;  // kCheck's start: the end of the queue, the decode's clock
+  Clock::time_point decoded;  // kDecode's end: the detector round's clock
   // The decoded frame; while decode_pending (a tracked frame, decoded only where its
   // crops read), allocated but not yet filled: kPlan decodes the crops' union.
   cv::Mat image;
@@ -136,11 +137,11 @@ void PipelineProcessor::RecordDecode(Job& job, int64_t us) {
 }
 
 PipelineProcessor::Stage PipelineProcessor::Check(Job& job) {
-  job.checked = Clock::now();
+  job.started = Clock::now();
   job.out.set_sequence(job.frame.sequence());
   job.out.set_capture_time_us(job.frame.capture_time_us());
-  job.out.mutable_timings()->set_queue_us(Clamp32(Us(job.received, job.checked)));
-  metrics_->queue->Observe(Us(job.received, job.checked) * 1e-6);
+  job.out.mutable_timings()->set_queue_us(Clamp32(Us(job.received, job.started)));
+  metrics_->queue->Observe(Us(job.received, job.started) * 1e-6);
   if (job.previous_sequence) {
     return Fail(job, v1::FRAME_OUT_OF_ORDER,
                 absl::StrCat("frame.sequence = ", job.frame.sequence(), ": not greater than the previous frame's ",
@@ -157,7 +158,7 @@ PipelineProcessor::Stage PipelineProcessor::Decode(Job& job) {
     // Tracking: the crops' places are known before the pixels; kPlan decodes those.
     job.image.create(h, w, CV_8UC3);
     job.decode_pending = true;
-    job.decode_us = Us(job.checked, Clock::now());
+    job.decode_us = Us(job.started, Clock::now());
     return Stage::kPlan;
   }
   auto decoded = DecodeJpegBgr(job.frame.jpeg());
@@ -167,9 +168,8 @@ PipelineProcessor::Stage PipelineProcessor::Decode(Job& job) {
     return Fail(job, v1::FRAME_SIZE_MISMATCH, absl::StrCat("frame.jpeg decodes to ", job.image.cols, "x",
                                                             job.image.rows, ": the session's config says ", w, "x", h));
   }
-  const auto t = Clock::now();
-  RecordDecode(job, Us(job.checked, t));
-  job.checked = t;
+  job.decoded = Clock::now();
+  RecordDecode(job, Us(job.started, job.decoded));
   return shoe_.NeedsDetection() ? Stage::kDetect : Stage::kPlan;
 }
 
@@ -191,7 +191,7 @@ PipelineProcessor::Stage PipelineProcessor::Detections(Job& job) {
   job.detections = engine_->detector().Decode(*job.detector_out, job.detector_in);
   job.detector_in = {};
   job.detector_out = cv::Mat();
-  const int64_t us = Us(job.checked, Clock::now());  // preparation, queue, forward pass and decoding
+  const int64_t us = Us(job.decoded, Clock::now());  // preparation, queue, forward pass and decoding
   job.out.mutable_timings()->set_detect_us(Clamp32(us));
   metrics_->detect->Observe(us * 1e-6);
   return Stage::kPlan;

@@ -164,24 +164,18 @@ absl::StatusOr<std::vector<cv::Mat>> OnnxModel::RunRows(const std::vector<cv::Ma
   return rows;
 }
 
-absl::StatusOr<int> ResolveSquareInputSize(const OnnxModel& model, const char* network, int requested, int fallback) {
-  if (requested > 0) return requested;
-  const std::vector<int64_t>& shape = model.declared_input_shape();
-  if (shape.size() != 4 || shape[2] <= 0) return fallback;
-  if (shape[2] != shape[3] || shape[2] < 16 || shape[2] > 4096) {
-    return absl::InvalidArgumentError(absl::StrCat(network, ": model '", model.path(), "' declares a ", shape[2],
-                                                   " x ", shape[3], " input (must be square, 16 to 4096)"));
-  }
-  return static_cast<int>(shape[2]);
-}
-
 absl::StatusOr<SquareInputModel> LoadSquareInputModel(const OnnxModelOptions& options, const char* network,
                                                       int requested, int fallback) {
   auto model = OnnxModel::Create(options);
   if (!model.ok()) return model.status();
-  auto size = ResolveSquareInputSize(**model, network, requested, fallback);
-  if (!size.ok()) return size.status();
-  return SquareInputModel{std::move(*model), *size};
+  if (requested > 0) return SquareInputModel{std::move(*model), requested};
+  const std::vector<int64_t>& shape = (*model)->declared_input_shape();
+  if (shape.size() != 4 || shape[2] <= 0) return SquareInputModel{std::move(*model), fallback};
+  if (shape[2] != shape[3] || shape[2] < 16 || shape[2] > 4096) {
+    return absl::InvalidArgumentError(absl::StrCat(network, ": model '", (*model)->path(), "' declares a ", shape[2],
+                                                   " x ", shape[3], " input (must be square, 16 to 4096)"));
+  }
+  return SquareInputModel{std::move(*model), static_cast<int>(shape[2])};
 }
 
 }  // namespace vton::core::inference

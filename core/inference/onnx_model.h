@@ -65,14 +65,10 @@ class OnnxModel {
 // when no shape is declared. An error names the file when it is not an ONNX model.
 absl::StatusOr<std::vector<int64_t>> ReadOnnxInputShape(const std::string& path);
 
-// The side of a square image input: `requested` when it is > 0 (the networks are fully
-// convolutional), else the model's declared H = W, else `fallback` for a file that
-// declares none. An error names the network and the file when the declared input is not
-// square or not 16 to 4096 px.
-absl::StatusOr<int> ResolveSquareInputSize(const OnnxModel& model, const char* network, int requested, int fallback);
-
-// What a network's Create starts with: its model file loaded and the side of its square
-// input resolved (ResolveSquareInputSize).
+// What a network's Create starts with: its model file loaded, and the side of its square
+// image input: `requested` when it is > 0 (the networks are fully convolutional), else the
+// model's declared H = W, else `fallback` for a file that declares none. An error names
+// the network and the file when the declared input is not square or not 16 to 4096 px.
 struct SquareInputModel {
   std::unique_ptr<OnnxModel> model;
   int input_size = 0;
